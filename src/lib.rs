@@ -4,3 +4,4 @@
 pub mod geometry;
 pub mod imgproc;
 pub mod random;
+pub mod track;

@@ -1,6 +1,10 @@
 //! Image primitives for the analysis: the `f32` grayscale image type and the operations the
 //! trackers are built from.
 
+mod filter;
 mod image;
 
+pub use filter::{
+    gaussian_blur, gaussian_kernel, gaussian_radius, reflect101, separable_filter, sobel,
+};
 pub use image::ImageF32;

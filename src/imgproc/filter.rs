@@ -1,0 +1,135 @@
+//! Linear filters: separable Gaussian smoothing and the 3 x 3 Sobel gradient.
+//!
+//! Borders follow OpenCV's default `BORDER_REFLECT_101` (`gfedcb|abcdefgh|gfedcba`), so results
+//! match `cv::GaussianBlur` and `cv::Sobel` on the same image.
+
+use super::ImageF32;
+
+/// Index reflected into `0..n` the way OpenCV's `BORDER_REFLECT_101` does.
+#[inline]
+pub fn reflect101(i: isize, n: usize) -> usize {
+    let n = n as isize;
+    if n == 1 {
+        return 0;
+    }
+    let period = 2 * (n - 1);
+    let mut j = i.rem_euclid(period);
+    if j >= n {
+        j = period - j;
+    }
+    j as usize
+}
+
+/// A normalised 1-D Gaussian kernel of standard deviation `sigma` and half-width `radius`.
+pub fn gaussian_kernel(sigma: f64, radius: usize) -> Vec<f32> {
+    let mut k: Vec<f64> = (0..=2 * radius)
+        .map(|i| {
+            let x = i as f64 - radius as f64;
+            (-0.5 * x * x / (sigma * sigma)).exp()
+        })
+        .collect();
+    let s: f64 = k.iter().sum();
+    for v in &mut k {
+        *v /= s;
+    }
+    k.into_iter().map(|v| v as f32).collect()
+}
+
+/// The kernel half-width OpenCV picks for a float image when `ksize` is 0: `round(8σ + 1) | 1`,
+/// halved.
+pub fn gaussian_radius(sigma: f64) -> usize {
+    let ksize = ((sigma * 8.0 + 1.0).round() as usize) | 1;
+    ksize / 2
+}
+
+/// Convolves rows then columns with a symmetric 1-D kernel (odd length), borders reflected.
+pub fn separable_filter(img: &ImageF32, kx: &[f32], ky: &[f32]) -> ImageF32 {
+    let (w, h) = (img.width(), img.height());
+    let rx = (kx.len() / 2) as isize;
+    let ry = (ky.len() / 2) as isize;
+    let mut tmp = ImageF32::new(w, h, 0.0);
+    for y in 0..h {
+        let row = img.row(y);
+        let out = &mut tmp.data_mut()[y * w..(y + 1) * w];
+        for (x, o) in out.iter_mut().enumerate() {
+            let mut acc = 0.0f32;
+            for (i, &k) in kx.iter().enumerate() {
+                let xx = reflect101(x as isize + i as isize - rx, w);
+                acc += k * row[xx];
+            }
+            *o = acc;
+        }
+    }
+    let mut out = ImageF32::new(w, h, 0.0);
+    for y in 0..h {
+        for (i, &k) in ky.iter().enumerate() {
+            let yy = reflect101(y as isize + i as isize - ry, h);
+            let src = &tmp.data()[yy * w..(yy + 1) * w];
+            let dst = &mut out.data_mut()[y * w..(y + 1) * w];
+            for (d, s) in dst.iter_mut().zip(src) {
+                *d += k * s;
+            }
+        }
+    }
+    out
+}
+
+/// Gaussian smoothing with standard deviation `sigma` pixels (OpenCV's kernel size for `sigma`).
+pub fn gaussian_blur(img: &ImageF32, sigma: f64) -> ImageF32 {
+    if sigma <= 0.0 {
+        return img.clone();
+    }
+    let k = gaussian_kernel(sigma, gaussian_radius(sigma));
+    separable_filter(img, &k, &k)
+}
+
+/// The 3 x 3 Sobel derivatives `(∂I/∂x, ∂I/∂y)`, unnormalised as in OpenCV
+/// (`[-1 0 1] ⊗ [1 2 1]ᵀ`: a unit ramp gives 8).
+pub fn sobel(img: &ImageF32) -> (ImageF32, ImageF32) {
+    let d = [-1.0f32, 0.0, 1.0];
+    let s = [1.0f32, 2.0, 1.0];
+    (separable_filter(img, &d, &s), separable_filter(img, &s, &d))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn reflect101_matches_opencv() {
+        // OpenCV: gfedcb|abcdefgh|gfedcba
+        let n = 8;
+        let got: Vec<usize> = (-6..14).map(|i| reflect101(i, n)).collect();
+        assert_eq!(
+            got,
+            vec![6, 5, 4, 3, 2, 1, 0, 1, 2, 3, 4, 5, 6, 7, 6, 5, 4, 3, 2, 1]
+        );
+    }
+
+    #[test]
+    fn sobel_of_a_ramp_is_eight_times_its_slope() {
+        let img = ImageF32::from_fn(9, 7, |x, y| 0.5 * x as f32 - 0.25 * y as f32);
+        let (gx, gy) = sobel(&img);
+        for y in 1..6 {
+            for x in 1..8 {
+                assert!((gx.get(x, y) - 4.0).abs() < 1e-5);
+                assert!((gy.get(x, y) + 2.0).abs() < 1e-5);
+            }
+        }
+    }
+
+    #[test]
+    fn gaussian_preserves_mean_and_linear_ramps() {
+        let img = ImageF32::from_fn(40, 30, |x, y| 2.0 + 0.1 * x as f32 + 0.05 * y as f32);
+        let b = gaussian_blur(&img, 1.5);
+        // Interior of a linear ramp is unchanged by a symmetric normalised kernel.
+        for y in 8..22 {
+            for x in 8..32 {
+                assert!((b.get(x, y) - img.get(x, y)).abs() < 1e-4);
+            }
+        }
+        assert_eq!(gaussian_radius(1.0), 4);
+        let k = gaussian_kernel(1.0, 4);
+        assert!((k.iter().sum::<f32>() - 1.0).abs() < 1e-6);
+    }
+}
