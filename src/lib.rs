@@ -3,6 +3,7 @@
 
 pub mod geometry;
 pub mod imgproc;
+pub mod pipeline;
 pub mod random;
 pub mod survey;
 pub mod track;

@@ -1,0 +1,6 @@
+//! The streaming analysis loop shared by real and simulated footage: a frame source (video,
+//! image folder, or the renderer's lazy frames) → trackers → pose → reconstruction → sinks.
+
+pub mod source;
+
+pub use source::{FrameSource, ImageFolder, SourceError, Video, load_gray, rgb8_to_gray};

@@ -1,0 +1,531 @@
+//! Frame sources: where real and simulated footage differ, and the only place.
+//!
+//! A [`FrameSource`] yields grayscale frames one at a time (memory stays flat in the video's
+//! length). Real footage comes from an image folder ([`ImageFolder`]) or a video decoded by
+//! `ffmpeg` as a runtime tool ([`Video`]); simulated footage from the renderer's lazy frames.
+//! Colour frames are converted to gray with MATLAB's `rgb2gray` weights on the gamma-encoded
+//! values, as the article did (see [`rgb8_to_gray`]).
+
+use std::io::Read;
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, Stdio};
+
+use crate::imgproc::ImageF32;
+
+/// Weights of `rgb2gray` (MATLAB, ITU-R BT.601 luma) applied to 8-bit gamma-encoded R', G', B'.
+/// Red-white contrast depends on them: a red tile (sRGB ≈ (203, 56, 56)) is gray ≈ 0.51 while
+/// white is 0.91 and black 0.22 for the catalogue's reflectances.
+pub const GRAY_WEIGHTS: [f32; 3] = [0.2989, 0.5870, 0.1140];
+
+/// Converts interleaved 8-bit RGB to gray in `[0, 1]` with [`GRAY_WEIGHTS`].
+pub fn rgb8_to_gray(width: usize, height: usize, rgb: &[u8]) -> ImageF32 {
+    assert_eq!(rgb.len(), width * height * 3, "RGB buffer size");
+    let scale = 1.0 / 255.0;
+    let data = rgb
+        .chunks_exact(3)
+        .map(|p| {
+            (GRAY_WEIGHTS[0] * f32::from(p[0])
+                + GRAY_WEIGHTS[1] * f32::from(p[1])
+                + GRAY_WEIGHTS[2] * f32::from(p[2]))
+                * scale
+        })
+        .collect();
+    ImageF32::from_vec(width, height, data).expect("size checked")
+}
+
+/// Why a frame could not be read.
+#[derive(Debug, thiserror::Error)]
+pub enum SourceError {
+    /// The folder or file could not be read.
+    #[error("{path}: {source}")]
+    Io {
+        /// The path.
+        path: String,
+        /// The error.
+        source: std::io::Error,
+    },
+    /// A folder without a single image file.
+    #[error("{path}: no PNG, JPEG or TIFF frames in this folder")]
+    Empty {
+        /// The folder.
+        path: String,
+    },
+    /// A frame file that does not decode.
+    #[error("frame {frame} ({path}): cannot decode: {message}")]
+    Corrupt {
+        /// Frame index.
+        frame: usize,
+        /// The file.
+        path: String,
+        /// The decoder's message.
+        message: String,
+    },
+    /// A frame whose size differs from the first frame's.
+    #[error(
+        "frame {frame} ({path}): size {width}x{height} differs from the first frame's {expected_width}x{expected_height}"
+    )]
+    SizeMismatch {
+        /// Frame index.
+        frame: usize,
+        /// The file.
+        path: String,
+        /// Its width.
+        width: usize,
+        /// Its height.
+        height: usize,
+        /// The first frame's width.
+        expected_width: usize,
+        /// The first frame's height.
+        expected_height: usize,
+    },
+    /// ffmpeg/ffprobe is not installed.
+    #[error(
+        "{tool} not found on PATH: install it (Debian/Ubuntu: apt-get install ffmpeg) to read or write video, or use an image folder (--frames DIR)"
+    )]
+    ToolMissing {
+        /// `ffmpeg` or `ffprobe`.
+        tool: &'static str,
+    },
+    /// ffmpeg/ffprobe failed.
+    #[error("{path}: {tool} failed: {message}")]
+    Tool {
+        /// The video.
+        path: String,
+        /// The tool.
+        tool: &'static str,
+        /// What it said.
+        message: String,
+    },
+    /// The video stream ended in the middle of a frame.
+    #[error("{path}: frame {frame} is truncated ({got} of {expected} bytes)")]
+    Truncated {
+        /// The video.
+        path: String,
+        /// Frame index.
+        frame: usize,
+        /// Bytes read.
+        got: usize,
+        /// Bytes expected.
+        expected: usize,
+    },
+}
+
+/// A sequence of grayscale frames, read one at a time.
+pub trait FrameSource {
+    /// Frame width and height in pixels.
+    fn size(&self) -> (usize, usize);
+    /// Number of frames, when known in advance.
+    fn len_hint(&self) -> Option<usize>;
+    /// The next frame (its index and gray image), or `None` at the end.
+    fn next_frame(&mut self) -> Result<Option<(usize, ImageF32)>, SourceError>;
+}
+
+fn is_image(p: &Path) -> bool {
+    matches!(
+        p.extension()
+            .and_then(|e| e.to_str())
+            .map(|e| e.to_ascii_lowercase())
+            .as_deref(),
+        Some("png" | "jpg" | "jpeg" | "tif" | "tiff")
+    )
+}
+
+/// Decodes one image file to gray in `[0, 1]` (8- or 16-bit, gray or colour).
+pub fn load_gray(path: &Path, frame: usize) -> Result<ImageF32, SourceError> {
+    let img = image::open(path).map_err(|e| SourceError::Corrupt {
+        frame,
+        path: path.display().to_string(),
+        message: e.to_string(),
+    })?;
+    let (w, h) = (img.width() as usize, img.height() as usize);
+    Ok(match img {
+        image::DynamicImage::ImageLuma8(g) => ImageF32::from_vec(
+            w,
+            h,
+            g.into_raw()
+                .into_iter()
+                .map(|v| f32::from(v) / 255.0)
+                .collect(),
+        )
+        .expect("size"),
+        image::DynamicImage::ImageLuma16(g) => ImageF32::from_vec(
+            w,
+            h,
+            g.into_raw()
+                .into_iter()
+                .map(|v| f32::from(v) / 65535.0)
+                .collect(),
+        )
+        .expect("size"),
+        image::DynamicImage::ImageRgb16(_) | image::DynamicImage::ImageRgba16(_) => {
+            let rgb = img.to_rgb16();
+            let data = rgb
+                .into_raw()
+                .chunks_exact(3)
+                .map(|p| {
+                    (GRAY_WEIGHTS[0] * f32::from(p[0])
+                        + GRAY_WEIGHTS[1] * f32::from(p[1])
+                        + GRAY_WEIGHTS[2] * f32::from(p[2]))
+                        / 65535.0
+                })
+                .collect();
+            ImageF32::from_vec(w, h, data).expect("size")
+        }
+        other => rgb8_to_gray(w, h, other.to_rgb8().as_raw()),
+    })
+}
+
+/// Frames from a folder of PNG/JPEG/TIFF files, in file-name order.
+pub struct ImageFolder {
+    files: Vec<PathBuf>,
+    next: usize,
+    end: usize,
+    size: (usize, usize),
+}
+
+impl ImageFolder {
+    /// Lists the folder's image files; `range` selects frames `start..end` of the sorted list.
+    pub fn open(
+        dir: &Path,
+        range: Option<std::ops::Range<usize>>,
+    ) -> Result<ImageFolder, SourceError> {
+        let io = |source| SourceError::Io {
+            path: dir.display().to_string(),
+            source,
+        };
+        let mut files: Vec<PathBuf> = std::fs::read_dir(dir)
+            .map_err(io)?
+            .filter_map(|e| e.ok().map(|e| e.path()))
+            .filter(|p| p.is_file() && is_image(p))
+            .collect();
+        files.sort();
+        if files.is_empty() {
+            return Err(SourceError::Empty {
+                path: dir.display().to_string(),
+            });
+        }
+        let range = range.unwrap_or(0..files.len());
+        let end = range.end.min(files.len());
+        let start = range.start.min(end);
+        let (w, h) = image::image_dimensions(&files[start]).map_err(|e| SourceError::Corrupt {
+            frame: start,
+            path: files[start].display().to_string(),
+            message: e.to_string(),
+        })?;
+        Ok(ImageFolder {
+            files,
+            next: start,
+            end,
+            size: (w as usize, h as usize),
+        })
+    }
+}
+
+impl FrameSource for ImageFolder {
+    fn size(&self) -> (usize, usize) {
+        self.size
+    }
+
+    fn len_hint(&self) -> Option<usize> {
+        Some(self.end - self.next)
+    }
+
+    fn next_frame(&mut self) -> Result<Option<(usize, ImageF32)>, SourceError> {
+        if self.next >= self.end {
+            return Ok(None);
+        }
+        let k = self.next;
+        self.next += 1;
+        let img = load_gray(&self.files[k], k)?;
+        if (img.width(), img.height()) != self.size {
+            return Err(SourceError::SizeMismatch {
+                frame: k,
+                path: self.files[k].display().to_string(),
+                width: img.width(),
+                height: img.height(),
+                expected_width: self.size.0,
+                expected_height: self.size.1,
+            });
+        }
+        Ok(Some((k, img)))
+    }
+}
+
+fn tool(name: &'static str) -> Result<(), SourceError> {
+    match Command::new(name)
+        .arg("-version")
+        .stdout(Stdio::null())
+        .stderr(Stdio::null())
+        .status()
+    {
+        Ok(_) => Ok(()),
+        Err(_) => Err(SourceError::ToolMissing { tool: name }),
+    }
+}
+
+/// Frames of a video file, decoded by an `ffmpeg` child process to raw RGB and converted to gray.
+pub struct Video {
+    path: String,
+    child: Child,
+    size: (usize, usize),
+    frames: Option<usize>,
+    next: usize,
+    end: usize,
+    buf: Vec<u8>,
+    /// Frame rate read from the container, frames per second.
+    pub frame_rate: f64,
+}
+
+impl Video {
+    /// Opens a video; `range` selects frames `start..end`.
+    pub fn open(path: &Path, range: Option<std::ops::Range<usize>>) -> Result<Video, SourceError> {
+        tool("ffprobe")?;
+        tool("ffmpeg")?;
+        let name = path.display().to_string();
+        if !path.is_file() {
+            return Err(SourceError::Io {
+                path: name,
+                source: std::io::Error::new(std::io::ErrorKind::NotFound, "no such file"),
+            });
+        }
+        let out = Command::new("ffprobe")
+            .args([
+                "-v",
+                "error",
+                "-select_streams",
+                "v:0",
+                "-count_packets",
+                "-show_entries",
+                "stream=width,height,r_frame_rate,nb_read_packets",
+                "-of",
+                "csv=p=0",
+            ])
+            .arg(path)
+            .output()
+            .map_err(|e| SourceError::Io {
+                path: name.clone(),
+                source: e,
+            })?;
+        let text = String::from_utf8_lossy(&out.stdout).trim().to_string();
+        let fields: Vec<&str> = text.split(',').collect();
+        if !out.status.success() || fields.len() < 3 {
+            return Err(SourceError::Tool {
+                path: name,
+                tool: "ffprobe",
+                message: String::from_utf8_lossy(&out.stderr).trim().to_string(),
+            });
+        }
+        let parse = |s: &str| s.trim().parse::<usize>().ok();
+        let (Some(w), Some(h)) = (parse(fields[0]), parse(fields[1])) else {
+            return Err(SourceError::Tool {
+                path: name,
+                tool: "ffprobe",
+                message: format!("unexpected stream description {text:?}"),
+            });
+        };
+        let frame_rate = match fields[2].split_once('/') {
+            Some((a, b)) => a.parse::<f64>().unwrap_or(0.0) / b.parse::<f64>().unwrap_or(1.0),
+            None => fields[2].parse().unwrap_or(0.0),
+        };
+        let frames = fields.get(3).and_then(|s| parse(s));
+        let range = range.unwrap_or(0..usize::MAX);
+        let child = Command::new("ffmpeg")
+            .args(["-v", "error", "-nostdin", "-i"])
+            .arg(path)
+            .args(["-f", "rawvideo", "-pix_fmt", "rgb24", "-"])
+            .stdout(Stdio::piped())
+            .stderr(Stdio::piped())
+            .spawn()
+            .map_err(|e| SourceError::Io {
+                path: name.clone(),
+                source: e,
+            })?;
+        let mut v = Video {
+            path: name,
+            child,
+            size: (w, h),
+            frames,
+            next: 0,
+            end: range.end.min(frames.unwrap_or(usize::MAX)),
+            buf: vec![0; w * h * 3],
+            frame_rate,
+        };
+        // Skip to the first requested frame.
+        while v.next < range.start {
+            if !v.read_raw()? {
+                break;
+            }
+        }
+        Ok(v)
+    }
+
+    fn read_raw(&mut self) -> Result<bool, SourceError> {
+        let stdout = self.child.stdout.as_mut().expect("piped");
+        let mut got = 0;
+        while got < self.buf.len() {
+            let n = stdout
+                .read(&mut self.buf[got..])
+                .map_err(|e| SourceError::Io {
+                    path: self.path.clone(),
+                    source: e,
+                })?;
+            if n == 0 {
+                break;
+            }
+            got += n;
+        }
+        if got == 0 {
+            let status = self.child.wait().ok();
+            if let Some(s) = status
+                && !s.success()
+            {
+                let mut msg = String::new();
+                if let Some(mut e) = self.child.stderr.take() {
+                    let _ = e.read_to_string(&mut msg);
+                }
+                return Err(SourceError::Tool {
+                    path: self.path.clone(),
+                    tool: "ffmpeg",
+                    message: msg.trim().to_string(),
+                });
+            }
+            return Ok(false);
+        }
+        if got < self.buf.len() {
+            return Err(SourceError::Truncated {
+                path: self.path.clone(),
+                frame: self.next,
+                got,
+                expected: self.buf.len(),
+            });
+        }
+        self.next += 1;
+        Ok(true)
+    }
+}
+
+impl FrameSource for Video {
+    fn size(&self) -> (usize, usize) {
+        self.size
+    }
+
+    fn len_hint(&self) -> Option<usize> {
+        self.frames
+            .map(|n| n.min(self.end).saturating_sub(self.next))
+    }
+
+    fn next_frame(&mut self) -> Result<Option<(usize, ImageF32)>, SourceError> {
+        if self.next >= self.end {
+            return Ok(None);
+        }
+        let k = self.next;
+        if !self.read_raw()? {
+            return Ok(None);
+        }
+        Ok(Some((k, rgb8_to_gray(self.size.0, self.size.1, &self.buf))))
+    }
+}
+
+impl Drop for Video {
+    fn drop(&mut self) {
+        let _ = self.child.kill();
+        let _ = self.child.wait();
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn write_png(path: &Path, w: u32, h: u32, f: impl Fn(u32, u32) -> [u8; 3]) {
+        let img = image::RgbImage::from_fn(w, h, |x, y| image::Rgb(f(x, y)));
+        img.save(path).unwrap();
+    }
+
+    #[test]
+    fn gray_weights_are_matlabs() {
+        let g = rgb8_to_gray(3, 1, &[255, 0, 0, 0, 255, 0, 0, 0, 255]);
+        assert!((g.get(0, 0) - 0.2989).abs() < 1e-6);
+        assert!((g.get(1, 0) - 0.5870).abs() < 1e-6);
+        assert!((g.get(2, 0) - 0.1140).abs() < 1e-6);
+    }
+
+    #[test]
+    fn image_folder_reads_in_order_and_names_bad_frames() {
+        let dir = tempfile::tempdir().unwrap();
+        for k in 0..3u8 {
+            write_png(&dir.path().join(format!("f{k:03}.png")), 8, 6, |x, _| {
+                [k * 10 + x as u8, 0, 0]
+            });
+        }
+        std::fs::write(dir.path().join("notes.txt"), "ignored").unwrap();
+        let mut src = ImageFolder::open(dir.path(), None).unwrap();
+        assert_eq!(src.size(), (8, 6));
+        assert_eq!(src.len_hint(), Some(3));
+        for k in 0..3 {
+            let (i, img) = src.next_frame().unwrap().unwrap();
+            assert_eq!(i, k);
+            let expected = 0.2989 * f32::from(k as u8 * 10 + 2) / 255.0;
+            assert!((img.get(2, 0) - expected).abs() < 1e-6);
+        }
+        assert!(src.next_frame().unwrap().is_none());
+
+        // A range, a corrupt frame and a frame of another size are errors naming the frame.
+        let mut src = ImageFolder::open(dir.path(), Some(1..2)).unwrap();
+        assert_eq!(src.next_frame().unwrap().unwrap().0, 1);
+        assert!(src.next_frame().unwrap().is_none());
+        std::fs::write(dir.path().join("f001.png"), b"not a png").unwrap();
+        write_png(&dir.path().join("f002.png"), 4, 4, |_, _| [0, 0, 0]);
+        let mut src = ImageFolder::open(dir.path(), None).unwrap();
+        src.next_frame().unwrap();
+        let e = src.next_frame().unwrap_err().to_string();
+        assert!(e.starts_with("frame 1 (") && e.contains("f001.png"), "{e}");
+        let e = src.next_frame().unwrap_err().to_string();
+        assert!(e.contains("frame 2") && e.contains("4x4"), "{e}");
+        let empty = tempfile::tempdir().unwrap();
+        assert!(matches!(
+            ImageFolder::open(empty.path(), None),
+            Err(SourceError::Empty { .. })
+        ));
+    }
+
+    #[test]
+    fn video_round_trip_through_ffmpeg() {
+        if tool("ffmpeg").is_err() || tool("ffprobe").is_err() {
+            eprintln!("ffmpeg not installed: skipping the video round trip");
+            return;
+        }
+        let dir = tempfile::tempdir().unwrap();
+        for k in 0..5u32 {
+            write_png(&dir.path().join(format!("f{k:03}.png")), 32, 16, |x, y| {
+                [(x * 7 + k * 20) as u8, (y * 9) as u8, 100]
+            });
+        }
+        let mp4 = dir.path().join("v.mp4");
+        let status = Command::new("ffmpeg")
+            .args(["-v", "error", "-y", "-framerate", "60000/1001", "-i"])
+            .arg(dir.path().join("f%03d.png"))
+            .args(["-c:v", "libx264rgb", "-qp", "0", "-pix_fmt", "rgb24"])
+            .arg(&mp4)
+            .status()
+            .unwrap();
+        assert!(status.success());
+        let mut v = Video::open(&mp4, None).unwrap();
+        assert_eq!(v.size(), (32, 16));
+        assert!((v.frame_rate - 59.94).abs() < 0.01, "{}", v.frame_rate);
+        let mut folder = ImageFolder::open(dir.path(), None).unwrap();
+        let mut n = 0;
+        while let Some((k, img)) = v.next_frame().unwrap() {
+            let (_, reference) = folder.next_frame().unwrap().unwrap();
+            assert_eq!(img, reference, "lossless frame {k}");
+            n += 1;
+        }
+        assert_eq!(n, 5);
+        let mut v = Video::open(&mp4, Some(3..10)).unwrap();
+        assert_eq!(v.next_frame().unwrap().unwrap().0, 3);
+        match Video::open(&dir.path().join("missing.mp4"), None) {
+            Err(e) => assert!(e.to_string().contains("missing.mp4"), "{e}"),
+            Ok(_) => panic!("a missing video must be an error"),
+        }
+    }
+}
