@@ -7,3 +7,4 @@ pub mod pipeline;
 pub mod random;
 pub mod survey;
 pub mod track;
+pub mod validate;
