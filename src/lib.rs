@@ -5,6 +5,7 @@ pub mod geometry;
 pub mod imgproc;
 pub mod pipeline;
 pub mod random;
+pub mod report;
 pub mod survey;
 pub mod track;
 pub mod validate;

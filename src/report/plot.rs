@@ -1,0 +1,396 @@
+//! Plots as PNG and SVG, drawn with plotters and an embedded DejaVu Sans (no system font or
+//! library needed at build or run time).
+
+use std::path::Path;
+use std::sync::Once;
+
+use plotters::coord::Shift;
+use plotters::prelude::*;
+
+use crate::validate::BoxStats;
+
+static FONT: &[u8] = include_bytes!("../../assets/fonts/DejaVuSans.ttf");
+static REGISTER: Once = Once::new();
+
+fn register_font() {
+    REGISTER.call_once(|| {
+        for style in [FontStyle::Normal, FontStyle::Bold, FontStyle::Italic] {
+            plotters::style::register_font("sans-serif", style, FONT)
+                .unwrap_or_else(|_| panic!("the embedded DejaVu Sans is a valid font"));
+        }
+    });
+}
+
+/// Why a plot could not be written.
+#[derive(Debug, thiserror::Error)]
+pub enum PlotError {
+    /// Drawing failed.
+    #[error("{path}: drawing failed: {message}")]
+    Draw {
+        /// The output file.
+        path: String,
+        /// The backend's message.
+        message: String,
+    },
+    /// Saving the PNG failed.
+    #[error("{path}: {message}")]
+    Save {
+        /// The output file.
+        path: String,
+        /// The encoder's message.
+        message: String,
+    },
+}
+
+/// How a series is drawn.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Mark {
+    /// A polyline (NaN samples break the line).
+    Line,
+    /// Circles at the samples.
+    Points,
+}
+
+/// One labelled series of a line or scatter plot.
+#[derive(Debug, Clone)]
+pub struct Series {
+    /// Legend label.
+    pub label: String,
+    /// Abscissae.
+    pub x: Vec<f64>,
+    /// Ordinates (NaN = missing).
+    pub y: Vec<f64>,
+    /// Line or points.
+    pub mark: Mark,
+}
+
+/// Axis titles and the plot's title.
+#[derive(Debug, Clone, Default)]
+pub struct Labels {
+    /// Title above the plot.
+    pub title: String,
+    /// X axis title (with unit).
+    pub x: String,
+    /// Y axis title (with unit).
+    pub y: String,
+}
+
+/// The palette (colour-blind safe, Okabe-Ito).
+pub const PALETTE: [RGBColor; 8] = [
+    RGBColor(0, 114, 178),
+    RGBColor(213, 94, 0),
+    RGBColor(0, 158, 115),
+    RGBColor(204, 121, 167),
+    RGBColor(230, 159, 0),
+    RGBColor(86, 180, 233),
+    RGBColor(0, 0, 0),
+    RGBColor(240, 228, 66),
+];
+
+const SIZE: (u32, u32) = (1200, 700);
+
+fn range_of(values: impl Iterator<Item = f64>) -> (f64, f64) {
+    let (mut lo, mut hi) = (f64::INFINITY, f64::NEG_INFINITY);
+    for v in values.filter(|v| v.is_finite()) {
+        lo = lo.min(v);
+        hi = hi.max(v);
+    }
+    if !lo.is_finite() {
+        return (0.0, 1.0);
+    }
+    if hi - lo < 1e-12 {
+        return (lo - 0.5, hi + 0.5);
+    }
+    let pad = 0.05 * (hi - lo);
+    (lo - pad, hi + pad)
+}
+
+fn draw_err(path: &Path, e: impl std::fmt::Display) -> PlotError {
+    PlotError::Draw {
+        path: path.display().to_string(),
+        message: e.to_string(),
+    }
+}
+
+/// Something that draws itself on any plotters backend.
+trait Figure {
+    fn on<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>) -> Result<(), String>;
+}
+
+/// Renders a figure to `stem.png` and `stem.svg`.
+fn render_both(stem: &Path, figure: &impl Figure) -> Result<(), PlotError> {
+    register_font();
+    let png = stem.with_extension("png");
+    let svg = stem.with_extension("svg");
+    let mut buf = vec![0u8; (SIZE.0 * SIZE.1 * 3) as usize];
+    {
+        let root = BitMapBackend::with_buffer(&mut buf, SIZE).into_drawing_area();
+        root.fill(&WHITE).map_err(|e| draw_err(&png, e))?;
+        figure.on(&root).map_err(|e| draw_err(&png, e))?;
+        root.present().map_err(|e| draw_err(&png, e))?;
+    }
+    image::RgbImage::from_raw(SIZE.0, SIZE.1, buf)
+        .expect("buffer size")
+        .save(&png)
+        .map_err(|e| PlotError::Save {
+            path: png.display().to_string(),
+            message: e.to_string(),
+        })?;
+    let root = SVGBackend::new(&svg, SIZE).into_drawing_area();
+    root.fill(&WHITE).map_err(|e| draw_err(&svg, e))?;
+    figure.on(&root).map_err(|e| draw_err(&svg, e))?;
+    root.present().map_err(|e| draw_err(&svg, e))?;
+    Ok(())
+}
+
+/// A line / scatter plot of several series, written as `stem.png` and `stem.svg`.
+pub fn xy_plot(stem: &Path, labels: &Labels, series: &[Series]) -> Result<(), PlotError> {
+    let (x0, x1) = range_of(series.iter().flat_map(|s| s.x.iter().copied()));
+    let (y0, y1) = range_of(series.iter().flat_map(|s| s.y.iter().copied()));
+    struct Draw<'a> {
+        labels: &'a Labels,
+        series: &'a [Series],
+        xr: (f64, f64),
+        yr: (f64, f64),
+    }
+    impl Figure for Draw<'_> {
+        fn on<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>) -> Result<(), String> {
+            let mut chart = ChartBuilder::on(root)
+                .caption(&self.labels.title, ("sans-serif", 28))
+                .margin(20)
+                .x_label_area_size(50)
+                .y_label_area_size(80)
+                .build_cartesian_2d(self.xr.0..self.xr.1, self.yr.0..self.yr.1)
+                .map_err(|e| e.to_string())?;
+            chart
+                .configure_mesh()
+                .x_desc(&self.labels.x)
+                .y_desc(&self.labels.y)
+                .label_style(("sans-serif", 18))
+                .draw()
+                .map_err(|e| e.to_string())?;
+            for (i, s) in self.series.iter().enumerate() {
+                let colour = PALETTE[i % PALETTE.len()];
+                let pts: Vec<(f64, f64)> = s.x.iter().copied().zip(s.y.iter().copied()).collect();
+                match s.mark {
+                    Mark::Line => {
+                        // Break the line at missing samples.
+                        let mut first = true;
+                        for run in pts.split(|p| !p.0.is_finite() || !p.1.is_finite()) {
+                            if run.len() < 2 {
+                                continue;
+                            }
+                            let a = chart
+                                .draw_series(LineSeries::new(
+                                    run.iter().copied(),
+                                    colour.stroke_width(2),
+                                ))
+                                .map_err(|e| e.to_string())?;
+                            if first {
+                                a.label(&s.label).legend(move |(x, y)| {
+                                    PathElement::new(
+                                        vec![(x, y), (x + 20, y)],
+                                        colour.stroke_width(2),
+                                    )
+                                });
+                                first = false;
+                            }
+                        }
+                    }
+                    Mark::Points => {
+                        chart
+                            .draw_series(
+                                pts.iter()
+                                    .filter(|p| p.0.is_finite() && p.1.is_finite())
+                                    .map(|p| Circle::new(*p, 4, colour.filled())),
+                            )
+                            .map_err(|e| e.to_string())?
+                            .label(&s.label)
+                            .legend(move |(x, y)| Circle::new((x + 10, y), 4, colour.filled()));
+                    }
+                }
+            }
+            chart
+                .configure_series_labels()
+                .background_style(WHITE.mix(0.85))
+                .border_style(BLACK)
+                .label_font(("sans-serif", 18))
+                .draw()
+                .map_err(|e| e.to_string())?;
+            Ok(())
+        }
+    }
+    let d = Draw {
+        labels,
+        series,
+        xr: (x0, x1),
+        yr: (y0, y1),
+    };
+    render_both(stem, &d)
+}
+
+/// A box-and-whisker plot, one box per named group, written as `stem.png` and `stem.svg`.
+pub fn box_plot(
+    stem: &Path,
+    labels: &Labels,
+    groups: &[(String, BoxStats)],
+) -> Result<(), PlotError> {
+    let (y0, y1) = range_of(
+        groups
+            .iter()
+            .flat_map(|(_, b)| [b.whisker_low, b.whisker_high].into_iter()),
+    );
+    let n = groups.len().max(1);
+    struct Draw<'a> {
+        labels: &'a Labels,
+        groups: &'a [(String, BoxStats)],
+        yr: (f64, f64),
+        n: usize,
+    }
+    impl Figure for Draw<'_> {
+        fn on<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>) -> Result<(), String> {
+            let names: Vec<String> = self.groups.iter().map(|g| g.0.clone()).collect();
+            let mut chart = ChartBuilder::on(root)
+                .caption(&self.labels.title, ("sans-serif", 28))
+                .margin(20)
+                .x_label_area_size(60)
+                .y_label_area_size(80)
+                .build_cartesian_2d(-0.5..self.n as f64 - 0.5, self.yr.0..self.yr.1)
+                .map_err(|e| e.to_string())?;
+            chart
+                .configure_mesh()
+                .disable_x_mesh()
+                .x_labels(self.n)
+                .x_label_formatter(&|x| {
+                    let i = x.round();
+                    if (x - i).abs() < 1e-6 && i >= 0.0 && (i as usize) < names.len() {
+                        names[i as usize].clone()
+                    } else {
+                        String::new()
+                    }
+                })
+                .x_desc(&self.labels.x)
+                .y_desc(&self.labels.y)
+                .label_style(("sans-serif", 18))
+                .draw()
+                .map_err(|e| e.to_string())?;
+            for (i, (_, b)) in self.groups.iter().enumerate() {
+                let x = i as f64;
+                let colour = PALETTE[i % PALETTE.len()];
+                let w = 0.3;
+                chart
+                    .draw_series([
+                        Rectangle::new([(x - w, b.q1), (x + w, b.q3)], colour.mix(0.35).filled()),
+                        Rectangle::new([(x - w, b.q1), (x + w, b.q3)], colour.stroke_width(2)),
+                    ])
+                    .map_err(|e| e.to_string())?;
+                chart
+                    .draw_series([
+                        PathElement::new(
+                            vec![(x - w, b.median), (x + w, b.median)],
+                            BLACK.stroke_width(3),
+                        ),
+                        PathElement::new(
+                            vec![(x, b.q3), (x, b.whisker_high)],
+                            colour.stroke_width(2),
+                        ),
+                        PathElement::new(
+                            vec![(x, b.q1), (x, b.whisker_low)],
+                            colour.stroke_width(2),
+                        ),
+                        PathElement::new(
+                            vec![(x - w / 2.0, b.whisker_high), (x + w / 2.0, b.whisker_high)],
+                            colour.stroke_width(2),
+                        ),
+                        PathElement::new(
+                            vec![(x - w / 2.0, b.whisker_low), (x + w / 2.0, b.whisker_low)],
+                            colour.stroke_width(2),
+                        ),
+                    ])
+                    .map_err(|e| e.to_string())?;
+                chart
+                    .draw_series([Text::new(
+                        format!("n={}", b.n),
+                        (x - 0.1, self.yr.1 - 0.03 * (self.yr.1 - self.yr.0)),
+                        ("sans-serif", 16).into_font().color(&BLACK),
+                    )])
+                    .map_err(|e| e.to_string())?;
+            }
+            Ok(())
+        }
+    }
+    let d = Draw {
+        labels,
+        groups,
+        yr: (y0.min(0.0), y1 + 0.1 * (y1 - y0.min(0.0))),
+        n,
+    };
+    render_both(stem, &d)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::validate::box_stats;
+
+    #[test]
+    fn plots_are_written_as_png_and_svg_with_text() {
+        let dir = tempfile::tempdir().unwrap();
+        let t: Vec<f64> = (0..200).map(|i| i as f64 * 0.05).collect();
+        let stem = dir.path().join("series");
+        xy_plot(
+            &stem,
+            &Labels {
+                title: "Roof displacement".into(),
+                x: "time [s]".into(),
+                y: "X [mm]".into(),
+            },
+            &[
+                Series {
+                    label: "truth".into(),
+                    x: t.clone(),
+                    y: t.iter().map(|v| v.sin()).collect(),
+                    mark: Mark::Line,
+                },
+                Series {
+                    label: "vision".into(),
+                    x: t.clone(),
+                    y: t.iter()
+                        .map(|v| {
+                            if *v > 3.0 && *v < 4.0 {
+                                f64::NAN
+                            } else {
+                                v.sin() * 1.05
+                            }
+                        })
+                        .collect(),
+                    mark: Mark::Points,
+                },
+            ],
+        )
+        .unwrap();
+        let png = image::open(stem.with_extension("png")).unwrap().to_rgb8();
+        assert_eq!(png.dimensions(), SIZE);
+        // Something other than white was drawn, in the series' colour.
+        let blue = png.pixels().filter(|p| p.0 == [0, 114, 178]).count();
+        assert!(blue > 500, "{blue} series pixels");
+        let svg = std::fs::read_to_string(stem.with_extension("svg")).unwrap();
+        assert!(svg.contains("Roof displacement") && svg.contains("vision"));
+
+        let stem = dir.path().join("box");
+        let a = box_stats(&[1.0, 2.0, 3.0, 4.0, 10.0]).unwrap();
+        let b = box_stats(&[2.0, 2.5, 3.5]).unwrap();
+        box_plot(
+            &stem,
+            &Labels {
+                title: "RMSE by pattern".into(),
+                x: "pattern".into(),
+                y: "RMSE [mm]".into(),
+            },
+            &[("Type 1".into(), a), ("Type 4".into(), b)],
+        )
+        .unwrap();
+        let svg = std::fs::read_to_string(stem.with_extension("svg")).unwrap();
+        assert!(svg.contains("Type 4") && svg.contains("n=5"));
+    }
+}
