@@ -6,6 +6,7 @@ pub mod imgproc;
 pub mod pipeline;
 pub mod random;
 pub mod report;
+pub mod study;
 pub mod survey;
 pub mod track;
 pub mod validate;

@@ -1,0 +1,428 @@
+//! Studies: sweeps over scene parameters and seeds, as a list of independent runs.
+//!
+//! A study file names one or more base scenes and the axes to sweep; [`Plan::expand`] turns it
+//! into runs (the Cartesian product of the axes, times the seeds), each with a stable id derived
+//! from its parameters. A run is a scene file plus *patches*: dotted TOML key paths set to values
+//! (`"render.jpeg_quality" = 60`, `"targets.3.type" = "3_S"`), applied to the scene's TOML before
+//! it is parsed, so any field of the scene schema can be swept without the study code knowing it.
+//!
+//! Runs are independent: `--shard I/N` selects every run whose index is `I mod N`, so a Slurm job
+//! array (`--array=0-(N-1)`, shard `$SLURM_ARRAY_TASK_ID/N`) spreads a study over machines; a run
+//! whose folder holds a completion marker is skipped, so a study resumes where it stopped.
+
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+
+use serde::{Deserialize, Serialize};
+
+/// Why a study could not be planned.
+#[derive(Debug, thiserror::Error)]
+pub enum StudyError {
+    /// The study file could not be read.
+    #[error("{path}: {source}")]
+    Io {
+        /// The file.
+        path: String,
+        /// The error.
+        source: std::io::Error,
+    },
+    /// The study file is not valid TOML for the schema.
+    #[error("{path}:{line}: {message}")]
+    Parse {
+        /// The file.
+        path: String,
+        /// 1-based line.
+        line: usize,
+        /// What is wrong.
+        message: String,
+    },
+    /// A patch names a key path the scene does not have, or crosses a value that is not a table.
+    #[error("{scene}: patch {key:?}: {message}")]
+    Patch {
+        /// The scene file.
+        scene: String,
+        /// The key path.
+        key: String,
+        /// What is wrong.
+        message: String,
+    },
+    /// A shard specification other than `I/N` with `I < N`.
+    #[error("invalid shard {spec:?}: expected I/N with 0 <= I < N")]
+    Shard {
+        /// What was given.
+        spec: String,
+    },
+}
+
+/// One swept parameter: a dotted key path into the scene and the values it takes.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Axis {
+    /// Dotted key path into the scene TOML (`render.jpeg_quality`; array elements by index:
+    /// `targets.3.type`).
+    pub key: String,
+    /// The values, in order.
+    pub values: Vec<toml::Value>,
+    /// A short name for tables and plots (defaults to the key).
+    #[serde(default)]
+    pub name: Option<String>,
+}
+
+/// The study file.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct StudySpec {
+    /// The study's name (the output folder's name).
+    pub name: String,
+    /// What the study reproduces or asks, for the report.
+    #[serde(default)]
+    pub description: String,
+    /// Base scene files, relative to the study file; each is swept over all axes.
+    pub scenes: Vec<PathBuf>,
+    /// Number of seeds per parameter combination.
+    #[serde(default = "one")]
+    pub seeds: u64,
+    /// First seed.
+    #[serde(default)]
+    pub first_seed: u64,
+    /// The swept parameters.
+    #[serde(default, rename = "axis")]
+    pub axes: Vec<Axis>,
+}
+
+fn one() -> u64 {
+    1
+}
+
+/// One run of a study.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Run {
+    /// Position in the expanded plan (the shard key).
+    pub index: usize,
+    /// Stable id: scene stem, axis values and seed, e.g. `mid07__render.jpeg_quality=60__seed3`.
+    pub id: String,
+    /// The base scene file.
+    pub scene: PathBuf,
+    /// Patches (key path -> value) applied to the scene before parsing.
+    pub patches: BTreeMap<String, toml::Value>,
+    /// The run's seed (replaces the scene's `seed`).
+    pub seed: u64,
+}
+
+/// An expanded study: every run, in a fixed order.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Plan {
+    /// The study as read.
+    pub spec: StudySpec,
+    /// The folder the study file lives in (scene paths are relative to it).
+    pub base_dir: PathBuf,
+    /// Every run.
+    pub runs: Vec<Run>,
+}
+
+fn value_label(v: &toml::Value) -> String {
+    let s = match v {
+        toml::Value::String(s) => s.clone(),
+        other => other.to_string(),
+    };
+    s.chars()
+        .map(|c| {
+            if c.is_ascii_alphanumeric() || "._-".contains(c) {
+                c
+            } else {
+                '_'
+            }
+        })
+        .collect()
+}
+
+impl Plan {
+    /// Reads and expands a study file.
+    pub fn read(path: &Path) -> Result<Plan, StudyError> {
+        let name = path.display().to_string();
+        let text = std::fs::read_to_string(path).map_err(|source| StudyError::Io {
+            path: name.clone(),
+            source,
+        })?;
+        let spec: StudySpec = toml::from_str(&text).map_err(|e| StudyError::Parse {
+            path: name.clone(),
+            line: e
+                .span()
+                .map(|s| text[..s.start].matches('\n').count() + 1)
+                .unwrap_or(1),
+            message: e.message().to_string(),
+        })?;
+        Ok(Plan::expand(
+            spec,
+            path.parent().unwrap_or(Path::new(".")).to_path_buf(),
+        ))
+    }
+
+    /// Expands a study: scenes × axis values (Cartesian product, last axis fastest) × seeds.
+    pub fn expand(spec: StudySpec, base_dir: PathBuf) -> Plan {
+        let mut runs = Vec::new();
+        let combos: usize = spec.axes.iter().map(|a| a.values.len()).product();
+        for scene in &spec.scenes {
+            let stem = scene
+                .file_stem()
+                .map(|s| s.to_string_lossy().to_string())
+                .unwrap_or_default();
+            for c in 0..combos {
+                let mut rest = c;
+                let mut picks = vec![0; spec.axes.len()];
+                for (i, a) in spec.axes.iter().enumerate().rev() {
+                    picks[i] = rest % a.values.len();
+                    rest /= a.values.len();
+                }
+                let mut patches = BTreeMap::new();
+                let mut id = stem.clone();
+                for (a, &p) in spec.axes.iter().zip(&picks) {
+                    patches.insert(a.key.clone(), a.values[p].clone());
+                    id.push_str(&format!(
+                        "__{}={}",
+                        a.name.as_deref().unwrap_or(&a.key),
+                        value_label(&a.values[p])
+                    ));
+                }
+                for s in 0..spec.seeds {
+                    let seed = spec.first_seed + s;
+                    runs.push(Run {
+                        index: runs.len(),
+                        id: format!("{id}__seed{seed}"),
+                        scene: scene.clone(),
+                        patches: patches.clone(),
+                        seed,
+                    });
+                }
+            }
+        }
+        Plan {
+            spec,
+            base_dir,
+            runs,
+        }
+    }
+
+    /// The runs of shard `i` of `n` (every run whose index is `i mod n`).
+    pub fn shard(&self, shard: Shard) -> impl Iterator<Item = &Run> {
+        self.runs
+            .iter()
+            .filter(move |r| r.index % shard.count == shard.index)
+    }
+}
+
+/// A slice of a study: shard `index` of `count`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Shard {
+    /// This shard, `0..count`.
+    pub index: usize,
+    /// Number of shards.
+    pub count: usize,
+}
+
+impl Shard {
+    /// The whole study.
+    pub const ALL: Shard = Shard { index: 0, count: 1 };
+
+    /// Parses `I/N`.
+    pub fn parse(spec: &str) -> Result<Shard, StudyError> {
+        let err = || StudyError::Shard {
+            spec: spec.to_string(),
+        };
+        let (i, n) = spec.split_once('/').ok_or_else(err)?;
+        let index: usize = i.trim().parse().map_err(|_| err())?;
+        let count: usize = n.trim().parse().map_err(|_| err())?;
+        if count == 0 || index >= count {
+            return Err(err());
+        }
+        Ok(Shard { index, count })
+    }
+}
+
+/// Applies patches to a parsed scene document. Array elements are addressed by index; a missing
+/// final key in a table is added (so optional fields can be swept), a missing intermediate key is
+/// an error naming the key path.
+pub fn apply_patches(
+    doc: &mut toml::Table,
+    patches: &BTreeMap<String, toml::Value>,
+    scene: &str,
+) -> Result<(), StudyError> {
+    for (key, value) in patches {
+        let err = |message: String| StudyError::Patch {
+            scene: scene.to_string(),
+            key: key.clone(),
+            message,
+        };
+        let parts: Vec<&str> = key.split('.').collect();
+        let (last, path) = parts.split_last().ok_or_else(|| err("empty key".into()))?;
+        if path.is_empty() {
+            doc.insert(last.to_string(), value.clone());
+            continue;
+        }
+        let mut node: &mut toml::Value = doc
+            .get_mut(parts[0])
+            .ok_or_else(|| err(format!("the scene has no key {:?}", parts[0])))?;
+        for (depth, part) in path.iter().enumerate().skip(1) {
+            node = match node {
+                toml::Value::Table(t) => t
+                    .get_mut(*part)
+                    .ok_or_else(|| err(format!("no key {part:?} at depth {depth}")))?,
+                toml::Value::Array(a) => {
+                    let i: usize = part
+                        .parse()
+                        .map_err(|_| err(format!("{part:?} is not an array index")))?;
+                    let len = a.len();
+                    a.get_mut(i)
+                        .ok_or_else(|| err(format!("index {i} out of range (length {len})")))?
+                }
+                _ => {
+                    return Err(err(format!(
+                        "{part:?} is inside a value that is not a table"
+                    )));
+                }
+            };
+        }
+        match node {
+            toml::Value::Table(t) => {
+                t.insert(last.to_string(), value.clone());
+            }
+            toml::Value::Array(a) => {
+                let i: usize = last
+                    .parse()
+                    .map_err(|_| err(format!("{last:?} is not an array index")))?;
+                let len = a.len();
+                *a.get_mut(i)
+                    .ok_or_else(|| err(format!("index {i} out of range (length {len})")))? =
+                    value.clone();
+            }
+            _ => return Err(err("the parent of the last key is not a table".into())),
+        }
+    }
+    Ok(())
+}
+
+/// The marker a finished run leaves in its folder; its presence makes a resumed study skip it.
+pub const DONE_MARKER: &str = "run-complete.json";
+
+/// True when the run's folder holds a completion marker.
+pub fn is_done(run_dir: &Path) -> bool {
+    run_dir.join(DONE_MARKER).is_file()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn spec() -> StudySpec {
+        toml::from_str(
+            r#"
+name = "sizes"
+scenes = ["a/mid07.toml", "a/mid08.toml"]
+seeds = 3
+first_seed = 10
+[[axis]]
+key = "render.jpeg_quality"
+values = [95, 60]
+[[axis]]
+key = "targets.3.type"
+name = "type"
+values = ["3", "3_M", "3_S"]
+"#,
+        )
+        .unwrap()
+    }
+
+    #[test]
+    fn expansion_is_the_product_in_a_fixed_order() {
+        let plan = Plan::expand(spec(), PathBuf::from("."));
+        assert_eq!(plan.runs.len(), 2 * 2 * 3 * 3);
+        let r = &plan.runs[0];
+        assert_eq!(r.id, "mid07__render.jpeg_quality=95__type=3__seed10");
+        // Last axis fastest, seeds innermost.
+        assert_eq!(
+            plan.runs[3].id,
+            "mid07__render.jpeg_quality=95__type=3_M__seed10"
+        );
+        assert_eq!(
+            plan.runs[35].id,
+            "mid08__render.jpeg_quality=60__type=3_S__seed12"
+        );
+        let ids: std::collections::BTreeSet<_> = plan.runs.iter().map(|r| &r.id).collect();
+        assert_eq!(ids.len(), plan.runs.len(), "ids are unique");
+    }
+
+    #[test]
+    fn shards_partition_the_runs() {
+        let plan = Plan::expand(spec(), PathBuf::from("."));
+        let mut seen = vec![0; plan.runs.len()];
+        for i in 0..5 {
+            for r in plan.shard(Shard { index: i, count: 5 }) {
+                seen[r.index] += 1;
+            }
+        }
+        assert!(seen.iter().all(|&n| n == 1));
+        assert_eq!(Shard::parse("2/8").unwrap(), Shard { index: 2, count: 8 });
+        assert!(Shard::parse("8/8").is_err());
+        assert!(Shard::parse("1").is_err());
+        assert!(Shard::parse("a/2").is_err());
+    }
+
+    #[test]
+    fn patches_reach_tables_and_arrays_and_name_bad_keys() {
+        let mut doc: toml::Table = toml::from_str(
+            r#"
+seed = 0
+[render]
+jpeg_quality = 90
+[[targets]]
+id = "T0"
+type = "1"
+[[targets]]
+id = "T1"
+type = "2"
+"#,
+        )
+        .unwrap();
+        let mut p = BTreeMap::new();
+        p.insert("render.jpeg_quality".to_string(), toml::Value::Integer(60));
+        p.insert(
+            "targets.1.type".to_string(),
+            toml::Value::String("3_S".into()),
+        );
+        p.insert("render.bayer".to_string(), toml::Value::Boolean(true));
+        p.insert("seed".to_string(), toml::Value::Integer(4));
+        apply_patches(&mut doc, &p, "s.toml").unwrap();
+        assert_eq!(doc["render"]["jpeg_quality"].as_integer(), Some(60));
+        assert_eq!(doc["render"]["bayer"].as_bool(), Some(true));
+        assert_eq!(doc["targets"][1]["type"].as_str(), Some("3_S"));
+        assert_eq!(doc["targets"][0]["type"].as_str(), Some("1"));
+        assert_eq!(doc["seed"].as_integer(), Some(4));
+        for bad in [
+            "camera.fx",
+            "targets.7.type",
+            "render.jpeg_quality.x",
+            "targets.x.type",
+        ] {
+            let mut p = BTreeMap::new();
+            p.insert(bad.to_string(), toml::Value::Integer(1));
+            let e = apply_patches(&mut doc, &p, "s.toml")
+                .unwrap_err()
+                .to_string();
+            assert!(e.starts_with("s.toml: patch") && e.contains(bad), "{e}");
+        }
+    }
+
+    #[test]
+    fn study_file_errors_name_the_line() {
+        let dir = tempfile::tempdir().unwrap();
+        let f = dir.path().join("s.toml");
+        std::fs::write(&f, "name = \"x\"\nscenes = [\"a.toml\"]\nseedz = 3\n").unwrap();
+        let e = Plan::read(&f).unwrap_err().to_string();
+        assert!(e.contains("s.toml:3:"), "{e}");
+        let run_dir = dir.path().join("run");
+        std::fs::create_dir_all(&run_dir).unwrap();
+        assert!(!is_done(&run_dir));
+        std::fs::write(run_dir.join(DONE_MARKER), "{}").unwrap();
+        assert!(is_done(&run_dir));
+    }
+}
