@@ -3,6 +3,7 @@
 
 pub mod geometry;
 pub mod imgproc;
+pub mod motion;
 pub mod random;
 pub mod signal;
 pub mod track;
