@@ -3,6 +3,6 @@
 //!
 //! Accelerations are m/s² inside; g appears only at file boundaries ([`records::G`]).
 
-//pub mod input;
+pub mod input;
 pub mod records;
 //pub mod synthetic;

@@ -52,3 +52,36 @@ pub fn integrate_rk4(f: &[f64], dt_s: f64, y0: f64) -> Result<Vec<f64>, SignalEr
     }
     Ok(y)
 }
+
+/// The `order`-th derivative of `x` (step `dt_s`) by FFT: the series is zero-padded to a power of
+/// two of at least twice its length and multiplied by `(i 2π f)^order` in frequency (the Nyquist bin
+/// dropped). Exact for the band-limited interpolant of a series that starts and ends at zero (as a
+/// tapered or padded series does); otherwise the end discontinuities ring.
+pub fn differentiate_spectral(x: &[f64], dt_s: f64, order: u32) -> Vec<f64> {
+    use rustfft::{FftPlanner, num_complex::Complex};
+    let n = x.len();
+    if n == 0 || order == 0 {
+        return x.to_vec();
+    }
+    let m = (2 * n).next_power_of_two();
+    let mut buf: Vec<Complex<f64>> = x.iter().map(|&v| Complex::new(v, 0.0)).collect();
+    buf.resize(m, Complex::new(0.0, 0.0));
+    let mut planner = FftPlanner::new();
+    planner.plan_fft_forward(m).process(&mut buf);
+    let df = 1.0 / (m as f64 * dt_s);
+    for (k, c) in buf.iter_mut().enumerate() {
+        let kk = if k <= m / 2 {
+            k as f64
+        } else {
+            k as f64 - m as f64
+        };
+        if k == m / 2 {
+            *c = Complex::new(0.0, 0.0);
+            continue;
+        }
+        let w = Complex::new(0.0, 2.0 * std::f64::consts::PI * kk * df);
+        *c *= w.powu(order);
+    }
+    planner.plan_fft_inverse(m).process(&mut buf);
+    buf[..n].iter().map(|c| c.re / m as f64).collect()
+}

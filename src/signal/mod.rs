@@ -10,7 +10,7 @@ mod pipeline;
 mod resample;
 
 pub use butterworth::{Band, Sos, butter};
-pub use integrate::{integrate_rk4, midpoints_cubic};
+pub use integrate::{differentiate_spectral, integrate_rk4, midpoints_cubic};
 pub use pipeline::{FilterPhase, GroundTruthOptions, acceleration_to_displacement};
 pub use resample::{
     OffsetEstimate, estimate_offset, resample_cubic, resample_sinc, sample_cubic, sample_sinc,
