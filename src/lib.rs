@@ -3,9 +3,11 @@
 
 pub mod geometry;
 pub mod imgproc;
+pub mod motion;
 pub mod pipeline;
 pub mod random;
 pub mod report;
+pub mod signal;
 pub mod study;
 pub mod survey;
 pub mod track;
