@@ -3,5 +3,6 @@
 
 pub mod geometry;
 pub mod imgproc;
+pub mod motion;
 pub mod random;
 pub mod track;

@@ -1,0 +1,1262 @@
+//! The building: a linear lumped-mass model of the 6-storey mass-timber specimen, integrated by
+//! Newmark's average-acceleration method, and the absolute motion of any roof point.
+//!
+//! # Model
+//!
+//! Each floor is a rigid diaphragm with three degrees of freedom at its centre of mass: `x`, `y`
+//! (metres, relative to the platen) and the rotation `θ` about Z (radians). DoF `3 f + c` is
+//! component `c` (0 = x, 1 = y, 2 = θ) of floor `f` (0 = first suspended floor, `storeys - 1` =
+//! roof). Masses are lumped: `m` in x and y, the polar inertia `J = m (a² + b²) / 12` of a uniform
+//! `a × b` plate about its centre in θ ([`polar_inertia`]).
+//!
+//! Storey `s` (between floor `s - 1`, or the platen, and floor `s`) resists the relative
+//! displacement `δ = u_s - u_{s-1}` with lateral stiffnesses `k_x`, `k_y` acting at its centre of
+//! stiffness, offset by `(e_x, e_y)` from the centre of mass, and a torsional stiffness `k_θ`
+//! about that centre. With `T = [[1, 0, -e_y], [0, 1, e_x], [0, 0, 1]]` (the motion of the centre
+//! of stiffness) its stiffness is `Tᵀ diag(k_x, k_y, k_θ) T`; the eccentricity couples torsion
+//! to both translations so that a uniform base motion excites torsion.
+//!
+//! The storey stiffnesses are `s_d · p_s` with a relative profile `p` per direction `d` and one
+//! scale factor per direction. `K` is linear in `(s_x, s_y, s_θ)`, so the first three eigenvalues
+//! are solved for exactly: Newton's method on `λ_i(s) = (2π / T_i)²` with the exact Jacobian
+//! `∂λ_i / ∂s_d = φ_iᵀ K_d φ_i` (mass-normalised modes), started from the uncoupled solution.
+//!
+//! # Integration
+//!
+//! `M ü + C u̇ + K u = -M ι a_g` for the displacement `u` relative to the platen, with `ι` the
+//! influence matrix (x and y columns). Newmark average acceleration (γ = 1/2, β = 1/4:
+//! unconditionally stable, no numerical damping, period elongation `(ω h)² / 12`), on a step `h` =
+//! the input step divided by [`NewmarkOptions::substeps`], the ground acceleration linear in
+//! between. The recommended step for 256 Hz sensors is [`RECOMMENDED_STEP`] = 1/1024 s (four steps
+//! per sensor sample); halving it changes the roof response by less than 1e-4 of its peak (see
+//! the tests).
+//!
+//! # Roof kinematics
+//!
+//! The roof is a rigid body: a point at rest position `p₀` moves to
+//! `p(t) = c + d(t) + R(t) (p₀ - c)`, with `c` the roof's centre of mass at rest,
+//! `d = table + (u_x, u_y, uplift)` and `R = R_z(θ) R_y(φ_y) R_x(φ_x)`. The small tilts come from
+//! rocking of the walls on their base (the specimen's lateral system is post-tensioned rocking
+//! walls): a fraction [`BuildingParams::rocking_fraction`] of the roof drift is a rigid rotation
+//! about the base, `φ_y = f u_x / H`, `φ_x = -f u_y / H`, and the rocking walls lift the roof by
+//! `L (√(φ_x² + φ_y² + φ₀²) - φ₀)` ([`BuildingParams::uplift_lever`] `L`, a smoothed `L |φ|`).
+//! Vertically the building is otherwise rigid: the roof follows the table's Z motion.
+
+use nalgebra::{DMatrix, Rotation3, SymmetricEigen};
+
+use crate::geometry::{Matrix3, Point3, Pose, Vector3};
+
+/// The integration step recommended for 256 Hz sensors: 1/1024 s, four steps per sample.
+pub const RECOMMENDED_STEP: f64 = 1.0 / 1024.0;
+
+/// Standard gravity, m/s² (the unit `g` of ground-motion files).
+pub const STANDARD_GRAVITY: f64 = 9.80665;
+
+/// Errors of the building model: bad parameters (the caller's), or a model that cannot be tuned.
+#[derive(Debug, thiserror::Error, PartialEq)]
+pub enum BuildingError {
+    /// A parameter that must be finite and positive is not.
+    #[error("{what} must be finite and positive, got {value}")]
+    NotPositive {
+        /// Which parameter.
+        what: &'static str,
+        /// Its value.
+        value: f64,
+    },
+    /// A parameter that must be finite is not.
+    #[error("{what} must be finite, got {value}")]
+    NotFinite {
+        /// Which parameter.
+        what: &'static str,
+        /// Its value.
+        value: f64,
+    },
+    /// A list has the wrong length.
+    #[error("{what}: expected {expected} values, got {found}")]
+    WrongLength {
+        /// Which list.
+        what: &'static str,
+        /// The length required.
+        expected: usize,
+        /// The length given.
+        found: usize,
+    },
+    /// Damping anchored at modes the model does not have (modes are numbered from 1).
+    #[error("damping anchored at modes {first} and {second}, but the model has modes 1 to {modes}")]
+    BadDampingModes {
+        /// First anchor mode.
+        first: usize,
+        /// Second anchor mode.
+        second: usize,
+        /// Number of modes of the model.
+        modes: usize,
+    },
+    /// The stiffness matrix is not positive definite.
+    #[error("stiffness matrix is not positive definite: eigenvalue {eigenvalue} in mode {mode}")]
+    NotPositiveDefinite {
+        /// Mode (from 1) of the offending eigenvalue.
+        mode: usize,
+        /// The eigenvalue, 1/s².
+        eigenvalue: f64,
+    },
+    /// The target periods are not in the order X-flexural > Y-flexural > torsional or cannot be met.
+    #[error(
+        "cannot tune storey stiffnesses to periods {targets:?} s: relative residual {residual:e} after {iterations} Newton steps"
+    )]
+    TuningFailed {
+        /// The target periods.
+        targets: [f64; 3],
+        /// The largest relative eigenvalue residual reached.
+        residual: f64,
+        /// Newton steps taken.
+        iterations: usize,
+    },
+    /// An input sample is not finite.
+    #[error("input {what} sample {index} is not finite ({value})")]
+    NonFiniteInput {
+        /// Which series.
+        what: &'static str,
+        /// Sample index.
+        index: usize,
+        /// The value.
+        value: f64,
+    },
+    /// The input series are too short or of unequal length.
+    #[error("input {what} has {found} samples, expected {expected}")]
+    InputLength {
+        /// Which series.
+        what: &'static str,
+        /// Samples required.
+        expected: usize,
+        /// Samples given.
+        found: usize,
+    },
+}
+
+/// How the damping matrix is built.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Damping {
+    /// `C = a₀ M + a₁ K` with ratio `ratio` in modes `modes.0` and `modes.1` (numbered from 1).
+    Rayleigh {
+        /// Damping ratio at both anchor modes (0.03 = 3 %).
+        ratio: f64,
+        /// The anchor modes, numbered from 1.
+        modes: (usize, usize),
+    },
+    /// `C = M Φ diag(2 ζ ω) Φᵀ M`: the same ratio in every mode.
+    Modal {
+        /// Damping ratio in every mode.
+        ratio: f64,
+    },
+}
+
+impl Default for Damping {
+    /// 3 % Rayleigh damping anchored at modes 1 and 3 (the X-flexural and torsional modes of the
+    /// building; the same anchors as the OpenSees reference).
+    fn default() -> Damping {
+        Damping::Rayleigh {
+            ratio: 0.03,
+            modes: (1, 3),
+        }
+    }
+}
+
+/// Undamped modes of a model: `K φ = ω² M φ`, ascending frequency.
+#[derive(Debug, Clone)]
+pub struct Modes {
+    /// Circular frequencies ω, rad/s, ascending.
+    pub omegas: Vec<f64>,
+    /// Periods `2π / ω`, s, descending.
+    pub periods: Vec<f64>,
+    /// Mode shapes as columns, mass-normalised (`Φᵀ M Φ = I`), sign fixed so that the largest
+    /// component is positive.
+    pub shapes: DMatrix<f64>,
+}
+
+/// A linear structural model with lumped (diagonal) mass.
+#[derive(Debug, Clone)]
+pub struct LinearModel {
+    /// Lumped mass (kg) or rotational inertia (kg m²) per DoF.
+    pub mass: Vec<f64>,
+    /// Stiffness matrix (N/m, N m/rad), symmetric.
+    pub stiffness: DMatrix<f64>,
+    /// Damping matrix, symmetric.
+    pub damping: DMatrix<f64>,
+    /// Influence matrix, `ndof x 2`: the DoF displacement per unit ground displacement in X
+    /// (column 0) and Y (column 1).
+    pub influence: DMatrix<f64>,
+}
+
+/// How the first step starts.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum InitialAcceleration {
+    /// From rest with the relative acceleration in equilibrium with the first ground sample
+    /// (`M a₀ = -M ι a_g(0)`).
+    #[default]
+    Equilibrium,
+    /// From rest with zero relative acceleration (OpenSees' convention).
+    Zero,
+}
+
+/// Options of the Newmark integration.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct NewmarkOptions {
+    /// Integration steps per input sample (the input is linear between samples); 1 = the input step.
+    pub substeps: usize,
+    /// Newmark γ (1/2 for average acceleration).
+    pub gamma: f64,
+    /// Newmark β (1/4 for average acceleration).
+    pub beta: f64,
+    /// The initial relative acceleration.
+    pub initial_acceleration: InitialAcceleration,
+}
+
+impl Default for NewmarkOptions {
+    fn default() -> NewmarkOptions {
+        NewmarkOptions {
+            substeps: 1,
+            gamma: 0.5,
+            beta: 0.25,
+            initial_acceleration: InitialAcceleration::Equilibrium,
+        }
+    }
+}
+
+/// Relative response of every DoF at every integration step.
+#[derive(Debug, Clone)]
+pub struct ResponseHistory {
+    /// Integration step, s; sample `i` is at time `i · dt`.
+    pub dt: f64,
+    /// Number of DoFs.
+    pub ndof: usize,
+    /// Relative displacements, step-major (`[i * ndof + dof]`).
+    pub displacement: Vec<f64>,
+    /// Relative velocities, same layout.
+    pub velocity: Vec<f64>,
+    /// Relative accelerations, same layout.
+    pub acceleration: Vec<f64>,
+}
+
+/// Displacement, velocity and acceleration of one DoF at one instant.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct DofState {
+    /// Displacement.
+    pub displacement: f64,
+    /// Velocity.
+    pub velocity: f64,
+    /// Acceleration.
+    pub acceleration: f64,
+}
+
+/// Locates `t` on a uniform grid of `n` samples at `dt`: the interval index and the fraction in it,
+/// clamped to the grid.
+fn locate(t: f64, dt: f64, n: usize) -> (usize, f64) {
+    if n < 2 || t <= 0.0 || t.is_nan() {
+        return (0, 0.0);
+    }
+    let x = t / dt;
+    let last = (n - 1) as f64;
+    if x >= last {
+        return (n - 2, 1.0);
+    }
+    let i = x.floor() as usize;
+    let i = i.min(n - 2);
+    (i, x - i as f64)
+}
+
+/// Cubic Hermite interpolation on `[0, h]` at fraction `s`: value, derivative; second derivative
+/// taken as the linear interpolation of the given ones.
+fn hermite(u0: f64, v0: f64, a0: f64, u1: f64, v1: f64, a1: f64, h: f64, s: f64) -> DofState {
+    let s2 = s * s;
+    let s3 = s2 * s;
+    let h00 = 2.0 * s3 - 3.0 * s2 + 1.0;
+    let h10 = s3 - 2.0 * s2 + s;
+    let h01 = -2.0 * s3 + 3.0 * s2;
+    let h11 = s3 - s2;
+    let d00 = (6.0 * s2 - 6.0 * s) / h;
+    let d10 = 3.0 * s2 - 4.0 * s + 1.0;
+    let d01 = (-6.0 * s2 + 6.0 * s) / h;
+    let d11 = 3.0 * s2 - 2.0 * s;
+    DofState {
+        displacement: h00 * u0 + h10 * h * v0 + h01 * u1 + h11 * h * v1,
+        velocity: d00 * u0 + d10 * v0 + d01 * u1 + d11 * v1,
+        acceleration: a0 + s * (a1 - a0),
+    }
+}
+
+impl ResponseHistory {
+    /// Number of samples.
+    pub fn len(&self) -> usize {
+        self.displacement.len() / self.ndof.max(1)
+    }
+
+    /// Whether there are no samples.
+    pub fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+
+    /// Time of sample `i`, s.
+    pub fn time(&self, i: usize) -> f64 {
+        i as f64 * self.dt
+    }
+
+    /// Duration covered, s.
+    pub fn duration(&self) -> f64 {
+        self.len().saturating_sub(1) as f64 * self.dt
+    }
+
+    /// Relative displacements of all DoFs at sample `i`.
+    pub fn displacement_at(&self, i: usize) -> &[f64] {
+        &self.displacement[i * self.ndof..(i + 1) * self.ndof]
+    }
+
+    /// The series of one DoF's relative displacement.
+    pub fn displacement_series(&self, dof: usize) -> Vec<f64> {
+        self.displacement
+            .iter()
+            .skip(dof)
+            .step_by(self.ndof)
+            .copied()
+            .collect()
+    }
+
+    /// One DoF's state at any time `t` (s, clamped to the history): cubic Hermite displacement and
+    /// velocity from the step's displacements and velocities, acceleration linear between steps.
+    /// With Newmark average acceleration the Hermite cubic's second derivative is exactly the
+    /// step's average acceleration, so the three are consistent.
+    pub fn interpolate(&self, t: f64, dof: usize) -> DofState {
+        let n = self.len();
+        if n == 1 {
+            return DofState {
+                displacement: self.displacement[dof],
+                velocity: self.velocity[dof],
+                acceleration: self.acceleration[dof],
+            };
+        }
+        let (i, s) = locate(t, self.dt, n);
+        let j0 = i * self.ndof + dof;
+        let j1 = j0 + self.ndof;
+        hermite(
+            self.displacement[j0],
+            self.velocity[j0],
+            self.acceleration[j0],
+            self.displacement[j1],
+            self.velocity[j1],
+            self.acceleration[j1],
+            self.dt,
+            s,
+        )
+    }
+}
+
+fn check_positive(what: &'static str, value: f64) -> Result<(), BuildingError> {
+    if value.is_finite() && value > 0.0 {
+        Ok(())
+    } else {
+        Err(BuildingError::NotPositive { what, value })
+    }
+}
+
+fn check_finite(what: &'static str, value: f64) -> Result<(), BuildingError> {
+    if value.is_finite() {
+        Ok(())
+    } else {
+        Err(BuildingError::NotFinite { what, value })
+    }
+}
+
+/// Undamped modes of `(K, diag(m))`.
+fn solve_modes(mass: &[f64], stiffness: &DMatrix<f64>) -> Result<Modes, BuildingError> {
+    let n = mass.len();
+    let inv_sqrt: Vec<f64> = mass.iter().map(|m| 1.0 / m.sqrt()).collect();
+    let a = DMatrix::from_fn(n, n, |i, j| {
+        let v = stiffness[(i, j)] * inv_sqrt[i] * inv_sqrt[j];
+        if i == j { v } else { 0.5 * (v + stiffness[(j, i)] * inv_sqrt[i] * inv_sqrt[j]) }
+    });
+    let eig = SymmetricEigen::new(a);
+    let mut order: Vec<usize> = (0..n).collect();
+    order.sort_by(|&p, &q| eig.eigenvalues[p].total_cmp(&eig.eigenvalues[q]));
+    let mut omegas = Vec::with_capacity(n);
+    let mut shapes = DMatrix::zeros(n, n);
+    for (col, &k) in order.iter().enumerate() {
+        let lambda = eig.eigenvalues[k];
+        if !(lambda > 0.0) {
+            return Err(BuildingError::NotPositiveDefinite {
+                mode: col + 1,
+                eigenvalue: lambda,
+            });
+        }
+        omegas.push(lambda.sqrt());
+        // φ = M^{-1/2} ψ; ψ has unit norm, so φᵀ M φ = 1.
+        let mut big = 0.0f64;
+        for i in 0..n {
+            let v = eig.eigenvectors[(i, k)] * inv_sqrt[i];
+            shapes[(i, col)] = v;
+            if v.abs() > big.abs() {
+                big = v;
+            }
+        }
+        if big < 0.0 {
+            shapes.column_mut(col).neg_mut();
+        }
+    }
+    let periods = omegas.iter().map(|w| std::f64::consts::TAU / w).collect();
+    Ok(Modes {
+        omegas,
+        periods,
+        shapes,
+    })
+}
+
+impl LinearModel {
+    /// A model from lumped masses, a stiffness matrix, an influence matrix (`ndof x 2`) and a
+    /// damping specification (the damping matrix is built from the undamped modes).
+    pub fn new(
+        mass: Vec<f64>,
+        stiffness: DMatrix<f64>,
+        influence: DMatrix<f64>,
+        damping: &Damping,
+    ) -> Result<LinearModel, BuildingError> {
+        let n = mass.len();
+        for &m in &mass {
+            check_positive("lumped mass", m)?;
+        }
+        for (what, rows, cols, expected) in [
+            ("stiffness rows", stiffness.nrows(), stiffness.ncols(), n),
+            ("influence rows", influence.nrows(), 2, n),
+        ] {
+            if rows != expected || (what == "stiffness rows" && cols != n) {
+                return Err(BuildingError::WrongLength {
+                    what,
+                    expected,
+                    found: rows,
+                });
+            }
+        }
+        if influence.ncols() != 2 {
+            return Err(BuildingError::WrongLength {
+                what: "influence columns",
+                expected: 2,
+                found: influence.ncols(),
+            });
+        }
+        for v in stiffness.iter().chain(influence.iter()) {
+            check_finite("matrix entry", *v)?;
+        }
+        let modes = solve_modes(&mass, &stiffness)?;
+        let damping_matrix = match *damping {
+            Damping::Rayleigh {
+                ratio,
+                modes: (p, q),
+            } => {
+                check_finite("damping ratio", ratio)?;
+                if p == 0 || q == 0 || p > n || q > n || p == q {
+                    return Err(BuildingError::BadDampingModes {
+                        first: p,
+                        second: q,
+                        modes: n,
+                    });
+                }
+                let (wi, wj) = (modes.omegas[p - 1], modes.omegas[q - 1]);
+                let a0 = ratio * 2.0 * wi * wj / (wi + wj);
+                let a1 = ratio * 2.0 / (wi + wj);
+                DMatrix::from_fn(n, n, |i, j| {
+                    a1 * stiffness[(i, j)] + if i == j { a0 * mass[i] } else { 0.0 }
+                })
+            }
+            Damping::Modal { ratio } => {
+                check_finite("damping ratio", ratio)?;
+                // C = M Φ diag(2ζω) Φᵀ M
+                let mphi = DMatrix::from_fn(n, n, |i, k| mass[i] * modes.shapes[(i, k)]);
+                let scaled = DMatrix::from_fn(n, n, |i, k| {
+                    mphi[(i, k)] * 2.0 * ratio * modes.omegas[k]
+                });
+                &scaled * mphi.transpose()
+            }
+        };
+        Ok(LinearModel {
+            mass,
+            stiffness,
+            damping: damping_matrix,
+            influence,
+        })
+    }
+
+    /// A shear chain: one translational DoF (X) per floor, floor `i` of mass `masses[i]` joined to
+    /// the floor below (the ground for `i = 0`) by a spring `stiffnesses[i]`.
+    pub fn shear_chain(
+        masses: &[f64],
+        stiffnesses: &[f64],
+        damping: &Damping,
+    ) -> Result<LinearModel, BuildingError> {
+        let n = masses.len();
+        if stiffnesses.len() != n {
+            return Err(BuildingError::WrongLength {
+                what: "storey stiffnesses",
+                expected: n,
+                found: stiffnesses.len(),
+            });
+        }
+        for &k in stiffnesses {
+            check_positive("storey stiffness", k)?;
+        }
+        let mut k = DMatrix::zeros(n, n);
+        for (s, &ks) in stiffnesses.iter().enumerate() {
+            k[(s, s)] += ks;
+            if s > 0 {
+                k[(s - 1, s - 1)] += ks;
+                k[(s - 1, s)] -= ks;
+                k[(s, s - 1)] -= ks;
+            }
+        }
+        let mut influence = DMatrix::zeros(n, 2);
+        influence.column_mut(0).fill(1.0);
+        LinearModel::new(masses.to_vec(), k, influence, damping)
+    }
+
+    /// Number of DoFs.
+    pub fn ndof(&self) -> usize {
+        self.mass.len()
+    }
+
+    /// Undamped modes.
+    pub fn modes(&self) -> Result<Modes, BuildingError> {
+        solve_modes(&self.mass, &self.stiffness)
+    }
+
+    /// Integrates the response to uniform ground acceleration `ground_x`, `ground_y` (m/s², sampled
+    /// at `dt` from t = 0; `ground_y` may be empty for none), from rest.
+    pub fn integrate(
+        &self,
+        dt: f64,
+        ground_x: &[f64],
+        ground_y: &[f64],
+        options: &NewmarkOptions,
+    ) -> Result<ResponseHistory, BuildingError> {
+        check_positive("time step", dt)?;
+        check_positive("Newmark beta", options.beta)?;
+        check_positive("Newmark gamma", options.gamma)?;
+        if options.substeps == 0 {
+            return Err(BuildingError::NotPositive {
+                what: "substeps",
+                value: 0.0,
+            });
+        }
+        let samples = ground_x.len();
+        if samples == 0 {
+            return Err(BuildingError::InputLength {
+                what: "ground acceleration X",
+                expected: 1,
+                found: 0,
+            });
+        }
+        if !ground_y.is_empty() && ground_y.len() != samples {
+            return Err(BuildingError::InputLength {
+                what: "ground acceleration Y",
+                expected: samples,
+                found: ground_y.len(),
+            });
+        }
+        for (what, series) in [("ground acceleration X", ground_x), ("ground acceleration Y", ground_y)] {
+            if let Some((index, &value)) = series.iter().enumerate().find(|(_, v)| !v.is_finite()) {
+                return Err(BuildingError::NonFiniteInput { what, index, value });
+            }
+        }
+        let n = self.ndof();
+        let sub = options.substeps;
+        let h = dt / sub as f64;
+        let steps = (samples - 1) * sub + 1;
+        let ground = |k: usize| -> (f64, f64) {
+            let i = k / sub;
+            let r = (k % sub) as f64 / sub as f64;
+            let gy = |i: usize| if ground_y.is_empty() { 0.0 } else { ground_y[i] };
+            if r == 0.0 {
+                (ground_x[i], gy(i))
+            } else {
+                (
+                    ground_x[i] + r * (ground_x[i + 1] - ground_x[i]),
+                    gy(i) + r * (gy(i + 1) - gy(i)),
+                )
+            }
+        };
+        let (g, b) = (options.gamma, options.beta);
+        let c1 = 1.0 / (b * h * h);
+        let c2 = 1.0 / (b * h);
+        let c3 = 1.0 / (2.0 * b) - 1.0;
+        let c4 = g / (b * h);
+        let c5 = g / b - 1.0;
+        let c6 = h * (g / (2.0 * b) - 1.0);
+        let keff = DMatrix::from_fn(n, n, |i, j| {
+            self.stiffness[(i, j)]
+                + c4 * self.damping[(i, j)]
+                + if i == j { c1 * self.mass[i] } else { 0.0 }
+        });
+        let kinv = match keff.clone().cholesky() {
+            Some(ch) => ch.inverse(),
+            None => {
+                return Err(BuildingError::NotPositiveDefinite {
+                    mode: 0,
+                    eigenvalue: f64::NAN,
+                });
+            }
+        };
+        let kinv = kinv.as_slice();
+        let cmat = self.damping.as_slice();
+        let iota_x: Vec<f64> = (0..n).map(|i| self.influence[(i, 0)]).collect();
+        let iota_y: Vec<f64> = (0..n).map(|i| self.influence[(i, 1)]).collect();
+
+        let mut disp = vec![0.0; steps * n];
+        let mut vel = vec![0.0; steps * n];
+        let mut acc = vec![0.0; steps * n];
+        let mut u = vec![0.0; n];
+        let mut v = vec![0.0; n];
+        let mut a = vec![0.0; n];
+        if options.initial_acceleration == InitialAcceleration::Equilibrium {
+            let (gx, gy) = ground(0);
+            for i in 0..n {
+                a[i] = -(iota_x[i] * gx + iota_y[i] * gy);
+            }
+        }
+        acc[..n].copy_from_slice(&a);
+        let mut tm = vec![0.0; n];
+        let mut tc = vec![0.0; n];
+        let mut rhs = vec![0.0; n];
+        let mut un = vec![0.0; n];
+        for k in 1..steps {
+            let (gx, gy) = ground(k);
+            for i in 0..n {
+                tm[i] = c1 * u[i] + c2 * v[i] + c3 * a[i];
+                tc[i] = c4 * u[i] + c5 * v[i] + c6 * a[i];
+                rhs[i] = self.mass[i] * (tm[i] - (iota_x[i] * gx + iota_y[i] * gy));
+            }
+            // rhs += C tc (column-major)
+            for j in 0..n {
+                let x = tc[j];
+                let col = &cmat[j * n..(j + 1) * n];
+                for i in 0..n {
+                    rhs[i] += col[i] * x;
+                }
+            }
+            un.fill(0.0);
+            for j in 0..n {
+                let x = rhs[j];
+                let col = &kinv[j * n..(j + 1) * n];
+                for i in 0..n {
+                    un[i] += col[i] * x;
+                }
+            }
+            for i in 0..n {
+                let an = c1 * (un[i] - u[i]) - c2 * v[i] - c3 * a[i];
+                v[i] += h * ((1.0 - g) * a[i] + g * an);
+                a[i] = an;
+                u[i] = un[i];
+            }
+            disp[k * n..(k + 1) * n].copy_from_slice(&u);
+            vel[k * n..(k + 1) * n].copy_from_slice(&v);
+            acc[k * n..(k + 1) * n].copy_from_slice(&a);
+        }
+        Ok(ResponseHistory {
+            dt: h,
+            ndof: n,
+            displacement: disp,
+            velocity: vel,
+            acceleration: acc,
+        })
+    }
+}
+
+/// The polar moment of inertia of a uniform rectangular plate of mass `mass` and sides `a`, `b`
+/// about its centre: `m (a² + b²) / 12`.
+pub fn polar_inertia(mass: f64, a: f64, b: f64) -> f64 {
+    mass * (a * a + b * b) / 12.0
+}
+
+/// Parameters of the 6-storey building model. Defaults follow the article (§2: 6 storeys, 20.73 m,
+/// 10.52 m x 10.46 m plan; §2, Table 2 text: periods 1.14 s X-flexural, 0.95 s Y-flexural, 0.71 s
+/// torsional); the rest are documented assumptions.
+#[derive(Debug, Clone, PartialEq)]
+pub struct BuildingParams {
+    /// Number of storeys (6).
+    pub storeys: usize,
+    /// Plan dimension along X, m (10.52).
+    pub plan_x: f64,
+    /// Plan dimension along Y, m (10.46).
+    pub plan_y: f64,
+    /// Height of the roof above the platen top, m (20.73).
+    pub height: f64,
+    /// Mass of each floor from the first suspended floor to the roof, kg. Default 60 t each
+    /// (about 0.55 t/m² on the 110 m² plan: CLT/MPP floor panels with a thin concrete topping,
+    /// glulam frame, rocking walls, stair tower and non-structural mass; an assumption, the
+    /// article gives no masses).
+    pub floor_masses: Vec<f64>,
+    /// Relative storey stiffness profile per storey (bottom first), the same shape in x, y and θ
+    /// (default uniform).
+    pub stiffness_profile: Vec<f64>,
+    /// Centre of stiffness minus centre of mass, (e_x, e_y), m, the same in every storey.
+    /// Default (0.26, 0.21) m, about 2.5 % and 2 % of the plan.
+    pub eccentricity: [f64; 2],
+    /// Target periods of the first three modes, s: X-flexural, Y-flexural, torsional
+    /// (1.14, 0.95, 0.71), in descending order.
+    pub target_periods: [f64; 3],
+    /// Damping (default 3 % Rayleigh at modes 1 and 3).
+    pub damping: Damping,
+    /// The centre of mass in plan, world (X, Y), m (default (0, 0): centred on the platen).
+    pub centre_of_mass: [f64; 2],
+    /// Fraction of the roof drift that is rigid rocking about the base (default 0.25): gives roof
+    /// tilts `φ_y = f u_x / H`, `φ_x = -f u_y / H`. 0 turns tilt and uplift off.
+    pub rocking_fraction: f64,
+    /// Uplift of the roof per radian of rocking, m/rad (default 1.5 m, half the length of a
+    /// rocking wall panel: 3 mm of uplift for 2 mrad of rocking, i.e. for a 17 cm roof drift).
+    pub uplift_lever: f64,
+    /// The rotation below which uplift is rounded (the `φ₀` of the smoothed `|φ|`), rad (1e-4).
+    pub uplift_smoothing: f64,
+}
+
+impl Default for BuildingParams {
+    fn default() -> BuildingParams {
+        BuildingParams {
+            storeys: 6,
+            plan_x: 10.52,
+            plan_y: 10.46,
+            height: 20.73,
+            floor_masses: vec![60.0e3; 6],
+            stiffness_profile: vec![1.0; 6],
+            eccentricity: [0.26, 0.21],
+            target_periods: [1.14, 0.95, 0.71],
+            damping: Damping::default(),
+            centre_of_mass: [0.0, 0.0],
+            rocking_fraction: 0.25,
+            uplift_lever: 1.5,
+            uplift_smoothing: 1e-4,
+        }
+    }
+}
+
+/// The tuned building: the model, the storey stiffnesses and its modes.
+#[derive(Debug, Clone)]
+pub struct Building {
+    /// The parameters it was built from.
+    pub params: BuildingParams,
+    /// The 3-DoF-per-floor model (`3 · storeys` DoFs).
+    pub model: LinearModel,
+    /// Per storey (bottom first): `[k_x (N/m), k_y (N/m), k_θ (N m/rad)]`.
+    pub storey_stiffness: Vec<[f64; 3]>,
+    /// Polar inertia per floor, kg m².
+    pub polar_inertia: Vec<f64>,
+    /// The undamped modes.
+    pub modes: Modes,
+    /// Newton steps the tuning took.
+    pub tuning_iterations: usize,
+}
+
+/// The stiffness of storeys with per-storey `(k_x, k_y, k_θ)` and a common eccentricity.
+fn assemble_stiffness(storeys: &[[f64; 3]], ecc: [f64; 2]) -> DMatrix<f64> {
+    let n = storeys.len() * 3;
+    let t = Matrix3::new(1.0, 0.0, -ecc[1], 0.0, 1.0, ecc[0], 0.0, 0.0, 1.0);
+    let mut k = DMatrix::zeros(n, n);
+    for (s, ks) in storeys.iter().enumerate() {
+        let ke = t.transpose() * Matrix3::from_diagonal(&Vector3::new(ks[0], ks[1], ks[2])) * t;
+        for i in 0..3 {
+            for j in 0..3 {
+                let v = ke[(i, j)];
+                k[(3 * s + i, 3 * s + j)] += v;
+                if s > 0 {
+                    k[(3 * (s - 1) + i, 3 * (s - 1) + j)] += v;
+                    k[(3 * (s - 1) + i, 3 * s + j)] -= v;
+                    k[(3 * s + i, 3 * (s - 1) + j)] -= v;
+                }
+            }
+        }
+    }
+    k
+}
+
+impl Building {
+    /// Builds the model and solves for the stiffness scale factors that give the target periods.
+    pub fn new(params: BuildingParams) -> Result<Building, BuildingError> {
+        let ns = params.storeys;
+        check_positive("storeys", ns as f64)?;
+        for (what, v) in [
+            ("plan_x", params.plan_x),
+            ("plan_y", params.plan_y),
+            ("height", params.height),
+            ("uplift_smoothing", params.uplift_smoothing),
+        ] {
+            check_positive(what, v)?;
+        }
+        for (what, v) in [
+            ("eccentricity x", params.eccentricity[0]),
+            ("eccentricity y", params.eccentricity[1]),
+            ("centre of mass x", params.centre_of_mass[0]),
+            ("centre of mass y", params.centre_of_mass[1]),
+            ("rocking_fraction", params.rocking_fraction),
+            ("uplift_lever", params.uplift_lever),
+        ] {
+            check_finite(what, v)?;
+        }
+        for (what, list) in [
+            ("floor_masses", &params.floor_masses),
+            ("stiffness_profile", &params.stiffness_profile),
+        ] {
+            if list.len() != ns {
+                return Err(BuildingError::WrongLength {
+                    what,
+                    expected: ns,
+                    found: list.len(),
+                });
+            }
+            for &v in list.iter() {
+                check_positive(what, v)?;
+            }
+        }
+        let targets = params.target_periods;
+        for &t in &targets {
+            check_positive("target period", t)?;
+        }
+        let tuning_failed = |residual: f64, iterations: usize| BuildingError::TuningFailed {
+            targets,
+            residual,
+            iterations,
+        };
+        if !(targets[0] > targets[1] && targets[1] > targets[2]) {
+            return Err(tuning_failed(f64::INFINITY, 0));
+        }
+        let polar: Vec<f64> = params
+            .floor_masses
+            .iter()
+            .map(|&m| polar_inertia(m, params.plan_x, params.plan_y))
+            .collect();
+        let mass: Vec<f64> = (0..ns)
+            .flat_map(|f| [params.floor_masses[f], params.floor_masses[f], polar[f]])
+            .collect();
+        let lambda_target: Vec<f64> = targets
+            .iter()
+            .map(|t| (std::f64::consts::TAU / t).powi(2))
+            .collect();
+        let unit = |d: usize| -> Vec<[f64; 3]> {
+            params
+                .stiffness_profile
+                .iter()
+                .map(|&p| {
+                    let mut k = [0.0; 3];
+                    k[d] = p;
+                    k
+                })
+                .collect()
+        };
+        let kd: Vec<DMatrix<f64>> = (0..3)
+            .map(|d| assemble_stiffness(&unit(d), params.eccentricity))
+            .collect();
+        // Uncoupled start: each direction alone is a chain whose eigenvalues scale with s.
+        let mut scale = [0.0f64; 3];
+        for d in 0..3 {
+            let m: Vec<f64> = (0..ns).map(|f| mass[3 * f + d]).collect();
+            let chain = LinearModel::shear_chain(
+                &m,
+                &params.stiffness_profile,
+                &Damping::Modal { ratio: 0.0 },
+            )?;
+            let w1 = chain.modes()?.omegas[0];
+            scale[d] = lambda_target[d] / (w1 * w1);
+        }
+        let build_k = |s: &[f64; 3]| &kd[0] * s[0] + &kd[1] * s[1] + &kd[2] * s[2];
+        let mut iterations = 0;
+        loop {
+            let modes = solve_modes(&mass, &build_k(&scale))?;
+            let mut f = nalgebra::Vector3::zeros();
+            let mut jac = Matrix3::zeros();
+            let mut residual = 0.0f64;
+            for i in 0..3 {
+                let w = modes.omegas[i];
+                f[i] = w * w - lambda_target[i];
+                residual = residual.max((f[i] / lambda_target[i]).abs());
+                let phi = modes.shapes.column(i);
+                for d in 0..3 {
+                    jac[(i, d)] = (phi.transpose() * &kd[d] * phi)[(0, 0)];
+                }
+            }
+            if residual < 1e-14 {
+                break;
+            }
+            if iterations >= 60 {
+                return Err(tuning_failed(residual, iterations));
+            }
+            let Some(step) = jac.lu().solve(&f) else {
+                return Err(tuning_failed(residual, iterations));
+            };
+            // Keep the scale factors positive: shorten a step that would cross zero.
+            let mut alpha = 1.0;
+            while (0..3).any(|d| scale[d] - alpha * step[d] <= 0.0) {
+                alpha *= 0.5;
+                if alpha < 1e-6 {
+                    return Err(tuning_failed(residual, iterations));
+                }
+            }
+            for d in 0..3 {
+                scale[d] -= alpha * step[d];
+            }
+            iterations += 1;
+        }
+        let storey_stiffness: Vec<[f64; 3]> = params
+            .stiffness_profile
+            .iter()
+            .map(|&p| [scale[0] * p, scale[1] * p, scale[2] * p])
+            .collect();
+        let stiffness = assemble_stiffness(&storey_stiffness, params.eccentricity);
+        let mut influence = DMatrix::zeros(3 * ns, 2);
+        for f in 0..ns {
+            influence[(3 * f, 0)] = 1.0;
+            influence[(3 * f + 1, 1)] = 1.0;
+        }
+        let model = LinearModel::new(mass, stiffness, influence, &params.damping)?;
+        let modes = model.modes()?;
+        Ok(Building {
+            params,
+            model,
+            storey_stiffness,
+            polar_inertia: polar,
+            modes,
+            tuning_iterations: iterations,
+        })
+    }
+
+    /// The fraction of mode `mode`'s (0-based) kinetic energy `φᵀ M φ` in x, y and θ.
+    pub fn mode_direction_fractions(&self, mode: usize) -> [f64; 3] {
+        let mut e = [0.0; 3];
+        for (i, m) in self.model.mass.iter().enumerate() {
+            let v = self.modes.shapes[(i, mode)];
+            e[i % 3] += m * v * v;
+        }
+        let total: f64 = e.iter().sum();
+        e.map(|x| x / total)
+    }
+
+    /// The DoF index of floor `floor`'s (0-based, roof = `storeys - 1`) component `c`
+    /// (0 = x, 1 = y, 2 = θ).
+    pub fn dof(&self, floor: usize, component: usize) -> usize {
+        3 * floor + component
+    }
+
+    /// Simulates the response to a table motion and returns the evaluator of roof motion.
+    pub fn simulate(
+        &self,
+        table: &TableMotion,
+        options: &NewmarkOptions,
+    ) -> Result<BuildingResponse, BuildingError> {
+        let history = self.model.integrate(
+            table.dt,
+            &table.acceleration[0],
+            &table.acceleration[1],
+            options,
+        )?;
+        let p = &self.params;
+        let roof = p.storeys - 1;
+        Ok(BuildingResponse {
+            table: table.clone(),
+            history,
+            roof_dofs: [3 * roof, 3 * roof + 1, 3 * roof + 2],
+            roof_centre: Point3::new(p.centre_of_mass[0], p.centre_of_mass[1], p.height),
+            height: p.height,
+            rocking_fraction: p.rocking_fraction,
+            uplift_lever: p.uplift_lever,
+            uplift_smoothing: p.uplift_smoothing,
+        })
+    }
+}
+
+/// The motion of the platen: displacement, velocity and acceleration in X, Y, Z, sampled at `dt`
+/// from t = 0.
+#[derive(Debug, Clone, PartialEq)]
+pub struct TableMotion {
+    /// Sample step, s.
+    pub dt: f64,
+    /// Displacement per axis (X, Y, Z), m.
+    pub displacement: [Vec<f64>; 3],
+    /// Velocity per axis, m/s.
+    pub velocity: [Vec<f64>; 3],
+    /// Acceleration per axis, m/s².
+    pub acceleration: [Vec<f64>; 3],
+}
+
+impl TableMotion {
+    /// From consistent displacement, velocity and acceleration series (e.g. the input processing's
+    /// baseline-corrected platen motion), all of the same length.
+    pub fn new(
+        dt: f64,
+        displacement: [Vec<f64>; 3],
+        velocity: [Vec<f64>; 3],
+        acceleration: [Vec<f64>; 3],
+    ) -> Result<TableMotion, BuildingError> {
+        check_positive("table step", dt)?;
+        let n = acceleration[0].len();
+        if n == 0 {
+            return Err(BuildingError::InputLength {
+                what: "table acceleration X",
+                expected: 1,
+                found: 0,
+            });
+        }
+        let names = [
+            ["table displacement X", "table displacement Y", "table displacement Z"],
+            ["table velocity X", "table velocity Y", "table velocity Z"],
+            ["table acceleration X", "table acceleration Y", "table acceleration Z"],
+        ];
+        for (group, series) in [&displacement, &velocity, &acceleration].iter().enumerate() {
+            for axis in 0..3 {
+                let s = &series[axis];
+                let what = names[group][axis];
+                if s.len() != n {
+                    return Err(BuildingError::InputLength {
+                        what,
+                        expected: n,
+                        found: s.len(),
+                    });
+                }
+                if let Some((index, &value)) = s.iter().enumerate().find(|(_, v)| !v.is_finite()) {
+                    return Err(BuildingError::NonFiniteInput { what, index, value });
+                }
+            }
+        }
+        Ok(TableMotion {
+            dt,
+            displacement,
+            velocity,
+            acceleration,
+        })
+    }
+
+    /// From accelerations alone (empty = zero on that axis), integrated from rest with the
+    /// trapezoidal (average-acceleration) rule. No baseline correction: a record's residual
+    /// velocity makes the table drift; use [`TableMotion::new`] with processed kinematics for that.
+    pub fn from_acceleration(
+        dt: f64,
+        acceleration: [&[f64]; 3],
+    ) -> Result<TableMotion, BuildingError> {
+        let n = acceleration.iter().map(|a| a.len()).max().unwrap_or(0);
+        let mut acc: [Vec<f64>; 3] = Default::default();
+        let mut vel: [Vec<f64>; 3] = Default::default();
+        let mut disp: [Vec<f64>; 3] = Default::default();
+        for axis in 0..3 {
+            let a = if acceleration[axis].is_empty() {
+                vec![0.0; n]
+            } else {
+                acceleration[axis].to_vec()
+            };
+            let mut v = vec![0.0; a.len()];
+            let mut u = vec![0.0; a.len()];
+            for i in 1..a.len() {
+                v[i] = v[i - 1] + 0.5 * dt * (a[i - 1] + a[i]);
+                u[i] = u[i - 1] + dt * v[i - 1] + 0.25 * dt * dt * (a[i - 1] + a[i]);
+            }
+            acc[axis] = a;
+            vel[axis] = v;
+            disp[axis] = u;
+        }
+        TableMotion::new(dt, disp, vel, acc)
+    }
+
+    /// Number of samples.
+    pub fn len(&self) -> usize {
+        self.acceleration[0].len()
+    }
+
+    /// Whether there are no samples.
+    pub fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+
+    /// Displacement, velocity, acceleration at time `t` (clamped), per axis: Hermite in
+    /// displacement and velocity, linear in acceleration.
+    pub fn at(&self, t: f64) -> [DofState; 3] {
+        let n = self.len();
+        let (i, s) = locate(t, self.dt, n);
+        std::array::from_fn(|axis| {
+            if n == 1 {
+                return DofState {
+                    displacement: self.displacement[axis][0],
+                    velocity: self.velocity[axis][0],
+                    acceleration: self.acceleration[axis][0],
+                };
+            }
+            hermite(
+                self.displacement[axis][i],
+                self.velocity[axis][i],
+                self.acceleration[axis][i],
+                self.displacement[axis][i + 1],
+                self.velocity[axis][i + 1],
+                self.acceleration[axis][i + 1],
+                self.dt,
+                s,
+            )
+        })
+    }
+}
+
+/// The roof's rigid-body state at one instant (relative to the platen, except `table`).
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct RoofState {
+    /// Table X, Y, Z.
+    pub table: [DofState; 3],
+    /// Roof centre-of-mass drift x, y (m) and twist θ (rad) relative to the table.
+    pub drift: [DofState; 3],
+    /// Tilt about X (φ_x) and about Y (φ_y), rad, from rocking.
+    pub tilt: [DofState; 2],
+    /// Rocking uplift of the roof, m.
+    pub uplift: DofState,
+}
+
+/// Absolute (world) position, velocity and acceleration of a point.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PointMotion {
+    /// Position, m.
+    pub position: Point3,
+    /// Velocity, m/s.
+    pub velocity: Vector3,
+    /// Acceleration, m/s².
+    pub acceleration: Vector3,
+}
+
+/// A simulated response: the table motion, the relative response history and what is needed to
+/// evaluate any roof point's absolute motion at any time.
+#[derive(Debug, Clone)]
+pub struct BuildingResponse {
+    /// The table motion that drove it.
+    pub table: TableMotion,
+    /// The relative response of every DoF.
+    pub history: ResponseHistory,
+    /// DoFs of the roof's x, y, θ.
+    pub roof_dofs: [usize; 3],
+    /// The roof's centre of mass at rest, world, m.
+    pub roof_centre: Point3,
+    /// Building height (rocking lever), m.
+    pub height: f64,
+    /// Fraction of drift that is rocking.
+    pub rocking_fraction: f64,
+    /// Uplift per radian of rocking, m.
+    pub uplift_lever: f64,
+    /// Rounding of `|φ|` near zero, rad.
+    pub uplift_smoothing: f64,
+}
+
+fn skew(e: &Vector3) -> Matrix3 {
+    Matrix3::new(0.0, -e.z, e.y, e.z, 0.0, -e.x, -e.y, e.x, 0.0)
+}
+
+/// An elementary rotation about `axis` with its first and second time derivatives.
+fn rotation_with_derivatives(axis: &Vector3, q: &DofState) -> [Matrix3; 3] {
+    let r = *Rotation3::from_axis_angle(&nalgebra::Unit::new_unchecked(*axis), q.displacement)
+        .matrix();
+    let s = skew(axis);
+    let rd = s * r * q.velocity;
+    let rdd = (s * q.acceleration + s * s * (q.velocity * q.velocity)) * r;
+    [r, rd, rdd]
+}
+
+impl BuildingResponse {
+    /// Duration of the response, s.
+    pub fn duration(&self) -> f64 {
+        self.history.duration()
+    }
+
+    /// The roof's rigid-body state at time `t` (s, clamped to the simulated interval).
+    pub fn roof_state(&self, t: f64) -> RoofState {
+        let drift = self.roof_dofs.map(|d| self.history.interpolate(t, d));
+        let f = self.rocking_fraction / self.height;
+        let scaled = |q: &DofState, c: f64| DofState {
+            displacement: c * q.displacement,
+            velocity: c * q.velocity,
+            acceleration: c * q.acceleration,
+        };
+        let tilt = [scaled(&drift[1], -f), scaled(&drift[0], f)];
+        // uplift = L (sqrt(|φ|² + φ₀²) - φ₀)
+        let (l, p0) = (self.uplift_lever, self.uplift_smoothing);
+        let phi = [tilt[0].displacement, tilt[1].displacement];
+        let dphi = [tilt[0].velocity, tilt[1].velocity];
+        let ddphi = [tilt[0].acceleration, tilt[1].acceleration];
+        let s = (phi[0] * phi[0] + phi[1] * phi[1] + p0 * p0).sqrt();
+        let grad = [phi[0] / s, phi[1] / s];
+        let dot = |a: [f64; 2], b: [f64; 2]| a[0] * b[0] + a[1] * b[1];
+        let gdot = dot(grad, dphi);
+        let uplift = DofState {
+            displacement: l * (s - p0),
+            velocity: l * gdot,
+            acceleration: l * (dot(grad, ddphi) + (dot(dphi, dphi) - gdot * gdot) / s),
+        };
+        RoofState {
+            table: self.table.at(t),
+            drift,
+            tilt,
+            uplift,
+        }
+    }
+
+    /// The roof's rotation `R = R_z(θ) R_y(φ_y) R_x(φ_x)` and its first two time derivatives.
+    fn roof_rotation(state: &RoofState) -> [Matrix3; 3] {
+        let [a, ad, add] = rotation_with_derivatives(&Vector3::z(), &state.drift[2]);
+        let [b, bd, bdd] = rotation_with_derivatives(&Vector3::y(), &state.tilt[1]);
+        let [c, cd, cdd] = rotation_with_derivatives(&Vector3::x(), &state.tilt[0]);
+        let r = a * b * c;
+        let rd = ad * b * c + a * bd * c + a * b * cd;
+        let rdd = add * b * c
+            + a * bdd * c
+            + a * b * cdd
+            + (ad * bd * c + ad * b * cd + a * bd * cd) * 2.0;
+        [r, rd, rdd]
+    }
+
+    /// The translation `d = table + (u_x, u_y, uplift)` of the roof centre and its derivatives.
+    fn roof_translation(state: &RoofState) -> [Vector3; 3] {
+        let g = |f: fn(&DofState) -> f64| {
+            Vector3::new(
+                f(&state.table[0]) + f(&state.drift[0]),
+                f(&state.table[1]) + f(&state.drift[1]),
+                f(&state.table[2]) + f(&state.uplift),
+            )
+        };
+        [
+            g(|q| q.displacement),
+            g(|q| q.velocity),
+            g(|q| q.acceleration),
+        ]
+    }
+
+    /// The rigid transform `world_from_rest` of the roof at time `t`: maps a roof point's rest
+    /// position (world) to its current position.
+    pub fn roof_pose(&self, t: f64) -> Pose {
+        let state = self.roof_state(t);
+        let [r, _, _] = Self::roof_rotation(&state);
+        let [d, _, _] = Self::roof_translation(&state);
+        let c = self.roof_centre.coords;
+        let rotation = Rotation3::from_matrix_unchecked(r);
+        Pose::new(rotation, c + d - rotation * c)
+    }
+
+    /// The roof's rotation at time `t` (world, relative to rest).
+    pub fn roof_rotation_at(&self, t: f64) -> Rotation3<f64> {
+        Rotation3::from_matrix_unchecked(Self::roof_rotation(&self.roof_state(t))[0])
+    }
+
+    /// The absolute motion at time `t` of the roof point at rest position `rest` (world).
+    pub fn roof_point(&self, t: f64, rest: &Point3) -> PointMotion {
+        let state = self.roof_state(t);
+        self.point_from_state(&state, rest)
+    }
+
+    /// The absolute motion of several roof points at one instant (the roof state is evaluated once).
+    pub fn roof_points(&self, t: f64, rest: &[Point3], out: &mut Vec<PointMotion>) {
+        let state = self.roof_state(t);
+        out.clear();
+        out.extend(rest.iter().map(|p| self.point_from_state(&state, p)));
+    }
+
+    fn point_from_state(&self, state: &RoofState, rest: &Point3) -> PointMotion {
+        let [r, rd, rdd] = Self::roof_rotation(state);
+        let [d, dd, ddd] = Self::roof_translation(state);
+        let lever = rest - self.roof_centre;
+        PointMotion {
+            position: self.roof_centre + d + r * lever,
+            velocity: dd + rd * lever,
+            acceleration: ddd + rdd * lever,
+        }
+    }
+}
