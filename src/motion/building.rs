@@ -1033,6 +1033,19 @@ impl TableMotion {
         acceleration: [&[f64]; 3],
     ) -> Result<TableMotion, BuildingError> {
         let n = acceleration.iter().map(|a| a.len()).max().unwrap_or(0);
+        let names = ["table acceleration X", "table acceleration Y", "table acceleration Z"];
+        for (what, series) in names.into_iter().zip(acceleration) {
+            if !series.is_empty() && series.len() != n {
+                return Err(BuildingError::InputLength {
+                    what,
+                    expected: n,
+                    found: series.len(),
+                });
+            }
+            if let Some((index, &value)) = series.iter().enumerate().find(|(_, v)| !v.is_finite()) {
+                return Err(BuildingError::NonFiniteInput { what, index, value });
+            }
+        }
         let mut acc: [Vec<f64>; 3] = Default::default();
         let mut vel: [Vec<f64>; 3] = Default::default();
         let mut disp: [Vec<f64>; 3] = Default::default();
@@ -1258,5 +1271,396 @@ impl BuildingResponse {
             velocity: dd + rd * lever,
             acceleration: ddd + rdd * lever,
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    const SHARED: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/../shared");
+
+    /// (time, ground acceleration in g, OpenSees roof displacement relative to the ground).
+    fn read_opensees(path: &str) -> (Vec<f64>, Vec<f64>, Vec<f64>) {
+        let text = std::fs::read_to_string(path).unwrap_or_else(|e| panic!("{path}: {e}"));
+        let (mut t, mut ag, mut roof) = (vec![], vec![], vec![]);
+        for line in text.lines() {
+            if line.starts_with('#') || line.starts_with("time_s") || line.trim().is_empty() {
+                continue;
+            }
+            let f: Vec<f64> = line.split(',').map(|x| x.trim().parse().unwrap()).collect();
+            t.push(f[0]);
+            ag.push(f[1]);
+            roof.push(f[2]);
+        }
+        (t, ag, roof)
+    }
+
+    fn opensees_json(path: &str) -> serde_json::Value {
+        serde_json::from_str(&std::fs::read_to_string(path).unwrap()).unwrap()
+    }
+
+    /// The reduced model (one X DoF per floor) against every OpenSees roof response.
+    #[test]
+    fn shear_chain_matches_opensees_roof_responses() {
+        let dir = format!("{SHARED}/reference/opensees");
+        let cases = [
+            ("FER180", "opensees_roof.csv", "opensees_model_params.json"),
+            ("ARL360", "other/opensees_roof_ARL360.csv", "other/opensees_model_params_ARL360.json"),
+            (
+                "CE89486_ch2_090",
+                "other/opensees_roof_CE89486_ch2_090.csv",
+                "other/opensees_model_params_CE89486_ch2_090.json",
+            ),
+            ("CLS000", "other/opensees_roof_CLS000.csv", "other/opensees_model_params_CLS000.json"),
+            ("ELC180", "other/opensees_roof_ELC180.csv", "other/opensees_model_params_ELC180.json"),
+            ("FOR090", "other/opensees_roof_FOR090.csv", "other/opensees_model_params_FOR090.json"),
+        ];
+        for (tag, csv, json) in cases {
+            let p = opensees_json(&format!("{dir}/{json}"));
+            let n = p["n_story"].as_u64().unwrap() as usize;
+            let m = p["floor_mass_kg"].as_f64().unwrap();
+            let k = p["story_stiffness_N_per_m"].as_f64().unwrap();
+            let zeta = p["zeta_target"].as_f64().unwrap();
+            let dt = p["dt_s"].as_f64().unwrap();
+            let model = LinearModel::shear_chain(
+                &vec![m; n],
+                &vec![k; n],
+                &Damping::Rayleigh {
+                    ratio: zeta,
+                    modes: (1, 3),
+                },
+            )
+            .unwrap();
+            // Our periods against OpenSees' eigen analysis.
+            let modes = model.modes().unwrap();
+            for (i, tp) in p["periods_s"].as_array().unwrap().iter().enumerate() {
+                let tp = tp.as_f64().unwrap();
+                assert!((modes.periods[i] - tp).abs() < 1e-9 * tp, "{tag} period {i}");
+            }
+            let (t, ag_g, roof_ref) = read_opensees(&format!("{dir}/{csv}"));
+            assert!((t[1] - t[0] - dt).abs() < 1e-9);
+            let ag: Vec<f64> = ag_g.iter().map(|a| a * STANDARD_GRAVITY).collect();
+            let opts = NewmarkOptions {
+                initial_acceleration: InitialAcceleration::Zero,
+                ..NewmarkOptions::default()
+            };
+            let h = model.integrate(dt, &ag, &[], &opts).unwrap();
+            let roof = h.displacement_series(n - 1);
+            assert_eq!(roof.len(), roof_ref.len());
+            let peak = |x: &[f64]| x.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+            let (pk, pk_ref) = (peak(&roof), peak(&roof_ref));
+            let rms = (roof.iter().zip(&roof_ref).map(|(a, b)| (a - b).powi(2)).sum::<f64>()
+                / roof.len() as f64)
+                .sqrt();
+            let peak_err = (pk - pk_ref) / pk_ref * 100.0;
+            let rms_pct = rms / pk_ref * 100.0;
+            eprintln!(
+                "{tag}: peak {pk:.7} m vs OpenSees {pk_ref:.7} m ({peak_err:+.2e} %), RMS diff {rms:.3e} m = {rms_pct:.2e} % of peak"
+            );
+            assert!(peak_err.abs() < 1.0, "{tag}: peak error {peak_err} %");
+            assert!(rms_pct < 0.5, "{tag}: RMS difference {rms_pct} % of peak");
+            // Far tighter in fact: the CSV's 7 significant digits are the limit.
+            assert!(rms < 2e-8, "{tag}: RMS difference {rms} m");
+            if tag == "FER180" {
+                // The other convention (equilibrium start) moves the response by ~3e-5 m (README).
+                let eq = model.integrate(dt, &ag, &[], &NewmarkOptions::default()).unwrap();
+                let d = eq
+                    .displacement_series(n - 1)
+                    .iter()
+                    .zip(&roof)
+                    .fold(0.0f64, |m, (a, b)| m.max((a - b).abs()));
+                eprintln!("{tag}: equilibrium start vs zero start: {d:.3e} m");
+                assert!(d > 1e-6 && d < 1e-4, "{d}");
+            }
+            let json_peak = p["peak_roof_rel_disp_m"].as_f64().unwrap();
+            assert!((pk_ref - json_peak).abs() < 1e-6 * json_peak);
+        }
+    }
+
+    /// Undamped SDOF under a constant ground acceleration: u = -a/ω² (1 - cos ω t).
+    #[test]
+    fn sdof_step_response_is_analytic() {
+        let (m, k) = (1000.0, 4.0e5);
+        let w = (k / m as f64).sqrt();
+        let model =
+            LinearModel::shear_chain(&[m], &[k], &Damping::Modal { ratio: 0.0 }).unwrap();
+        let dt = 1e-3;
+        let ag = vec![2.0; 5001];
+        let h = model.integrate(dt, &ag, &[], &NewmarkOptions::default()).unwrap();
+        let (mut worst, mut worst_discrete) = (0.0f64, 0.0f64);
+        // The average-acceleration rule reproduces the free oscillation exactly at the discrete
+        // frequency ω̃ with ω̃ dt = 2 atan(ω dt / 2) (period elongation ≈ (ω dt)²/12).
+        let w_discrete = 2.0 * (w * dt / 2.0).atan() / dt;
+        for i in 0..h.len() {
+            let t = h.time(i);
+            let exact = -2.0 / (w * w) * (1.0 - (w * t).cos());
+            let discrete = -2.0 / (w * w) * (1.0 - (w_discrete * t).cos());
+            worst = worst.max((h.displacement[i] - exact).abs());
+            worst_discrete = worst_discrete.max((h.displacement[i] - discrete).abs());
+        }
+        assert!(worst_discrete < 1e-12, "discrete solution off by {worst_discrete}");
+        // Against the continuous solution: phase error ω t (ω dt)²/12 = 3.3e-3 rad at 5 s on an
+        // amplitude of 5e-3 m, i.e. 1.67e-5 m.
+        assert!(worst < 1.7e-5, "worst {worst}");
+        // Energy: the average-acceleration rule adds no numerical damping.
+        let last = h.len() - 1;
+        let e = 0.5 * k * (h.displacement[last] + 2.0 / (w * w)).powi(2)
+            + 0.5 * m * h.velocity[last].powi(2);
+        let e0 = 0.5 * k * (2.0 / (w * w)).powi(2);
+        assert!((e / e0 - 1.0).abs() < 1e-9, "energy ratio {}", e / e0);
+    }
+
+    #[test]
+    fn building_periods_hit_targets_and_modes_are_orthogonal() {
+        let b = Building::new(BuildingParams::default()).unwrap();
+        let targets = b.params.target_periods;
+        for i in 0..3 {
+            assert!(
+                (b.modes.periods[i] - targets[i]).abs() < 1e-9,
+                "mode {} period {} vs {}",
+                i + 1,
+                b.modes.periods[i],
+                targets[i]
+            );
+        }
+        // Mode characters: X, Y, torsion dominant in that order.
+        for (mode, dir) in [(0, 0), (1, 1), (2, 2)] {
+            let f = b.mode_direction_fractions(mode);
+            assert!(f[dir] > 0.9, "mode {} fractions {f:?}", mode + 1);
+            // Eccentricity couples: the mode is not purely one direction.
+            assert!(f[dir] < 1.0 - 1e-6, "mode {} uncoupled {f:?}", mode + 1);
+        }
+        let n = b.model.ndof();
+        let phi = &b.modes.shapes;
+        let m = DMatrix::from_diagonal(&nalgebra::DVector::from_vec(b.model.mass.clone()));
+        let gm = phi.transpose() * &m * phi;
+        let gk = phi.transpose() * &b.model.stiffness * phi;
+        for i in 0..n {
+            for j in 0..n {
+                let id = if i == j { 1.0 } else { 0.0 };
+                assert!((gm[(i, j)] - id).abs() < 1e-9, "ΦᵀMΦ[{i},{j}] = {}", gm[(i, j)]);
+                let w2 = if i == j { b.modes.omegas[i].powi(2) } else { 0.0 };
+                assert!(
+                    (gk[(i, j)] - w2).abs() < 1e-9 * b.modes.omegas[n - 1].powi(2),
+                    "ΦᵀKΦ[{i},{j}]"
+                );
+            }
+        }
+        // Rayleigh: 3 % at the anchor modes 1 and 3, less in between.
+        let gc = phi.transpose() * &b.model.damping * phi;
+        let zeta = |i: usize| gc[(i, i)] / (2.0 * b.modes.omegas[i]);
+        assert!((zeta(0) - 0.03).abs() < 1e-12);
+        assert!((zeta(2) - 0.03).abs() < 1e-12);
+        assert!(zeta(1) < 0.03);
+        // Masses and inertia as documented.
+        assert_eq!(b.model.mass[0], 60.0e3);
+        let j = 60.0e3 * (10.52f64.powi(2) + 10.46f64.powi(2)) / 12.0;
+        assert!((b.model.mass[2] - j).abs() < 1e-6);
+        eprintln!(
+            "periods {:?}\nstorey k_x {:.6e} N/m, k_y {:.6e} N/m, k_θ {:.6e} N m/rad, J {:.6e} kg m², {} Newton steps",
+            &b.modes.periods[..6],
+            b.storey_stiffness[0][0],
+            b.storey_stiffness[0][1],
+            b.storey_stiffness[0][2],
+            b.polar_inertia[0],
+            b.tuning_iterations
+        );
+    }
+
+    #[test]
+    fn tuning_is_exact_for_a_tapered_profile_and_large_eccentricity() {
+        let params = BuildingParams {
+            stiffness_profile: vec![1.6, 1.4, 1.2, 1.0, 0.8, 0.6],
+            floor_masses: vec![70e3, 65e3, 65e3, 65e3, 65e3, 50e3],
+            eccentricity: [0.8, -0.5],
+            ..BuildingParams::default()
+        };
+        let b = Building::new(params).unwrap();
+        for i in 0..3 {
+            assert!((b.modes.periods[i] - b.params.target_periods[i]).abs() < 1e-9);
+        }
+        // Periods out of order cannot be tuned.
+        let bad = BuildingParams {
+            target_periods: [0.9, 1.0, 0.7],
+            ..BuildingParams::default()
+        };
+        assert!(matches!(
+            Building::new(bad),
+            Err(BuildingError::TuningFailed { .. })
+        ));
+    }
+
+    /// A smooth bidirectional table acceleration (m/s²) sampled at `dt` for `duration` s.
+    fn smooth_table(dt: f64, duration: f64) -> TableMotion {
+        let n = (duration / dt).round() as usize + 1;
+        let f = |t: f64, phase: f64| {
+            let env = (std::f64::consts::PI * t / duration).sin().powi(2);
+            env * (3.0 * (5.1 * t + phase).sin() + 2.0 * (8.3 * t + 2.0 * phase).sin()
+                + 1.5 * (17.0 * t).cos())
+        };
+        let ax: Vec<f64> = (0..n).map(|i| f(i as f64 * dt, 0.0)).collect();
+        let ay: Vec<f64> = (0..n).map(|i| f(i as f64 * dt, 1.0)).collect();
+        let az: Vec<f64> = (0..n).map(|i| 0.3 * f(i as f64 * dt, 2.0)).collect();
+        TableMotion::from_acceleration(dt, [&ax, &ay, &az]).unwrap()
+    }
+
+    /// Halving the step from the recommended 1/1024 s changes the roof response by < 1e-4 of peak.
+    #[test]
+    fn integration_converges_at_the_recommended_step() {
+        let b = Building::new(BuildingParams::default()).unwrap();
+        let duration = 20.0;
+        let mut roofs = vec![];
+        for div in [1usize, 2, 4] {
+            let dt = RECOMMENDED_STEP * 2.0 / div as f64;
+            let r = b.simulate(&smooth_table(dt, duration), &NewmarkOptions::default()).unwrap();
+            // Sample on the coarse grid.
+            let coarse: Vec<[f64; 3]> = (0..=(duration / (2.0 * RECOMMENDED_STEP)) as usize)
+                .map(|i| {
+                    let k = i * div;
+                    let d = r.history.displacement_at(k);
+                    [d[15], d[16], d[17]]
+                })
+                .collect();
+            roofs.push(coarse);
+        }
+        let peak: f64 = roofs[2].iter().flatten().fold(0.0f64, |m, v| m.max(v.abs()));
+        let diff = |a: &[[f64; 3]], b: &[[f64; 3]], c: usize| {
+            a.iter().zip(b).fold(0.0f64, |m, (x, y)| m.max((x[c] - y[c]).abs()))
+        };
+        for c in 0..3 {
+            let scale = roofs[2].iter().fold(0.0f64, |m, v| m.max(v[c].abs()));
+            let d1 = diff(&roofs[0], &roofs[1], c); // 1/512 vs 1/1024
+            let d2 = diff(&roofs[1], &roofs[2], c); // 1/1024 vs 1/2048
+            eprintln!(
+                "roof dof {c}: peak {scale:.4e}; |1/512 - 1/1024| = {:.3e} of peak, |1/1024 - 1/2048| = {:.3e} of peak, ratio {:.2}",
+                d1 / scale,
+                d2 / scale,
+                d1 / d2
+            );
+            assert!(d2 / scale < 1e-4, "dof {c}: {}", d2 / scale);
+            // Second order: halving the step divides the change by about four.
+            assert!((d1 / d2 - 4.0).abs() < 0.5, "dof {c}: ratio {}", d1 / d2);
+        }
+        assert!(peak > 0.01);
+    }
+
+    #[test]
+    fn roof_points_move_rigidly_and_derivatives_are_consistent() {
+        let b = Building::new(BuildingParams {
+            rocking_fraction: 0.4,
+            ..BuildingParams::default()
+        })
+        .unwrap();
+        let r = b.simulate(&smooth_table(RECOMMENDED_STEP, 10.0), &NewmarkOptions::default()).unwrap();
+        let p = [
+            Point3::new(5.0, 5.0, 20.73),
+            Point3::new(-5.1, 4.9, 20.73),
+            Point3::new(-5.0, -5.2, 21.5),
+        ];
+        let mut max_uplift = 0.0f64;
+        let mut max_tilt = 0.0f64;
+        for k in 0..200 {
+            let t = 0.5 + k as f64 * 0.04321;
+            let m: Vec<PointMotion> = p.iter().map(|q| r.roof_point(t, q)).collect();
+            for i in 0..3 {
+                for j in 0..i {
+                    let d0 = (p[i] - p[j]).norm();
+                    let d1 = (m[i].position - m[j].position).norm();
+                    assert!((d0 - d1).abs() < 1e-12, "rigidity {d0} {d1}");
+                }
+            }
+            // Pose agrees with the point evaluation.
+            let pose = r.roof_pose(t);
+            assert!((pose.transform_point(&p[0]) - m[0].position).norm() < 1e-12);
+            // Central differences (Hermite is C¹; compare well inside a step).
+            let e = 1e-6;
+            for q in &p {
+                let a = r.roof_point(t - e, q);
+                let c = r.roof_point(t + e, q);
+                let v_fd = (c.position - a.position) / (2.0 * e);
+                let v = r.roof_point(t, q).velocity;
+                assert!((v_fd - v).norm() < 1e-5 * (1.0 + v.norm()), "velocity {v_fd} {v}");
+            }
+            let s = r.roof_state(t);
+            max_uplift = max_uplift.max(s.uplift.displacement);
+            max_tilt = max_tilt.max(s.tilt[0].displacement.abs().max(s.tilt[1].displacement.abs()));
+        }
+        // Acceleration of a point = table + drift + rotation terms; check against the numerical
+        // second derivative of position on the step grid average (Hermite's second derivative is
+        // the step-average acceleration, which the linear interpolation matches at mid-step).
+        let q = p[1];
+        for k in 1000..1010 {
+            let h = r.history.dt;
+            let t = (k as f64 + 0.5) * h;
+            let e = 0.25 * h;
+            let a_fd = (r.roof_point(t + e, &q).position.coords
+                - 2.0 * r.roof_point(t, &q).position.coords
+                + r.roof_point(t - e, &q).position.coords)
+                / (e * e);
+            let a = r.roof_point(t, &q).acceleration;
+            assert!((a_fd - a).norm() < 1e-4 * (1.0 + a.norm()), "acceleration {a_fd} {a}");
+        }
+        assert!(max_uplift > 0.0 && max_tilt > 0.0);
+        // Uplift = L (√(φ²+φ₀²) − φ₀) ≤ L |φ|√2.
+        assert!(max_uplift <= 1.5 * max_tilt * 2f64.sqrt() + 1e-12);
+    }
+
+    #[test]
+    fn roof_point_without_rocking_is_table_plus_translation_plus_twist() {
+        let b = Building::new(BuildingParams {
+            rocking_fraction: 0.0,
+            ..BuildingParams::default()
+        })
+        .unwrap();
+        let r = b.simulate(&smooth_table(RECOMMENDED_STEP, 6.0), &NewmarkOptions::default()).unwrap();
+        let k = 3000;
+        let t = r.history.time(k);
+        let d = r.history.displacement_at(k);
+        let (ux, uy, th) = (d[15], d[16], d[17]);
+        let q = Point3::new(4.0, -3.0, 20.73);
+        let m = r.roof_point(t, &q);
+        let tab = [r.table.displacement[0][k], r.table.displacement[1][k], r.table.displacement[2][k]];
+        let expected = Point3::new(
+            q.x + tab[0] + ux + (th.cos() - 1.0) * q.x - th.sin() * q.y,
+            q.y + tab[1] + uy + th.sin() * q.x + (th.cos() - 1.0) * q.y,
+            q.z + tab[2],
+        );
+        assert!((m.position - expected).norm() < 1e-12, "{} vs {}", m.position, expected);
+        assert!(th.abs() > 1e-6, "torsion is excited by the eccentricity: θ = {th}");
+        // At a step, the acceleration is the table's plus the relative one (+ centripetal).
+        let a = r.history.acceleration[k * 18 + 15] + r.table.acceleration[0][k];
+        let v_th = r.history.velocity[k * 18 + 17];
+        let a_th = r.history.acceleration[k * 18 + 17];
+        let lever = Vector3::new(q.x, q.y, 0.0);
+        let rot = Rotation3::from_axis_angle(&Vector3::z_axis(), th) * lever;
+        let ax = a + (-a_th * rot.y - v_th * v_th * rot.x);
+        assert!((m.acceleration.x - ax).abs() < 1e-10, "{} {}", m.acceleration.x, ax);
+        assert!((m.acceleration.z - r.table.acceleration[2][k]).abs() < 1e-12);
+    }
+
+    #[test]
+    fn table_motion_integrates_constant_acceleration_exactly_and_rejects_bad_input() {
+        let a = vec![1.5; 101];
+        let t = TableMotion::from_acceleration(0.01, [&a, &[], &[]]).unwrap();
+        assert!((t.displacement[0][100] - 0.5 * 1.5 * 1.0).abs() < 1e-12);
+        assert!((t.velocity[0][100] - 1.5).abs() < 1e-12);
+        let s = t.at(0.555);
+        assert!((s[0].displacement - 0.5 * 1.5 * 0.555f64.powi(2)).abs() < 1e-12);
+        assert_eq!(s[1].displacement, 0.0);
+        let mut bad = a.clone();
+        bad[7] = f64::NAN;
+        assert!(matches!(
+            TableMotion::from_acceleration(0.01, [&bad, &[], &[]]),
+            Err(BuildingError::NonFiniteInput {
+                what: "table acceleration X",
+                index: 7,
+                ..
+            })
+        ));
+        let m = LinearModel::shear_chain(&[1.0, 1.0], &[1.0], &Damping::default());
+        assert!(matches!(m, Err(BuildingError::WrongLength { .. })));
+        let m = LinearModel::shear_chain(&[1.0, 1.0], &[1.0, 1.0], &Damping::Rayleigh { ratio: 0.05, modes: (1, 3) });
+        assert!(matches!(m, Err(BuildingError::BadDampingModes { modes: 2, .. })));
     }
 }
