@@ -1280,10 +1280,11 @@ mod tests {
 
     const SHARED: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/../shared");
 
-    /// (time, ground acceleration in g, OpenSees roof displacement relative to the ground).
-    fn read_opensees(path: &str) -> (Vec<f64>, Vec<f64>, Vec<f64>) {
+    /// (time, ground acceleration in g, OpenSees roof displacement relative to the ground, the
+    /// reference's NumPy Newmark solution started from equilibrium).
+    fn read_opensees(path: &str) -> (Vec<f64>, Vec<f64>, Vec<f64>, Vec<f64>) {
         let text = std::fs::read_to_string(path).unwrap_or_else(|e| panic!("{path}: {e}"));
-        let (mut t, mut ag, mut roof) = (vec![], vec![], vec![]);
+        let (mut t, mut ag, mut roof, mut numpy) = (vec![], vec![], vec![], vec![]);
         for line in text.lines() {
             if line.starts_with('#') || line.starts_with("time_s") || line.trim().is_empty() {
                 continue;
@@ -1292,8 +1293,9 @@ mod tests {
             t.push(f[0]);
             ag.push(f[1]);
             roof.push(f[2]);
+            numpy.push(f[3]);
         }
-        (t, ag, roof)
+        (t, ag, roof, numpy)
     }
 
     fn opensees_json(path: &str) -> serde_json::Value {
@@ -1338,7 +1340,7 @@ mod tests {
                 let tp = tp.as_f64().unwrap();
                 assert!((modes.periods[i] - tp).abs() < 1e-9 * tp, "{tag} period {i}");
             }
-            let (t, ag_g, roof_ref) = read_opensees(&format!("{dir}/{csv}"));
+            let (t, ag_g, roof_ref, numpy_ref) = read_opensees(&format!("{dir}/{csv}"));
             assert!((t[1] - t[0] - dt).abs() < 1e-9);
             let ag: Vec<f64> = ag_g.iter().map(|a| a * STANDARD_GRAVITY).collect();
             let opts = NewmarkOptions {
@@ -1362,17 +1364,15 @@ mod tests {
             assert!(rms_pct < 0.5, "{tag}: RMS difference {rms_pct} % of peak");
             // Far tighter in fact: the CSV's 7 significant digits are the limit.
             assert!(rms < 2e-8, "{tag}: RMS difference {rms} m");
-            if tag == "FER180" {
-                // The other convention (equilibrium start) moves the response by ~3e-5 m (README).
-                let eq = model.integrate(dt, &ag, &[], &NewmarkOptions::default()).unwrap();
-                let d = eq
-                    .displacement_series(n - 1)
-                    .iter()
-                    .zip(&roof)
-                    .fold(0.0f64, |m, (a, b)| m.max((a - b).abs()));
-                eprintln!("{tag}: equilibrium start vs zero start: {d:.3e} m");
-                assert!(d > 1e-6 && d < 1e-4, "{d}");
-            }
+            // The other convention (start in equilibrium with the first ground sample) against
+            // the reference's NumPy solution, which uses it.
+            let eq = model.integrate(dt, &ag, &[], &NewmarkOptions::default()).unwrap();
+            let d = eq
+                .displacement_series(n - 1)
+                .iter()
+                .zip(&numpy_ref)
+                .fold(0.0f64, |m, (a, b)| m.max((a - b).abs()));
+            assert!(d < 2e-7, "{tag}: equilibrium start vs NumPy reference {d:e} m");
             let json_peak = p["peak_roof_rel_disp_m"].as_f64().unwrap();
             assert!((pk_ref - json_peak).abs() < 1e-6 * json_peak);
         }
