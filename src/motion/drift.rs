@@ -233,3 +233,168 @@ impl HoverDrift {
             .map(|c| c.iter().map(|s| s.amplitude.abs()).sum())
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    const FPS: f64 = 59.94;
+
+    fn extents(d: &HoverDrift, duration: f64) -> [f64; 3] {
+        // 15 Hz is dense for a drift band-limited to 0.25 Hz.
+        let rate = 15.0;
+        let n = (duration * rate) as usize;
+        let mut lo = [f64::INFINITY; 3];
+        let mut hi = [f64::NEG_INFINITY; 3];
+        for k in 0..=n {
+            let c = d.centre(k as f64 / rate);
+            for a in 0..3 {
+                lo[a] = lo[a].min(c[a]);
+                hi[a] = hi[a].max(c[a]);
+            }
+        }
+        std::array::from_fn(|a| hi[a] - lo[a])
+    }
+
+    #[test]
+    fn a_60_s_hover_stays_within_figure_10_extents_over_seeds() {
+        let mut worst = [0.0f64; 3];
+        let mut mean = [0.0f64; 3];
+        let seeds = 200;
+        for seed in 0..seeds {
+            let d = HoverDrift::new(DriftParams::default(), seed).unwrap();
+            let e = extents(&d, 60.0);
+            for a in 0..3 {
+                worst[a] = worst[a].max(e[a]);
+                mean[a] += e[a] / seeds as f64;
+            }
+            // The camera is never farther than the hard bound.
+            let m = d.max_excursion();
+            for k in 0..600 {
+                let off = d.translation(k as f64 * 0.1)[0];
+                for a in 0..3 {
+                    assert!(off[a].abs() <= m[a] + 1e-15);
+                }
+            }
+        }
+        eprintln!("60 s extents over {seeds} seeds: mean {mean:?} m, worst {worst:?} m");
+        assert!(worst[0] < 0.2 && worst[1] < 0.2, "horizontal {worst:?}");
+        assert!(worst[2] < 0.1, "vertical {worst:?}");
+        // Not trivially still: the drift is of the order of Figure 10's.
+        assert!(mean[0] > 0.05 && mean[1] > 0.05 && mean[2] > 0.025, "{mean:?}");
+    }
+
+    #[test]
+    fn attitude_jitter_has_the_requested_rms() {
+        let params = DriftParams::default();
+        let sigma = params.attitude_rms;
+        let d = HoverDrift::new(params, 3).unwrap();
+        let nominal = d.nominal_pose();
+        let n = 100_000;
+        let dt = 0.01; // 1000 s
+        let mut s2 = [0.0f64; 3];
+        let mut angle2 = 0.0;
+        for k in 0..n {
+            let t = k as f64 * dt;
+            let j = d.jitter(t);
+            for a in 0..3 {
+                s2[a] += j[a] * j[a] / n as f64;
+            }
+            let pose = d.camera_from_world(t);
+            angle2 += pose.rotation_angle_to(&nominal).powi(2) / n as f64;
+        }
+        for a in 0..3 {
+            let rms = s2[a].sqrt();
+            assert!((rms / sigma - 1.0).abs() < 0.05, "axis {a}: {} deg", rms.to_degrees());
+        }
+        // Total angle: three independent axes.
+        assert!((angle2.sqrt() / (sigma * 3f64.sqrt()) - 1.0).abs() < 0.05);
+    }
+
+    #[test]
+    fn trajectory_is_smooth_and_derivatives_match() {
+        let d = HoverDrift::new(DriftParams::default(), 11).unwrap();
+        let h = 1e-4;
+        for k in 0..100 {
+            let t = 0.37 * k as f64;
+            let [x, v, a] = d.translation(t);
+            let xp = d.translation(t + h)[0];
+            let xm = d.translation(t - h)[0];
+            assert!(((xp - xm) / (2.0 * h) - v).norm() < 1e-8);
+            assert!(((xp - 2.0 * x + xm) / (h * h) - a).norm() < 1e-5);
+            // Band-limited: speed and acceleration bounded by the band's top frequency.
+            let w = std::f64::consts::TAU * 0.25;
+            let m = d.max_excursion();
+            assert!(v.norm() <= w * (m[0] + m[1] + m[2]));
+            // Between two frames the attitude turns by at most the bound on the jitter rate.
+            let rate_bound: f64 = (3..6)
+                .map(|a| d.axes[a].iter().map(|c| c.amplitude.abs() * c.omega).sum::<f64>().powi(2))
+                .sum::<f64>()
+                .sqrt();
+            let turn = d.camera_from_world(t).rotation_angle_to(&d.camera_from_world(t + 1.0 / FPS));
+            assert!(turn <= 1.001 * rate_bound / FPS, "{turn}");
+        }
+    }
+
+    #[test]
+    fn deterministic_and_seed_dependent() {
+        let a = HoverDrift::new(DriftParams::default(), 5).unwrap();
+        let b = HoverDrift::new(DriftParams::default(), 5).unwrap();
+        let c = HoverDrift::new(DriftParams::default(), 6).unwrap();
+        for k in 0..50 {
+            let t = k as f64 * 1.3;
+            let (pa, pb, pc) = (a.camera_from_world(t), b.camera_from_world(t), c.camera_from_world(t));
+            assert_eq!(pa.translation.as_slice(), pb.translation.as_slice());
+            assert_eq!(pa.rotation.matrix().as_slice(), pb.rotation.matrix().as_slice());
+            assert_ne!(pa.translation.as_slice(), pc.translation.as_slice());
+        }
+    }
+
+    #[test]
+    fn nominal_camera_looks_down_with_its_yaw() {
+        let still = DriftParams {
+            horizontal_rms: 0.0,
+            vertical_rms: 0.0,
+            attitude_rms: 0.0,
+            yaw: 0.0,
+            ..DriftParams::default()
+        };
+        let d = HoverDrift::new(still.clone(), 0).unwrap();
+        let pose = d.camera_from_world(12.3);
+        assert_eq!(pose, d.nominal_pose());
+        // The point below the camera is on the optical axis, 55 m ahead.
+        let below = pose.transform_point(&Point3::new(0.0, 0.0, 0.0));
+        assert!((below - Point3::new(0.0, 0.0, 55.0)).norm() < 1e-12);
+        // World +X is image right, world +Y image up (negative camera y).
+        let px = pose.transform_point(&Point3::new(1.0, 0.0, 0.0)) - below;
+        let py = pose.transform_point(&Point3::new(0.0, 1.0, 0.0)) - below;
+        assert!((px - Vector3::x()).norm() < 1e-12);
+        assert!((py + Vector3::y()).norm() < 1e-12);
+        // Same as look_at with up = +Y.
+        let la = Pose::look_at(&Point3::new(0.0, 0.0, 55.0), &Point3::origin(), &Vector3::y());
+        assert!(la.rotation_angle_to(&pose) < 1e-12);
+        // Yaw 90°: world +Y is image right.
+        let d = HoverDrift::new(DriftParams { yaw: 90f64.to_radians(), ..still }, 0).unwrap();
+        let pose = d.camera_from_world(0.0);
+        let r = pose.transform_vector(&Vector3::y());
+        assert!((r - Vector3::x()).norm() < 1e-12);
+        assert!((pose.rotation.matrix().determinant() - 1.0).abs() < 1e-12);
+    }
+
+    #[test]
+    fn bad_parameters_are_rejected() {
+        let p = DriftParams {
+            translation_band: [0.5, 0.1],
+            ..DriftParams::default()
+        };
+        assert!(matches!(
+            HoverDrift::new(p, 0),
+            Err(DriftError::BadParameter { what: "translation_band", .. })
+        ));
+        let p = DriftParams {
+            horizontal_rms: -1.0,
+            ..DriftParams::default()
+        };
+        assert!(HoverDrift::new(p, 0).is_err());
+    }
+}
