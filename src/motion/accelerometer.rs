@@ -235,3 +235,213 @@ pub fn record<S: AccelerationSource + ?Sized>(
         channels,
     })
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use rustfft::{FftPlanner, num_complex::Complex};
+
+    fn sensor(name: &str, axis: Vector3) -> Accelerometer {
+        Accelerometer {
+            channel: name.to_string(),
+            position: Point3::new(1.0, 2.0, 20.73),
+            axis,
+        }
+    }
+
+    fn ideal() -> SensorParams {
+        SensorParams {
+            noise_density_ug: 0.0,
+            bias_sd: 0.0,
+            gain_error_sd: 0.0,
+            range: f64::INFINITY,
+            gravity: false,
+            ..SensorParams::default()
+        }
+    }
+
+    /// One-sided Welch PSD (Hann window, 50 % overlap), units²/Hz.
+    fn welch(x: &[f64], fs: f64, seg: usize) -> Vec<f64> {
+        let fft = FftPlanner::new().plan_fft_forward(seg);
+        let w: Vec<f64> = (0..seg)
+            .map(|i| 0.5 - 0.5 * (std::f64::consts::TAU * i as f64 / seg as f64).cos())
+            .collect();
+        let u: f64 = w.iter().map(|v| v * v).sum();
+        let mut psd = vec![0.0; seg / 2 + 1];
+        let mut count = 0;
+        let mut start = 0;
+        while start + seg <= x.len() {
+            let mut buf: Vec<Complex<f64>> =
+                (0..seg).map(|i| Complex::new(x[start + i] * w[i], 0.0)).collect();
+            fft.process(&mut buf);
+            for (k, p) in psd.iter_mut().enumerate() {
+                let one_sided = if k == 0 || k == seg / 2 { 1.0 } else { 2.0 };
+                *p += one_sided * buf[k].norm_sqr() / (fs * u);
+            }
+            count += 1;
+            start += seg / 2;
+        }
+        psd.iter().map(|p| p / count as f64).collect()
+    }
+
+    #[test]
+    fn noise_has_the_specified_density() {
+        let params = SensorParams {
+            noise_density_ug: 25.0,
+            ..ideal()
+        };
+        let still = |_: &Point3, _: f64| Vector3::zeros();
+        let n = 1 << 16;
+        let rec = record(&[sensor("C048", Vector3::x())], &still, &params, n, 42).unwrap();
+        let x = &rec.channels[0].samples;
+        let psd = welch(x, 256.0, 1024);
+        // Bins 1..=511 cover 0.25 Hz to the Nyquist frequency.
+        let level: f64 = psd[4..508].iter().sum::<f64>() / 504.0;
+        let expected = (25e-6 * STANDARD_GRAVITY).powi(2);
+        assert!((level / expected - 1.0).abs() < 0.03, "PSD {level:e} vs {expected:e}");
+        let sd = (x.iter().map(|v| v * v).sum::<f64>() / n as f64).sqrt();
+        assert!((sd / noise_sd(25.0, 256.0) - 1.0).abs() < 0.01);
+        // 25 µg/√Hz at 256 Hz: 2.77e-3 m/s² per sample.
+        assert!((noise_sd(25.0, 256.0) - 25e-6 * 9.80665 * 128f64.sqrt()).abs() < 1e-15);
+    }
+
+    #[test]
+    fn readings_clip_at_the_range() {
+        let params = SensorParams {
+            range: 4.0 * STANDARD_GRAVITY,
+            ..ideal()
+        };
+        // 5 g at 1.93 Hz: |5 sin| > 4 for a fraction 1 - 2 asin(0.8)/π of the time.
+        let amp = 5.0 * STANDARD_GRAVITY;
+        let shake = move |_: &Point3, t: f64| {
+            Vector3::new(amp * (std::f64::consts::TAU * 1.93 * t).sin(), 0.0, 0.0)
+        };
+        let n = 256 * 10;
+        let rec = record(&[sensor("x", Vector3::x())], &shake, &params, n, 0).unwrap();
+        let ch = &rec.channels[0];
+        let max = ch.samples.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+        assert_eq!(max, params.range);
+        let fraction = ch.clipped as f64 / n as f64;
+        let expected = 1.0 - 2.0 * 0.8f64.asin() / std::f64::consts::PI;
+        assert!((fraction - expected).abs() < 0.02, "{fraction} vs {expected}");
+        let exact = (0..n).filter(|&k| shake(&Point3::origin(), k as f64 / 256.0).x.abs() > params.range).count();
+        assert_eq!(ch.clipped, exact);
+        // Unclipped samples are untouched.
+        for (k, v) in ch.samples.iter().enumerate() {
+            let t = shake(&Point3::origin(), k as f64 / 256.0).x;
+            if t.abs() <= params.range {
+                assert_eq!(*v, t);
+            }
+        }
+        let counted = ch.samples.iter().filter(|v| v.abs() == params.range).count();
+        assert_eq!(counted, ch.clipped);
+    }
+
+    #[test]
+    fn bias_and_gain_follow_their_distributions() {
+        let params = SensorParams {
+            bias_sd: 0.005,
+            gain_error_sd: 0.01,
+            ..ideal()
+        };
+        let a = 3.0;
+        let constant = move |_: &Point3, _: f64| Vector3::new(0.0, a, 0.0);
+        let sensors: Vec<Accelerometer> =
+            (0..4000).map(|i| sensor(&format!("c{i}"), Vector3::y() * 2.0)).collect();
+        let rec = record(&sensors, &constant, &params, 3, 9).unwrap();
+        let (mut sb, mut sb2, mut sg2) = (0.0, 0.0, 0.0);
+        for ch in &rec.channels {
+            for r in &ch.samples {
+                assert!((r - (ch.gain * a + ch.bias)).abs() < 1e-12);
+            }
+            sb += ch.bias;
+            sb2 += ch.bias * ch.bias;
+            sg2 += (ch.gain - 1.0).powi(2);
+        }
+        let n = rec.channels.len() as f64;
+        assert!((sb / n).abs() < 4.0 * 0.005 / n.sqrt());
+        assert!(((sb2 / n).sqrt() / 0.005 - 1.0).abs() < 0.05);
+        assert!(((sg2 / n).sqrt() / 0.01 - 1.0).abs() < 0.05);
+    }
+
+    #[test]
+    fn time_base_gravity_and_tilt() {
+        // Sample k is at k / 256 s, whatever the video rate.
+        let ramp = |_: &Point3, t: f64| Vector3::new(t, 0.0, 0.0);
+        let p = SensorParams {
+            start_time: 0.5,
+            ..ideal()
+        };
+        let rec = record(&[sensor("x", Vector3::x())], &ramp, &p, 512, 0).unwrap();
+        for (k, r) in rec.channels[0].samples.iter().enumerate() {
+            assert!((r - (0.5 + k as f64 / 256.0)).abs() < 1e-12);
+            assert_eq!(rec.time(k), 0.5 + k as f64 / 256.0);
+        }
+        // A roof tilted by φ about Y leaks -g sin φ into an X sensor; a vertical one reads g cos φ.
+        struct Tilted(f64);
+        impl AccelerationSource for Tilted {
+            fn acceleration(&self, _: &Point3, _: f64) -> Vector3 {
+                Vector3::zeros()
+            }
+            fn rotation(&self, _: &Point3, _: f64) -> Rotation3<f64> {
+                Rotation3::from_axis_angle(&Vector3::y_axis(), self.0)
+            }
+        }
+        let phi = 2e-3;
+        let p = SensorParams {
+            gravity: true,
+            ..ideal()
+        };
+        let s = [sensor("x", Vector3::x()), sensor("z", Vector3::z())];
+        let rec = record(&s, &Tilted(phi), &p, 4, 0).unwrap();
+        assert!((rec.channels[0].samples[0] + STANDARD_GRAVITY * phi.sin()).abs() < 1e-12);
+        assert!((rec.channels[1].samples[0] - STANDARD_GRAVITY * phi.cos()).abs() < 1e-12);
+    }
+
+    #[test]
+    fn deterministic_per_channel_and_seed() {
+        let params = SensorParams::default();
+        let still = |_: &Point3, _: f64| Vector3::zeros();
+        let a = sensor("a", Vector3::x());
+        let b = sensor("b", Vector3::y());
+        let r1 = record(&[a.clone(), b.clone()], &still, &params, 100, 1).unwrap();
+        let r2 = record(&[a.clone(), b], &still, &params, 100, 1).unwrap();
+        let r3 = record(&[a], &still, &params, 100, 2).unwrap();
+        assert_eq!(r1, r2);
+        assert_ne!(r1.channels[0].samples, r3.channels[0].samples);
+        assert_ne!(r1.channels[0].samples, r1.channels[1].samples);
+        let bad = sensor("bad", Vector3::zeros());
+        assert!(matches!(
+            record(&[bad], &still, &params, 1, 0),
+            Err(AccelerometerError::BadAxis { .. })
+        ));
+    }
+
+    #[test]
+    fn building_response_drives_roof_sensors() {
+        use crate::motion::building::{Building, BuildingParams, NewmarkOptions, TableMotion, RECOMMENDED_STEP};
+        let b = Building::new(BuildingParams::default()).unwrap();
+        let n = (4.0 / RECOMMENDED_STEP) as usize + 1;
+        let ax: Vec<f64> = (0..n)
+            .map(|i| 2.0 * (7.0 * i as f64 * RECOMMENDED_STEP).sin())
+            .collect();
+        let table = TableMotion::from_acceleration(RECOMMENDED_STEP, [&ax, &[], &[]]).unwrap();
+        let r = b.simulate(&table, &NewmarkOptions::default()).unwrap();
+        let s = Accelerometer {
+            channel: "C048".into(),
+            position: Point3::new(4.0, 4.0, 20.73),
+            axis: Vector3::x(),
+        };
+        let rec = record(std::slice::from_ref(&s), &r, &ideal(), 1000, 0).unwrap();
+        let mut peak = 0.0f64;
+        for k in (0..1000).step_by(37) {
+            let t = rec.time(k);
+            // The sensing axis turns with the roof (twist and rocking).
+            let axis = r.roof_rotation_at(t) * Vector3::x();
+            let truth = axis.dot(&r.roof_point(t, &s.position).acceleration);
+            assert!((rec.channels[0].samples[k] - truth).abs() < 1e-12);
+            peak = peak.max(truth.abs());
+        }
+        assert!(peak > 1.0, "the roof shakes: {peak}");
+    }
+}
