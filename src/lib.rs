@@ -3,5 +3,6 @@
 
 pub mod geometry;
 pub mod imgproc;
+pub mod pose;
 pub mod random;
 pub mod track;
