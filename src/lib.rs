@@ -5,4 +5,5 @@ pub mod geometry;
 pub mod imgproc;
 pub mod pose;
 pub mod random;
+pub mod reconstruct;
 pub mod track;

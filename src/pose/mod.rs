@@ -244,9 +244,12 @@ impl Frame<'_> {
             .as_ref()
             .is_some_and(|b| self.fits_all(&b.pose, weights));
         if !warm_fits || self.options.always_run_pnp {
-            if let Ok(solutions) =
-                sqpnp(self.points, &self.normalized, Some(weights), &self.options.sqpnp)
-            {
+            if let Ok(solutions) = sqpnp(
+                self.points,
+                &self.normalized,
+                Some(weights),
+                &self.options.sqpnp,
+            ) {
                 for s in solutions.iter().take(self.options.pnp_candidates.max(1)) {
                     let outcome = refine_rigid(&problem, &s.camera_from_world, &self.options.lm);
                     consider(

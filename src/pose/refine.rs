@@ -94,7 +94,9 @@ pub struct RigidProblem<'a> {
 impl RigidProblem<'_> {
     /// Per-point residual in pixels under `transform`, `None` when behind the camera.
     pub fn residual(&self, transform: &Pose, i: usize) -> Option<nalgebra::Vector2<f64>> {
-        let xc = self.outer.transform_point(&transform.transform_point(&self.points[i]));
+        let xc = self
+            .outer
+            .transform_point(&transform.transform_point(&self.points[i]));
         if !(xc.z > 0.0) {
             return None;
         }

@@ -189,14 +189,22 @@ pub fn sqpnp(
         }
     };
     for &idx in &order[..null_dim] {
-        try_start(eigen.eigenvectors.column(idx).into_owned(), &mut found, &mut min_cost);
+        try_start(
+            eigen.eigenvectors.column(idx).into_owned(),
+            &mut found,
+            &mut min_cost,
+        );
     }
     // More eigenvectors while one of them could still hold a lower error (paper, §4.3).
     for &idx in &order[null_dim..] {
         if !(min_cost > 3.0 * eigen.eigenvalues[idx]) {
             break;
         }
-        try_start(eigen.eigenvectors.column(idx).into_owned(), &mut found, &mut min_cost);
+        try_start(
+            eigen.eigenvectors.column(idx).into_owned(),
+            &mut found,
+            &mut min_cost,
+        );
     }
     if found.is_empty() {
         return Err(PoseError::Degenerate {
@@ -342,7 +350,10 @@ fn sqp_step(r: &Vector9, omega: &Matrix9) -> Option<Vector9> {
     let nt_omega = n.transpose() * omega;
     let a = nt_omega * n;
     let b = -(nt_omega * (r + delta_h));
-    let z = a.cholesky().map(|c| c.solve(&b)).or_else(|| a.lu().solve(&b))?;
+    let z = a
+        .cholesky()
+        .map(|c| c.solve(&b))
+        .or_else(|| a.lu().solve(&b))?;
     Some(delta_h + n * z)
 }
 
