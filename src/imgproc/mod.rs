@@ -1,9 +1,11 @@
 //! Image primitives for the analysis: the `f32` grayscale image type and the operations the
 //! trackers are built from.
 
+mod canny;
 mod filter;
 mod image;
 
+pub use canny::{CannyEdges, CannyOptions, CannyThresholds, EdgePoint, SubpixelMode, canny};
 pub use filter::{
     gaussian_blur, gaussian_kernel, gaussian_radius, reflect101, separable_filter, sobel,
 };
