@@ -62,3 +62,5 @@ impl TrackStatus {
         matches!(self, TrackStatus::Tracked)
     }
 }
+
+pub mod ellipse;
