@@ -290,6 +290,19 @@ pub(crate) mod tests {
         })
     }
 
+    /// Concentric disks (radii largest first) by exact area coverage: `values[0]` outside,
+    /// `values[k + 1]` inside radius `k`.
+    pub(crate) fn ring_image(w: usize, h: usize, c: [f64; 2], radii: &[f64], values: &[f32]) -> ImageF32 {
+        let mut img = ImageF32::new(w, h, values[0]);
+        for (k, &r) in radii.iter().enumerate() {
+            let d = disk_image(w, h, c, r, 0.0, 1.0);
+            for (o, v) in img.data_mut().iter_mut().zip(d.data()) {
+                *o += (values[k + 1] - values[k]) * v;
+            }
+        }
+        img
+    }
+
     #[test]
     fn coverage_sums_to_the_disk_area() {
         let img = disk_image(40, 40, [19.3, 20.1], 9.7, 0.0, 1.0);

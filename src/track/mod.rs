@@ -64,3 +64,4 @@ impl TrackStatus {
 }
 
 pub mod ellipse;
+pub mod rings;

@@ -1,0 +1,904 @@
+//! Concentric-circle ("ring") targets: the article's Hough method (§3.2) and the refined ellipse
+//! method, behind one tracker.
+//!
+//! # `Method::Article` (§3.2, as written)
+//! Every frame, on a 51 x 51 ROI centred (to the nearest pixel) on the previous frame's centre
+//! (Step 5: the article's own error-propagation mechanism, kept on purpose):
+//! 1. Canny edges with sub-pixel positions ([`crate::imgproc::canny`]).
+//! 2. Circular Hough transform, Eq. (4)-(6): every edge point `(x₀, y₀)` votes, for every radius `r`
+//!    of the radius range and every θ in `[0, 2π)`, for `(a, b) = (x₀ - r cos θ, y₀ - r sin θ)` in a
+//!    3-D accumulator `A(a, b, r)`. The gradient direction is **not** used (Eq. 5-6 sweep the whole
+//!    circle). Resolution ([`HoughOptions`]): `(a, b)` cells of `cell` px (default 0.5), radii every
+//!    `radius_step` px (0.25) within `expected ± radius_margin` (1.5 px) of each ring radius, θ
+//!    steps such that consecutive votes are at most `0.7 cell` apart on the vote circle; a point
+//!    votes at most once per cell (consecutive duplicates are skipped). Candidates are 3-D local
+//!    maxima (26-neighbourhood) holding at least `min_support` of the votes a complete circle of
+//!    that radius would get (an 8-connected digital circle has about 4√2 r pixels). Sub-pixel: each
+//!    candidate's `(a, b, r)` is refined by a parabola through its two neighbours along each axis.
+//! 3. Heuristic clustering by radius: 1-D weighted k-means of the candidates' `r` with one cluster
+//!    per ring, seeded at the expected radii; within a cluster only candidates within
+//!    `cluster_tolerance` px of its strongest candidate's centre are kept; the cluster centre is
+//!    the vote-weighted mean of their `(a, b, r)`.
+//! 4. The inner circle is suppressed when its centre is more than 1 px from the mean of the other
+//!    two; the target centre is the mean of the remaining circle centres. Added to the article for
+//!    lost-target detection only: when a used centre is more than `cluster_tolerance` from that
+//!    mean the target is lost (the circles are not one target).
+//!
+//! # `Method::Refined`
+//! A coarse centre from a gradient-directed Hough vote (every edge point votes along its gradient
+//! line at the expected radii), then sub-pixel Canny edge points are assigned to the rings by their
+//! distance from that centre (and the gradient polarity learned in the reference frame), each
+//! ring gets a robust ellipse fit ([`super::ellipse::fit_ellipse`]), and the projected centre is
+//! recovered from the ellipses by the pole / vanishing-line construction of
+//! [`super::ellipse::concentric_centre`] (perspective correction: the centre of an image ellipse
+//! is not the image of the circle's centre). Assignment and fit are repeated once from the fitted
+//! centre. No error propagates from frame to frame beyond the ROI placement.
+//!
+//! # Lost targets
+//! A target whose ROI leaves the frame ([`LostReason::OutOfFrame`]), whose ROI contrast
+//! (95th - 5th percentile) falls below `min_contrast` ([`LostReason::LowContrast`]), or for which
+//! fewer than `min_rings` rings are found ([`LostReason::TooFewFeatures`]) or the fitted rings
+//! disagree with the target's geometry ([`LostReason::TrackingFailure`]) is lost for good: its
+//! centre is NaN from that frame on and the status keeps the first frame and the reason.
+
+use super::ellipse::{Ellipse, EllipseFitOptions, concentric_centre, fit_ellipse};
+use super::{LostReason, Method, TrackStatus};
+use crate::imgproc::{CannyOptions, EdgePoint, ImageF32, canny};
+
+/// A frame the trackers can read pixels from, only near the targets. Implemented for
+/// [`ImageF32`]; a lazily rendered or decoded frame implements it by producing only the window asked.
+pub trait FrameView {
+    /// Width of the frame in pixels.
+    fn width(&self) -> usize;
+    /// Height of the frame in pixels.
+    fn height(&self) -> usize;
+    /// The `w × h` window whose top-left pixel is `(x0, y0)` (it may be asked partly outside the
+    /// frame; such pixels replicate the border).
+    fn crop(&self, x0: isize, y0: isize, w: usize, h: usize) -> ImageF32;
+}
+
+impl FrameView for ImageF32 {
+    fn width(&self) -> usize {
+        ImageF32::width(self)
+    }
+    fn height(&self) -> usize {
+        ImageF32::height(self)
+    }
+    fn crop(&self, x0: isize, y0: isize, w: usize, h: usize) -> ImageF32 {
+        ImageF32::crop(self, x0, y0, w, h)
+    }
+}
+
+/// Errors of the ring tracker.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum RingError {
+    /// The ring radii are unusable.
+    #[error("ring radii must be at least {required}, positive and distinct; got {radii:?}")]
+    InvalidRadii {
+        /// The radii given (pixels).
+        radii: Vec<f64>,
+        /// How many are needed.
+        required: usize,
+    },
+    /// The target was not found in the reference frame at the given ROI.
+    #[error("ring target not detected in the reference frame near {roi_centre:?}: {reason:?}")]
+    NotDetected {
+        /// The ROI centre given.
+        roi_centre: [f64; 2],
+        /// Why.
+        reason: LostReason,
+    },
+}
+
+/// Options of the article's circular Hough transform.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct HoughOptions {
+    /// Radius range half-width about each expected ring radius (pixels).
+    pub radius_margin: f64,
+    /// Radius resolution of the accumulator (pixels).
+    pub radius_step: f64,
+    /// `(a, b)` cell size of the accumulator (pixels).
+    pub cell: f64,
+    /// Fraction of a complete circle's votes a candidate needs.
+    pub min_support: f64,
+    /// Candidates farther than this from their cluster's strongest candidate are dropped (pixels).
+    pub cluster_tolerance: f64,
+    /// Inner-circle suppression distance of Step 3 (pixels; the article: 1).
+    pub inner_suppression: f64,
+}
+
+impl Default for HoughOptions {
+    fn default() -> Self {
+        HoughOptions {
+            radius_margin: 1.5,
+            radius_step: 0.25,
+            cell: 0.5,
+            min_support: 0.3,
+            cluster_tolerance: 2.0,
+            inner_suppression: 1.0,
+        }
+    }
+}
+
+/// Options of [`RingTracker`].
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct RingOptions {
+    /// Which method.
+    pub method: Method,
+    /// Side of the square ROI (pixels; the article: 51). The refined method enlarges it when the
+    /// outer ring would not fit with a margin.
+    pub roi_size: usize,
+    /// Canny options (both methods).
+    pub canny: CannyOptions,
+    /// The article's Hough transform.
+    pub hough: HoughOptions,
+    /// Ellipse fitting (refined method).
+    pub ellipse: EllipseFitOptions,
+    /// Edge points farther than this from a ring's expected radius (about the coarse centre) are
+    /// not assigned to it (pixels; also capped at 0.45 of the gap to the neighbouring ring).
+    pub assign_band: f64,
+    /// Apply the concentric-circle perspective correction (refined method).
+    pub perspective_correction: bool,
+    /// Fewest rings that must be found.
+    pub min_rings: usize,
+    /// Fewest edge points, as a fraction of a complete ring's, for a ring to be fitted.
+    pub min_ring_coverage: f64,
+    /// Largest relative deviation of a fitted ring radius from the expected one.
+    pub max_radius_deviation: f64,
+    /// Lowest ROI contrast (95th - 5th percentile, image intensity units; the default suits
+    /// images in [0, 1]).
+    pub min_contrast: f32,
+}
+
+impl Default for RingOptions {
+    fn default() -> Self {
+        RingOptions {
+            method: Method::Refined,
+            roi_size: 51,
+            canny: CannyOptions::default(),
+            hough: HoughOptions::default(),
+            ellipse: EllipseFitOptions::default(),
+            assign_band: 1.5,
+            perspective_correction: true,
+            min_rings: 2,
+            min_ring_coverage: 0.5,
+            max_radius_deviation: 0.25,
+            min_contrast: 0.1,
+        }
+    }
+}
+
+/// One circle found in one frame.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct CircleEstimate {
+    /// Centre `[x, y]` of the circle (Hough) or of the ellipse (refined), frame pixels.
+    pub centre: [f64; 2],
+    /// Radius (Hough) or geometric-mean radius `sqrt(a b)` of the ellipse (pixels).
+    pub radius: f64,
+    /// The ellipse (refined method; a circle for the Hough method).
+    pub ellipse: Ellipse,
+    /// Votes (Hough) or inlier edge points (refined).
+    pub support: usize,
+    /// RMS orthogonal residual of the inliers (refined; NaN for Hough), pixels.
+    pub rms: f64,
+    /// Whether this circle entered the target centre (false: suppressed by Step 3).
+    pub used: bool,
+}
+
+/// The tracker's result for one frame.
+#[derive(Debug, Clone, PartialEq)]
+pub struct RingMeasurement {
+    /// Frame index (the reference frame is 0; each `track` call adds one).
+    pub frame: usize,
+    /// Target centre `[x, y]` in frame pixels (OpenCV convention); NaN when lost.
+    pub centre: [f64; 2],
+    /// Tracked or lost (with reason and first lost frame).
+    pub status: TrackStatus,
+    /// Per ring (largest first), the circle found, if any.
+    pub circles: Vec<Option<CircleEstimate>>,
+    /// Top-left pixel of the ROI used.
+    pub roi_origin: [isize; 2],
+}
+
+/// A tracker of one concentric-circle target.
+#[derive(Debug, Clone)]
+pub struct RingTracker {
+    options: RingOptions,
+    radii: Vec<f64>,
+    polarity: Vec<f64>,
+    centre: [f64; 2],
+    frame: usize,
+    lost: Option<(LostReason, usize)>,
+    reference: RingMeasurement,
+}
+
+/// Why a single-frame detection failed.
+type Detection = Result<(Vec<Option<CircleEstimate>>, [f64; 2]), LostReason>;
+
+impl RingTracker {
+    /// Detects the target in the reference frame (frame 0) in the ROI centred on `roi_centre` (a
+    /// coarse position, within a few pixels) with the given ring radii in pixels (any order).
+    pub fn init<F: FrameView + ?Sized>(
+        reference: &F,
+        roi_centre: [f64; 2],
+        ring_radii_px: &[f64],
+        options: RingOptions,
+    ) -> Result<RingTracker, RingError> {
+        let mut radii = ring_radii_px.to_vec();
+        radii.sort_by(|a, b| b.total_cmp(a));
+        let required = options.min_rings.max(1);
+        if radii.len() < required
+            || radii.iter().any(|r| !(*r > 0.0) || !r.is_finite())
+            || radii.windows(2).any(|w| w[0] - w[1] < 1.0)
+        {
+            return Err(RingError::InvalidRadii {
+                radii: ring_radii_px.to_vec(),
+                required,
+            });
+        }
+        let mut t = RingTracker {
+            options,
+            polarity: vec![0.0; radii.len()],
+            radii,
+            centre: roi_centre,
+            frame: 0,
+            lost: None,
+            reference: RingMeasurement {
+                frame: 0,
+                centre: [f64::NAN; 2],
+                status: TrackStatus::Tracked,
+                circles: Vec::new(),
+                roi_origin: [0, 0],
+            },
+        };
+        let m = t.measure(reference);
+        if let TrackStatus::Lost { reason, .. } = &m.status {
+            return Err(RingError::NotDetected {
+                roi_centre,
+                reason: reason.clone(),
+            });
+        }
+        t.reference = m;
+        Ok(t)
+    }
+
+    /// Tracks the target in the next frame.
+    pub fn track<F: FrameView + ?Sized>(&mut self, frame: &F) -> RingMeasurement {
+        self.frame += 1;
+        self.measure(frame)
+    }
+
+    /// The reference frame's measurement.
+    pub fn reference(&self) -> &RingMeasurement {
+        &self.reference
+    }
+
+    /// The ring radii (pixels, largest first).
+    pub fn radii(&self) -> &[f64] {
+        &self.radii
+    }
+
+    /// The latest centre (NaN when lost).
+    pub fn centre(&self) -> [f64; 2] {
+        self.centre
+    }
+
+    fn measure<F: FrameView + ?Sized>(&mut self, frame: &F) -> RingMeasurement {
+        let nan = [f64::NAN; 2];
+        if let Some((reason, first)) = &self.lost {
+            return RingMeasurement {
+                frame: self.frame,
+                centre: nan,
+                status: TrackStatus::Lost {
+                    reason: reason.clone(),
+                    frame: *first,
+                },
+                circles: vec![None; self.radii.len()],
+                roi_origin: [0, 0],
+            };
+        }
+        let size = match self.options.method {
+            Method::Article => self.options.roi_size,
+            Method::Refined => self
+                .options
+                .roi_size
+                .max(2 * (self.radii[0] + self.options.assign_band + 4.0).ceil() as usize + 1),
+        };
+        let half = (size / 2) as isize;
+        let origin = [
+            self.centre[0].round() as isize - half,
+            self.centre[1].round() as isize - half,
+        ];
+        let result = self.detect(frame, origin, size);
+        match result {
+            Ok((circles, c)) => {
+                self.centre = c;
+                RingMeasurement {
+                    frame: self.frame,
+                    centre: c,
+                    status: TrackStatus::Tracked,
+                    circles,
+                    roi_origin: origin,
+                }
+            }
+            Err(reason) => {
+                self.centre = nan;
+                self.lost = Some((reason.clone(), self.frame));
+                RingMeasurement {
+                    frame: self.frame,
+                    centre: nan,
+                    status: TrackStatus::Lost {
+                        reason,
+                        frame: self.frame,
+                    },
+                    circles: vec![None; self.radii.len()],
+                    roi_origin: origin,
+                }
+            }
+        }
+    }
+
+    fn detect<F: FrameView + ?Sized>(
+        &mut self,
+        frame: &F,
+        origin: [isize; 2],
+        size: usize,
+    ) -> Detection {
+        if origin[0] < 0
+            || origin[1] < 0
+            || origin[0] as usize + size > frame.width()
+            || origin[1] as usize + size > frame.height()
+        {
+            return Err(LostReason::OutOfFrame);
+        }
+        let roi = frame.crop(origin[0], origin[1], size, size);
+        let contrast = roi_contrast(&roi);
+        if !(contrast >= self.options.min_contrast) {
+            return Err(LostReason::LowContrast { contrast });
+        }
+        let edges = canny(&roi, &self.options.canny).points;
+        let off = [origin[0] as f64, origin[1] as f64];
+        let (mut circles, local) = match self.options.method {
+            Method::Article => self.hough_article(&edges, size)?,
+            Method::Refined => self.refined(&edges, size)?,
+        };
+        for c in circles.iter_mut().flatten() {
+            c.centre = [c.centre[0] + off[0], c.centre[1] + off[1]];
+            c.ellipse.centre = c.centre;
+        }
+        let centre = [local[0] + off[0], local[1] + off[1]];
+        // The centre must stay where the whole target is inside the ROI.
+        let lim = size as f64 / 2.0 - 0.5;
+        let c0 = [off[0] + lim, off[1] + lim];
+        if (centre[0] - c0[0]).abs() > lim - self.radii[0] * 0.5
+            || (centre[1] - c0[1]).abs() > lim - self.radii[0] * 0.5
+            || !centre[0].is_finite()
+            || !centre[1].is_finite()
+        {
+            return Err(LostReason::TrackingFailure {
+                detail: format!("centre {centre:?} outside the ROI at {origin:?}"),
+            });
+        }
+        Ok((circles, centre))
+    }
+
+    /// §3.2 Steps 2-4 on ROI-local edge points.
+    fn hough_article(
+        &self,
+        edges: &[EdgePoint],
+        size: usize,
+    ) -> Result<(Vec<Option<CircleEstimate>>, [f64; 2]), LostReason> {
+        let ho = &self.options.hough;
+        let nring = self.radii.len();
+        // The radius grid: multiples of the step within any ring's window.
+        let mut rlist: Vec<f64> = Vec::new();
+        for &r in &self.radii {
+            let lo = ((r - ho.radius_margin) / ho.radius_step).ceil() as i64;
+            let hi = ((r + ho.radius_margin) / ho.radius_step).floor() as i64;
+            for k in lo.max(1)..=hi {
+                rlist.push(k as f64 * ho.radius_step);
+            }
+        }
+        rlist.sort_by(f64::total_cmp);
+        rlist.dedup();
+        let n = (size as f64 / ho.cell).ceil() as usize + 1;
+        let nr = rlist.len();
+        let mut acc = vec![0u16; n * n * nr];
+        let mut tables = Vec::with_capacity(nr);
+        for &r in &rlist {
+            let steps = ((std::f64::consts::TAU * r) / (0.7 * ho.cell)).ceil().max(8.0) as usize;
+            let t: Vec<(f64, f64)> = (0..steps)
+                .map(|k| {
+                    let th = k as f64 * std::f64::consts::TAU / steps as f64;
+                    (r * th.cos(), r * th.sin())
+                })
+                .collect();
+            tables.push(t);
+        }
+        for p in edges {
+            let (x0, y0) = (p.position[0], p.position[1]);
+            for (ri, t) in tables.iter().enumerate() {
+                let plane = &mut acc[ri * n * n..(ri + 1) * n * n];
+                let mut last = usize::MAX;
+                let mut first = usize::MAX;
+                for &(rc, rs) in t {
+                    let a = ((x0 - rc) / ho.cell).round();
+                    let b = ((y0 - rs) / ho.cell).round();
+                    if a < 0.0 || b < 0.0 || a >= n as f64 || b >= n as f64 {
+                        last = usize::MAX;
+                        continue;
+                    }
+                    let idx = b as usize * n + a as usize;
+                    if idx != last && idx != first {
+                        plane[idx] = plane[idx].saturating_add(1);
+                    }
+                    if first == usize::MAX {
+                        first = idx;
+                    }
+                    last = idx;
+                }
+            }
+        }
+        // Candidates: 3-D local maxima with enough support.
+        struct Cand {
+            a: f64,
+            b: f64,
+            r: f64,
+            votes: f64,
+        }
+        let at = |ri: usize, bi: usize, ai: usize| acc[ri * n * n + bi * n + ai] as f64;
+        let mut cands = Vec::new();
+        for ri in 0..nr {
+            let need = ho.min_support * 4.0 * std::f64::consts::SQRT_2 * rlist[ri];
+            for bi in 1..n - 1 {
+                for ai in 1..n - 1 {
+                    let v = at(ri, bi, ai);
+                    if v < need.max(3.0) {
+                        continue;
+                    }
+                    let mut is_max = true;
+                    'nb: for dr in -1i64..=1 {
+                        let rj = ri as i64 + dr;
+                        if rj < 0 || rj >= nr as i64 {
+                            continue;
+                        }
+                        for db in -1i64..=1 {
+                            for da in -1i64..=1 {
+                                if dr == 0 && db == 0 && da == 0 {
+                                    continue;
+                                }
+                                let u = at(
+                                    rj as usize,
+                                    (bi as i64 + db) as usize,
+                                    (ai as i64 + da) as usize,
+                                );
+                                // Ties: the first in scan order wins.
+                                let earlier = (dr, db, da) < (0, 0, 0);
+                                if u > v || (earlier && u == v) {
+                                    is_max = false;
+                                    break 'nb;
+                                }
+                            }
+                        }
+                    }
+                    if !is_max {
+                        continue;
+                    }
+                    let para = |m: f64, z: f64, p: f64| {
+                        let d = m - 2.0 * z + p;
+                        if d < 0.0 {
+                            (0.5 * (m - p) / d).clamp(-0.5, 0.5)
+                        } else {
+                            0.0
+                        }
+                    };
+                    let da = para(at(ri, bi, ai - 1), v, at(ri, bi, ai + 1));
+                    let db = para(at(ri, bi - 1, ai), v, at(ri, bi + 1, ai));
+                    let dr = if ri > 0
+                        && ri + 1 < nr
+                        && (rlist[ri + 1] - rlist[ri - 1] - 2.0 * ho.radius_step).abs() < 1e-9
+                    {
+                        para(at(ri - 1, bi, ai), v, at(ri + 1, bi, ai)) * ho.radius_step
+                    } else {
+                        0.0
+                    };
+                    cands.push(Cand {
+                        a: (ai as f64 + da) * ho.cell,
+                        b: (bi as f64 + db) * ho.cell,
+                        r: rlist[ri] + dr,
+                        votes: v,
+                    });
+                }
+            }
+        }
+        // Heuristic clustering by radius: weighted 1-D k-means seeded at the expected radii.
+        let mut centres = self.radii.clone();
+        let mut assign = vec![0usize; cands.len()];
+        for _ in 0..20 {
+            for (k, c) in cands.iter().enumerate() {
+                assign[k] = (0..nring)
+                    .min_by(|&i, &j| (c.r - centres[i]).abs().total_cmp(&(c.r - centres[j]).abs()))
+                    .unwrap_or(0);
+            }
+            let mut changed = false;
+            for (i, centre) in centres.iter_mut().enumerate() {
+                let (sw, sr) = cands
+                    .iter()
+                    .zip(&assign)
+                    .filter(|(_, a)| **a == i)
+                    .fold((0.0, 0.0), |(w, s), (c, _)| (w + c.votes, s + c.votes * c.r));
+                if sw > 0.0 && (sr / sw - *centre).abs() > 1e-12 {
+                    *centre = sr / sw;
+                    changed = true;
+                }
+            }
+            if !changed {
+                break;
+            }
+        }
+        let mut circles: Vec<Option<CircleEstimate>> = vec![None; nring];
+        for (i, slot) in circles.iter_mut().enumerate() {
+            let members: Vec<&Cand> = cands
+                .iter()
+                .zip(&assign)
+                .filter(|(_, a)| **a == i)
+                .map(|(c, _)| c)
+                .collect();
+            let Some(best) = members.iter().max_by(|x, y| x.votes.total_cmp(&y.votes)) else {
+                continue;
+            };
+            let (mut sw, mut sa, mut sb, mut sr) = (0.0, 0.0, 0.0, 0.0);
+            for c in &members {
+                if (c.a - best.a).hypot(c.b - best.b) <= ho.cluster_tolerance {
+                    sw += c.votes;
+                    sa += c.votes * c.a;
+                    sb += c.votes * c.b;
+                    sr += c.votes * c.r;
+                }
+            }
+            let (a, b, r) = (sa / sw, sb / sw, sr / sw);
+            if (r / self.radii[i] - 1.0).abs() > self.options.max_radius_deviation {
+                continue;
+            }
+            *slot = Some(CircleEstimate {
+                centre: [a, b],
+                radius: r,
+                ellipse: Ellipse {
+                    centre: [a, b],
+                    semi_axes: [r, r],
+                    angle: 0.0,
+                },
+                support: best.votes as usize,
+                rms: f64::NAN,
+                used: true,
+            });
+        }
+        let found = circles.iter().flatten().count();
+        if found < self.options.min_rings {
+            return Err(LostReason::TooFewFeatures {
+                required: self.options.min_rings,
+                found,
+            });
+        }
+        // Step 3: suppress the inner circle when it is off the mean of the others by > 1 px.
+        if nring >= 3 && found == nring {
+            let others: Vec<[f64; 2]> = circles[..nring - 1]
+                .iter()
+                .flatten()
+                .map(|c| c.centre)
+                .collect();
+            let m = mean2(&others);
+            let inner = circles[nring - 1].as_mut().expect("all found");
+            if (inner.centre[0] - m[0]).hypot(inner.centre[1] - m[1]) > ho.inner_suppression {
+                inner.used = false;
+            }
+        }
+        // Step 4: the mean of the unsuppressed centres.
+        let used: Vec<[f64; 2]> = circles
+            .iter()
+            .flatten()
+            .filter(|c| c.used)
+            .map(|c| c.centre)
+            .collect();
+        // Not in the article: circles that are not concentric are not this target (occlusion,
+        // clutter); without this check an occluded target returns a wrong centre.
+        let m = mean2(&used);
+        if used
+            .iter()
+            .any(|c| (c[0] - m[0]).hypot(c[1] - m[1]) > ho.cluster_tolerance)
+        {
+            return Err(LostReason::TrackingFailure {
+                detail: "Hough circles are not concentric".into(),
+            });
+        }
+        Ok((circles, mean2(&used)))
+    }
+
+    /// The refined method on ROI-local edge points.
+    fn refined(
+        &mut self,
+        edges: &[EdgePoint],
+        size: usize,
+    ) -> Result<(Vec<Option<CircleEstimate>>, [f64; 2]), LostReason> {
+        let nring = self.radii.len();
+        let coarse = coarse_centre(edges, &self.radii, size).ok_or(LostReason::TooFewFeatures {
+            required: self.options.min_rings,
+            found: 0,
+        })?;
+        let learn = self.frame == 0;
+        let mut centre = coarse;
+        let mut circles: Vec<Option<CircleEstimate>> = vec![None; nring];
+        for pass in 0..2 {
+            let band: Vec<f64> = (0..nring)
+                .map(|i| {
+                    let mut gap = f64::INFINITY;
+                    if i > 0 {
+                        gap = gap.min(self.radii[i - 1] - self.radii[i]);
+                    }
+                    if i + 1 < nring {
+                        gap = gap.min(self.radii[i] - self.radii[i + 1]);
+                    }
+                    let b = self.options.assign_band.min(0.45 * gap);
+                    if pass == 0 { b } else { b.min(1.0) }
+                })
+                .collect();
+            let mut sets: Vec<Vec<[f64; 2]>> = vec![Vec::new(); nring];
+            let mut pol = vec![0.0; nring];
+            let mut sets_dir: Vec<Vec<f64>> = vec![Vec::new(); nring];
+            for p in edges {
+                let (dx, dy) = (p.position[0] - centre[0], p.position[1] - centre[1]);
+                let rho = dx.hypot(dy);
+                if rho < 1e-9 {
+                    continue;
+                }
+                let radial = (p.direction[0] * dx + p.direction[1] * dy) / rho;
+                if radial.abs() < 0.8 {
+                    continue;
+                }
+                let Some(i) = (0..nring).min_by(|&i, &j| {
+                    (rho - self.radii[i])
+                        .abs()
+                        .total_cmp(&(rho - self.radii[j]).abs())
+                }) else {
+                    continue;
+                };
+                if (rho - self.radii[i]).abs() > band[i] {
+                    continue;
+                }
+                sets[i].push(p.position);
+                sets_dir[i].push(radial.signum());
+                pol[i] += radial.signum();
+            }
+            if learn && pass == 0 {
+                for i in 0..nring {
+                    self.polarity[i] = if pol[i] >= 0.0 { 1.0 } else { -1.0 };
+                }
+            }
+            let mut found = Vec::new();
+            for i in 0..nring {
+                let pts: Vec<[f64; 2]> = sets[i]
+                    .iter()
+                    .zip(&sets_dir[i])
+                    .filter(|(_, s)| **s == self.polarity[i])
+                    .map(|(p, _)| *p)
+                    .collect();
+                let need = (self.options.min_ring_coverage
+                    * 4.0
+                    * std::f64::consts::SQRT_2
+                    * self.radii[i])
+                    .ceil() as usize;
+                circles[i] = None;
+                if pts.len() < need.max(self.options.ellipse.min_points) {
+                    continue;
+                }
+                let Some(fit) = fit_ellipse(&pts, &self.options.ellipse) else {
+                    continue;
+                };
+                let e = fit.ellipse;
+                let r = e.mean_radius();
+                if (r / self.radii[i] - 1.0).abs() > self.options.max_radius_deviation
+                    || e.semi_axes[0].min(e.semi_axes[1]) < 0.5 * e.semi_axes[0].max(e.semi_axes[1])
+                    || fit.inliers < need.max(self.options.ellipse.min_points)
+                {
+                    continue;
+                }
+                // Centre standard deviation of a circle fit: σ sqrt(2 / N), σ floored at 0.01 px.
+                let sd = fit.rms.max(0.01) * (2.0 / fit.inliers as f64).sqrt();
+                found.push((e, sd));
+                circles[i] = Some(CircleEstimate {
+                    centre: e.centre,
+                    radius: r,
+                    ellipse: e,
+                    support: fit.inliers,
+                    rms: fit.rms,
+                    used: true,
+                });
+            }
+            if found.len() < self.options.min_rings.max(1) {
+                return Err(LostReason::TooFewFeatures {
+                    required: self.options.min_rings.max(1),
+                    found: found.len(),
+                });
+            }
+            // The fitted rings must be concentric.
+            let m = mean2(&found.iter().map(|(e, _)| e.centre).collect::<Vec<_>>());
+            if found
+                .iter()
+                .any(|(e, _)| (e.centre[0] - m[0]).hypot(e.centre[1] - m[1]) > 1.0)
+            {
+                return Err(LostReason::TrackingFailure {
+                    detail: "fitted rings are not concentric".into(),
+                });
+            }
+            centre = if self.options.perspective_correction && found.len() >= 2 {
+                concentric_centre(&found).ok_or(LostReason::TrackingFailure {
+                    detail: "degenerate ellipse pencil".into(),
+                })?
+            } else {
+                let (mut sw, mut sx, mut sy) = (0.0, 0.0, 0.0);
+                for (e, sd) in &found {
+                    let w = 1.0 / (sd * sd);
+                    sw += w;
+                    sx += w * e.centre[0];
+                    sy += w * e.centre[1];
+                }
+                [sx / sw, sy / sw]
+            };
+            if (centre[0] - coarse[0]).hypot(centre[1] - coarse[1]) > 2.0 {
+                return Err(LostReason::TrackingFailure {
+                    detail: "ellipse centre far from the coarse centre".into(),
+                });
+            }
+        }
+        Ok((circles, centre))
+    }
+}
+
+fn mean2(p: &[[f64; 2]]) -> [f64; 2] {
+    let n = p.len() as f64;
+    let s = p.iter().fold([0.0, 0.0], |a, q| [a[0] + q[0], a[1] + q[1]]);
+    [s[0] / n, s[1] / n]
+}
+
+/// 95th minus 5th percentile of the ROI's intensities.
+fn roi_contrast(img: &ImageF32) -> f32 {
+    let mut v = img.data().to_vec();
+    if v.is_empty() {
+        return 0.0;
+    }
+    v.sort_by(f32::total_cmp);
+    let q = |f: f64| v[((v.len() - 1) as f64 * f).round() as usize];
+    q(0.95) - q(0.05)
+}
+
+/// A coarse centre: every edge point votes along its gradient line (both ways) at the expected
+/// radii ± 1 px into a 1-px grid; the peak, refined by a 3 x 3 vote centroid.
+fn coarse_centre(edges: &[EdgePoint], radii: &[f64], size: usize) -> Option<[f64; 2]> {
+    let n = size;
+    let mut acc = vec![0.0f32; n * n];
+    for p in edges {
+        for &r in radii {
+            let mut t = r - 1.0;
+            while t <= r + 1.0 + 1e-9 {
+                for s in [-1.0, 1.0] {
+                    let a = (p.position[0] + s * t * p.direction[0]).round();
+                    let b = (p.position[1] + s * t * p.direction[1]).round();
+                    if a >= 0.0 && b >= 0.0 && (a as usize) < n && (b as usize) < n {
+                        acc[b as usize * n + a as usize] += 1.0;
+                    }
+                }
+                t += 0.5;
+            }
+        }
+    }
+    let (imax, &vmax) = acc
+        .iter()
+        .enumerate()
+        .max_by(|a, b| a.1.total_cmp(b.1).then(b.0.cmp(&a.0)))?;
+    if vmax < 3.0 {
+        return None;
+    }
+    let (ax, ay) = ((imax % n) as isize, (imax / n) as isize);
+    let (mut sw, mut sx, mut sy) = (0.0f64, 0.0f64, 0.0f64);
+    for dy in -1..=1isize {
+        for dx in -1..=1isize {
+            let (x, y) = (ax + dx, ay + dy);
+            if x < 0 || y < 0 || x >= n as isize || y >= n as isize {
+                continue;
+            }
+            let v = acc[y as usize * n + x as usize] as f64;
+            sw += v;
+            sx += v * x as f64;
+            sy += v * y as f64;
+        }
+    }
+    Some([sx / sw, sy / sw])
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::imgproc::canny_test_support::ring_image;
+
+    fn opts(method: Method) -> RingOptions {
+        RingOptions {
+            method,
+            ..Default::default()
+        }
+    }
+
+    #[test]
+    fn both_methods_find_an_analytic_ring_target() {
+        // Outer black disk r = 11 on grey 0.35, white annulus below r = 7.33, black disk below 3.67.
+        let radii = [11.0, 11.0 * 2.0 / 3.0, 11.0 / 3.0];
+        let c = [60.37, 58.81];
+        let img = ring_image(120, 120, c, &radii, &[0.35, 0.04, 0.8, 0.04]);
+        for (m, tol) in [(Method::Article, 0.25), (Method::Refined, 0.01)] {
+            let t = RingTracker::init(&img, [61.0, 58.0], &radii, opts(m)).unwrap();
+            let got = t.reference().centre;
+            let err = (got[0] - c[0]).hypot(got[1] - c[1]);
+            assert!(err < tol, "{m:?}: error {err} px, {:?}", t.reference());
+            assert_eq!(t.reference().circles.iter().flatten().count(), 3, "{m:?}");
+        }
+    }
+
+    #[test]
+    fn lost_targets_are_nan_and_stay_lost() {
+        let radii = [11.0, 11.0 * 2.0 / 3.0, 11.0 / 3.0];
+        let c = [60.37, 58.81];
+        let img = ring_image(120, 120, c, &radii, &[0.35, 0.04, 0.8, 0.04]);
+        let flat = ImageF32::new(120, 120, 0.35);
+        let mut occluded = img.clone();
+        for y in 40..80 {
+            for x in 50..80 {
+                occluded.set(x, y, 0.9);
+            }
+        }
+        for m in [Method::Article, Method::Refined] {
+            // Low contrast.
+            let mut t = RingTracker::init(&img, [61.0, 58.0], &radii, opts(m)).unwrap();
+            let r = t.track(&flat);
+            assert!(r.centre[0].is_nan() && r.centre[1].is_nan());
+            assert!(
+                matches!(r.status, TrackStatus::Lost { reason: LostReason::LowContrast { .. }, frame: 1 }),
+                "{m:?} {:?}",
+                r.status
+            );
+            // Never frozen, never re-acquired: the next good frame is still lost, at frame 1.
+            let r = t.track(&img);
+            assert!(r.centre[0].is_nan());
+            assert!(matches!(r.status, TrackStatus::Lost { frame: 1, .. }) && r.frame == 2);
+
+            // Out of frame: the tracker follows the target (the ROI is centred on the previous
+            // centre), and is lost once the ROI leaves the image.
+            let mut t = RingTracker::init(&img, [61.0, 58.0], &radii, opts(m)).unwrap();
+            let steps = [70.0, 80.0, 90.0, 100.0, 110.0];
+            let mut lost_at = None;
+            for (k, &x) in steps.iter().enumerate() {
+                let f = ring_image(120, 120, [x, 58.81], &radii, &[0.35, 0.04, 0.8, 0.04]);
+                let r = t.track(&f);
+                if !r.status.is_tracked() {
+                    assert!(matches!(r.status, TrackStatus::Lost { reason: LostReason::OutOfFrame, .. }), "{m:?} {:?}", r.status);
+                    lost_at = Some(k + 1);
+                    break;
+                }
+                assert!((r.centre[0] - x).abs() < 0.3, "{m:?} at {x}: {:?}", r.centre);
+            }
+            assert!(lost_at.is_some(), "{m:?} never lost");
+
+            // Occluded: half the target under a bright patch.
+            let mut t = RingTracker::init(&img, [61.0, 58.0], &radii, opts(m)).unwrap();
+            let r = t.track(&occluded);
+            assert!(!r.status.is_tracked() && r.centre[0].is_nan(), "{m:?} {:?}", r);
+        }
+        // Bad radii are an error, and so is a reference ROI with no target.
+        assert!(matches!(
+            RingTracker::init(&img, [61.0, 58.0], &[11.0], opts(Method::Refined)),
+            Err(RingError::InvalidRadii { .. })
+        ));
+        assert!(matches!(
+            RingTracker::init(&flat, [61.0, 58.0], &radii, opts(Method::Refined)),
+            Err(RingError::NotDetected { .. })
+        ));
+    }
+}
