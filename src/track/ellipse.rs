@@ -364,6 +364,90 @@ pub fn fit_ellipse(points: &[[f64; 2]], options: &EllipseFitOptions) -> Option<E
     })
 }
 
+/// A dual-conic ellipse fit: the ellipse and its centre's standard deviation.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct DualConicFit {
+    /// The ellipse.
+    pub ellipse: Ellipse,
+    /// Standard deviation of the centre from the least-squares covariance (pixels).
+    pub centre_sd: f64,
+    /// Pixels used.
+    pub pixels: usize,
+}
+
+/// Ellipse from image gradients without edge points (J.-N. Ouellet and P. Hébert, "Precise ellipse
+/// estimation without contour point extraction", Machine Vision and Applications 21, 2009): every
+/// pixel `p` near the edge with gradient `g` defines the line through `p` normal to `g`,
+/// `l = (gx, gy, -g·p) / |g|`, tangent to the edge's level curve; the dual conic `C*` (the
+/// envelope of the tangent lines, `lᵀ C* l = 0`) is fitted by linear least squares with weights
+/// `|g|²` and `C*₃₃ = -1`, in coordinates centred on `origin` and scaled by `scale`. The ellipse
+/// centre is the pole of the line at infinity, `C*(:, 3)` dehomogenised. `samples` are
+/// `(position, gradient)` pairs. `None` with fewer than 6 samples or a degenerate system.
+pub fn fit_dual_conic(
+    samples: &[([f64; 2], [f64; 2])],
+    origin: [f64; 2],
+    scale: f64,
+) -> Option<DualConicFit> {
+    if samples.len() < 6 {
+        return None;
+    }
+    let mut ata = Matrix5::<f64>::zeros();
+    let mut atb = Vector5::<f64>::zeros();
+    let mut rows = Vec::with_capacity(samples.len());
+    for (p, g) in samples {
+        let gn = g[0].hypot(g[1]);
+        if !(gn > 0.0) {
+            continue;
+        }
+        let (x, y) = ((p[0] - origin[0]) / scale, (p[1] - origin[1]) / scale);
+        let (a, b) = (g[0] / gn, g[1] / gn);
+        let c = -(a * x + b * y);
+        let m = Vector5::new(a * a, a * b, b * b, a * c, b * c);
+        let w = gn * gn;
+        // lᵀ C* l = m·θ + F c² with F = -1.
+        ata += m * m.transpose() * w;
+        atb += m * (c * c) * w;
+        rows.push((m, c * c, w));
+    }
+    let inv = ata.try_inverse()?;
+    let th = inv * atb;
+    let dof = rows.len().saturating_sub(5).max(1) as f64;
+    let sw: f64 = rows.iter().map(|r| r.2).sum();
+    let rss: f64 = rows
+        .iter()
+        .map(|(m, cc, w)| w * (m.dot(&th) - cc).powi(2))
+        .sum();
+    // Weighted residual variance per unit weight; covariance sigma^2 (AᵀWA)⁻¹.
+    let s2 = rss / dof;
+    let _ = sw;
+    let ds = Matrix3::new(
+        th[0],
+        th[1] / 2.0,
+        th[3] / 2.0,
+        th[1] / 2.0,
+        th[2],
+        th[4] / 2.0,
+        th[3] / 2.0,
+        th[4] / 2.0,
+        -1.0,
+    );
+    // Centre (D/2, E/2) / F with F = -1.
+    let (vd, ve) = (inv[(3, 3)] * s2 / 4.0, inv[(4, 4)] * s2 / 4.0);
+    let c = ds.try_inverse()?;
+    let e = Ellipse::from_conic(&c).or_else(|| Ellipse::from_conic(&(-c)))?;
+    let cx = -th[3] / 2.0;
+    let cy = -th[4] / 2.0;
+    Some(DualConicFit {
+        ellipse: Ellipse {
+            centre: [origin[0] + scale * cx, origin[1] + scale * cy],
+            semi_axes: [scale * e.semi_axes[0], scale * e.semi_axes[1]],
+            angle: e.angle,
+        },
+        centre_sd: scale * (vd + ve).sqrt(),
+        pixels: rows.len(),
+    })
+}
+
 /// The projected centre of concentric circles from their image ellipses (see the module
 /// documentation for the derivation), each with its centre standard deviation `sigma` (pixels).
 /// `None` with fewer than two ellipses or a degenerate pencil.
@@ -435,6 +519,40 @@ pub fn concentric_centre(ellipses: &[(Ellipse, f64)]) -> Option<[f64; 2]> {
         sy += w * p[1] / p[2];
     }
     Some([o[0] + s * sx / sw, o[1] + s * sy / sw])
+}
+
+/// The projected centre of concentric circles when the image `vanishing_line` of their plane is
+/// known (e.g. `K⁻ᵀ R n` from the camera pose, n the plane normal in the world): the pole of the
+/// line with respect to each ellipse, averaged with weights `1/σᵢ²` (σᵢ the centre standard
+/// deviation of ellipse i, pixels). Exact for exact ellipses and adds no noise to the ellipse
+/// centres' own: the correction is computed, not extrapolated. `None` when no ellipse is given or
+/// the line passes through an ellipse's centre.
+pub fn centre_from_vanishing_line(ellipses: &[(Ellipse, f64)], vanishing_line: [f64; 3]) -> Option<[f64; 2]> {
+    let (mut sw, mut sx, mut sy) = (0.0, 0.0, 0.0);
+    for (e, sd) in ellipses {
+        // Work about the ellipse centre, scaled by its radius, for conditioning.
+        let (o, s) = (e.centre, e.mean_radius());
+        let l = Vector3::new(
+            vanishing_line[0] * s,
+            vanishing_line[1] * s,
+            vanishing_line[2] + vanishing_line[0] * o[0] + vanishing_line[1] * o[1],
+        );
+        let q = Ellipse {
+            centre: [0.0, 0.0],
+            semi_axes: [e.semi_axes[0] / s, e.semi_axes[1] / s],
+            angle: e.angle,
+        }
+        .conic();
+        let p = q.try_inverse()? * l;
+        if p[2].abs() < 1e-300 {
+            return None;
+        }
+        let w = 1.0 / sd.powi(2).max(1e-30);
+        sw += w;
+        sx += w * (o[0] + s * p[0] / p[2]);
+        sy += w * (o[1] + s * p[1] / p[2]);
+    }
+    (sw > 0.0).then(|| [sx / sw, sy / sw])
 }
 
 #[cfg(test)]
@@ -525,5 +643,12 @@ mod tests {
             assert!((got[0] - truth[0]).abs() < 1e-8 && (got[1] - truth[1]).abs() < 1e-8, "{got:?} {truth:?}");
         }
         assert!(concentric_centre(&ellipses[..1]).is_none());
+        // With the vanishing line known (the image of the line at infinity, H⁻ᵀ (0, 0, 1)), any
+        // single ellipse gives the exact centre.
+        let l = hinv.transpose() * Vector3::new(0.0, 0.0, 1.0);
+        for k in 0..3 {
+            let got = centre_from_vanishing_line(&ellipses[k..k + 1], [l[0], l[1], l[2]]).unwrap();
+            assert!((got[0] - truth[0]).abs() < 1e-8 && (got[1] - truth[1]).abs() < 1e-8, "{got:?} {truth:?}");
+        }
     }
 }

@@ -41,9 +41,12 @@
 //! disagree with the target's geometry ([`LostReason::TrackingFailure`]) is lost for good: its
 //! centre is NaN from that frame on and the status keeps the first frame and the reason.
 
-use super::ellipse::{Ellipse, EllipseFitOptions, concentric_centre, fit_ellipse};
+use super::ellipse::{
+    Ellipse, EllipseFitOptions, centre_from_vanishing_line, concentric_centre, fit_dual_conic,
+    fit_ellipse,
+};
 use super::{LostReason, Method, TrackStatus};
-use crate::imgproc::{CannyOptions, EdgePoint, ImageF32, canny};
+use crate::imgproc::{CannyOptions, EdgePoint, ImageF32, canny, gaussian_blur, sobel};
 
 /// A frame the trackers can read pixels from, only near the targets. Implemented for
 /// [`ImageF32`]; a lazily rendered or decoded frame implements it by producing only the window asked.
@@ -120,6 +123,17 @@ impl Default for HoughOptions {
     }
 }
 
+/// How the refined method estimates each ring's ellipse.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum RingFit {
+    /// Robust direct + geometric ellipse fit to the ring's sub-pixel Canny edge points.
+    #[default]
+    EdgePoints,
+    /// Dual-conic fit to the tangent lines of all pixels near the ring edge
+    /// ([`super::ellipse::fit_dual_conic`]); the edge-point fit still validates the ring.
+    DualConic,
+}
+
 /// Options of [`RingTracker`].
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct RingOptions {
@@ -139,6 +153,15 @@ pub struct RingOptions {
     pub assign_band: f64,
     /// Apply the concentric-circle perspective correction (refined method).
     pub perspective_correction: bool,
+    /// Per-ring ellipse estimator of the refined method.
+    pub ring_fit: RingFit,
+    /// Gaussian smoothing before the gradients of the dual-conic fit (pixels; 0: none).
+    pub dual_conic_sigma: f64,
+    /// Refined method: undo the sRGB transfer curve (IEC 61966-2-1) on the ROI before edge
+    /// detection, so that an edge pixel's value is linear in how much of it each side covers
+    /// (exact for neutral targets on an sRGB-encoded image in [0, 1]). Symmetric edge profiles
+    /// reduce the pixel-phase ("pixel-locking") bias of sub-pixel edges.
+    pub linearize_srgb: bool,
     /// Fewest rings that must be found.
     pub min_rings: usize,
     /// Fewest edge points, as a fraction of a complete ring's, for a ring to be fitted.
@@ -160,6 +183,9 @@ impl Default for RingOptions {
             ellipse: EllipseFitOptions::default(),
             assign_band: 1.5,
             perspective_correction: true,
+            ring_fit: RingFit::default(),
+            dual_conic_sigma: 1.0,
+            linearize_srgb: true,
             min_rings: 2,
             min_ring_coverage: 0.5,
             max_radius_deviation: 0.25,
@@ -210,6 +236,7 @@ pub struct RingTracker {
     frame: usize,
     lost: Option<(LostReason, usize)>,
     reference: RingMeasurement,
+    vanishing_line: Option<[f64; 3]>,
 }
 
 /// Why a single-frame detection failed.
@@ -243,6 +270,7 @@ impl RingTracker {
             centre: roi_centre,
             frame: 0,
             lost: None,
+            vanishing_line: None,
             reference: RingMeasurement {
                 frame: 0,
                 centre: [f64::NAN; 2],
@@ -266,6 +294,14 @@ impl RingTracker {
     pub fn track<F: FrameView + ?Sized>(&mut self, frame: &F) -> RingMeasurement {
         self.frame += 1;
         self.measure(frame)
+    }
+
+    /// Sets (or clears) the image vanishing line `l` (`lᵀ x = 0`, pixels) of the target's plane,
+    /// e.g. `K⁻ᵀ R n` from the latest camera pose; the refined method then corrects each ellipse
+    /// centre by the pole of `l` ([`super::ellipse::centre_from_vanishing_line`]) instead of
+    /// estimating the line from the ellipses themselves.
+    pub fn set_vanishing_line(&mut self, line: Option<[f64; 3]>) {
+        self.vanishing_line = line;
     }
 
     /// The reference frame's measurement.
@@ -356,11 +392,20 @@ impl RingTracker {
         if !(contrast >= self.options.min_contrast) {
             return Err(LostReason::LowContrast { contrast });
         }
+        let roi = if self.options.method == Method::Refined && self.options.linearize_srgb {
+            let mut r = roi;
+            for v in r.data_mut() {
+                *v = srgb_to_linear(*v);
+            }
+            r
+        } else {
+            roi
+        };
         let edges = canny(&roi, &self.options.canny).points;
         let off = [origin[0] as f64, origin[1] as f64];
         let (mut circles, local) = match self.options.method {
             Method::Article => self.hough_article(&edges, size)?,
-            Method::Refined => self.refined(&edges, size)?,
+            Method::Refined => self.refined(&roi, &edges, size, off)?,
         };
         for c in circles.iter_mut().flatten() {
             c.centre = [c.centre[0] + off[0], c.centre[1] + off[1]];
@@ -617,8 +662,10 @@ impl RingTracker {
     /// The refined method on ROI-local edge points.
     fn refined(
         &mut self,
+        roi: &ImageF32,
         edges: &[EdgePoint],
         size: usize,
+        offset: [f64; 2],
     ) -> Result<(Vec<Option<CircleEstimate>>, [f64; 2]), LostReason> {
         let nring = self.radii.len();
         let coarse = coarse_centre(edges, &self.radii, size).ok_or(LostReason::TooFewFeatures {
@@ -628,6 +675,14 @@ impl RingTracker {
         let learn = self.frame == 0;
         let mut centre = coarse;
         let mut circles: Vec<Option<CircleEstimate>> = vec![None; nring];
+        let grad = (self.options.ring_fit == RingFit::DualConic).then(|| {
+            let (gx, gy) = if self.options.dual_conic_sigma > 0.0 {
+                sobel(&gaussian_blur(roi, self.options.dual_conic_sigma))
+            } else {
+                sobel(roi)
+            };
+            (gx, gy)
+        });
         for pass in 0..2 {
             let band: Vec<f64> = (0..nring)
                 .map(|i| {
@@ -640,6 +695,21 @@ impl RingTracker {
                     }
                     let b = self.options.assign_band.min(0.45 * gap);
                     if pass == 0 { b } else { b.min(1.0) }
+                })
+                .collect();
+            // The dual-conic fit takes every pixel up to half-way to the neighbouring rings
+            // (neighbouring edges have the opposite polarity), so that the gradient profile of the
+            // edge is not cut where the centre estimate puts the band.
+            let dc_band: Vec<f64> = (0..nring)
+                .map(|i| {
+                    let mut gap = f64::INFINITY;
+                    if i > 0 {
+                        gap = gap.min(self.radii[i - 1] - self.radii[i]);
+                    }
+                    if i + 1 < nring {
+                        gap = gap.min(self.radii[i] - self.radii[i + 1]);
+                    }
+                    (0.5 * gap).min(3.0)
                 })
                 .collect();
             let mut sets: Vec<Vec<[f64; 2]>> = vec![Vec::new(); nring];
@@ -703,13 +773,32 @@ impl RingTracker {
                     continue;
                 }
                 // Centre standard deviation of a circle fit: σ sqrt(2 / N), σ floored at 0.01 px.
-                let sd = fit.rms.max(0.01) * (2.0 / fit.inliers as f64).sqrt();
+                let mut sd = fit.rms.max(0.01) * (2.0 / fit.inliers as f64).sqrt();
+                let (mut e, mut support) = (e, fit.inliers);
+                if let Some((gx, gy)) = &grad {
+                    let samples = ring_gradient_samples(
+                        gx,
+                        gy,
+                        centre,
+                        self.radii[i],
+                        dc_band[i],
+                        self.polarity[i],
+                    );
+                    match fit_dual_conic(&samples, centre, self.radii[i]) {
+                        Some(d) if (d.ellipse.mean_radius() / r - 1.0).abs() < 0.2 => {
+                            e = d.ellipse;
+                            sd = d.centre_sd.max(1e-4);
+                            support = d.pixels;
+                        }
+                        _ => continue,
+                    }
+                }
                 found.push((e, sd));
                 circles[i] = Some(CircleEstimate {
                     centre: e.centre,
-                    radius: r,
+                    radius: e.mean_radius(),
                     ellipse: e,
-                    support: fit.inliers,
+                    support,
                     rms: fit.rms,
                     used: true,
                 });
@@ -730,7 +819,15 @@ impl RingTracker {
                     detail: "fitted rings are not concentric".into(),
                 });
             }
-            centre = if self.options.perspective_correction && found.len() >= 2 {
+            let line_local = self.vanishing_line.map(|l| {
+                // The line in ROI-local coordinates: x_frame = x_local + offset.
+                [l[0], l[1], l[2] + l[0] * offset[0] + l[1] * offset[1]]
+            });
+            centre = if let (true, Some(l)) = (self.options.perspective_correction, line_local) {
+                centre_from_vanishing_line(&found, l).ok_or(LostReason::TrackingFailure {
+                    detail: "vanishing line through the target".into(),
+                })?
+            } else if self.options.perspective_correction && found.len() >= 2 {
                 concentric_centre(&found).ok_or(LostReason::TrackingFailure {
                     detail: "degenerate ellipse pencil".into(),
                 })?
@@ -751,6 +848,58 @@ impl RingTracker {
             }
         }
         Ok((circles, centre))
+    }
+}
+
+/// `(position, gradient)` of the ROI pixels within `band` of radius `r` about `centre` whose
+/// gradient is mostly radial with the ring's polarity.
+fn ring_gradient_samples(
+    gx: &ImageF32,
+    gy: &ImageF32,
+    centre: [f64; 2],
+    r: f64,
+    band: f64,
+    polarity: f64,
+) -> Vec<([f64; 2], [f64; 2])> {
+    let (w, h) = (gx.width(), gx.height());
+    let mut out = Vec::new();
+    let (y0, y1) = (
+        ((centre[1] - r - band).floor().max(1.0)) as usize,
+        ((centre[1] + r + band).ceil().min(h as f64 - 2.0)) as usize,
+    );
+    let (x0, x1) = (
+        ((centre[0] - r - band).floor().max(1.0)) as usize,
+        ((centre[0] + r + band).ceil().min(w as f64 - 2.0)) as usize,
+    );
+    for y in y0..=y1 {
+        for x in x0..=x1 {
+            let (dx, dy) = (x as f64 - centre[0], y as f64 - centre[1]);
+            let rho = dx.hypot(dy);
+            if (rho - r).abs() > band || rho < 1e-9 {
+                continue;
+            }
+            let g = [gx.get(x, y) as f64, gy.get(x, y) as f64];
+            let gn = g[0].hypot(g[1]);
+            if !(gn > 0.0) {
+                continue;
+            }
+            let radial = (g[0] * dx + g[1] * dy) / (gn * rho);
+            if radial * polarity < 0.5 {
+                continue;
+            }
+            out.push(([x as f64, y as f64], g));
+        }
+    }
+    out
+}
+
+/// The sRGB decoding curve (IEC 61966-2-1), input clamped to [0, 1].
+pub fn srgb_to_linear(v: f32) -> f32 {
+    let v = v.clamp(0.0, 1.0);
+    if v <= 0.04045 {
+        v / 12.92
+    } else {
+        ((v + 0.055) / 1.055).powf(2.4)
     }
 }
 

@@ -91,3 +91,59 @@ pub fn coarse_click(id: &str) -> [f64; 2] {
     let t = truth_centre(0, id);
     [t[0] + 1.3, t[1] - 0.8]
 }
+
+fn mat3(v: &Value) -> nalgebra::Matrix3<f64> {
+    nalgebra::Matrix3::from_fn(|i, j| v[i][j].as_f64().unwrap())
+}
+
+/// The camera matrix K.
+pub fn k_matrix() -> nalgebra::Matrix3<f64> {
+    mat3(&fixture()["K"])
+}
+
+/// `camera_from_world` rotation R and translation t of frame `k`.
+pub fn pose(k: usize) -> (nalgebra::Matrix3<f64>, nalgebra::Vector3<f64>) {
+    let f = &fixture()["frames"][k];
+    let t = &f["t"];
+    (
+        mat3(&f["R"]),
+        nalgebra::Vector3::new(
+            t[0].as_f64().unwrap(),
+            t[1].as_f64().unwrap(),
+            t[2].as_f64().unwrap(),
+        ),
+    )
+}
+
+/// The image vanishing line `K⁻ᵀ R (0, 0, 1)` of the horizontal roof plane in frame `k`.
+pub fn vanishing_line(k: usize) -> [f64; 3] {
+    let (r, _) = pose(k);
+    let l = k_matrix().try_inverse().unwrap().transpose() * r.column(2);
+    [l[0], l[1], l[2]]
+}
+
+/// The exact image ellipse centre of the circle of radius `rho` (metres) of target `id` in frame
+/// `k`, from the image conic `H⁻ᵀ diag(1, 1, -ρ²) H⁻¹`, `H = K [r1 r2 (R X0 + t)]`.
+pub fn exact_ellipse_centre(k: usize, id: &str, rho: f64) -> [f64; 2] {
+    let f = &fixture()["frames"][k]["targets"][id]["centre"];
+    let x0 = nalgebra::Vector3::new(
+        f[0].as_f64().unwrap(),
+        f[1].as_f64().unwrap(),
+        f[2].as_f64().unwrap(),
+    );
+    let (r, t) = pose(k);
+    let mut h = nalgebra::Matrix3::zeros();
+    h.set_column(0, &r.column(0));
+    h.set_column(1, &r.column(1));
+    h.set_column(2, &(r * x0 + t));
+    let hinv = (k_matrix() * h).try_inverse().unwrap();
+    let c = hinv.transpose()
+        * nalgebra::Matrix3::from_diagonal(&nalgebra::Vector3::new(1.0, 1.0, -rho * rho))
+        * hinv;
+    // Ellipse centre: the quadratic part's solve.
+    let det = c[(0, 0)] * c[(1, 1)] - c[(0, 1)] * c[(0, 1)];
+    [
+        (-c[(1, 1)] * c[(0, 2)] + c[(0, 1)] * c[(1, 2)]) / det,
+        (c[(0, 1)] * c[(0, 2)] - c[(0, 0)] * c[(1, 2)]) / det,
+    ]
+}
