@@ -62,3 +62,6 @@ impl TrackStatus {
         matches!(self, TrackStatus::Tracked)
     }
 }
+
+pub mod ellipse;
+pub mod rings;
