@@ -5,4 +5,4 @@
 
 pub mod input;
 pub mod records;
-//pub mod synthetic;
+pub mod synthetic;
