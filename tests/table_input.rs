@@ -192,8 +192,8 @@ fn peak_strokes_of_records_scaled_to_mid15() {
             m.scale[1],
             m.scale[2],
         );
-        for k in 0..3 {
-            if let Some(t) = target[k] {
+        for (k, tk) in target.iter().enumerate() {
+            if let Some(t) = tk {
                 assert!((m.peak_acc_m_s2[k] - t * G).abs() < 1e-9);
             }
             assert!(
@@ -204,8 +204,8 @@ fn peak_strokes_of_records_scaled_to_mid15() {
         }
         // The processed acceleration keeps the record's shape: correlation with the scaled record
         // (resampled at the record's own samples) above 0.99 on each mapped axis.
-        for k in 0..3 {
-            let Some(c) = comps[k] else { continue };
+        for (k, ck) in comps.iter().enumerate() {
+            let Some(c) = ck else { continue };
             let (mut sxy, mut sxx, mut syy) = (0.0, 0.0, 0.0);
             for (i, a) in c.acc_m_s2.iter().enumerate() {
                 let b = m.at(m.record_start_s + i as f64 * c.dt_s).acc[k];
@@ -217,4 +217,27 @@ fn peak_strokes_of_records_scaled_to_mid15() {
             assert!(r > 0.99, "{label} axis {k}: correlation {r}");
         }
     }
+}
+
+/// The synthetic M 6.7 motion scaled to MID 15's PIA, as the default scenes use it.
+#[test]
+fn synthetic_motion_scaled_to_mid15() {
+    use shaketrack::motion::synthetic::{StochasticOptions, simulate};
+    let s = simulate(&StochasticOptions::default());
+    let c = &s.components;
+    let opt = InputOptions {
+        target_peak_g: [Some(0.59), Some(0.63), Some(1.16)],
+        dt_s: 1.0 / 512.0,
+        ..Default::default()
+    };
+    let m = table_motion([Some(&c[0]), Some(&c[1]), Some(&c[2])], &opt).unwrap();
+    eprintln!(
+        "synthetic seed 0 at MID 15 PIA: stroke X {:.3} Y {:.3} Z {:.3} m",
+        m.peak_stroke_m[0], m.peak_stroke_m[1], m.peak_stroke_m[2]
+    );
+    assert!(
+        m.peak_stroke_m[0] < 0.89 && m.peak_stroke_m[1] < 0.89,
+        "beyond the LHPOST6 stroke"
+    );
+    check_consistency(&m);
 }

@@ -182,7 +182,7 @@ impl TableMotion {
             return st;
         }
         let u = t_s / self.dt_s;
-        if !(u >= 0.0 && u <= (n - 1) as f64) {
+        if !(0.0..=(n - 1) as f64).contains(&u) {
             return st;
         }
         let i = (u.floor() as usize).min(n - 2);

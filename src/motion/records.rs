@@ -1070,3 +1070,45 @@ fn civil_from_days(z: i64) -> (i64, i64, i64) {
     let m = if mp < 10 { mp + 3 } else { mp - 9 };
     (if m <= 2 { y + 1 } else { y }, m, d)
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn numbers_split_at_signs_and_widths() {
+        assert_eq!(
+            split_numbers("-0.0130321-0.0131104 .02 1.5E-03-2.0e+01"),
+            vec!["-0.0130321", "-0.0131104", ".02", "1.5E-03", "-2.0e+01"]
+        );
+        assert_eq!(
+            fixed_fields("-0.0142078-0.0142760  -0.00067", 10),
+            vec!["-0.0142078", "-0.0142760", "-0.00067"]
+        );
+        assert_eq!(fortran_width("... in cm/sec2. (8f10.5)    "), Some(10));
+        assert_eq!(fortran_width("Format=(1E15.6)"), Some(15));
+        assert_eq!(
+            fortran_width(" 100 Integer-header values follow on  10 lines, Format= (10I8)"),
+            Some(8)
+        );
+        assert_eq!(fortran_f64("-.8338791E-03"), Some(-0.0008338791));
+        assert_eq!(fortran_f64("1.0D+00"), Some(1.0));
+    }
+
+    #[test]
+    fn knet_start_time_arithmetic() {
+        assert_eq!(
+            shift_time("2018/01/24 19:51:36", -15).as_deref(),
+            Some("2018/01/24 19:51:21")
+        );
+        assert_eq!(
+            shift_time("2000/03/01 00:00:10", -15).as_deref(),
+            Some("2000/02/29 23:59:55")
+        );
+        assert_eq!(
+            shift_time("2011/01/01 00:00:05", -15).as_deref(),
+            Some("2010/12/31 23:59:50")
+        );
+        assert_eq!(shift_time("2011/01/01", -15), None);
+    }
+}

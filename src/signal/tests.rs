@@ -55,14 +55,17 @@ const SCIPY_HP_2_05_100: [[f64; 6]; 1] = [[
 
 fn assert_sos(got: &Sos, want: &[[f64; 6]]) {
     assert_eq!(got.sections.len(), want.len());
+    let mut worst: f64 = 0.0;
     for (g, w) in got.sections.iter().zip(want) {
         for (a, b) in g.iter().zip(w) {
+            worst = worst.max((a - b).abs() / (1.0 + b.abs()));
             assert!(
                 (a - b).abs() <= 1e-12 * (1.0 + b.abs()),
                 "section {g:?} vs SciPy {w:?}"
             );
         }
     }
+    eprintln!("largest |coefficient - SciPy| / (1 + |SciPy|): {worst:e}");
 }
 
 #[test]
@@ -147,6 +150,7 @@ fn sosfilt_and_sosfiltfilt_match_scipy() {
             .max((y2[i] - b).abs())
             .max((y3[i] - c).abs());
     }
+    eprintln!("largest |output - SciPy|: {worst:e}");
     // The band-pass's poles sit within 2e-3 of the unit circle: allow for rounding amplification.
     assert!(worst < 1e-9, "worst difference to SciPy {worst:e}");
 }
@@ -361,6 +365,9 @@ fn ground_truth_pipeline_recovers_an_analytic_double_integral() {
     .unwrap();
     // Three causal band-passes shift the 1.2 Hz content: a visibly larger error.
     let e_causal = rms(&causal);
+    eprintln!(
+        "§5.1.1 on a Gabor burst: RMS error zero-phase {e_zero:e} m, causal {e_causal:e} m, peak {peak} m"
+    );
     assert!(
         e_causal > 3.0 * e_zero,
         "causal {e_causal:e} vs zero-phase {e_zero:e}"
@@ -368,4 +375,5 @@ fn ground_truth_pipeline_recovers_an_analytic_double_integral() {
     // The causal 0.1 Hz high-pass edges advance the 1.2 Hz carrier (phase lead): a measurable shift.
     let est = estimate_offset(&d, &causal, dt, 256).unwrap();
     assert!(est.lag_s.abs() > 0.02, "causal output shifted: {est:?}");
+    eprintln!("causal offset by cross-correlation: {:.4} s", est.lag_s);
 }
