@@ -267,3 +267,36 @@ fn components_of_unequal_length_and_knet_start_time() {
     let t = parse_record("time_s,acc_g\n0,0.5\n0.01,-1\n", Path::new("mem.csv"), None).unwrap();
     assert_eq!(t.components[0].peak_m_s2(), G);
 }
+
+#[test]
+fn cosmos_units_code_and_data_errors_name_the_line() {
+    let v2c = std::fs::read_to_string(
+        Path::new(SHARED).join("format_samples/us1000hyfh_akbmrp_AKBMR--n.1000hyfh.BNZ.--.acc.V2c"),
+    )
+    .unwrap();
+    let mut lines: Vec<String> = v2c.lines().map(str::to_string).collect();
+    // Units code (integer header #3, line 15) 4 -> 2.
+    let orig = lines[14].clone();
+    lines[14] = orig.replacen("       4     120", "       2     120", 1);
+    let (e, msg) = expect_err("units.V2c", &lines.join("\n"));
+    assert!(matches!(e, RecordError::Malformed { line: 15, .. }), "{e}");
+    assert!(msg.contains("units code"), "{msg}");
+    lines[14] = orig;
+    // A NaN in the data at line 1000.
+    let good = std::mem::replace(&mut lines[999], "            NaN".into());
+    let (e, _) = expect_err("nan.V2c", &lines.join("\n"));
+    assert!(matches!(e, RecordError::BadValue { line: 1000, .. }), "{e}");
+    lines[999] = good;
+    // Data cut before End-of-data.
+    let (e, _) = expect_err("cut.V2c", &lines[..2000].join("\n"));
+    assert!(
+        matches!(
+            e,
+            RecordError::Truncated {
+                expected: 42000,
+                ..
+            }
+        ),
+        "{e}"
+    );
+}

@@ -377,3 +377,22 @@ fn ground_truth_pipeline_recovers_an_analytic_double_integral() {
     assert!(est.lag_s.abs() > 0.02, "causal output shifted: {est:?}");
     eprintln!("causal offset by cross-correlation: {:.4} s", est.lag_s);
 }
+
+#[test]
+fn cubic_resampling_is_exact_for_quadratics_and_holds_ends() {
+    let dt = 0.1;
+    let q = |t: f64| 0.3 - 1.2 * t + 0.7 * t * t;
+    let x: Vec<f64> = (0..30).map(|i| q(i as f64 * dt)).collect();
+    // Interior intervals (central-difference tangents are exact for quadratics).
+    for k in 0..200 {
+        let t = 0.1 + k as f64 * 0.0131;
+        if t > 2.7 {
+            break;
+        }
+        assert!((sample_cubic(&x, dt, 0.0, t) - q(t)).abs() < 1e-12, "{t}");
+    }
+    assert_eq!(sample_cubic(&x, dt, 0.0, -1.0), x[0]);
+    assert_eq!(sample_cubic(&x, dt, 0.0, 99.0), x[29]);
+    // The band-limited kernel passes constants exactly.
+    assert!((sample_sinc(&[2.5; 64], dt, 0.0, 3.21, 2.0, 16) - 2.5).abs() < 1e-12);
+}
