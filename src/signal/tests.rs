@@ -396,3 +396,38 @@ fn cubic_resampling_is_exact_for_quadratics_and_holds_ends() {
     // The band-limited kernel passes constants exactly.
     assert!((sample_sinc(&[2.5; 64], dt, 0.0, 3.21, 2.0, 16) - 2.5).abs() < 1e-12);
 }
+
+#[test]
+fn ground_truth_pipeline_removes_a_sensor_offset() {
+    // A constant accelerometer bias of 0.05 m/s² (about 5 mg) would integrate to 40 m over 40 s;
+    // the pre-event baseline (the burst is negligible in the first 100 samples) removes it.
+    let dt = 1.0 / 256.0;
+    let n = 40 * 256;
+    let (d, a): (Vec<f64>, Vec<f64>) = (0..n)
+        .map(|i| {
+            let (d, a) = gabor(i as f64 * dt);
+            (d, a + 0.05)
+        })
+        .unzip();
+    let y = acceleration_to_displacement(&a, dt, &GroundTruthOptions::default()).unwrap();
+    let worst = y
+        .iter()
+        .zip(&d)
+        .fold(0.0_f64, |m, (p, q)| m.max((p - q).abs()));
+    assert!(worst < 1e-6 * peak_abs(&d), "worst {worst:e}");
+    // A bias that steps mid-record is beyond a pre-event baseline: the band-pass only partly
+    // removes it, and the error shows (the check above can fail).
+    let mut stepped = a.clone();
+    for v in stepped.iter_mut().skip(n / 2) {
+        *v += 0.02;
+    }
+    let y = acceleration_to_displacement(&stepped, dt, &GroundTruthOptions::default()).unwrap();
+    let worst = y
+        .iter()
+        .zip(&d)
+        .fold(0.0_f64, |m, (p, q)| m.max((p - q).abs()));
+    assert!(
+        worst > 0.01 * peak_abs(&d),
+        "a bias step must show: {worst:e}"
+    );
+}
