@@ -257,6 +257,7 @@ fn components_of_unequal_length_and_knet_start_time() {
     ])
     .unwrap();
     let n: Vec<usize> = r.components.iter().map(|c| c.acc_m_s2.len()).collect();
+    assert_eq!(r.component_named("up").unwrap().acc_m_s2.len(), 5378);
     assert_eq!(n, vec![5372, 5346, 5378]);
     let k = read_record(Path::new(SHARED).join("records/06_knet_AOM008_2018/AOM0081801241951.EW"))
         .unwrap();

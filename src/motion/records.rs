@@ -83,6 +83,17 @@ pub struct Record {
     pub components: Vec<Component>,
 }
 
+impl Record {
+    /// The first component whose name equals `name` ignoring case and surrounding blanks (for
+    /// mapping e.g. `"90 Deg"` to table X).
+    pub fn component_named(&self, name: &str) -> Option<&Component> {
+        let want = name.trim();
+        self.components
+            .iter()
+            .find(|c| c.name.trim().eq_ignore_ascii_case(want))
+    }
+}
+
 /// Errors reading a record; all but `Io` carry the file and the 1-based line.
 #[derive(Debug, thiserror::Error)]
 pub enum RecordError {
