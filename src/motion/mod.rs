@@ -13,4 +13,4 @@ pub mod building;
 pub mod drift;
 pub mod input;
 pub mod records;
-//pub mod synthetic;
+pub mod synthetic;

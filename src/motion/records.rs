@@ -83,6 +83,17 @@ pub struct Record {
     pub components: Vec<Component>,
 }
 
+impl Record {
+    /// The first component whose name equals `name` ignoring case and surrounding blanks (for
+    /// mapping e.g. `"90 Deg"` to table X).
+    pub fn component_named(&self, name: &str) -> Option<&Component> {
+        let want = name.trim();
+        self.components
+            .iter()
+            .find(|c| c.name.trim().eq_ignore_ascii_case(want))
+    }
+}
+
 /// Errors reading a record; all but `Io` carry the file and the 1-based line.
 #[derive(Debug, thiserror::Error)]
 pub enum RecordError {
@@ -1069,4 +1080,46 @@ fn civil_from_days(z: i64) -> (i64, i64, i64) {
     let d = doy - (153 * mp + 2) / 5 + 1;
     let m = if mp < 10 { mp + 3 } else { mp - 9 };
     (if m <= 2 { y + 1 } else { y }, m, d)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn numbers_split_at_signs_and_widths() {
+        assert_eq!(
+            split_numbers("-0.0130321-0.0131104 .02 1.5E-03-2.0e+01"),
+            vec!["-0.0130321", "-0.0131104", ".02", "1.5E-03", "-2.0e+01"]
+        );
+        assert_eq!(
+            fixed_fields("-0.0142078-0.0142760  -0.00067", 10),
+            vec!["-0.0142078", "-0.0142760", "-0.00067"]
+        );
+        assert_eq!(fortran_width("... in cm/sec2. (8f10.5)    "), Some(10));
+        assert_eq!(fortran_width("Format=(1E15.6)"), Some(15));
+        assert_eq!(
+            fortran_width(" 100 Integer-header values follow on  10 lines, Format= (10I8)"),
+            Some(8)
+        );
+        assert_eq!(fortran_f64("-.8338791E-03"), Some(-0.0008338791));
+        assert_eq!(fortran_f64("1.0D+00"), Some(1.0));
+    }
+
+    #[test]
+    fn knet_start_time_arithmetic() {
+        assert_eq!(
+            shift_time("2018/01/24 19:51:36", -15).as_deref(),
+            Some("2018/01/24 19:51:21")
+        );
+        assert_eq!(
+            shift_time("2000/03/01 00:00:10", -15).as_deref(),
+            Some("2000/02/29 23:59:55")
+        );
+        assert_eq!(
+            shift_time("2011/01/01 00:00:05", -15).as_deref(),
+            Some("2010/12/31 23:59:50")
+        );
+        assert_eq!(shift_time("2011/01/01", -15), None);
+    }
 }

@@ -55,14 +55,17 @@ const SCIPY_HP_2_05_100: [[f64; 6]; 1] = [[
 
 fn assert_sos(got: &Sos, want: &[[f64; 6]]) {
     assert_eq!(got.sections.len(), want.len());
+    let mut worst: f64 = 0.0;
     for (g, w) in got.sections.iter().zip(want) {
         for (a, b) in g.iter().zip(w) {
+            worst = worst.max((a - b).abs() / (1.0 + b.abs()));
             assert!(
                 (a - b).abs() <= 1e-12 * (1.0 + b.abs()),
                 "section {g:?} vs SciPy {w:?}"
             );
         }
     }
+    eprintln!("largest |coefficient - SciPy| / (1 + |SciPy|): {worst:e}");
 }
 
 #[test]
@@ -147,6 +150,7 @@ fn sosfilt_and_sosfiltfilt_match_scipy() {
             .max((y2[i] - b).abs())
             .max((y3[i] - c).abs());
     }
+    eprintln!("largest |output - SciPy|: {worst:e}");
     // The band-pass's poles sit within 2e-3 of the unit circle: allow for rounding amplification.
     assert!(worst < 1e-9, "worst difference to SciPy {worst:e}");
 }
@@ -361,6 +365,9 @@ fn ground_truth_pipeline_recovers_an_analytic_double_integral() {
     .unwrap();
     // Three causal band-passes shift the 1.2 Hz content: a visibly larger error.
     let e_causal = rms(&causal);
+    eprintln!(
+        "§5.1.1 on a Gabor burst: RMS error zero-phase {e_zero:e} m, causal {e_causal:e} m, peak {peak} m"
+    );
     assert!(
         e_causal > 3.0 * e_zero,
         "causal {e_causal:e} vs zero-phase {e_zero:e}"
@@ -368,4 +375,59 @@ fn ground_truth_pipeline_recovers_an_analytic_double_integral() {
     // The causal 0.1 Hz high-pass edges advance the 1.2 Hz carrier (phase lead): a measurable shift.
     let est = estimate_offset(&d, &causal, dt, 256).unwrap();
     assert!(est.lag_s.abs() > 0.02, "causal output shifted: {est:?}");
+    eprintln!("causal offset by cross-correlation: {:.4} s", est.lag_s);
+}
+
+#[test]
+fn cubic_resampling_is_exact_for_quadratics_and_holds_ends() {
+    let dt = 0.1;
+    let q = |t: f64| 0.3 - 1.2 * t + 0.7 * t * t;
+    let x: Vec<f64> = (0..30).map(|i| q(i as f64 * dt)).collect();
+    // Interior intervals (central-difference tangents are exact for quadratics).
+    for k in 0..200 {
+        let t = 0.1 + k as f64 * 0.0131;
+        if t > 2.7 {
+            break;
+        }
+        assert!((sample_cubic(&x, dt, 0.0, t) - q(t)).abs() < 1e-12, "{t}");
+    }
+    assert_eq!(sample_cubic(&x, dt, 0.0, -1.0), x[0]);
+    assert_eq!(sample_cubic(&x, dt, 0.0, 99.0), x[29]);
+    // The band-limited kernel passes constants exactly.
+    assert!((sample_sinc(&[2.5; 64], dt, 0.0, 3.21, 2.0, 16) - 2.5).abs() < 1e-12);
+}
+
+#[test]
+fn ground_truth_pipeline_removes_a_sensor_offset() {
+    // A constant accelerometer bias of 0.05 m/s² (about 5 mg) would integrate to 40 m over 40 s;
+    // the pre-event baseline (the burst is negligible in the first 100 samples) removes it.
+    let dt = 1.0 / 256.0;
+    let n = 40 * 256;
+    let (d, a): (Vec<f64>, Vec<f64>) = (0..n)
+        .map(|i| {
+            let (d, a) = gabor(i as f64 * dt);
+            (d, a + 0.05)
+        })
+        .unzip();
+    let y = acceleration_to_displacement(&a, dt, &GroundTruthOptions::default()).unwrap();
+    let worst = y
+        .iter()
+        .zip(&d)
+        .fold(0.0_f64, |m, (p, q)| m.max((p - q).abs()));
+    assert!(worst < 1e-6 * peak_abs(&d), "worst {worst:e}");
+    // A bias that steps mid-record is beyond a pre-event baseline: the band-pass only partly
+    // removes it, and the error shows (the check above can fail).
+    let mut stepped = a.clone();
+    for v in stepped.iter_mut().skip(n / 2) {
+        *v += 0.02;
+    }
+    let y = acceleration_to_displacement(&stepped, dt, &GroundTruthOptions::default()).unwrap();
+    let worst = y
+        .iter()
+        .zip(&d)
+        .fold(0.0_f64, |m, (p, q)| m.max((p - q).abs()));
+    assert!(
+        worst > 0.01 * peak_abs(&d),
+        "a bias step must show: {worst:e}"
+    );
 }
