@@ -3,7 +3,7 @@
 use nalgebra::Unit;
 use serde::{Deserialize, Serialize};
 
-use super::{Distortion, Matrix3, Point2, Point3, Pose, UndistortError, Vector3};
+use super::{Distortion, Matrix3, Point2, Point3, Pose, UndistortError, Vector3, positive};
 
 /// Why a point could not be projected or a pixel unprojected.
 #[derive(Debug, Clone, Copy, PartialEq, thiserror::Error)]
@@ -96,7 +96,7 @@ impl Camera {
     /// A distortion-free camera from a physical description: `fx = fy = f / (sensor width / W)`,
     /// principal point at the image centre `((W - 1) / 2, (H - 1) / 2)` in OpenCV pixel coordinates.
     pub fn from_physical(p: &PhysicalCamera) -> Result<Camera, CameraError> {
-        if !(p.focal_length_mm > 0.0) || !(p.sensor_width_mm > 0.0) {
+        if !positive(p.focal_length_mm) || !positive(p.sensor_width_mm) {
             return Err(CameraError::InvalidPhysical {
                 reason: "focal length and sensor width must be positive",
             });
@@ -147,7 +147,7 @@ impl Camera {
 
     /// Projects a point in the camera frame to a (distorted) pixel.
     pub fn project(&self, point_in_camera: &Point3) -> Result<Point2, CameraError> {
-        if !(point_in_camera.z > 0.0) {
+        if !positive(point_in_camera.z) {
             return Err(CameraError::BehindCamera {
                 z: point_in_camera.z,
             });
@@ -211,7 +211,7 @@ impl Camera {
         point_in_camera: &Point3,
     ) -> Result<(Point2, nalgebra::Matrix2x3<f64>), CameraError> {
         let z = point_in_camera.z;
-        if !(z > 0.0) {
+        if !positive(z) {
             return Err(CameraError::BehindCamera { z });
         }
         let n = Point2::new(point_in_camera.x / z, point_in_camera.y / z);

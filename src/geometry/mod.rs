@@ -24,3 +24,9 @@ pub type Point3 = nalgebra::Point3<f64>;
 pub type Vector3 = nalgebra::Vector3<f64>;
 /// A 3 x 3 matrix (intrinsics, rotations).
 pub type Matrix3 = nalgebra::Matrix3<f64>;
+
+/// True for a finite or infinite number greater than zero; false for zero, negatives and NaN.
+#[inline]
+pub fn positive(x: f64) -> bool {
+    x > 0.0
+}

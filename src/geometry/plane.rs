@@ -42,7 +42,7 @@ pub fn intersect_plane_z(ray: &Ray, z0: f64) -> Option<Point3> {
         return None;
     }
     let s = (z0 - ray.origin.z) / dz;
-    if !(s > 0.0) {
+    if !super::positive(s) {
         return None;
     }
     let mut p = ray.at(s);
@@ -69,7 +69,7 @@ pub fn reconstruct_on_plane(
         return None;
     }
     let s = (z0 + b.z) / a.z;
-    if !(s > 0.0) {
+    if !super::positive(s) {
         return None;
     }
     Some(Point3::new(s * a.x - b.x, s * a.y - b.y, z0))

@@ -371,7 +371,11 @@ fn solve_modes(mass: &[f64], stiffness: &DMatrix<f64>) -> Result<Modes, Building
     let inv_sqrt: Vec<f64> = mass.iter().map(|m| 1.0 / m.sqrt()).collect();
     let a = DMatrix::from_fn(n, n, |i, j| {
         let v = stiffness[(i, j)] * inv_sqrt[i] * inv_sqrt[j];
-        if i == j { v } else { 0.5 * (v + stiffness[(j, i)] * inv_sqrt[i] * inv_sqrt[j]) }
+        if i == j {
+            v
+        } else {
+            0.5 * (v + stiffness[(j, i)] * inv_sqrt[i] * inv_sqrt[j])
+        }
     });
     let eig = SymmetricEigen::new(a);
     let mut order: Vec<usize> = (0..n).collect();
@@ -468,9 +472,8 @@ impl LinearModel {
                 check_finite("damping ratio", ratio)?;
                 // C = M Φ diag(2ζω) Φᵀ M
                 let mphi = DMatrix::from_fn(n, n, |i, k| mass[i] * modes.shapes[(i, k)]);
-                let scaled = DMatrix::from_fn(n, n, |i, k| {
-                    mphi[(i, k)] * 2.0 * ratio * modes.omegas[k]
-                });
+                let scaled =
+                    DMatrix::from_fn(n, n, |i, k| mphi[(i, k)] * 2.0 * ratio * modes.omegas[k]);
                 &scaled * mphi.transpose()
             }
         };
@@ -557,7 +560,10 @@ impl LinearModel {
                 found: ground_y.len(),
             });
         }
-        for (what, series) in [("ground acceleration X", ground_x), ("ground acceleration Y", ground_y)] {
+        for (what, series) in [
+            ("ground acceleration X", ground_x),
+            ("ground acceleration Y", ground_y),
+        ] {
             if let Some((index, &value)) = series.iter().enumerate().find(|(_, v)| !v.is_finite()) {
                 return Err(BuildingError::NonFiniteInput { what, index, value });
             }
@@ -569,7 +575,13 @@ impl LinearModel {
         let ground = |k: usize| -> (f64, f64) {
             let i = k / sub;
             let r = (k % sub) as f64 / sub as f64;
-            let gy = |i: usize| if ground_y.is_empty() { 0.0 } else { ground_y[i] };
+            let gy = |i: usize| {
+                if ground_y.is_empty() {
+                    0.0
+                } else {
+                    ground_y[i]
+                }
+            };
             if r == 0.0 {
                 (ground_x[i], gy(i))
             } else {
@@ -997,9 +1009,17 @@ impl TableMotion {
             });
         }
         let names = [
-            ["table displacement X", "table displacement Y", "table displacement Z"],
+            [
+                "table displacement X",
+                "table displacement Y",
+                "table displacement Z",
+            ],
             ["table velocity X", "table velocity Y", "table velocity Z"],
-            ["table acceleration X", "table acceleration Y", "table acceleration Z"],
+            [
+                "table acceleration X",
+                "table acceleration Y",
+                "table acceleration Z",
+            ],
         ];
         for (group, series) in [&displacement, &velocity, &acceleration].iter().enumerate() {
             for axis in 0..3 {
@@ -1033,7 +1053,11 @@ impl TableMotion {
         acceleration: [&[f64]; 3],
     ) -> Result<TableMotion, BuildingError> {
         let n = acceleration.iter().map(|a| a.len()).max().unwrap_or(0);
-        let names = ["table acceleration X", "table acceleration Y", "table acceleration Z"];
+        let names = [
+            "table acceleration X",
+            "table acceleration Y",
+            "table acceleration Z",
+        ];
         for (what, series) in names.into_iter().zip(acceleration) {
             if !series.is_empty() && series.len() != n {
                 return Err(BuildingError::InputLength {
@@ -1157,8 +1181,8 @@ fn skew(e: &Vector3) -> Matrix3 {
 
 /// An elementary rotation about `axis` with its first and second time derivatives.
 fn rotation_with_derivatives(axis: &Vector3, q: &DofState) -> [Matrix3; 3] {
-    let r = *Rotation3::from_axis_angle(&nalgebra::Unit::new_unchecked(*axis), q.displacement)
-        .matrix();
+    let r =
+        *Rotation3::from_axis_angle(&nalgebra::Unit::new_unchecked(*axis), q.displacement).matrix();
     let s = skew(axis);
     let rd = s * r * q.velocity;
     let rdd = (s * q.acceleration + s * s * (q.velocity * q.velocity)) * r;
@@ -1308,15 +1332,31 @@ mod tests {
         let dir = format!("{SHARED}/reference/opensees");
         let cases = [
             ("FER180", "opensees_roof.csv", "opensees_model_params.json"),
-            ("ARL360", "other/opensees_roof_ARL360.csv", "other/opensees_model_params_ARL360.json"),
+            (
+                "ARL360",
+                "other/opensees_roof_ARL360.csv",
+                "other/opensees_model_params_ARL360.json",
+            ),
             (
                 "CE89486_ch2_090",
                 "other/opensees_roof_CE89486_ch2_090.csv",
                 "other/opensees_model_params_CE89486_ch2_090.json",
             ),
-            ("CLS000", "other/opensees_roof_CLS000.csv", "other/opensees_model_params_CLS000.json"),
-            ("ELC180", "other/opensees_roof_ELC180.csv", "other/opensees_model_params_ELC180.json"),
-            ("FOR090", "other/opensees_roof_FOR090.csv", "other/opensees_model_params_FOR090.json"),
+            (
+                "CLS000",
+                "other/opensees_roof_CLS000.csv",
+                "other/opensees_model_params_CLS000.json",
+            ),
+            (
+                "ELC180",
+                "other/opensees_roof_ELC180.csv",
+                "other/opensees_model_params_ELC180.json",
+            ),
+            (
+                "FOR090",
+                "other/opensees_roof_FOR090.csv",
+                "other/opensees_model_params_FOR090.json",
+            ),
         ];
         for (tag, csv, json) in cases {
             let p = opensees_json(&format!("{dir}/{json}"));
@@ -1338,7 +1378,10 @@ mod tests {
             let modes = model.modes().unwrap();
             for (i, tp) in p["periods_s"].as_array().unwrap().iter().enumerate() {
                 let tp = tp.as_f64().unwrap();
-                assert!((modes.periods[i] - tp).abs() < 1e-9 * tp, "{tag} period {i}");
+                assert!(
+                    (modes.periods[i] - tp).abs() < 1e-9 * tp,
+                    "{tag} period {i}"
+                );
             }
             let (t, ag_g, roof_ref, numpy_ref) = read_opensees(&format!("{dir}/{csv}"));
             assert!((t[1] - t[0] - dt).abs() < 1e-9);
@@ -1352,7 +1395,11 @@ mod tests {
             assert_eq!(roof.len(), roof_ref.len());
             let peak = |x: &[f64]| x.iter().fold(0.0f64, |m, v| m.max(v.abs()));
             let (pk, pk_ref) = (peak(&roof), peak(&roof_ref));
-            let rms = (roof.iter().zip(&roof_ref).map(|(a, b)| (a - b).powi(2)).sum::<f64>()
+            let rms = (roof
+                .iter()
+                .zip(&roof_ref)
+                .map(|(a, b)| (a - b).powi(2))
+                .sum::<f64>()
                 / roof.len() as f64)
                 .sqrt();
             let peak_err = (pk - pk_ref) / pk_ref * 100.0;
@@ -1366,13 +1413,18 @@ mod tests {
             assert!(rms < 2e-8, "{tag}: RMS difference {rms} m");
             // The other convention (start in equilibrium with the first ground sample) against
             // the reference's NumPy solution, which uses it.
-            let eq = model.integrate(dt, &ag, &[], &NewmarkOptions::default()).unwrap();
+            let eq = model
+                .integrate(dt, &ag, &[], &NewmarkOptions::default())
+                .unwrap();
             let d = eq
                 .displacement_series(n - 1)
                 .iter()
                 .zip(&numpy_ref)
                 .fold(0.0f64, |m, (a, b)| m.max((a - b).abs()));
-            assert!(d < 2e-7, "{tag}: equilibrium start vs NumPy reference {d:e} m");
+            assert!(
+                d < 2e-7,
+                "{tag}: equilibrium start vs NumPy reference {d:e} m"
+            );
             let json_peak = p["peak_roof_rel_disp_m"].as_f64().unwrap();
             assert!((pk_ref - json_peak).abs() < 1e-6 * json_peak);
         }
@@ -1383,11 +1435,12 @@ mod tests {
     fn sdof_step_response_is_analytic() {
         let (m, k) = (1000.0, 4.0e5);
         let w = (k / m as f64).sqrt();
-        let model =
-            LinearModel::shear_chain(&[m], &[k], &Damping::Modal { ratio: 0.0 }).unwrap();
+        let model = LinearModel::shear_chain(&[m], &[k], &Damping::Modal { ratio: 0.0 }).unwrap();
         let dt = 1e-3;
         let ag = vec![2.0; 5001];
-        let h = model.integrate(dt, &ag, &[], &NewmarkOptions::default()).unwrap();
+        let h = model
+            .integrate(dt, &ag, &[], &NewmarkOptions::default())
+            .unwrap();
         let (mut worst, mut worst_discrete) = (0.0f64, 0.0f64);
         // The average-acceleration rule reproduces the free oscillation exactly at the discrete
         // frequency ω̃ with ω̃ dt = 2 atan(ω dt / 2) (period elongation ≈ (ω dt)²/12).
@@ -1399,7 +1452,10 @@ mod tests {
             worst = worst.max((h.displacement[i] - exact).abs());
             worst_discrete = worst_discrete.max((h.displacement[i] - discrete).abs());
         }
-        assert!(worst_discrete < 1e-12, "discrete solution off by {worst_discrete}");
+        assert!(
+            worst_discrete < 1e-12,
+            "discrete solution off by {worst_discrete}"
+        );
         // Against the continuous solution: phase error ω t (ω dt)²/12 = 3.3e-3 rad at 5 s on an
         // amplitude of 5e-3 m, i.e. 1.67e-5 m.
         assert!(worst < 1.7e-5, "worst {worst}");
@@ -1439,8 +1495,16 @@ mod tests {
         for i in 0..n {
             for j in 0..n {
                 let id = if i == j { 1.0 } else { 0.0 };
-                assert!((gm[(i, j)] - id).abs() < 1e-9, "ΦᵀMΦ[{i},{j}] = {}", gm[(i, j)]);
-                let w2 = if i == j { b.modes.omegas[i].powi(2) } else { 0.0 };
+                assert!(
+                    (gm[(i, j)] - id).abs() < 1e-9,
+                    "ΦᵀMΦ[{i},{j}] = {}",
+                    gm[(i, j)]
+                );
+                let w2 = if i == j {
+                    b.modes.omegas[i].powi(2)
+                } else {
+                    0.0
+                };
                 assert!(
                     (gk[(i, j)] - w2).abs() < 1e-9 * b.modes.omegas[n - 1].powi(2),
                     "ΦᵀKΦ[{i},{j}]"
@@ -1496,7 +1560,8 @@ mod tests {
         let n = (duration / dt).round() as usize + 1;
         let f = |t: f64, phase: f64| {
             let env = (std::f64::consts::PI * t / duration).sin().powi(2);
-            env * (3.0 * (5.1 * t + phase).sin() + 2.0 * (8.3 * t + 2.0 * phase).sin()
+            env * (3.0 * (5.1 * t + phase).sin()
+                + 2.0 * (8.3 * t + 2.0 * phase).sin()
                 + 1.5 * (17.0 * t).cos())
         };
         let ax: Vec<f64> = (0..n).map(|i| f(i as f64 * dt, 0.0)).collect();
@@ -1513,7 +1578,9 @@ mod tests {
         let mut roofs = vec![];
         for div in [1usize, 2, 4] {
             let dt = RECOMMENDED_STEP * 2.0 / div as f64;
-            let r = b.simulate(&smooth_table(dt, duration), &NewmarkOptions::default()).unwrap();
+            let r = b
+                .simulate(&smooth_table(dt, duration), &NewmarkOptions::default())
+                .unwrap();
             // Sample on the coarse grid.
             let coarse: Vec<[f64; 3]> = (0..=(duration / (2.0 * RECOMMENDED_STEP)) as usize)
                 .map(|i| {
@@ -1524,9 +1591,14 @@ mod tests {
                 .collect();
             roofs.push(coarse);
         }
-        let peak: f64 = roofs[2].iter().flatten().fold(0.0f64, |m, v| m.max(v.abs()));
+        let peak: f64 = roofs[2]
+            .iter()
+            .flatten()
+            .fold(0.0f64, |m, v| m.max(v.abs()));
         let diff = |a: &[[f64; 3]], b: &[[f64; 3]], c: usize| {
-            a.iter().zip(b).fold(0.0f64, |m, (x, y)| m.max((x[c] - y[c]).abs()))
+            a.iter()
+                .zip(b)
+                .fold(0.0f64, |m, (x, y)| m.max((x[c] - y[c]).abs()))
         };
         for c in 0..3 {
             let scale = roofs[2].iter().fold(0.0f64, |m, v| m.max(v[c].abs()));
@@ -1552,7 +1624,12 @@ mod tests {
             ..BuildingParams::default()
         })
         .unwrap();
-        let r = b.simulate(&smooth_table(RECOMMENDED_STEP, 10.0), &NewmarkOptions::default()).unwrap();
+        let r = b
+            .simulate(
+                &smooth_table(RECOMMENDED_STEP, 10.0),
+                &NewmarkOptions::default(),
+            )
+            .unwrap();
         let p = [
             Point3::new(5.0, 5.0, 20.73),
             Point3::new(-5.1, 4.9, 20.73),
@@ -1580,11 +1657,19 @@ mod tests {
                 let c = r.roof_point(t + e, q);
                 let v_fd = (c.position - a.position) / (2.0 * e);
                 let v = r.roof_point(t, q).velocity;
-                assert!((v_fd - v).norm() < 1e-5 * (1.0 + v.norm()), "velocity {v_fd} {v}");
+                assert!(
+                    (v_fd - v).norm() < 1e-5 * (1.0 + v.norm()),
+                    "velocity {v_fd} {v}"
+                );
             }
             let s = r.roof_state(t);
             max_uplift = max_uplift.max(s.uplift.displacement);
-            max_tilt = max_tilt.max(s.tilt[0].displacement.abs().max(s.tilt[1].displacement.abs()));
+            max_tilt = max_tilt.max(
+                s.tilt[0]
+                    .displacement
+                    .abs()
+                    .max(s.tilt[1].displacement.abs()),
+            );
         }
         // Acceleration of a point = table + drift + rotation terms; check against the numerical
         // second derivative of position on the step grid average (Hermite's second derivative is
@@ -1599,7 +1684,10 @@ mod tests {
                 + r.roof_point(t - e, &q).position.coords)
                 / (e * e);
             let a = r.roof_point(t, &q).acceleration;
-            assert!((a_fd - a).norm() < 1e-4 * (1.0 + a.norm()), "acceleration {a_fd} {a}");
+            assert!(
+                (a_fd - a).norm() < 1e-4 * (1.0 + a.norm()),
+                "acceleration {a_fd} {a}"
+            );
         }
         assert!(max_uplift > 0.0 && max_tilt > 0.0);
         // Uplift = L (√(φ²+φ₀²) − φ₀) ≤ L |φ|√2.
@@ -1613,21 +1701,38 @@ mod tests {
             ..BuildingParams::default()
         })
         .unwrap();
-        let r = b.simulate(&smooth_table(RECOMMENDED_STEP, 6.0), &NewmarkOptions::default()).unwrap();
+        let r = b
+            .simulate(
+                &smooth_table(RECOMMENDED_STEP, 6.0),
+                &NewmarkOptions::default(),
+            )
+            .unwrap();
         let k = 3000;
         let t = r.history.time(k);
         let d = r.history.displacement_at(k);
         let (ux, uy, th) = (d[15], d[16], d[17]);
         let q = Point3::new(4.0, -3.0, 20.73);
         let m = r.roof_point(t, &q);
-        let tab = [r.table.displacement[0][k], r.table.displacement[1][k], r.table.displacement[2][k]];
+        let tab = [
+            r.table.displacement[0][k],
+            r.table.displacement[1][k],
+            r.table.displacement[2][k],
+        ];
         let expected = Point3::new(
             q.x + tab[0] + ux + (th.cos() - 1.0) * q.x - th.sin() * q.y,
             q.y + tab[1] + uy + th.sin() * q.x + (th.cos() - 1.0) * q.y,
             q.z + tab[2],
         );
-        assert!((m.position - expected).norm() < 1e-12, "{} vs {}", m.position, expected);
-        assert!(th.abs() > 1e-6, "torsion is excited by the eccentricity: θ = {th}");
+        assert!(
+            (m.position - expected).norm() < 1e-12,
+            "{} vs {}",
+            m.position,
+            expected
+        );
+        assert!(
+            th.abs() > 1e-6,
+            "torsion is excited by the eccentricity: θ = {th}"
+        );
         // At a step, the acceleration is the table's plus the relative one (+ centripetal).
         let a = r.history.acceleration[k * 18 + 15] + r.table.acceleration[0][k];
         let v_th = r.history.velocity[k * 18 + 17];
@@ -1635,7 +1740,12 @@ mod tests {
         let lever = Vector3::new(q.x, q.y, 0.0);
         let rot = Rotation3::from_axis_angle(&Vector3::z_axis(), th) * lever;
         let ax = a + (-a_th * rot.y - v_th * v_th * rot.x);
-        assert!((m.acceleration.x - ax).abs() < 1e-10, "{} {}", m.acceleration.x, ax);
+        assert!(
+            (m.acceleration.x - ax).abs() < 1e-10,
+            "{} {}",
+            m.acceleration.x,
+            ax
+        );
         assert!((m.acceleration.z - r.table.acceleration[2][k]).abs() < 1e-12);
     }
 
@@ -1660,7 +1770,17 @@ mod tests {
         ));
         let m = LinearModel::shear_chain(&[1.0, 1.0], &[1.0], &Damping::default());
         assert!(matches!(m, Err(BuildingError::WrongLength { .. })));
-        let m = LinearModel::shear_chain(&[1.0, 1.0], &[1.0, 1.0], &Damping::Rayleigh { ratio: 0.05, modes: (1, 3) });
-        assert!(matches!(m, Err(BuildingError::BadDampingModes { modes: 2, .. })));
+        let m = LinearModel::shear_chain(
+            &[1.0, 1.0],
+            &[1.0, 1.0],
+            &Damping::Rayleigh {
+                ratio: 0.05,
+                modes: (1, 3),
+            },
+        );
+        assert!(matches!(
+            m,
+            Err(BuildingError::BadDampingModes { modes: 2, .. })
+        ));
     }
 }
