@@ -4,4 +4,5 @@
 pub mod geometry;
 pub mod imgproc;
 pub mod random;
+pub mod scene;
 pub mod track;

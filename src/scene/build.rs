@@ -1,0 +1,1100 @@
+//! The second step: a parsed [`SceneSpec`] becomes a checked [`Scene`].
+
+use std::collections::{BTreeMap, BTreeSet};
+use std::ops::Range;
+use std::path::{Path, PathBuf};
+
+use nalgebra::Rotation3;
+use toml::Spanned;
+
+use super::spec::{
+    Axis, BuildingParams, ComponentSpec, DriftParams, OutputParams, RecordFormat, RenderParams,
+    SceneSpec, SurveyParams, SyntheticSpec,
+};
+use super::targets::{Mount, Pattern, Preset};
+use super::{Location, SceneError, Sources};
+use crate::geometry::{Camera, Matrix3, PhysicalCamera, Point2, Point3, Pose, Vector3};
+
+/// Standard gravity, m/s² (g in files, m/s² inside).
+pub const STANDARD_GRAVITY: f64 = 9.806_65;
+
+/// The video camera and its timing.
+#[derive(Debug, Clone, PartialEq)]
+pub struct CameraSettings {
+    /// Intrinsics, image size and lens distortion.
+    pub camera: Camera,
+    /// Frame rate, Hz.
+    pub frame_rate_hz: f64,
+    /// Exposure time, seconds.
+    pub exposure_s: f64,
+    /// Rolling-shutter readout, top to bottom row, seconds (0: global shutter).
+    pub rolling_shutter_readout_s: f64,
+    /// Scene time at which frame 0's exposure starts, seconds.
+    pub start_time_s: f64,
+}
+
+/// The hovering UAV: nominal pose and drift.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Uav {
+    /// Hover point of the camera centre, world.
+    pub hover_point: Point3,
+    /// Yaw about world Z, radians (0: image x = world X, image up = world Y).
+    pub yaw_rad: f64,
+    /// Gimbal tilt about the image x axis, radians (0: nadir).
+    pub pitch_rad: f64,
+    /// Gimbal roll about the image y axis, radians.
+    pub roll_rad: f64,
+    /// Drift and jitter parameters.
+    pub drift: DriftParams,
+}
+
+impl Uav {
+    /// The nominal camera pose (hover point, no drift), `camera_from_world`.
+    ///
+    /// With zero angles the camera looks straight down: camera z = world -Z, camera x = world
+    /// (cos ψ, sin ψ, 0), camera y = world (sin ψ, -cos ψ, 0); the gimbal then tilts by pitch
+    /// about camera x and roll about camera y.
+    pub fn nominal_camera_from_world(&self) -> Pose {
+        let (s, c) = self.yaw_rad.sin_cos();
+        let nadir = Matrix3::new(c, s, 0.0, s, -c, 0.0, 0.0, 0.0, -1.0);
+        let nadir = Rotation3::from_matrix_unchecked(nadir);
+        let gimbal = Rotation3::from_axis_angle(&Vector3::y_axis(), self.roll_rad)
+            * Rotation3::from_axis_angle(&Vector3::x_axis(), self.pitch_rad);
+        let rotation = gimbal * nadir;
+        Pose::new(rotation, -(rotation * self.hover_point.coords))
+    }
+}
+
+/// A safety tower.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Tower {
+    /// Identifier.
+    pub id: String,
+    /// Centre in plan, world metres.
+    pub position: Point2,
+    /// Height of the top above the platen-top datum, metres.
+    pub height_m: f64,
+    /// Top platform size along the tower's local x, y, metres.
+    pub top_size_m: [f64; 2],
+    /// Rotation about world Z, radians.
+    pub yaw_rad: f64,
+}
+
+impl Tower {
+    /// True when a plan point lies on the top platform.
+    pub fn top_contains(&self, p: Point2) -> bool {
+        let d = p - self.position;
+        let (s, c) = self.yaw_rad.sin_cos();
+        let (u, v) = (c * d.x + s * d.y, -s * d.x + c * d.y);
+        u.abs() <= 0.5 * self.top_size_m[0] && v.abs() <= 0.5 * self.top_size_m[1]
+    }
+}
+
+/// A reference target in the scene.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Target {
+    /// Identifier.
+    pub id: String,
+    /// The preset it came from (`None` for an inline pattern).
+    pub preset: Option<Preset>,
+    /// Its exact geometry.
+    pub pattern: Pattern,
+    /// Where it is fixed.
+    pub mount: Mount,
+    /// The tower it sits on (tower targets).
+    pub tower: Option<String>,
+    /// The roof region (roof targets).
+    pub region: Option<u32>,
+    /// Centre in the world in the reference state (before shaking).
+    pub centre_in_world: Point3,
+    /// Rotation of the local frame about world Z, radians.
+    pub yaw_rad: f64,
+    /// Where the scene file defines it.
+    pub location: Location,
+}
+
+impl Target {
+    /// `world_from_target`: local `(x, y, 0)` to the world in the reference state.
+    pub fn world_from_target(&self) -> Pose {
+        Pose::new(
+            Rotation3::from_axis_angle(&Vector3::z_axis(), self.yaw_rad),
+            self.centre_in_world.coords,
+        )
+    }
+
+    /// A local point of the target plane in the world (reference state).
+    pub fn local_to_world(&self, p: Point2) -> Point3 {
+        self.world_from_target()
+            .transform_point(&Point3::new(p.x, p.y, 0.0))
+    }
+
+    /// The four outer corners in the world (reference state).
+    pub fn outer_corners_in_world(&self) -> [Point3; 4] {
+        self.pattern.outer_corners().map(|p| self.local_to_world(p))
+    }
+
+    /// A short label: the preset (`Type 3_R`) or the inline pattern's family.
+    pub fn type_label(&self) -> String {
+        match (&self.preset, &self.pattern) {
+            (Some(p), _) => p.to_string(),
+            (None, Pattern::Checkerboard(c)) => format!("checkerboard {}x{}", c.rows, c.cols),
+            (None, Pattern::Rings(r)) => format!("rings ({} edges)", r.edges.len()),
+        }
+    }
+}
+
+/// A rectangle of the roof plan.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Region {
+    /// Region number.
+    pub id: u32,
+    /// Extent along world X, metres.
+    pub x_m: [f64; 2],
+    /// Extent along world Y, metres.
+    pub y_m: [f64; 2],
+    /// Free text.
+    pub description: String,
+}
+
+impl Region {
+    /// True when the plan point lies in the rectangle (edges included).
+    pub fn contains(&self, p: Point2) -> bool {
+        p.x >= self.x_m[0] && p.x <= self.x_m[1] && p.y >= self.y_m[0] && p.y <= self.y_m[1]
+    }
+}
+
+/// A roof accelerometer, in SI units.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Accelerometer {
+    /// Channel name.
+    pub channel: String,
+    /// Position in the world, reference state (on the roof plane).
+    pub position_in_world: Point3,
+    /// Sensing axis.
+    pub axis: Axis,
+    /// Roof region.
+    pub region: u32,
+    /// Noise density, (m/s²)/√Hz.
+    pub noise_density: f64,
+    /// Bias, m/s².
+    pub bias: f64,
+    /// Relative gain error.
+    pub gain_error: f64,
+    /// Clip level, m/s².
+    pub clip: f64,
+    /// Sampling rate, Hz.
+    pub sample_rate_hz: f64,
+}
+
+/// Where one axis of the table motion comes from.
+#[derive(Debug, Clone, PartialEq)]
+pub enum MotionSource {
+    /// A record file.
+    Record {
+        /// Resolved path.
+        path: PathBuf,
+        /// Format.
+        format: RecordFormat,
+        /// Channel in the file.
+        channel: usize,
+    },
+    /// Boore (2003) stochastic simulation (the seed stream is filled in).
+    Synthetic(SyntheticSpec),
+}
+
+/// One driven axis of the table.
+#[derive(Debug, Clone, PartialEq)]
+pub struct MotionComponent {
+    /// The source.
+    pub source: MotionSource,
+    /// Peak input acceleration to scale to, m/s² (`None`: unscaled).
+    pub pia: Option<f64>,
+}
+
+/// Table 5 for one region: the channels taken as the truth.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Comparison {
+    /// Region number.
+    pub region: u32,
+    /// Channel for X.
+    pub x: String,
+    /// Channel for Y.
+    pub y: String,
+}
+
+/// The shake-table input.
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct GroundMotion {
+    /// Free text.
+    pub description: String,
+    /// X, Y, Z components (`None`: that axis is not driven).
+    pub components: [Option<MotionComponent>; 3],
+    /// Comparison plan, one entry per region.
+    pub comparison: Vec<Comparison>,
+}
+
+/// A checked scene: everything the simulator and the analysis need.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Scene {
+    /// The scene file.
+    pub file: PathBuf,
+    /// Name.
+    pub name: String,
+    /// Seed of every random stream.
+    pub seed: u64,
+    /// Recording length, seconds.
+    pub duration_s: f64,
+    /// Reference time before shaking, seconds.
+    pub pre_event_s: f64,
+    /// Camera.
+    pub camera: CameraSettings,
+    /// UAV.
+    pub uav: Uav,
+    /// Building.
+    pub building: BuildingParams,
+    /// Safety towers.
+    pub towers: Vec<Tower>,
+    /// Targets, in file order.
+    pub targets: Vec<Target>,
+    /// Roof regions.
+    pub regions: Vec<Region>,
+    /// Roof accelerometers.
+    pub accelerometers: Vec<Accelerometer>,
+    /// Table input.
+    pub ground_motion: GroundMotion,
+    /// Renderer settings.
+    pub render: RenderParams,
+    /// Survey perturbations.
+    pub survey: SurveyParams,
+    /// Output settings.
+    pub output: OutputParams,
+}
+
+struct Ctx<'a> {
+    sources: &'a Sources,
+}
+
+impl Ctx<'_> {
+    fn err(
+        &self,
+        span: &Range<usize>,
+        subject: impl Into<String>,
+        message: impl Into<String>,
+    ) -> SceneError {
+        SceneError::Invalid {
+            location: self.sources.locate(span),
+            subject: subject.into(),
+            message: message.into(),
+        }
+    }
+}
+
+fn finite_positive(x: f64) -> bool {
+    x.is_finite() && x > 0.0
+}
+
+impl Scene {
+    /// Builds and checks a scene from its spec. `file` is the scene file (for relative paths
+    /// and the default name).
+    pub fn build(spec: SceneSpec, sources: &Sources, file: &Path) -> Result<Scene, SceneError> {
+        let cx = Ctx { sources };
+        let whole = 0..0;
+        let main_span = |s: &Range<usize>| {
+            if s.is_empty() {
+                whole.clone()
+            } else {
+                s.clone()
+            }
+        };
+
+        let duration_s = *spec.duration_s.get_ref();
+        if !finite_positive(duration_s) {
+            return Err(cx.err(
+                &main_span(&spec.duration_s.span()),
+                "duration_s",
+                "must be positive",
+            ));
+        }
+        let pre_event_s = *spec.pre_event_s.get_ref();
+        if !(pre_event_s >= 0.0 && pre_event_s < duration_s) {
+            return Err(cx.err(
+                &main_span(&spec.pre_event_s.span()),
+                "pre_event_s",
+                format!("must be in [0, duration_s = {duration_s}) s"),
+            ));
+        }
+
+        let camera = build_camera(&cx, spec.camera)?;
+        let building = match spec.building {
+            Some(b) => {
+                let span = b.span();
+                let b = b.into_inner();
+                check_building(&cx, &span, &b)?;
+                b
+            }
+            None => BuildingParams::default(),
+        };
+        let roof_z = building.roof_z();
+
+        let hover = match &spec.uav.hover_point_m {
+            Some(h) => {
+                let p = *h.get_ref();
+                if !(p[2] > roof_z) {
+                    return Err(cx.err(
+                        &h.span(),
+                        "uav.hover_point_m",
+                        format!("the camera must hover above the roof (Z0 = {roof_z} m)"),
+                    ));
+                }
+                Point3::new(p[0], p[1], p[2])
+            }
+            None => Point3::new(building.centre_m[0], building.centre_m[1], 55.0),
+        };
+        let uav = Uav {
+            hover_point: hover,
+            yaw_rad: spec.uav.yaw_deg.to_radians(),
+            pitch_rad: spec.uav.pitch_deg.to_radians(),
+            roll_rad: spec.uav.roll_deg.to_radians(),
+            drift: spec.uav.drift,
+        };
+
+        let towers = build_towers(&cx, &spec.towers)?;
+        let regions = build_regions(&cx, &spec.regions, &building)?;
+        let targets = build_targets(&cx, &spec.targets, &towers, &regions, &building)?;
+        let accelerometers = build_accelerometers(&cx, &spec.accelerometers, &regions, &building)?;
+        let ground_motion =
+            build_ground_motion(&cx, spec.ground_motion, &regions, &accelerometers)?;
+
+        let survey = match spec.survey {
+            Some(s) => {
+                let span = s.span();
+                let s = s.into_inner();
+                if s.roi_size_px < 5 {
+                    return Err(cx.err(&span, "survey.roi_size_px", "must be at least 5 px"));
+                }
+                s
+            }
+            None => SurveyParams::default(),
+        };
+        let render = match spec.render {
+            Some(r) => {
+                let span = r.span();
+                let r = r.into_inner();
+                check_render(&cx, &span, &r)?;
+                r
+            }
+            None => RenderParams::default(),
+        };
+        let output = spec.output.map(Spanned::into_inner).unwrap_or_default();
+
+        let name = spec.name.unwrap_or_else(|| {
+            file.file_stem()
+                .map(|s| s.to_string_lossy().into_owned())
+                .unwrap_or_else(|| "scene".into())
+        });
+        let scene = Scene {
+            file: file.to_path_buf(),
+            name,
+            seed: spec.seed,
+            duration_s,
+            pre_event_s,
+            camera,
+            uav,
+            building,
+            towers,
+            targets,
+            regions,
+            accelerometers,
+            ground_motion,
+            render,
+            survey,
+            output,
+        };
+        scene.check_view()?;
+        Ok(scene)
+    }
+
+    /// The nominal camera pose (hover point, no drift), `camera_from_world`.
+    pub fn nominal_camera_from_world(&self) -> Pose {
+        self.uav.nominal_camera_from_world()
+    }
+
+    /// The target with this id.
+    pub fn target(&self, id: &str) -> Option<&Target> {
+        self.targets.iter().find(|t| t.id == id)
+    }
+
+    /// The accelerometer with this channel name.
+    pub fn accelerometer(&self, channel: &str) -> Option<&Accelerometer> {
+        self.accelerometers.iter().find(|a| a.channel == channel)
+    }
+
+    /// The plan extent of the building: `[x_min, x_max, y_min, y_max]`.
+    pub fn building_plan(&self) -> [f64; 4] {
+        plan_extent(&self.building)
+    }
+
+    /// The number of frames in the recording.
+    pub fn frame_count(&self) -> usize {
+        (self.duration_s * self.camera.frame_rate_hz).floor() as usize
+    }
+}
+
+pub(super) fn plan_extent(b: &BuildingParams) -> [f64; 4] {
+    [
+        b.centre_m[0] - 0.5 * b.plan_m[0],
+        b.centre_m[0] + 0.5 * b.plan_m[0],
+        b.centre_m[1] - 0.5 * b.plan_m[1],
+        b.centre_m[1] + 0.5 * b.plan_m[1],
+    ]
+}
+
+fn in_plan(b: &BuildingParams, p: Point2) -> bool {
+    let [x0, x1, y0, y1] = plan_extent(b);
+    p.x >= x0 && p.x <= x1 && p.y >= y0 && p.y <= y1
+}
+
+fn build_camera(
+    cx: &Ctx,
+    spec: Option<Spanned<super::spec::CameraSpec>>,
+) -> Result<CameraSettings, SceneError> {
+    let Some(spec) = spec else {
+        return Ok(CameraSettings {
+            camera: Camera::default(),
+            frame_rate_hz: 59.94,
+            exposure_s: 1.0 / 1000.0,
+            rolling_shutter_readout_s: 0.010,
+            start_time_s: 0.0,
+        });
+    };
+    let span = spec.span();
+    let c = spec.into_inner();
+    let camera = match (&c.physical, &c.intrinsics) {
+        (Some(_), Some(i)) => {
+            return Err(cx.err(
+                &i.span(),
+                "camera.intrinsics",
+                "give either camera.physical or camera.intrinsics, not both",
+            ));
+        }
+        (Some(p), None) => Camera::from_physical(p.get_ref())
+            .map_err(|e| cx.err(&p.span(), "camera.physical", e.to_string()))?,
+        (None, Some(i)) => {
+            let k = i.get_ref();
+            if !(finite_positive(k.fx) && finite_positive(k.fy)) || k.width == 0 || k.height == 0 {
+                return Err(cx.err(
+                    &i.span(),
+                    "camera.intrinsics",
+                    "fx, fy, width and height must be positive",
+                ));
+            }
+            Camera {
+                skew: k.skew,
+                ..Camera::pinhole(k.fx, k.fy, k.cx, k.cy, k.width, k.height)
+            }
+        }
+        (None, None) => Camera::from_physical(&PhysicalCamera::ZENMUSE_P1_35MM_4K)
+            .expect("the P1 is a valid camera"),
+    }
+    .with_distortion(c.distortion);
+    if !finite_positive(c.frame_rate_hz) {
+        return Err(cx.err(&span, "camera.frame_rate_hz", "must be positive"));
+    }
+    let period = 1.0 / c.frame_rate_hz;
+    if !(c.exposure_s > 0.0 && c.exposure_s <= period) {
+        return Err(cx.err(
+            &span,
+            "camera.exposure_s",
+            format!("must be in (0, 1/frame_rate = {period:.6}] s"),
+        ));
+    }
+    if !(c.rolling_shutter_readout_s >= 0.0 && c.rolling_shutter_readout_s < period) {
+        return Err(cx.err(
+            &span,
+            "camera.rolling_shutter_readout_s",
+            format!("must be in [0, 1/frame_rate = {period:.6}) s"),
+        ));
+    }
+    Ok(CameraSettings {
+        camera,
+        frame_rate_hz: c.frame_rate_hz,
+        exposure_s: c.exposure_s,
+        rolling_shutter_readout_s: c.rolling_shutter_readout_s,
+        start_time_s: c.start_time_s,
+    })
+}
+
+fn check_building(cx: &Ctx, span: &Range<usize>, b: &BuildingParams) -> Result<(), SceneError> {
+    let bad = |key: &str, msg: &str| Err(cx.err(span, format!("building.{key}"), msg.to_owned()));
+    if !(finite_positive(b.height_m)) {
+        return bad("height_m", "must be positive");
+    }
+    if !(finite_positive(b.plan_m[0]) && finite_positive(b.plan_m[1])) {
+        return bad("plan_m", "both plan dimensions must be positive");
+    }
+    if b.storeys == 0 {
+        return bad("storeys", "must be at least 1");
+    }
+    if !(b.roof_z() > 0.0) {
+        return bad("roof_z_m", "must be positive");
+    }
+    let p = b.periods_s;
+    if !(finite_positive(p.x) && finite_positive(p.y) && finite_positive(p.torsion)) {
+        return bad("periods_s", "every period must be positive");
+    }
+    if !(b.damping_ratio >= 0.0 && b.damping_ratio < 1.0) {
+        return bad("damping_ratio", "must be in [0, 1)");
+    }
+    if !(b.vertical_coupling >= 0.0) || !(b.rocking_uplift_m >= 0.0) {
+        return bad(
+            "vertical_coupling",
+            "vertical_coupling and rocking_uplift_m must be >= 0",
+        );
+    }
+    Ok(())
+}
+
+fn check_render(cx: &Ctx, span: &Range<usize>, r: &RenderParams) -> Result<(), SceneError> {
+    let bad = |key: &str, msg: &str| Err(cx.err(span, format!("render.{key}"), msg.to_owned()));
+    if r.spatial_samples == 0 {
+        return bad("spatial_samples", "must be at least 1");
+    }
+    if r.temporal_samples == 0 {
+        return bad("temporal_samples", "must be at least 1");
+    }
+    if !(r.psf_sigma_px >= 0.0) {
+        return bad("psf_sigma_px", "must be >= 0");
+    }
+    if !(finite_positive(r.full_well_e) && finite_positive(r.gain_e_per_dn)) {
+        return bad(
+            "full_well_e",
+            "full_well_e and gain_e_per_dn must be positive",
+        );
+    }
+    if !(r.read_noise_e >= 0.0) {
+        return bad("read_noise_e", "must be >= 0");
+    }
+    if !(r.white_fill > 0.0 && r.white_fill <= 1.0) {
+        return bad("white_fill", "must be in (0, 1]");
+    }
+    if !(1..=100).contains(&r.jpeg_quality) {
+        return bad("jpeg_quality", "must be 1-100");
+    }
+    if r.h264_crf > 51 {
+        return bad("h264_crf", "must be 0-51");
+    }
+    if !(0.0..=1.0).contains(&r.sky_fraction) {
+        return bad("sky_fraction", "must be in [0, 1]");
+    }
+    Ok(())
+}
+
+fn build_towers(
+    cx: &Ctx,
+    specs: &[Spanned<super::spec::TowerSpec>],
+) -> Result<Vec<Tower>, SceneError> {
+    let mut seen = BTreeSet::new();
+    let mut out = Vec::new();
+    for t in specs {
+        let span = t.span();
+        let t = t.get_ref();
+        let id = t.id.get_ref().clone();
+        if !seen.insert(id.clone()) {
+            return Err(cx.err(&t.id.span(), format!("tower {id}"), "duplicate tower id"));
+        }
+        if !(finite_positive(t.height_m)) {
+            return Err(cx.err(&span, format!("tower {id}"), "height_m must be positive"));
+        }
+        if !(finite_positive(t.top_size_m[0]) && finite_positive(t.top_size_m[1])) {
+            return Err(cx.err(&span, format!("tower {id}"), "top_size_m must be positive"));
+        }
+        out.push(Tower {
+            id,
+            position: Point2::new(t.position_m[0], t.position_m[1]),
+            height_m: t.height_m,
+            top_size_m: t.top_size_m,
+            yaw_rad: t.yaw_deg.to_radians(),
+        });
+    }
+    Ok(out)
+}
+
+fn build_regions(
+    cx: &Ctx,
+    specs: &[Spanned<super::spec::RegionSpec>],
+    building: &BuildingParams,
+) -> Result<Vec<Region>, SceneError> {
+    let mut seen = BTreeSet::new();
+    let mut out = Vec::new();
+    let [x0, x1, y0, y1] = plan_extent(building);
+    for r in specs {
+        let span = r.span();
+        let r = r.get_ref();
+        let id = *r.id.get_ref();
+        if !seen.insert(id) {
+            return Err(cx.err(&r.id.span(), format!("region {id}"), "duplicate region id"));
+        }
+        if !(r.x_m[0] < r.x_m[1] && r.y_m[0] < r.y_m[1]) {
+            return Err(cx.err(
+                &span,
+                format!("region {id}"),
+                "x_m and y_m must be [min, max] with min < max",
+            ));
+        }
+        if r.x_m[0] < x0 || r.x_m[1] > x1 || r.y_m[0] < y0 || r.y_m[1] > y1 {
+            return Err(cx.err(
+                &span,
+                format!("region {id}"),
+                format!("extends outside the roof plan x [{x0}, {x1}] m, y [{y0}, {y1}] m"),
+            ));
+        }
+        out.push(Region {
+            id,
+            x_m: r.x_m,
+            y_m: r.y_m,
+            description: r.description.clone(),
+        });
+    }
+    Ok(out)
+}
+
+/// The region a plan point lies in: the given one (which must contain it) or the first that does.
+fn resolve_region(
+    cx: &Ctx,
+    subject: &str,
+    what: &str,
+    given: &Option<Spanned<u32>>,
+    point: Point2,
+    span: &Range<usize>,
+    regions: &[Region],
+) -> Result<u32, SceneError> {
+    match given {
+        Some(g) => {
+            let id = *g.get_ref();
+            let Some(r) = regions.iter().find(|r| r.id == id) else {
+                return Err(cx.err(&g.span(), subject, format!("unknown region {id}")));
+            };
+            if !r.contains(point) {
+                return Err(cx.err(
+                    &g.span(),
+                    subject,
+                    format!(
+                        "{what} at ({}, {}) m is not inside region {id} (x {:?}, y {:?})",
+                        point.x, point.y, r.x_m, r.y_m
+                    ),
+                ));
+            }
+            Ok(id)
+        }
+        None => regions
+            .iter()
+            .find(|r| r.contains(point))
+            .map(|r| r.id)
+            .ok_or_else(|| {
+                cx.err(
+                    span,
+                    subject,
+                    format!(
+                        "{what} at ({}, {}) m is in no roof region",
+                        point.x, point.y
+                    ),
+                )
+            }),
+    }
+}
+
+fn build_targets(
+    cx: &Ctx,
+    specs: &[Spanned<super::spec::TargetSpec>],
+    towers: &[Tower],
+    regions: &[Region],
+    building: &BuildingParams,
+) -> Result<Vec<Target>, SceneError> {
+    let mut seen = BTreeMap::new();
+    let mut out = Vec::new();
+    for t in specs {
+        let span = t.span();
+        let t = t.get_ref();
+        let id = t.id.get_ref().clone();
+        let subject = format!("target {id}");
+        if let Some(first) = seen.insert(id.clone(), cx.sources.locate(&t.id.span())) {
+            return Err(cx.err(
+                &t.id.span(),
+                subject,
+                format!("duplicate target id (first at {first})"),
+            ));
+        }
+        let (preset, pattern) = match (&t.kind, &t.pattern) {
+            (Some(_), Some(p)) => {
+                return Err(cx.err(
+                    &p.span(),
+                    subject,
+                    "give either `type` or `pattern`, not both",
+                ));
+            }
+            (None, None) => {
+                return Err(cx.err(&span, subject, "needs a `type` (a preset) or a `pattern`"));
+            }
+            (Some(k), None) => {
+                let name = k.get_ref();
+                let preset = Preset::from_name(name).ok_or_else(|| {
+                    let names: Vec<&str> = Preset::ALL.iter().map(|p| p.name()).collect();
+                    cx.err(
+                        &k.span(),
+                        subject.clone(),
+                        format!(
+                            "unknown target type `{name}` (presets: {})",
+                            names.join(", ")
+                        ),
+                    )
+                })?;
+                (Some(preset), preset.pattern())
+            }
+            (None, Some(p)) => {
+                p.get_ref()
+                    .validate()
+                    .map_err(|e| cx.err(&p.span(), subject.clone(), e.to_string()))?;
+                (None, p.get_ref().clone())
+            }
+        };
+        let mount = *t.mount.get_ref();
+        let [px, py] = *t.position_m.get_ref();
+        let position = Point2::new(px, py);
+        let yaw_rad = t.yaw_deg.to_radians();
+        // Plan corners, to check that the whole target sits on its mount.
+        let (s, c) = yaw_rad.sin_cos();
+        let corners: Vec<Point2> = pattern
+            .outer_corners()
+            .iter()
+            .map(|q| Point2::new(px + c * q.x - s * q.y, py + s * q.x + c * q.y))
+            .collect();
+        if t.ground_z_m.is_some() && mount != Mount::Ground {
+            return Err(cx.err(
+                &t.ground_z_m.as_ref().unwrap().span(),
+                subject,
+                "ground_z_m is only for ground targets",
+            ));
+        }
+        if t.region.is_some() && mount != Mount::Roof {
+            return Err(cx.err(
+                &t.region.as_ref().unwrap().span(),
+                subject,
+                "region is only for roof targets",
+            ));
+        }
+        if t.tower.is_some() && mount != Mount::Tower {
+            return Err(cx.err(
+                &t.tower.as_ref().unwrap().span(),
+                subject,
+                "tower is only for tower targets",
+            ));
+        }
+        let (z, tower, region) = match mount {
+            Mount::Ground => {
+                if in_plan(building, position) {
+                    return Err(cx.err(
+                        &t.position_m.span(),
+                        subject,
+                        "a ground target cannot lie under the building",
+                    ));
+                }
+                (
+                    t.ground_z_m.as_ref().map_or(0.0, |z| *z.get_ref()),
+                    None,
+                    None,
+                )
+            }
+            Mount::Tower => {
+                let tower = match &t.tower {
+                    Some(name) => {
+                        towers
+                            .iter()
+                            .find(|w| w.id == *name.get_ref())
+                            .ok_or_else(|| {
+                                cx.err(
+                                    &name.span(),
+                                    subject.clone(),
+                                    format!("unknown tower `{}`", name.get_ref()),
+                                )
+                            })?
+                    }
+                    None => towers
+                        .iter()
+                        .find(|w| w.top_contains(position))
+                        .ok_or_else(|| {
+                            cx.err(&t.position_m.span(), subject.clone(), "is on no tower top")
+                        })?,
+                };
+                if !corners.iter().all(|q| tower.top_contains(*q)) {
+                    return Err(cx.err(
+                        &t.position_m.span(),
+                        subject,
+                        format!("does not lie wholly on the top of tower {}", tower.id),
+                    ));
+                }
+                (tower.height_m, Some(tower.id.clone()), None)
+            }
+            Mount::Roof => {
+                if !corners.iter().all(|q| in_plan(building, *q)) {
+                    let [x0, x1, y0, y1] = plan_extent(building);
+                    return Err(cx.err(
+                        &t.position_m.span(),
+                        subject,
+                        format!("a roof target must lie inside the roof plan x [{x0}, {x1}] m, y [{y0}, {y1}] m"),
+                    ));
+                }
+                let r = resolve_region(
+                    cx,
+                    &subject,
+                    "the target",
+                    &t.region,
+                    position,
+                    &t.position_m.span(),
+                    regions,
+                )?;
+                (building.roof_z(), None, Some(r))
+            }
+        };
+        out.push(Target {
+            id,
+            preset,
+            pattern,
+            mount,
+            tower,
+            region,
+            centre_in_world: Point3::new(px, py, z),
+            yaw_rad,
+            location: cx.sources.locate(&span),
+        });
+    }
+    Ok(out)
+}
+
+fn build_accelerometers(
+    cx: &Ctx,
+    specs: &[Spanned<super::spec::AccelerometerSpec>],
+    regions: &[Region],
+    building: &BuildingParams,
+) -> Result<Vec<Accelerometer>, SceneError> {
+    let mut seen = BTreeSet::new();
+    let mut out = Vec::new();
+    for a in specs {
+        let span = a.span();
+        let a = a.get_ref();
+        let ch = a.channel.get_ref().clone();
+        let subject = format!("accelerometer {ch}");
+        if !seen.insert(ch.clone()) {
+            return Err(cx.err(&a.channel.span(), subject, "duplicate channel"));
+        }
+        let [x, y] = *a.position_m.get_ref();
+        let p = Point2::new(x, y);
+        if !in_plan(building, p) {
+            return Err(cx.err(&a.position_m.span(), subject, "is not on the roof plan"));
+        }
+        let region = resolve_region(
+            cx,
+            &subject,
+            "the sensor",
+            &a.region,
+            p,
+            &a.position_m.span(),
+            regions,
+        )?;
+        if !(a.noise_density_ug_per_rthz >= 0.0
+            && finite_positive(a.clip_g)
+            && finite_positive(a.sample_rate_hz))
+        {
+            return Err(cx.err(
+                &span,
+                subject,
+                "noise density must be >= 0, clip_g and sample_rate_hz positive",
+            ));
+        }
+        out.push(Accelerometer {
+            channel: ch,
+            position_in_world: Point3::new(x, y, building.roof_z()),
+            axis: a.axis,
+            region,
+            noise_density: a.noise_density_ug_per_rthz * 1e-6 * STANDARD_GRAVITY,
+            bias: a.bias_g * STANDARD_GRAVITY,
+            gain_error: a.gain_error,
+            clip: a.clip_g * STANDARD_GRAVITY,
+            sample_rate_hz: a.sample_rate_hz,
+        });
+    }
+    Ok(out)
+}
+
+fn build_component(
+    cx: &Ctx,
+    axis: Axis,
+    spec: &Spanned<ComponentSpec>,
+    pia: Option<f64>,
+) -> Result<MotionComponent, SceneError> {
+    let span = spec.span();
+    let key = format!("ground_motion.{}", axis.name());
+    let c = spec.get_ref();
+    let source = match (&c.record, &c.synthetic) {
+        (Some(_), Some(_)) | (None, None) => {
+            return Err(cx.err(&span, key, "give exactly one of `record` or `synthetic`"));
+        }
+        (Some(r), None) => {
+            let base = cx.sources.file_of(&span);
+            let dir = base.parent().map(Path::to_path_buf).unwrap_or_default();
+            let path = dir.join(&r.path);
+            if !path.is_file() {
+                return Err(cx.err(
+                    &span,
+                    format!("{key}.record.path"),
+                    format!("no such record file: {}", path.display()),
+                ));
+            }
+            MotionSource::Record {
+                path,
+                format: r.format,
+                channel: r.channel,
+            }
+        }
+        (None, Some(s)) => {
+            if !(finite_positive(s.magnitude)
+                && finite_positive(s.distance_km)
+                && finite_positive(s.stress_drop_bar)
+                && s.kappa_s >= 0.0)
+            {
+                return Err(cx.err(
+                    &span,
+                    format!("{key}.synthetic"),
+                    "magnitude, distance_km and stress_drop_bar must be positive, kappa_s >= 0",
+                ));
+            }
+            let mut s = s.clone();
+            s.seed_stream
+                .get_or_insert_with(|| format!("ground-motion-{}", axis.name()));
+            MotionSource::Synthetic(s)
+        }
+    };
+    Ok(MotionComponent {
+        source,
+        pia: pia.map(|g| g * STANDARD_GRAVITY),
+    })
+}
+
+fn build_ground_motion(
+    cx: &Ctx,
+    spec: Option<Spanned<super::spec::GroundMotionSpec>>,
+    regions: &[Region],
+    sensors: &[Accelerometer],
+) -> Result<GroundMotion, SceneError> {
+    let Some(spec) = spec else {
+        return Ok(GroundMotion::default());
+    };
+    let span = spec.span();
+    let g = spec.into_inner();
+    let pia = g.pia_g.as_ref().map(|p| *p.get_ref()).unwrap_or_default();
+    let pia_span = g.pia_g.as_ref().map_or(span.clone(), |p| p.span());
+    let mut components: [Option<MotionComponent>; 3] = [None, None, None];
+    for (axis, comp, target) in [
+        (Axis::X, &g.x, pia.x),
+        (Axis::Y, &g.y, pia.y),
+        (Axis::Z, &g.z, pia.z),
+    ] {
+        if let Some(t) = target
+            && !(t > 0.0 && t.is_finite())
+        {
+            return Err(cx.err(
+                &pia_span,
+                format!("ground_motion.pia_g.{}", axis.name()),
+                "must be positive",
+            ));
+        }
+        match comp {
+            Some(c) => components[axis.index()] = Some(build_component(cx, axis, c, target)?),
+            None if target.is_some() => {
+                return Err(cx.err(
+                    &pia_span,
+                    format!("ground_motion.pia_g.{}", axis.name()),
+                    format!(
+                        "a peak is given but no ground_motion.{} component drives that axis",
+                        axis.name()
+                    ),
+                ));
+            }
+            None => {}
+        }
+    }
+    let mut comparison = Vec::new();
+    let mut seen = BTreeSet::new();
+    for c in &g.comparison {
+        let c = c.get_ref();
+        let region = *c.region.get_ref();
+        if !regions.iter().any(|r| r.id == region) {
+            return Err(cx.err(
+                &c.region.span(),
+                "ground_motion.comparison",
+                format!("unknown region {region}"),
+            ));
+        }
+        if !seen.insert(region) {
+            return Err(cx.err(
+                &c.region.span(),
+                "ground_motion.comparison",
+                format!("region {region} is listed twice"),
+            ));
+        }
+        for (axis, ch) in [(Axis::X, &c.x), (Axis::Y, &c.y)] {
+            let Some(sensor) = sensors.iter().find(|s| s.channel == *ch.get_ref()) else {
+                return Err(cx.err(
+                    &ch.span(),
+                    "ground_motion.comparison",
+                    format!("unknown channel `{}`", ch.get_ref()),
+                ));
+            };
+            if sensor.axis != axis {
+                return Err(cx.err(
+                    &ch.span(),
+                    "ground_motion.comparison",
+                    format!(
+                        "channel {} measures {}, not {}",
+                        sensor.channel,
+                        sensor.axis.name(),
+                        axis.name()
+                    ),
+                ));
+            }
+        }
+        comparison.push(Comparison {
+            region,
+            x: c.x.get_ref().clone(),
+            y: c.y.get_ref().clone(),
+        });
+    }
+    Ok(GroundMotion {
+        description: g.description,
+        components,
+        comparison,
+    })
+}
+
+/// Segment-box test (slab method): does the open segment from `a` to `b` cross the box?
+pub(super) fn segment_hits_box(a: &Point3, b: &Point3, lo: [f64; 3], hi: [f64; 3]) -> bool {
+    let d = b - a;
+    let (mut t0, mut t1): (f64, f64) = (1e-9, 1.0 - 1e-9);
+    for k in 0..3 {
+        if d[k].abs() < 1e-15 {
+            if a[k] < lo[k] || a[k] > hi[k] {
+                return false;
+            }
+        } else {
+            let (mut ta, mut tb) = ((lo[k] - a[k]) / d[k], (hi[k] - a[k]) / d[k]);
+            if ta > tb {
+                std::mem::swap(&mut ta, &mut tb);
+            }
+            t0 = t0.max(ta);
+            t1 = t1.min(tb);
+            if t0 > t1 {
+                return false;
+            }
+        }
+    }
+    true
+}

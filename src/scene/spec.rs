@@ -1,0 +1,737 @@
+//! The scene file schema: what a TOML scene file may say, parsed with serde (unknown keys are
+//! errors). Every field is documented in `scenes/README.md`; the defaults are the article's.
+//!
+//! Sections whose values are used as they are (drift, building, render, survey, output) are
+//! the plain parameter structs the simulator reads, deserialised directly; sections that the
+//! build step turns into other types (camera, targets, accelerometers, ground motion) have a
+//! spec type here with [`Spanned`] values so that errors can name their line.
+
+use serde::{Deserialize, Serialize};
+use toml::Spanned;
+
+use super::targets::{Mount, Pattern};
+use crate::geometry::{Distortion, PhysicalCamera};
+
+/// The whole file: a scene, or a layout that scenes extend.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SceneSpec {
+    /// Path of a base file (relative to this one) whose keys this file overrides or adds to.
+    /// Resolved before deserialisation; kept here so the key is known.
+    #[serde(default)]
+    pub extends: Option<Spanned<String>>,
+    /// Scene name (default: the file stem).
+    #[serde(default)]
+    pub name: Option<String>,
+    /// Seed of every random stream (default 0).
+    #[serde(default)]
+    pub seed: u64,
+    /// Length of the simulated recording, seconds (default 60).
+    #[serde(default = "default_duration")]
+    pub duration_s: Spanned<f64>,
+    /// Reference frames before the shaking starts, seconds (article: 5-10 s; default 8).
+    #[serde(default = "default_pre_event")]
+    pub pre_event_s: Spanned<f64>,
+    /// The video camera.
+    #[serde(default)]
+    pub camera: Option<Spanned<CameraSpec>>,
+    /// The hovering UAV.
+    #[serde(default)]
+    pub uav: UavSpec,
+    /// The building specimen.
+    #[serde(default)]
+    pub building: Option<Spanned<BuildingParams>>,
+    /// Safety towers.
+    #[serde(default)]
+    pub towers: Vec<Spanned<TowerSpec>>,
+    /// Reference targets.
+    #[serde(default)]
+    pub targets: Vec<Spanned<TargetSpec>>,
+    /// Roof regions.
+    #[serde(default)]
+    pub regions: Vec<Spanned<RegionSpec>>,
+    /// Roof accelerometers.
+    #[serde(default)]
+    pub accelerometers: Vec<Spanned<AccelerometerSpec>>,
+    /// Ground motion.
+    #[serde(default)]
+    pub ground_motion: Option<Spanned<GroundMotionSpec>>,
+    /// Renderer settings.
+    #[serde(default)]
+    pub render: Option<Spanned<RenderParams>>,
+    /// Perturbations of the survey file handed to the analysis.
+    #[serde(default)]
+    pub survey: Option<Spanned<SurveyParams>>,
+    /// What to write.
+    #[serde(default)]
+    pub output: Option<Spanned<OutputParams>>,
+}
+
+fn default_duration() -> Spanned<f64> {
+    Spanned::new(0..0, 60.0)
+}
+
+fn default_pre_event() -> Spanned<f64> {
+    Spanned::new(0..0, 8.0)
+}
+
+/// Pixel intrinsics, when the camera is given as a calibration instead of a data sheet.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct IntrinsicsSpec {
+    /// Focal length along x, pixels.
+    pub fx: f64,
+    /// Focal length along y, pixels.
+    pub fy: f64,
+    /// Principal point x, pixels (OpenCV: pixel centres at integers).
+    pub cx: f64,
+    /// Principal point y, pixels.
+    pub cy: f64,
+    /// Skew, pixels (default 0).
+    #[serde(default)]
+    pub skew: f64,
+    /// Frame width, pixels.
+    pub width: u32,
+    /// Frame height, pixels.
+    pub height: u32,
+}
+
+/// `[camera]`.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct CameraSpec {
+    /// Data-sheet description (default: DJI Zenmuse P1, 35 mm lens, 3840 x 2160).
+    #[serde(default)]
+    pub physical: Option<Spanned<PhysicalCamera>>,
+    /// Pixel intrinsics instead of `physical`.
+    #[serde(default)]
+    pub intrinsics: Option<Spanned<IntrinsicsSpec>>,
+    /// OpenCV distortion coefficients `k1 k2 p1 p2 k3 [k4 k5 k6]` (default none).
+    #[serde(default)]
+    pub distortion: Distortion,
+    /// Frame rate, Hz (default 59.94).
+    #[serde(default = "default_frame_rate")]
+    pub frame_rate_hz: f64,
+    /// Exposure time per frame, seconds (default 1/1000).
+    #[serde(default = "default_exposure")]
+    pub exposure_s: f64,
+    /// Rolling-shutter readout time, top row to bottom row, seconds (default 0.010; 0 = global).
+    #[serde(default = "default_readout")]
+    pub rolling_shutter_readout_s: f64,
+    /// Time of the start of frame 0's exposure on the scene clock, seconds (default 0).
+    #[serde(default)]
+    pub start_time_s: f64,
+}
+
+fn default_frame_rate() -> f64 {
+    59.94
+}
+
+fn default_exposure() -> f64 {
+    1.0 / 1000.0
+}
+
+fn default_readout() -> f64 {
+    0.010
+}
+
+/// `[uav]`.
+#[derive(Debug, Clone, Default, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct UavSpec {
+    /// Hover point of the camera centre in the world, metres (default (0, 0, 55): 55 m above
+    /// the platen centre, 34.27 m above the roof).
+    #[serde(default)]
+    pub hover_point_m: Option<Spanned<[f64; 3]>>,
+    /// Yaw of the camera about world Z, degrees, counter-clockwise seen from above; 0 puts image
+    /// x along world X (east) and image up along world Y (north) (default 0).
+    #[serde(default)]
+    pub yaw_deg: f64,
+    /// Gimbal tilt away from nadir about the image x axis, degrees (default 0: nadir).
+    #[serde(default)]
+    pub pitch_deg: f64,
+    /// Gimbal roll about the image y axis, degrees (default 0).
+    #[serde(default)]
+    pub roll_deg: f64,
+    /// Hover drift and attitude jitter.
+    #[serde(default)]
+    pub drift: DriftParams,
+}
+
+/// `[uav.drift]`: how the hovering UAV wanders (the article: under 0.2 m horizontally and 0.1 m
+/// vertically over a test, Figure 10).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct DriftParams {
+    /// RMS of each horizontal position component about the hover point, metres (default 0.06).
+    pub horizontal_rms_m: f64,
+    /// RMS of the vertical position about the hover point, metres (default 0.03).
+    pub vertical_rms_m: f64,
+    /// Largest horizontal excursion per component, metres; the drift is limited to it
+    /// (default 0.2).
+    pub horizontal_max_m: f64,
+    /// Largest vertical excursion, metres (default 0.1).
+    pub vertical_max_m: f64,
+    /// Bandwidth of the position drift (corner frequency of its low-pass spectrum), Hz
+    /// (default 0.1).
+    pub bandwidth_hz: f64,
+    /// RMS of the gimbal attitude jitter about each axis, degrees (0.01-0.05; default 0.02).
+    pub attitude_rms_deg: f64,
+    /// Bandwidth of the attitude jitter, Hz (default 2.0).
+    pub attitude_bandwidth_hz: f64,
+    /// Name of the random stream (default "uav-drift").
+    pub seed_stream: String,
+}
+
+impl Default for DriftParams {
+    fn default() -> DriftParams {
+        DriftParams {
+            horizontal_rms_m: 0.06,
+            vertical_rms_m: 0.03,
+            horizontal_max_m: 0.2,
+            vertical_max_m: 0.1,
+            bandwidth_hz: 0.1,
+            attitude_rms_deg: 0.02,
+            attitude_bandwidth_hz: 2.0,
+            seed_stream: "uav-drift".into(),
+        }
+    }
+}
+
+/// How damping enters the building model.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum DampingModel {
+    /// Rayleigh damping `C = a M + b K`, fitted to the ratio at the first two periods.
+    Rayleigh,
+    /// The same ratio in every mode.
+    Modal,
+}
+
+/// The three fundamental periods the article measured from the FRF (§2.1).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Periods {
+    /// First X-flexural period, seconds (1.14).
+    pub x: f64,
+    /// First Y-flexural period, seconds (0.95).
+    pub y: f64,
+    /// First torsional period, seconds (0.71).
+    pub torsion: f64,
+}
+
+/// `[building]`: the 6-storey mass-timber specimen of NHERI Converging Design Phase II.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct BuildingParams {
+    /// Height of the roof above the platen top, metres (20.73).
+    pub height_m: f64,
+    /// Plan dimensions along world X and Y, metres (10.52 x 10.46).
+    pub plan_m: [f64; 2],
+    /// Centre of the plan in the world, metres (default (0, 0): centred on the platen).
+    pub centre_m: [f64; 2],
+    /// Number of storeys (6).
+    pub storeys: u32,
+    /// Height Z0 of the roof plane the moving targets lie on, metres (default: `height_m`).
+    pub roof_z_m: Option<f64>,
+    /// Fundamental periods, seconds.
+    pub periods_s: Periods,
+    /// Damping ratio of every mode used (default 0.03).
+    pub damping_ratio: f64,
+    /// Damping model (default rayleigh).
+    pub damping_model: DampingModel,
+    /// Offset of the centre of mass from the plan centre, metres (x, y; default (0.15, 0.10)),
+    /// which couples translation and torsion.
+    pub eccentricity_m: [f64; 2],
+    /// Fraction of the table's vertical motion the roof follows (the building is axially stiff:
+    /// default 1.0).
+    pub vertical_coupling: f64,
+    /// Peak vertical uplift of a rocking wall edge at the roof, metres (default 0: no rocking).
+    pub rocking_uplift_m: f64,
+}
+
+impl Default for BuildingParams {
+    fn default() -> BuildingParams {
+        BuildingParams {
+            height_m: 20.73,
+            plan_m: [10.52, 10.46],
+            centre_m: [0.0, 0.0],
+            storeys: 6,
+            roof_z_m: None,
+            periods_s: Periods {
+                x: 1.14,
+                y: 0.95,
+                torsion: 0.71,
+            },
+            damping_ratio: 0.03,
+            damping_model: DampingModel::Rayleigh,
+            eccentricity_m: [0.15, 0.10],
+            vertical_coupling: 1.0,
+            rocking_uplift_m: 0.0,
+        }
+    }
+}
+
+impl BuildingParams {
+    /// The roof plane height Z0.
+    pub fn roof_z(&self) -> f64 {
+        self.roof_z_m.unwrap_or(self.height_m)
+    }
+}
+
+/// `[[towers]]`: a safety tower whose top carries a stationary target.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct TowerSpec {
+    /// Identifier, referred to by tower targets.
+    pub id: Spanned<String>,
+    /// Centre of the tower in plan, metres.
+    pub position_m: [f64; 2],
+    /// Height of the tower top above the platen-top datum, metres.
+    pub height_m: f64,
+    /// Size of the top platform along its local x and y, metres (default 1.2 x 1.2).
+    #[serde(default = "default_tower_top")]
+    pub top_size_m: [f64; 2],
+    /// Rotation of the tower about world Z, degrees (default 0).
+    #[serde(default)]
+    pub yaw_deg: f64,
+}
+
+fn default_tower_top() -> [f64; 2] {
+    [1.2, 1.2]
+}
+
+/// `[[targets]]`.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct TargetSpec {
+    /// Unique identifier.
+    pub id: Spanned<String>,
+    /// A preset name of Table 4 (`A`, `B`, `C`, `1`, `2`, `3`, `3_R`, `3_M`, `3_S`, `4`).
+    #[serde(default, rename = "type")]
+    pub kind: Option<Spanned<String>>,
+    /// An inline parametric pattern instead of `type`.
+    #[serde(default)]
+    pub pattern: Option<Spanned<Pattern>>,
+    /// Where it is fixed: ground, tower or roof.
+    pub mount: Spanned<Mount>,
+    /// For tower targets: the tower's id (default: the tower whose top contains the position).
+    #[serde(default)]
+    pub tower: Option<Spanned<String>>,
+    /// Centre in plan (world X, Y in the reference state), metres; Z comes from the mount.
+    pub position_m: Spanned<[f64; 2]>,
+    /// For ground targets: the ground height at the target, metres (default 0, the platen top).
+    #[serde(default)]
+    pub ground_z_m: Option<Spanned<f64>>,
+    /// Rotation of the target's local frame about world Z, degrees (default 0).
+    #[serde(default)]
+    pub yaw_deg: f64,
+    /// For roof targets: the roof region (default: the region containing the position).
+    #[serde(default)]
+    pub region: Option<Spanned<u32>>,
+}
+
+/// `[[regions]]`: a rectangle of the roof plan (world X, Y in the reference state).
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RegionSpec {
+    /// Region number (the article's 1-5).
+    pub id: Spanned<u32>,
+    /// Extent along world X, metres: [min, max].
+    pub x_m: [f64; 2],
+    /// Extent along world Y, metres: [min, max].
+    pub y_m: [f64; 2],
+    /// What the region is (free text, e.g. "north-east corner").
+    #[serde(default)]
+    pub description: String,
+}
+
+/// A measurement axis.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Axis {
+    /// World X (the table's long axis, east).
+    X,
+    /// World Y (north).
+    Y,
+    /// World Z (up).
+    Z,
+}
+
+impl Axis {
+    /// Index 0, 1, 2.
+    pub fn index(&self) -> usize {
+        match self {
+            Axis::X => 0,
+            Axis::Y => 1,
+            Axis::Z => 2,
+        }
+    }
+
+    /// `x`, `y` or `z`.
+    pub fn name(&self) -> &'static str {
+        ["x", "y", "z"][self.index()]
+    }
+}
+
+/// `[[accelerometers]]`: a uniaxial MEMS accelerometer on the roof.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct AccelerometerSpec {
+    /// Channel name (Table 5: C048, C050, 121, 122, S433, 702, S436, C047, 127, 123, 124).
+    pub channel: Spanned<String>,
+    /// Position in the roof plan (world X, Y in the reference state), metres.
+    pub position_m: Spanned<[f64; 2]>,
+    /// Sensing axis.
+    pub axis: Axis,
+    /// Roof region (default: the region containing the position).
+    #[serde(default)]
+    pub region: Option<Spanned<u32>>,
+    /// Noise density, µg/√Hz (default 25).
+    #[serde(default = "default_noise_density")]
+    pub noise_density_ug_per_rthz: f64,
+    /// Constant bias, g (default 0.002).
+    #[serde(default = "default_bias")]
+    pub bias_g: f64,
+    /// Relative gain error (default 0.005: reads 0.5 % high).
+    #[serde(default = "default_gain_error")]
+    pub gain_error: f64,
+    /// Clip level, g (default 4).
+    #[serde(default = "default_clip")]
+    pub clip_g: f64,
+    /// Sampling rate, Hz (default 256, as every channel of the test).
+    #[serde(default = "default_sample_rate")]
+    pub sample_rate_hz: f64,
+}
+
+fn default_noise_density() -> f64 {
+    25.0
+}
+
+fn default_bias() -> f64 {
+    0.002
+}
+
+fn default_gain_error() -> f64 {
+    0.005
+}
+
+fn default_clip() -> f64 {
+    4.0
+}
+
+fn default_sample_rate() -> f64 {
+    256.0
+}
+
+/// File formats of strong-motion records.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "lowercase")]
+pub enum RecordFormat {
+    /// Guess from the extension and the header.
+    #[default]
+    Auto,
+    /// PEER AT2 (1999 and NGA-West2).
+    At2,
+    /// CGS/CSMIP V2.
+    V2,
+    /// COSMOS V2 / V2c.
+    Cosmos,
+    /// K-NET / KiK-net ASCII.
+    Knet,
+    /// RENADIC V1 (Chile).
+    Renadic,
+    /// Two-column CSV `time_s,acc_g`.
+    Csv,
+}
+
+/// A component taken from a record file.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RecordSpec {
+    /// Path of the record, relative to the scene file that names it.
+    pub path: String,
+    /// File format (default auto).
+    #[serde(default)]
+    pub format: RecordFormat,
+    /// Channel within a multi-channel file, 0-based in file order (default 0).
+    #[serde(default)]
+    pub channel: usize,
+}
+
+/// A component generated by Boore's (2003) stochastic point-source method.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SyntheticSpec {
+    /// Moment magnitude.
+    pub magnitude: f64,
+    /// Hypocentral distance, km.
+    pub distance_km: f64,
+    /// Brune stress drop, bar (default 70).
+    #[serde(default = "default_stress_drop")]
+    pub stress_drop_bar: f64,
+    /// High-frequency decay κ0, seconds (default 0.04).
+    #[serde(default = "default_kappa")]
+    pub kappa_s: f64,
+    /// Name of the random stream (default "ground-motion-<axis>").
+    #[serde(default)]
+    pub seed_stream: Option<String>,
+}
+
+fn default_stress_drop() -> f64 {
+    70.0
+}
+
+fn default_kappa() -> f64 {
+    0.04
+}
+
+/// One axis of the table input: a record or a synthetic motion.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ComponentSpec {
+    /// From a record file.
+    #[serde(default)]
+    pub record: Option<RecordSpec>,
+    /// Generated.
+    #[serde(default)]
+    pub synthetic: Option<SyntheticSpec>,
+}
+
+/// Peak input acceleration per axis, g.
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct PerAxisG {
+    /// Along X, g.
+    #[serde(default)]
+    pub x: Option<f64>,
+    /// Along Y, g.
+    #[serde(default)]
+    pub y: Option<f64>,
+    /// Along Z, g.
+    #[serde(default)]
+    pub z: Option<f64>,
+}
+
+/// One row of Table 5 for a test: which sensors are the truth for a region.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ComparisonSpec {
+    /// Region number.
+    pub region: Spanned<u32>,
+    /// Channel compared with the X displacement.
+    pub x: Spanned<String>,
+    /// Channel compared with the Y displacement.
+    pub y: Spanned<String>,
+}
+
+/// `[ground_motion]`.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct GroundMotionSpec {
+    /// Free-text description (event, station, test).
+    #[serde(default)]
+    pub description: String,
+    /// Table input along X.
+    #[serde(default)]
+    pub x: Option<Spanned<ComponentSpec>>,
+    /// Table input along Y.
+    #[serde(default)]
+    pub y: Option<Spanned<ComponentSpec>>,
+    /// Table input along Z.
+    #[serde(default)]
+    pub z: Option<Spanned<ComponentSpec>>,
+    /// Target peak input acceleration per axis, g (Table 1); each driven axis is scaled to it.
+    #[serde(default)]
+    pub pia_g: Option<Spanned<PerAxisG>>,
+    /// The comparison plan of Table 5 for this test.
+    #[serde(default)]
+    pub comparison: Vec<Spanned<ComparisonSpec>>,
+}
+
+/// Lossy compression of the written frames.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Codec {
+    /// None: frames as rendered (8-bit PNG).
+    None,
+    /// JPEG at `jpeg_quality`.
+    Jpeg,
+    /// H.264 at `h264_crf` (what the UAV records).
+    H264,
+}
+
+/// `[render]`: the renderer's switches and parameters.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct RenderParams {
+    /// Sub-footprints per pixel axis when a pixel footprint is integrated exactly over the
+    /// patterns (1 = one quadrilateral per pixel; more follows lens distortion's curvature).
+    pub spatial_samples: u32,
+    /// Time samples across the exposure (motion blur); 1 = none (default 8).
+    pub temporal_samples: u32,
+    /// Integrate motion during the exposure (default true).
+    pub motion_blur: bool,
+    /// Expose rows at their own time (`camera.rolling_shutter_readout_s`) (default true).
+    pub rolling_shutter: bool,
+    /// Natural vignetting cos⁴θ off axis (default true).
+    pub vignetting: bool,
+    /// Gaussian PSF sigma of defocus and diffraction, pixels (default 0.5).
+    pub psf_sigma_px: f64,
+    /// Full-well capacity, electrons (default 40000).
+    pub full_well_e: f64,
+    /// Read noise, electrons RMS (default 3).
+    pub read_noise_e: f64,
+    /// Electrons per 8-bit digital number at the sensor (default 150).
+    pub gain_e_per_dn: f64,
+    /// Fraction of full well a sun-lit white (0.8) target reaches (exposure; default 0.7).
+    pub white_fill: f64,
+    /// Photon shot noise (default true).
+    pub shot_noise: bool,
+    /// Read noise on (default true).
+    pub read_noise: bool,
+    /// Bayer RGGB mosaic and bilinear demosaic (default true).
+    pub bayer: bool,
+    /// Compression of the written frames (default h264).
+    pub codec: Codec,
+    /// JPEG quality 1-100 (default 90).
+    pub jpeg_quality: u8,
+    /// H.264 constant rate factor 0-51 (default 18).
+    pub h264_crf: u8,
+    /// Sun elevation above the horizon, degrees (default 55).
+    pub sun_elevation_deg: f64,
+    /// Sun azimuth, degrees clockwise from north (default 200).
+    pub sun_azimuth_deg: f64,
+    /// Share of the irradiance that is diffuse sky light (default 0.15).
+    pub sky_fraction: f64,
+    /// Relative change of irradiance per metre across the scene along world X (default 0).
+    pub irradiance_gradient_per_m: f64,
+    /// Moving cloud shadows (default false).
+    pub cloud_shadows: bool,
+    /// Textured background (gravel, concrete, roof boards) instead of flat albedo (default true).
+    pub background_textures: bool,
+    /// Albedo of the ground around the table (default 0.18).
+    pub ground_albedo: f64,
+    /// Albedo of the roof panel (default 0.35).
+    pub roof_albedo: f64,
+    /// Albedo of the walls (default 0.30).
+    pub wall_albedo: f64,
+}
+
+impl Default for RenderParams {
+    fn default() -> RenderParams {
+        RenderParams {
+            spatial_samples: 1,
+            temporal_samples: 8,
+            motion_blur: true,
+            rolling_shutter: true,
+            vignetting: true,
+            psf_sigma_px: 0.5,
+            full_well_e: 40_000.0,
+            read_noise_e: 3.0,
+            gain_e_per_dn: 150.0,
+            white_fill: 0.7,
+            shot_noise: true,
+            read_noise: true,
+            bayer: true,
+            codec: Codec::H264,
+            jpeg_quality: 90,
+            h264_crf: 18,
+            sun_elevation_deg: 55.0,
+            sun_azimuth_deg: 200.0,
+            sky_fraction: 0.15,
+            irradiance_gradient_per_m: 0.0,
+            cloud_shadows: false,
+            background_textures: true,
+            ground_albedo: 0.18,
+            roof_albedo: 0.35,
+            wall_albedo: 0.30,
+        }
+    }
+}
+
+/// `[survey]`: how the survey file handed to the analysis differs from the truth, as a real
+/// user's would (calibration from self-calibration, target coordinates from a point cloud).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct SurveyParams {
+    /// Apply the perturbations (false: hand over the exact values; default true).
+    pub perturb: bool,
+    /// Standard deviation of the relative focal-length error (fx and fy together) (default 0.0005).
+    pub fx_rel_sigma: f64,
+    /// Standard deviation of the principal point error in x, pixels (default 1.0).
+    pub cx_sigma_px: f64,
+    /// Standard deviation of the principal point error in y, pixels (default 1.0).
+    pub cy_sigma_px: f64,
+    /// Standard deviation of the k1 error (default 0.001).
+    pub k1_sigma: f64,
+    /// Standard deviation of each surveyed coordinate of a stationary target, metres
+    /// (default 0.003: half the 6 mm point-cloud spacing).
+    pub target_sigma_m: f64,
+    /// Side of the initial region of interest around each target, pixels (default 51).
+    pub roi_size_px: u32,
+    /// Standard deviation of the hand-placed ROI centre, pixels per axis (default 3).
+    pub roi_sigma_px: f64,
+    /// Name of the random stream (default "survey").
+    pub seed_stream: String,
+}
+
+impl Default for SurveyParams {
+    fn default() -> SurveyParams {
+        SurveyParams {
+            perturb: true,
+            fx_rel_sigma: 0.0005,
+            cx_sigma_px: 1.0,
+            cy_sigma_px: 1.0,
+            k1_sigma: 0.001,
+            target_sigma_m: 0.003,
+            roi_size_px: 51,
+            roi_sigma_px: 3.0,
+            seed_stream: "survey".into(),
+        }
+    }
+}
+
+/// How frames are written.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum FramesFormat {
+    /// One 8-bit sRGB PNG per frame.
+    Png,
+    /// One H.264 MP4 (needs ffmpeg).
+    Mp4,
+}
+
+/// `[output]`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct OutputParams {
+    /// Output folder, relative to the working directory (default "out/<scene name>").
+    pub directory: Option<String>,
+    /// Frames format (default png).
+    pub frames: FramesFormat,
+    /// Write the frames (default true).
+    pub write_frames: bool,
+    /// Write the exact truth: target and camera trajectories (default true).
+    pub write_truth: bool,
+    /// Write the accelerometer records (default true).
+    pub write_accelerometers: bool,
+    /// Write the survey file a real user would have (default true).
+    pub write_survey: bool,
+    /// Write every n-th frame only (default 1).
+    pub frame_stride: u32,
+}
+
+impl Default for OutputParams {
+    fn default() -> OutputParams {
+        OutputParams {
+            directory: None,
+            frames: FramesFormat::Png,
+            write_frames: true,
+            write_truth: true,
+            write_accelerometers: true,
+            write_survey: true,
+            frame_stride: 1,
+        }
+    }
+}
