@@ -331,44 +331,48 @@ fn merge_tables<'a>(mut base: DeTable<'a>, over: DeTable<'a>) -> DeTable<'a> {
     base
 }
 
-/// The dotted path of the deepest key whose value contains `span` (`targets[3].type`).
+/// The dotted path of the deepest key whose key or value contains `span` (`targets[3].type`).
+/// Table values are searched whatever their own span (a `[table]` header's span does not cover
+/// its keys).
 fn key_at(table: &DeTable<'_>, span: &Range<usize>) -> String {
-    fn walk(value: &DeValue<'_>, span: &Range<usize>, path: &mut String) {
+    fn contains(outer: &Range<usize>, inner: &Range<usize>) -> bool {
+        outer.start <= inner.start && inner.start < outer.end.max(outer.start + 1)
+    }
+    fn in_value(value: &DeValue<'_>, span: &Range<usize>) -> Option<String> {
         match value {
-            DeValue::Table(t) => {
-                for (k, v) in t.iter() {
-                    let ks = k.span();
-                    let vs = v.span();
-                    let key_hit = ks.start <= span.start && span.start < ks.end.max(ks.start + 1);
-                    let value_hit = vs.start <= span.start && span.end <= vs.end.max(vs.start);
-                    if key_hit || value_hit {
-                        if !path.is_empty() {
-                            path.push('.');
-                        }
-                        path.push_str(k.get_ref());
-                        if !key_hit {
-                            walk(v.get_ref(), span, path);
-                        }
-                        return;
-                    }
+            DeValue::Table(t) => in_table(t, span),
+            DeValue::Array(a) => a.iter().enumerate().find_map(|(i, v)| {
+                let inner = in_value(v.get_ref(), span);
+                match inner {
+                    Some(p) if p.is_empty() => Some(format!("[{i}]")),
+                    Some(p) => Some(format!("[{i}].{p}")),
+                    None if contains(&v.span(), span) => Some(format!("[{i}]")),
+                    None => None,
                 }
-            }
-            DeValue::Array(a) => {
-                for (i, v) in a.iter().enumerate() {
-                    let vs = v.span();
-                    if vs.start <= span.start && span.end <= vs.end {
-                        path.push_str(&format!("[{i}]"));
-                        walk(v.get_ref(), span, path);
-                        return;
-                    }
-                }
-            }
-            _ => {}
+            }),
+            _ => None,
         }
     }
-    let mut path = String::new();
-    walk(&DeValue::Table(table.clone()), span, &mut path);
-    path
+    fn in_table(t: &DeTable<'_>, span: &Range<usize>) -> Option<String> {
+        for (k, v) in t.iter() {
+            let name: &str = k.get_ref();
+            if contains(&k.span(), span) {
+                return Some(name.to_owned());
+            }
+            if let Some(inner) = in_value(v.get_ref(), span) {
+                return Some(if inner.starts_with('[') {
+                    format!("{name}{inner}")
+                } else {
+                    format!("{name}.{inner}")
+                });
+            }
+            if contains(&v.span(), span) {
+                return Some(name.to_owned());
+            }
+        }
+        None
+    }
+    in_table(table, span).unwrap_or_default()
 }
 
 /// Reads and deserialises a scene file (and the files it extends) into its spec, with the
