@@ -90,7 +90,7 @@ fn cd_phase2_layout_counts() {
 fn nominal_view_matches_the_article() {
     let s = layout();
     // fx of the P1 from its data sheet.
-    assert!((s.camera.camera.fx - 3743.732_590_529_248).abs() < 1e-9);
+    assert!((s.camera.camera.fx - 35.0 * 3840.0 / 35.9).abs() < 1e-9);
     let v = s.view_summary();
     assert_eq!(v.targets.len(), 38);
     for t in &v.targets {
@@ -387,4 +387,89 @@ fn cli_checks_the_default_scene() {
     assert!(!out.status.success());
     let stderr = String::from_utf8_lossy(&out.stderr);
     assert!(stderr.contains("bad.toml:2"), "{stderr}");
+}
+
+#[test]
+fn minimal_scene_takes_the_article_defaults() {
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("minimal.toml");
+    std::fs::write(
+        &path,
+        "[[targets]]\nid = \"g\"\ntype = \"A\"\nmount = \"ground\"\nposition_m = [12.0, 3.0]\n",
+    )
+    .unwrap();
+    let s = Scene::load(&path).unwrap();
+    assert_eq!(s.name, "minimal");
+    assert_eq!(s.duration_s, 60.0);
+    assert_eq!(s.camera.frame_rate_hz, 59.94);
+    assert_eq!(
+        (s.camera.camera.width, s.camera.camera.height),
+        (3840, 2160)
+    );
+    assert!((s.camera.camera.fx - 35.0 * 3840.0 / 35.9).abs() < 1e-9);
+    assert_eq!(s.building.height_m, 20.73);
+    assert_eq!(s.building.plan_m, [10.52, 10.46]);
+    assert_eq!(s.building.periods_s.x, 1.14);
+    assert_eq!(s.building.periods_s.y, 0.95);
+    assert_eq!(s.building.periods_s.torsion, 0.71);
+    assert_eq!(
+        s.uav.hover_point,
+        shaketrack::geometry::Point3::new(0.0, 0.0, 55.0)
+    );
+    assert_eq!(s.survey.roi_size_px, 51);
+    assert_eq!(s.survey.target_sigma_m, 0.003);
+    // The target projects where a nadir pinhole puts it: u = cx + fx X / Z, v = cy - fy Y / Z.
+    let v = s.target_view(&s.targets[0]).unwrap();
+    let c = &s.camera.camera;
+    assert!((v.centre_px.x - (c.cx + c.fx * 12.0 / 55.0)).abs() < 1e-9);
+    assert!((v.centre_px.y - (c.cy - c.fy * 3.0 / 55.0)).abs() < 1e-9);
+}
+
+#[test]
+fn inline_patterns_load_and_are_checked() {
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("inline.toml");
+    let good = r#"
+[[targets]]
+id = "board"
+mount = "ground"
+position_m = [12.0, 3.0]
+pattern = { checkerboard = { rows = 4, cols = 5, tile_m = 0.06, dark = [0.05, 0.05, 0.3], first_tile_dark = false, margin_m = 0.02 } }
+
+[[targets]]
+id = "rings"
+mount = "ground"
+position_m = [-12.0, 3.0]
+pattern = { rings = { square_m = 0.3, edges = [ { radius_m = 0.14, inside = "red" }, { radius_m = 0.07, inside = 0.5 } ] } }
+"#;
+    std::fs::write(&path, good).unwrap();
+    let s = Scene::load(&path).unwrap();
+    assert_eq!(s.targets[0].pattern.corner_lattice().len(), 30);
+    let [w, h] = s.targets[0].pattern.outer_size_m();
+    assert!((w - 0.34).abs() < 1e-12 && (h - 0.28).abs() < 1e-12);
+    assert_eq!(s.targets[1].pattern.ring_radii(), vec![0.14, 0.07]);
+    // Radii not decreasing: an error at the pattern's line naming the target.
+    std::fs::write(&path, good.replace("radius_m = 0.07", "radius_m = 0.2")).unwrap();
+    let err = Scene::load(&path).unwrap_err();
+    let SceneError::Invalid {
+        location, subject, ..
+    } = &err
+    else {
+        panic!("{err}")
+    };
+    assert_eq!(
+        (location.line, subject.as_str()),
+        (12, "target rings"),
+        "{err}"
+    );
+    // An unknown key inside the inline pattern is a parse error at its line.
+    std::fs::write(
+        &path,
+        good.replace("tile_m = 0.06", "tile_m = 0.06, tiles = 3"),
+    )
+    .unwrap();
+    let err = Scene::load(&path).unwrap_err();
+    assert!(matches!(err, SceneError::Parse { .. }), "{err}");
+    assert_eq!(err.location().unwrap().line, 6, "{err}");
+    assert!(err.to_string().contains("tiles"), "{err}");
 }

@@ -293,6 +293,10 @@ fn finite_positive(x: f64) -> bool {
     x.is_finite() && x > 0.0
 }
 
+fn non_negative(x: f64) -> bool {
+    x.is_finite() && x >= 0.0
+}
+
 impl Scene {
     /// Builds and checks a scene from its spec. `file` is the scene file (for relative paths
     /// and the default name).
@@ -339,7 +343,7 @@ impl Scene {
         let hover = match &spec.uav.hover_point_m {
             Some(h) => {
                 let p = *h.get_ref();
-                if !(p[2] > roof_z) {
+                if p[2].is_nan() || p[2] <= roof_z {
                     return Err(cx.err(
                         &h.span(),
                         "uav.hover_point_m",
@@ -535,7 +539,7 @@ fn check_building(cx: &Ctx, span: &Range<usize>, b: &BuildingParams) -> Result<(
     if b.storeys == 0 {
         return bad("storeys", "must be at least 1");
     }
-    if !(b.roof_z() > 0.0) {
+    if !finite_positive(b.roof_z()) {
         return bad("roof_z_m", "must be positive");
     }
     let p = b.periods_s;
@@ -545,7 +549,7 @@ fn check_building(cx: &Ctx, span: &Range<usize>, b: &BuildingParams) -> Result<(
     if !(b.damping_ratio >= 0.0 && b.damping_ratio < 1.0) {
         return bad("damping_ratio", "must be in [0, 1)");
     }
-    if !(b.vertical_coupling >= 0.0) || !(b.rocking_uplift_m >= 0.0) {
+    if !non_negative(b.vertical_coupling) || !non_negative(b.rocking_uplift_m) {
         return bad(
             "vertical_coupling",
             "vertical_coupling and rocking_uplift_m must be >= 0",
@@ -562,7 +566,7 @@ fn check_render(cx: &Ctx, span: &Range<usize>, r: &RenderParams) -> Result<(), S
     if r.temporal_samples == 0 {
         return bad("temporal_samples", "must be at least 1");
     }
-    if !(r.psf_sigma_px >= 0.0) {
+    if !non_negative(r.psf_sigma_px) {
         return bad("psf_sigma_px", "must be >= 0");
     }
     if !(finite_positive(r.full_well_e) && finite_positive(r.gain_e_per_dn)) {
@@ -571,7 +575,7 @@ fn check_render(cx: &Ctx, span: &Range<usize>, r: &RenderParams) -> Result<(), S
             "full_well_e and gain_e_per_dn must be positive",
         );
     }
-    if !(r.read_noise_e >= 0.0) {
+    if !non_negative(r.read_noise_e) {
         return bad("read_noise_e", "must be >= 0");
     }
     if !(r.white_fill > 0.0 && r.white_fill <= 1.0) {
@@ -768,26 +772,20 @@ fn build_targets(
             .iter()
             .map(|q| Point2::new(px + c * q.x - s * q.y, py + s * q.x + c * q.y))
             .collect();
-        if t.ground_z_m.is_some() && mount != Mount::Ground {
-            return Err(cx.err(
-                &t.ground_z_m.as_ref().unwrap().span(),
-                subject,
-                "ground_z_m is only for ground targets",
-            ));
+        if let Some(v) = &t.ground_z_m
+            && mount != Mount::Ground
+        {
+            return Err(cx.err(&v.span(), subject, "ground_z_m is only for ground targets"));
         }
-        if t.region.is_some() && mount != Mount::Roof {
-            return Err(cx.err(
-                &t.region.as_ref().unwrap().span(),
-                subject,
-                "region is only for roof targets",
-            ));
+        if let Some(v) = &t.region
+            && mount != Mount::Roof
+        {
+            return Err(cx.err(&v.span(), subject, "region is only for roof targets"));
         }
-        if t.tower.is_some() && mount != Mount::Tower {
-            return Err(cx.err(
-                &t.tower.as_ref().unwrap().span(),
-                subject,
-                "tower is only for tower targets",
-            ));
+        if let Some(v) = &t.tower
+            && mount != Mount::Tower
+        {
+            return Err(cx.err(&v.span(), subject, "tower is only for tower targets"));
         }
         let (z, tower, region) = match mount {
             Mount::Ground => {
@@ -1097,4 +1095,67 @@ pub(super) fn segment_hits_box(a: &Point3, b: &Point3, lo: [f64; 3], hi: [f64; 3
         }
     }
     true
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn uav(yaw_deg: f64, pitch_deg: f64) -> Uav {
+        Uav {
+            hover_point: Point3::new(1.0, 2.0, 55.0),
+            yaw_rad: yaw_deg.to_radians(),
+            pitch_rad: pitch_deg.to_radians(),
+            roll_rad: 0.0,
+            drift: DriftParams::default(),
+        }
+    }
+
+    #[test]
+    fn nadir_pose_axes() {
+        let pose = uav(0.0, 0.0).nominal_camera_from_world();
+        assert!((pose.centre() - Point3::new(1.0, 2.0, 55.0)).norm() < 1e-12);
+        // East is image +x, north is image -y (up), down is the optical axis.
+        let e = pose.transform_vector(&Vector3::x());
+        let n = pose.transform_vector(&Vector3::y());
+        let d = pose.transform_vector(&-Vector3::z());
+        assert!((e - Vector3::x()).norm() < 1e-12);
+        assert!((n + Vector3::y()).norm() < 1e-12);
+        assert!((d - Vector3::z()).norm() < 1e-12);
+        assert!((pose.rotation.matrix().determinant() - 1.0).abs() < 1e-12);
+        // Yaw 90 deg: image +x points north.
+        let pose = uav(90.0, 0.0).nominal_camera_from_world();
+        assert!((pose.transform_vector(&Vector3::y()) - Vector3::x()).norm() < 1e-12);
+        // Pitch tilts the optical axis by that angle from the vertical.
+        let pose = uav(0.0, 10.0).nominal_camera_from_world();
+        let axis = pose.inverse().transform_vector(&Vector3::z());
+        assert!(((-axis.z).acos().to_degrees() - 10.0).abs() < 1e-9);
+    }
+
+    #[test]
+    fn segment_box() {
+        let (lo, hi) = ([-1.0, -1.0, 0.0], [1.0, 1.0, 2.0]);
+        let c = Point3::new(0.0, 0.0, 10.0);
+        assert!(segment_hits_box(&c, &Point3::new(0.5, 0.0, 0.0), lo, hi));
+        // Outside the footprint but seen through the top: at Z = 2 the ray is at x = 0.96.
+        assert!(segment_hits_box(&c, &Point3::new(1.2, 0.0, 0.0), lo, hi));
+        assert!(!segment_hits_box(&c, &Point3::new(1.3, 0.0, 0.0), lo, hi));
+        assert!(!segment_hits_box(&c, &Point3::new(6.0, 0.0, 0.0), lo, hi));
+        assert!(!segment_hits_box(&c, &Point3::new(0.0, 0.0, 3.0), lo, hi));
+        // A point on the box top (a roof target) is not hidden by the box itself.
+        assert!(!segment_hits_box(&c, &Point3::new(0.2, 0.2, 2.0), lo, hi));
+    }
+
+    #[test]
+    fn tower_top_containment_follows_yaw() {
+        let t = Tower {
+            id: "T".into(),
+            position: Point2::new(0.0, 0.0),
+            height_m: 10.0,
+            top_size_m: [2.0, 0.5],
+            yaw_rad: std::f64::consts::FRAC_PI_2,
+        };
+        assert!(t.top_contains(Point2::new(0.0, 0.9)));
+        assert!(!t.top_contains(Point2::new(0.9, 0.0)));
+    }
 }

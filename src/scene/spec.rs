@@ -722,6 +722,28 @@ pub struct OutputParams {
     pub frame_stride: u32,
 }
 
+impl OutputParams {
+    /// The output folder: `directory`, or `out/<scene name>` with the name made file-safe.
+    pub fn directory_for(&self, scene_name: &str) -> std::path::PathBuf {
+        match &self.directory {
+            Some(d) => d.into(),
+            None => {
+                let safe: String = scene_name
+                    .chars()
+                    .map(|c| {
+                        if c.is_ascii_alphanumeric() || c == '-' || c == '_' {
+                            c
+                        } else {
+                            '_'
+                        }
+                    })
+                    .collect();
+                std::path::Path::new("out").join(safe)
+            }
+        }
+    }
+}
+
 impl Default for OutputParams {
     fn default() -> OutputParams {
         OutputParams {

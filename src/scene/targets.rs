@@ -501,20 +501,49 @@ impl Pattern {
     /// areas. No sampling. A degenerate polygon (zero area) is reported as all background.
     pub fn coverage(&self, polygon: &[Point2]) -> Coverage {
         let area = polygon_area(polygon).abs();
-        if !(area > 0.0) {
+        if area.is_nan() || area <= 0.0 {
             return Coverage {
                 colours: Vec::new(),
                 background: 1.0,
             };
         }
         let [w, h] = self.outer_size_m();
-        let inside = clip_rect(polygon, -0.5 * w, 0.5 * w, -0.5 * h, 0.5 * h);
-        let inside_area = polygon_area(&inside).abs();
+        let (x0, x1, y0, y1) = bbox(polygon);
+        let mut scratch = Vec::with_capacity(polygon.len() + 8);
+        let mut strip = Vec::with_capacity(polygon.len() + 8);
+        let mut clipped = Vec::with_capacity(polygon.len() + 8);
+        let (inside, inside_area): (&[Point2], f64) =
+            if x0 >= -0.5 * w && x1 <= 0.5 * w && y0 >= -0.5 * h && y1 <= 0.5 * h {
+                (polygon, area)
+            } else if x1 <= -0.5 * w || x0 >= 0.5 * w || y1 <= -0.5 * h || y0 >= 0.5 * h {
+                (&[], 0.0)
+            } else {
+                clip_axis_into(
+                    polygon,
+                    Axis::X,
+                    -0.5 * w,
+                    0.5 * w,
+                    &mut scratch,
+                    &mut strip,
+                );
+                clip_axis_into(
+                    &strip,
+                    Axis::Y,
+                    -0.5 * h,
+                    0.5 * h,
+                    &mut scratch,
+                    &mut clipped,
+                );
+                let a = polygon_area(&clipped).abs();
+                (&clipped, a)
+            };
         let mut colours: Vec<(Reflectance, f64)> = Vec::new();
         if inside_area > 0.0 {
             match self {
-                Pattern::Checkerboard(c) => checker_coverage(c, &inside, inside_area, &mut colours),
-                Pattern::Rings(r) => rings_coverage(r, &inside, inside_area, &mut colours),
+                Pattern::Checkerboard(c) => {
+                    checker_coverage(c, inside, inside_area, &mut scratch, &mut colours)
+                }
+                Pattern::Rings(r) => rings_coverage(r, inside, inside_area, &mut colours),
             }
         }
         for (_, a) in colours.iter_mut() {
@@ -555,49 +584,82 @@ fn checker_coverage(
     c: &Checkerboard,
     inside: &[Point2],
     inside_area: f64,
+    scratch: &mut Vec<Point2>,
     colours: &mut Vec<(Reflectance, f64)>,
 ) {
     let [gw, gh] = c.grid_size_m();
     let (x0, y0) = (-0.5 * gw, -0.5 * gh);
-    let (mut min_x, mut max_x, mut min_y, mut max_y) = bbox(inside);
-    min_x = min_x.max(x0);
-    max_x = max_x.min(-x0);
-    min_y = min_y.max(y0);
-    max_y = max_y.min(-y0);
+    let (bx0, bx1, by0, by1) = bbox(inside);
+    let (min_x, max_x) = (bx0.max(x0), bx1.min(-x0));
+    let (min_y, max_y) = (by0.max(y0), by1.min(-y0));
+    let t = c.tile_m;
+    // Tile column / row of a coordinate, clamped to the grid.
+    let col_of = |x: f64| (((x - x0) / t).floor().max(0.0) as u32).min(c.cols - 1);
+    let row_of = |y: f64| (((y - y0) / t).floor().max(0.0) as u32).min(c.rows - 1);
+    // Grid line k along x (the last one exactly at the far edge).
+    let line_x = |k: u32| {
+        if k == c.cols {
+            -x0
+        } else {
+            x0 + f64::from(k) * t
+        }
+    };
+    let line_y = |k: u32| {
+        if k == c.rows {
+            -y0
+        } else {
+            y0 + f64::from(k) * t
+        }
+    };
     let mut tiled_area = 0.0;
     let mut dark_area = 0.0;
     let mut light_area = 0.0;
     if min_x < max_x && min_y < max_y {
-        let t = c.tile_m;
-        let col_lo = (((min_x - x0) / t).floor().max(0.0) as u32).min(c.cols - 1);
-        let col_hi = (((max_x - x0) / t).floor().max(0.0) as u32).min(c.cols - 1);
-        let row_lo = (((min_y - y0) / t).floor().max(0.0) as u32).min(c.rows - 1);
-        let row_hi = (((max_y - y0) / t).floor().max(0.0) as u32).min(c.rows - 1);
-        for col in col_lo..=col_hi {
-            let xa = x0 + f64::from(col) * t;
-            let xb = if col + 1 == c.cols {
-                -x0
+        let (col_lo, col_hi) = (col_of(min_x), col_of(max_x));
+        let (row_lo, row_hi) = (row_of(min_y), row_of(max_y));
+        let in_one_tile = bx0 >= line_x(col_lo)
+            && bx1 <= line_x(col_lo + 1)
+            && by0 >= line_y(row_lo)
+            && by1 <= line_y(row_lo + 1);
+        if in_one_tile {
+            // The common case for a pixel footprint: no clipping at all.
+            tiled_area = inside_area;
+            if c.is_dark(row_lo, col_lo) {
+                dark_area = inside_area;
             } else {
-                x0 + f64::from(col + 1) * t
-            };
-            let strip = clip_axis(inside, Axis::X, xa, xb);
-            if strip.len() < 3 {
-                continue;
+                light_area = inside_area;
             }
-            for row in row_lo..=row_hi {
-                let ya = y0 + f64::from(row) * t;
-                let yb = if row + 1 == c.rows {
-                    -y0
-                } else {
-                    y0 + f64::from(row + 1) * t
-                };
-                let cell = clip_axis(&strip, Axis::Y, ya, yb);
-                let a = polygon_area(&cell).abs();
-                tiled_area += a;
-                if c.is_dark(row, col) {
-                    dark_area += a;
-                } else {
-                    light_area += a;
+        } else {
+            let mut strip = Vec::with_capacity(inside.len() + 4);
+            let mut cell = Vec::with_capacity(inside.len() + 8);
+            for col in col_lo..=col_hi {
+                clip_axis_into(
+                    inside,
+                    Axis::X,
+                    line_x(col),
+                    line_x(col + 1),
+                    scratch,
+                    &mut strip,
+                );
+                if strip.len() < 3 {
+                    continue;
+                }
+                for row in row_lo..=row_hi {
+                    clip_axis_into(
+                        &strip,
+                        Axis::Y,
+                        line_y(row),
+                        line_y(row + 1),
+                        scratch,
+                        &mut cell,
+                    );
+                    let a = polygon_area(&cell).abs();
+                    tiled_area += a;
+                    if c.is_dark(row, col) {
+                        dark_area += a;
+                    } else {
+                        light_area += a;
+                    }
                 }
             }
         }
@@ -663,23 +725,27 @@ enum Axis {
 }
 
 /// Clips a convex polygon to `lo <= coordinate <= hi` along one axis (two Sutherland-Hodgman
-/// passes fused).
-fn clip_axis(polygon: &[Point2], axis: Axis, lo: f64, hi: f64) -> Vec<Point2> {
+/// passes through `scratch`), into `out`.
+fn clip_axis_into(
+    polygon: &[Point2],
+    axis: Axis,
+    lo: f64,
+    hi: f64,
+    scratch: &mut Vec<Point2>,
+    out: &mut Vec<Point2>,
+) {
     let coord = |p: &Point2| match axis {
         Axis::X => p.x,
         Axis::Y => p.y,
     };
-    let low = clip_half(polygon, |p| coord(p) - lo);
-    clip_half(&low, |p| hi - coord(p))
+    clip_half_into(polygon, |p| coord(p) - lo, scratch);
+    clip_half_into(scratch, |p| hi - coord(p), out);
 }
 
-/// Keeps the part of a polygon where `f >= 0` (`f` affine).
-fn clip_half(polygon: &[Point2], f: impl Fn(&Point2) -> f64) -> Vec<Point2> {
+/// Keeps the part of a polygon where `f >= 0` (`f` affine), into `out`.
+fn clip_half_into(polygon: &[Point2], f: impl Fn(&Point2) -> f64, out: &mut Vec<Point2>) {
+    out.clear();
     let n = polygon.len();
-    let mut out = Vec::with_capacity(n + 2);
-    if n == 0 {
-        return out;
-    }
     for i in 0..n {
         let a = polygon[i];
         let b = polygon[(i + 1) % n];
@@ -692,12 +758,13 @@ fn clip_half(polygon: &[Point2], f: impl Fn(&Point2) -> f64) -> Vec<Point2> {
             out.push(Point2::new(a.x + s * (b.x - a.x), a.y + s * (b.y - a.y)));
         }
     }
-    out
 }
 
-fn clip_rect(polygon: &[Point2], x0: f64, x1: f64, y0: f64, y1: f64) -> Vec<Point2> {
-    let strip = clip_axis(polygon, Axis::X, x0, x1);
-    clip_axis(&strip, Axis::Y, y0, y1)
+#[cfg(test)]
+fn clip_half(polygon: &[Point2], f: impl Fn(&Point2) -> f64) -> Vec<Point2> {
+    let mut out = Vec::new();
+    clip_half_into(polygon, f, &mut out);
+    out
 }
 
 /// Signed area of `polygon ∩ disk(0, radius)`: the sum over edges of the signed area of the
