@@ -473,3 +473,15 @@ pattern = { rings = { square_m = 0.3, edges = [ { radius_m = 0.14, inside = "red
     assert_eq!(err.location().unwrap().line, 6, "{err}");
     assert!(err.to_string().contains("tiles"), "{err}");
 }
+
+#[test]
+fn defaulted_value_errors_point_at_the_scene_file() {
+    // duration_s shorter than the default pre_event_s (8 s): the error names the scene file.
+    let msg = expect_invalid(
+        "extends = \"layout.toml\"\nduration_s = 5.0\n",
+        "bad.toml",
+        1,
+        "pre_event_s",
+    );
+    assert!(msg.contains("duration_s = 5"), "{msg}");
+}

@@ -302,10 +302,10 @@ impl Scene {
     /// and the default name).
     pub fn build(spec: SceneSpec, sources: &Sources, file: &Path) -> Result<Scene, SceneError> {
         let cx = Ctx { sources };
-        let whole = 0..0;
+        // A defaulted value has an empty span: point at the start of the scene file instead.
         let main_span = |s: &Range<usize>| {
             if s.is_empty() {
-                whole.clone()
+                sources.main_start()
             } else {
                 s.clone()
             }

@@ -32,6 +32,10 @@ pub use build::{
     Accelerometer, CameraSettings, Comparison, GroundMotion, MotionComponent, MotionSource, Region,
     Scene, Target, Tower, Uav,
 };
+pub use spec::{
+    Axis, BuildingParams, Codec, DampingModel, DriftParams, FramesFormat, OutputParams, Periods,
+    RecordFormat, RenderParams, SurveyParams, SyntheticSpec,
+};
 pub use targets::{
     Checkerboard, Coverage, Mount, Pattern, PatternError, Preset, Reflectance, RingEdge, Rings,
 };
@@ -163,6 +167,12 @@ impl Sources {
     /// The file a span belongs to (the scene file itself when unknown).
     pub fn file_of(&self, span: &Range<usize>) -> PathBuf {
         self.locate(span).file
+    }
+
+    /// An empty span at the start of the scene file itself.
+    pub fn main_start(&self) -> Range<usize> {
+        let o = self.files.last().map_or(0, |f| f.offset);
+        o..o
     }
 
     /// The scene file itself (the last one read: the chain is read base first).

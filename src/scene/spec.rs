@@ -473,7 +473,7 @@ pub struct SyntheticSpec {
     /// High-frequency decay κ0, seconds (default 0.04).
     #[serde(default = "default_kappa")]
     pub kappa_s: f64,
-    /// Name of the random stream (default "ground-motion-<axis>").
+    /// Name of the random stream (default `ground-motion-<axis>`).
     #[serde(default)]
     pub seed_stream: Option<String>,
 }
@@ -706,7 +706,7 @@ pub enum FramesFormat {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct OutputParams {
-    /// Output folder, relative to the working directory (default "out/<scene name>").
+    /// Output folder, relative to the working directory (default `out/<scene name>`).
     pub directory: Option<String>,
     /// Frames format (default png).
     pub frames: FramesFormat,

@@ -1175,6 +1175,15 @@ mod tests {
             assert!((cov.fraction_of(Reflectance::WHITE) - (1.0 - dark)).abs() < 1e-12);
             assert!(cov.background.abs() < 1e-12);
         }
+        // Orientation does not matter.
+        let mut cw = square(0.013, -0.021, 0.04);
+        let ccw = Preset::Type4.pattern().coverage(&cw);
+        cw.reverse();
+        let rev = Preset::Type4.pattern().coverage(&cw);
+        assert!((ccw.background - rev.background).abs() < 1e-15);
+        for (r, f) in &ccw.colours {
+            assert!((rev.fraction_of(*r) - f).abs() < 1e-15);
+        }
         // A polygon four times the target's area: 3/4 background.
         let cov = Preset::Type1.pattern().coverage(&square(0.0, 0.0, 0.2));
         assert!((cov.background - 0.75).abs() < 1e-12);
