@@ -509,9 +509,10 @@ impl Pattern {
         }
         let [w, h] = self.outer_size_m();
         let (x0, x1, y0, y1) = bbox(polygon);
-        let mut scratch = Vec::with_capacity(polygon.len() + 8);
-        let mut strip = Vec::with_capacity(polygon.len() + 8);
-        let mut clipped = Vec::with_capacity(polygon.len() + 8);
+        // Buffers allocate only when a polygon has to be clipped.
+        let mut scratch = Vec::new();
+        let mut strip = Vec::new();
+        let mut clipped = Vec::new();
         let (inside, inside_area): (&[Point2], f64) =
             if x0 >= -0.5 * w && x1 <= 0.5 * w && y0 >= -0.5 * h && y1 <= 0.5 * h {
                 (polygon, area)
@@ -537,7 +538,7 @@ impl Pattern {
                 let a = polygon_area(&clipped).abs();
                 (&clipped, a)
             };
-        let mut colours: Vec<(Reflectance, f64)> = Vec::new();
+        let mut colours: Vec<(Reflectance, f64)> = Vec::with_capacity(4);
         if inside_area > 0.0 {
             match self {
                 Pattern::Checkerboard(c) => {
@@ -678,6 +679,22 @@ fn rings_coverage(
     inside_area: f64,
     colours: &mut Vec<(Reflectance, f64)>,
 ) {
+    // Fast path: the polygon's distance range from the centre lies in one band between edges
+    // (the common case for a pixel footprint), so it has a single colour.
+    let (dmin, dmax) = distance_range(inside);
+    let mut outer = f64::INFINITY;
+    let mut band_colour = r.background;
+    for e in r.edges.iter().map(Some).chain(std::iter::once(None)) {
+        let inner = e.map_or(0.0, |e| e.radius_m);
+        if dmin >= inner && dmax <= outer {
+            add_colour(colours, band_colour, inside_area);
+            return;
+        }
+        if let Some(e) = e {
+            outer = e.radius_m;
+            band_colour = e.inside;
+        }
+    }
     // Area of the polygon inside each circle, largest first.
     let disk: Vec<f64> = r
         .edges
@@ -689,6 +706,31 @@ fn rings_coverage(
         let next = disk.get(k + 1).copied().unwrap_or(0.0);
         add_colour(colours, e.inside, (disk[k] - next).max(0.0));
     }
+}
+
+/// Smallest and largest distance of a convex polygon's points from the origin.
+fn distance_range(polygon: &[Point2]) -> (f64, f64) {
+    let n = polygon.len();
+    let dmax = polygon.iter().map(|p| p.coords.norm()).fold(0.0, f64::max);
+    let sign = polygon_area(polygon).signum();
+    let mut origin_inside = true;
+    let mut dmin = f64::INFINITY;
+    for i in 0..n {
+        let a = polygon[i];
+        let b = polygon[(i + 1) % n];
+        let d = b - a;
+        if sign * (d.x * -a.y - d.y * -a.x) < 0.0 {
+            origin_inside = false;
+        }
+        let len2 = d.dot(&d);
+        let s = if len2 > 0.0 {
+            (-(a.coords.dot(&d)) / len2).clamp(0.0, 1.0)
+        } else {
+            0.0
+        };
+        dmin = dmin.min((a.coords + d * s).norm());
+    }
+    (if origin_inside { 0.0 } else { dmin }, dmax)
 }
 
 /// Signed area of a polygon (positive when counter-clockwise), the shoelace formula.
