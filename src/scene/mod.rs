@@ -62,12 +62,12 @@ impl std::fmt::Display for Location {
 #[derive(Debug, thiserror::Error)]
 pub enum SceneError {
     /// A file could not be read.
-    #[error("{}: cannot read: {source}", file.display())]
+    #[error("{}: cannot read: {error}", file.display())]
     Io {
         /// The file.
         file: PathBuf,
-        /// The cause.
-        source: std::io::Error,
+        /// The cause (in the message, so not also a `source`).
+        error: std::io::Error,
     },
     /// Not valid TOML, an unknown key, a missing key or a wrong type.
     #[error("{location}: `{key}`: {message}")]
@@ -207,7 +207,7 @@ fn read_chain(path: &Path) -> Result<Sources, SceneError> {
             },
             None => SceneError::Io {
                 file: current.clone(),
-                source,
+                error: source,
             },
         })?;
         let canonical = std::fs::canonicalize(&current).unwrap_or(current.clone());
