@@ -9,6 +9,7 @@ pub mod pose;
 pub mod random;
 pub mod reconstruct;
 pub mod report;
+pub mod scene;
 pub mod signal;
 pub mod study;
 pub mod survey;
