@@ -94,6 +94,10 @@ pub trait AccelerationSource {
     fn rotation(&self, _rest: &Point3, _t: f64) -> Rotation3<f64> {
         Rotation3::identity()
     }
+    /// Both at once (override where they share work).
+    fn acceleration_and_rotation(&self, rest: &Point3, t: f64) -> (Vector3, Rotation3<f64>) {
+        (self.acceleration(rest, t), self.rotation(rest, t))
+    }
 }
 
 impl<F: Fn(&Point3, f64) -> Vector3> AccelerationSource for F {
@@ -110,6 +114,13 @@ impl AccelerationSource for BuildingResponse {
     }
     fn rotation(&self, _rest: &Point3, t: f64) -> Rotation3<f64> {
         self.roof_rotation_at(t)
+    }
+    fn acceleration_and_rotation(&self, rest: &Point3, t: f64) -> (Vector3, Rotation3<f64>) {
+        let k = self.roof_kinematics(t, true);
+        (
+            k.point(rest).acceleration,
+            Rotation3::from_matrix_unchecked(k.rotation[0]),
+        )
     }
 }
 
@@ -181,7 +192,7 @@ pub fn record<S: AccelerationSource + ?Sized>(
             return bad(what, v, "finite and non-negative");
         }
     }
-    if !(params.range > 0.0) {
+    if params.range.is_nan() || params.range <= 0.0 {
         return bad("range", params.range, "positive (may be infinite)");
     }
     let sd = noise_sd(params.noise_density_ug, params.sample_rate);
@@ -208,8 +219,8 @@ pub fn record<S: AccelerationSource + ?Sized>(
         let readings = (0..samples)
             .map(|k| {
                 let t = params.start_time + k as f64 / params.sample_rate;
-                let a = source.acceleration(&sensor.position, t);
-                let n = source.rotation(&sensor.position, t) * axis;
+                let (a, rotation) = source.acceleration_and_rotation(&sensor.position, t);
+                let n = rotation * axis;
                 let mut r = gain * n.dot(&(a + gravity)) + bias;
                 if sd > 0.0 {
                     r += sd * random::normal(noise, k as u64);
@@ -271,8 +282,9 @@ mod tests {
         let mut count = 0;
         let mut start = 0;
         while start + seg <= x.len() {
-            let mut buf: Vec<Complex<f64>> =
-                (0..seg).map(|i| Complex::new(x[start + i] * w[i], 0.0)).collect();
+            let mut buf: Vec<Complex<f64>> = (0..seg)
+                .map(|i| Complex::new(x[start + i] * w[i], 0.0))
+                .collect();
             fft.process(&mut buf);
             for (k, p) in psd.iter_mut().enumerate() {
                 let one_sided = if k == 0 || k == seg / 2 { 1.0 } else { 2.0 };
@@ -298,7 +310,10 @@ mod tests {
         // Bins 1..=511 cover 0.25 Hz to the Nyquist frequency.
         let level: f64 = psd[4..508].iter().sum::<f64>() / 504.0;
         let expected = (25e-6 * STANDARD_GRAVITY).powi(2);
-        assert!((level / expected - 1.0).abs() < 0.03, "PSD {level:e} vs {expected:e}");
+        assert!(
+            (level / expected - 1.0).abs() < 0.03,
+            "PSD {level:e} vs {expected:e}"
+        );
         let sd = (x.iter().map(|v| v * v).sum::<f64>() / n as f64).sqrt();
         assert!((sd / noise_sd(25.0, 256.0) - 1.0).abs() < 0.01);
         // 25 µg/√Hz at 256 Hz: 2.77e-3 m/s² per sample.
@@ -323,8 +338,13 @@ mod tests {
         assert_eq!(max, params.range);
         let fraction = ch.clipped as f64 / n as f64;
         let expected = 1.0 - 2.0 * 0.8f64.asin() / std::f64::consts::PI;
-        assert!((fraction - expected).abs() < 0.02, "{fraction} vs {expected}");
-        let exact = (0..n).filter(|&k| shake(&Point3::origin(), k as f64 / 256.0).x.abs() > params.range).count();
+        assert!(
+            (fraction - expected).abs() < 0.02,
+            "{fraction} vs {expected}"
+        );
+        let exact = (0..n)
+            .filter(|&k| shake(&Point3::origin(), k as f64 / 256.0).x.abs() > params.range)
+            .count();
         assert_eq!(ch.clipped, exact);
         // Unclipped samples are untouched.
         for (k, v) in ch.samples.iter().enumerate() {
@@ -333,7 +353,11 @@ mod tests {
                 assert_eq!(*v, t);
             }
         }
-        let counted = ch.samples.iter().filter(|v| v.abs() == params.range).count();
+        let counted = ch
+            .samples
+            .iter()
+            .filter(|v| v.abs() == params.range)
+            .count();
         assert_eq!(counted, ch.clipped);
     }
 
@@ -346,8 +370,9 @@ mod tests {
         };
         let a = 3.0;
         let constant = move |_: &Point3, _: f64| Vector3::new(0.0, a, 0.0);
-        let sensors: Vec<Accelerometer> =
-            (0..4000).map(|i| sensor(&format!("c{i}"), Vector3::y() * 2.0)).collect();
+        let sensors: Vec<Accelerometer> = (0..4000)
+            .map(|i| sensor(&format!("c{i}"), Vector3::y() * 2.0))
+            .collect();
         let rec = record(&sensors, &constant, &params, 3, 9).unwrap();
         let (mut sb, mut sb2, mut sg2) = (0.0, 0.0, 0.0);
         for ch in &rec.channels {
@@ -419,7 +444,9 @@ mod tests {
 
     #[test]
     fn building_response_drives_roof_sensors() {
-        use crate::motion::building::{Building, BuildingParams, NewmarkOptions, TableMotion, RECOMMENDED_STEP};
+        use crate::motion::building::{
+            Building, BuildingParams, NewmarkOptions, RECOMMENDED_STEP, TableMotion,
+        };
         let b = Building::new(BuildingParams::default()).unwrap();
         let n = (4.0 / RECOMMENDED_STEP) as usize + 1;
         let ax: Vec<f64> = (0..n)

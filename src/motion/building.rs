@@ -264,9 +264,12 @@ fn locate(t: f64, dt: f64, n: usize) -> (usize, f64) {
     (i, x - i as f64)
 }
 
-/// Cubic Hermite interpolation on `[0, h]` at fraction `s`: value, derivative; second derivative
-/// taken as the linear interpolation of the given ones.
-fn hermite(u0: f64, v0: f64, a0: f64, u1: f64, v1: f64, a1: f64, h: f64, s: f64) -> DofState {
+/// Cubic Hermite interpolation on `[0, h]` at fraction `s` between `start` and `end`
+/// (displacement, velocity, acceleration): value, derivative; the second derivative is the linear
+/// interpolation of the given ones.
+fn hermite(start: [f64; 3], end: [f64; 3], h: f64, s: f64) -> DofState {
+    let [u0, v0, a0] = start;
+    let [u1, v1, a1] = end;
     let s2 = s * s;
     let s3 = s2 * s;
     let h00 = 2.0 * s3 - 3.0 * s2 + 1.0;
@@ -325,24 +328,37 @@ impl ResponseHistory {
     /// With Newmark average acceleration the Hermite cubic's second derivative is exactly the
     /// step's average acceleration, so the three are consistent.
     pub fn interpolate(&self, t: f64, dof: usize) -> DofState {
+        self.interpolate_many(t, [dof])[0]
+    }
+
+    /// Several DoFs' states at time `t` (the step is located once).
+    pub fn interpolate_many<const N: usize>(&self, t: f64, dofs: [usize; N]) -> [DofState; N] {
         let n = self.len();
         if n == 1 {
-            return DofState {
+            return dofs.map(|dof| DofState {
                 displacement: self.displacement[dof],
                 velocity: self.velocity[dof],
                 acceleration: self.acceleration[dof],
-            };
+            });
         }
         let (i, s) = locate(t, self.dt, n);
+        dofs.map(|dof| self.hermite_in_step(i, s, dof))
+    }
+
+    fn hermite_in_step(&self, i: usize, s: f64, dof: usize) -> DofState {
         let j0 = i * self.ndof + dof;
         let j1 = j0 + self.ndof;
         hermite(
-            self.displacement[j0],
-            self.velocity[j0],
-            self.acceleration[j0],
-            self.displacement[j1],
-            self.velocity[j1],
-            self.acceleration[j1],
+            [
+                self.displacement[j0],
+                self.velocity[j0],
+                self.acceleration[j0],
+            ],
+            [
+                self.displacement[j1],
+                self.velocity[j1],
+                self.acceleration[j1],
+            ],
             self.dt,
             s,
         )
@@ -371,7 +387,11 @@ fn solve_modes(mass: &[f64], stiffness: &DMatrix<f64>) -> Result<Modes, Building
     let inv_sqrt: Vec<f64> = mass.iter().map(|m| 1.0 / m.sqrt()).collect();
     let a = DMatrix::from_fn(n, n, |i, j| {
         let v = stiffness[(i, j)] * inv_sqrt[i] * inv_sqrt[j];
-        if i == j { v } else { 0.5 * (v + stiffness[(j, i)] * inv_sqrt[i] * inv_sqrt[j]) }
+        if i == j {
+            v
+        } else {
+            0.5 * (v + stiffness[(j, i)] * inv_sqrt[i] * inv_sqrt[j])
+        }
     });
     let eig = SymmetricEigen::new(a);
     let mut order: Vec<usize> = (0..n).collect();
@@ -380,7 +400,7 @@ fn solve_modes(mass: &[f64], stiffness: &DMatrix<f64>) -> Result<Modes, Building
     let mut shapes = DMatrix::zeros(n, n);
     for (col, &k) in order.iter().enumerate() {
         let lambda = eig.eigenvalues[k];
-        if !(lambda > 0.0) {
+        if lambda.is_nan() || lambda <= 0.0 {
             return Err(BuildingError::NotPositiveDefinite {
                 mode: col + 1,
                 eigenvalue: lambda,
@@ -468,9 +488,8 @@ impl LinearModel {
                 check_finite("damping ratio", ratio)?;
                 // C = M Φ diag(2ζω) Φᵀ M
                 let mphi = DMatrix::from_fn(n, n, |i, k| mass[i] * modes.shapes[(i, k)]);
-                let scaled = DMatrix::from_fn(n, n, |i, k| {
-                    mphi[(i, k)] * 2.0 * ratio * modes.omegas[k]
-                });
+                let scaled =
+                    DMatrix::from_fn(n, n, |i, k| mphi[(i, k)] * 2.0 * ratio * modes.omegas[k]);
                 &scaled * mphi.transpose()
             }
         };
@@ -557,7 +576,10 @@ impl LinearModel {
                 found: ground_y.len(),
             });
         }
-        for (what, series) in [("ground acceleration X", ground_x), ("ground acceleration Y", ground_y)] {
+        for (what, series) in [
+            ("ground acceleration X", ground_x),
+            ("ground acceleration Y", ground_y),
+        ] {
             if let Some((index, &value)) = series.iter().enumerate().find(|(_, v)| !v.is_finite()) {
                 return Err(BuildingError::NonFiniteInput { what, index, value });
             }
@@ -569,7 +591,13 @@ impl LinearModel {
         let ground = |k: usize| -> (f64, f64) {
             let i = k / sub;
             let r = (k % sub) as f64 / sub as f64;
-            let gy = |i: usize| if ground_y.is_empty() { 0.0 } else { ground_y[i] };
+            let gy = |i: usize| {
+                if ground_y.is_empty() {
+                    0.0
+                } else {
+                    ground_y[i]
+                }
+            };
             if r == 0.0 {
                 (ground_x[i], gy(i))
             } else {
@@ -997,9 +1025,17 @@ impl TableMotion {
             });
         }
         let names = [
-            ["table displacement X", "table displacement Y", "table displacement Z"],
+            [
+                "table displacement X",
+                "table displacement Y",
+                "table displacement Z",
+            ],
             ["table velocity X", "table velocity Y", "table velocity Z"],
-            ["table acceleration X", "table acceleration Y", "table acceleration Z"],
+            [
+                "table acceleration X",
+                "table acceleration Y",
+                "table acceleration Z",
+            ],
         ];
         for (group, series) in [&displacement, &velocity, &acceleration].iter().enumerate() {
             for axis in 0..3 {
@@ -1033,7 +1069,11 @@ impl TableMotion {
         acceleration: [&[f64]; 3],
     ) -> Result<TableMotion, BuildingError> {
         let n = acceleration.iter().map(|a| a.len()).max().unwrap_or(0);
-        let names = ["table acceleration X", "table acceleration Y", "table acceleration Z"];
+        let names = [
+            "table acceleration X",
+            "table acceleration Y",
+            "table acceleration Z",
+        ];
         for (what, series) in names.into_iter().zip(acceleration) {
             if !series.is_empty() && series.len() != n {
                 return Err(BuildingError::InputLength {
@@ -1091,16 +1131,14 @@ impl TableMotion {
                     acceleration: self.acceleration[axis][0],
                 };
             }
-            hermite(
-                self.displacement[axis][i],
-                self.velocity[axis][i],
-                self.acceleration[axis][i],
-                self.displacement[axis][i + 1],
-                self.velocity[axis][i + 1],
-                self.acceleration[axis][i + 1],
-                self.dt,
-                s,
-            )
+            let sample = |j: usize| {
+                [
+                    self.displacement[axis][j],
+                    self.velocity[axis][j],
+                    self.acceleration[axis][j],
+                ]
+            };
+            hermite(sample(i), sample(i + 1), self.dt, s)
         })
     }
 }
@@ -1151,18 +1189,70 @@ pub struct BuildingResponse {
     pub uplift_smoothing: f64,
 }
 
-fn skew(e: &Vector3) -> Matrix3 {
-    Matrix3::new(0.0, -e.z, e.y, e.z, 0.0, -e.x, -e.y, e.x, 0.0)
+/// An elementary rotation about world axis `axis` (0 = X, 1 = Y, 2 = Z) by angle `q` and its
+/// first and second time derivatives (`Ṙ = R' α̇`, `R̈ = R'' α̇² + R' α̈`).
+fn elementary_rotation(axis: usize, q: &DofState, derivatives: bool) -> [Matrix3; 3] {
+    let (s, c) = q.displacement.sin_cos();
+    let r = match axis {
+        0 => Matrix3::new(1.0, 0.0, 0.0, 0.0, c, -s, 0.0, s, c),
+        1 => Matrix3::new(c, 0.0, s, 0.0, 1.0, 0.0, -s, 0.0, c),
+        _ => Matrix3::new(c, -s, 0.0, s, c, 0.0, 0.0, 0.0, 1.0),
+    };
+    if !derivatives {
+        return [r, Matrix3::zeros(), Matrix3::zeros()];
+    }
+    let (d1, d2) = match axis {
+        0 => (
+            Matrix3::new(0.0, 0.0, 0.0, 0.0, -s, -c, 0.0, c, -s),
+            Matrix3::new(0.0, 0.0, 0.0, 0.0, -c, s, 0.0, -s, -c),
+        ),
+        1 => (
+            Matrix3::new(-s, 0.0, c, 0.0, 0.0, 0.0, -c, 0.0, -s),
+            Matrix3::new(-c, 0.0, -s, 0.0, 0.0, 0.0, s, 0.0, -c),
+        ),
+        _ => (
+            Matrix3::new(-s, -c, 0.0, c, -s, 0.0, 0.0, 0.0, 0.0),
+            Matrix3::new(-c, s, 0.0, -s, -c, 0.0, 0.0, 0.0, 0.0),
+        ),
+    };
+    [
+        r,
+        d1 * q.velocity,
+        d2 * (q.velocity * q.velocity) + d1 * q.acceleration,
+    ]
 }
 
-/// An elementary rotation about `axis` with its first and second time derivatives.
-fn rotation_with_derivatives(axis: &Vector3, q: &DofState) -> [Matrix3; 3] {
-    let r = *Rotation3::from_axis_angle(&nalgebra::Unit::new_unchecked(*axis), q.displacement)
-        .matrix();
-    let s = skew(axis);
-    let rd = s * r * q.velocity;
-    let rdd = (s * q.acceleration + s * s * (q.velocity * q.velocity)) * r;
-    [r, rd, rdd]
+/// The roof's rigid motion at one instant: `p(t) = c + d + R (p₀ - c)` with the derivatives of
+/// `R` and `d`. Evaluate once per instant, then [`RoofKinematics::point`] per point.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct RoofKinematics {
+    /// The roof's centre of mass at rest, world, m.
+    pub centre: Point3,
+    /// `R`, `Ṙ`, `R̈` (zero when derivatives were not asked for).
+    pub rotation: [Matrix3; 3],
+    /// `d`, `ḋ`, `d̈` (the translation of the centre), m, m/s, m/s².
+    pub translation: [Vector3; 3],
+}
+
+impl RoofKinematics {
+    /// The absolute motion of the roof point at rest position `rest`.
+    pub fn point(&self, rest: &Point3) -> PointMotion {
+        let [r, rd, rdd] = &self.rotation;
+        let [d, dd, ddd] = &self.translation;
+        let lever = rest - self.centre;
+        PointMotion {
+            position: self.centre + d + r * lever,
+            velocity: dd + rd * lever,
+            acceleration: ddd + rdd * lever,
+        }
+    }
+
+    /// The rigid transform `world_from_rest`.
+    pub fn pose(&self) -> Pose {
+        let c = self.centre.coords;
+        let rotation = Rotation3::from_matrix_unchecked(self.rotation[0]);
+        Pose::new(rotation, c + self.translation[0] - rotation * c)
+    }
 }
 
 impl BuildingResponse {
@@ -1173,7 +1263,7 @@ impl BuildingResponse {
 
     /// The roof's rigid-body state at time `t` (s, clamped to the simulated interval).
     pub fn roof_state(&self, t: f64) -> RoofState {
-        let drift = self.roof_dofs.map(|d| self.history.interpolate(t, d));
+        let drift = self.history.interpolate_many(t, self.roof_dofs);
         let f = self.rocking_fraction / self.height;
         let scaled = |q: &DofState, c: f64| DofState {
             displacement: c * q.displacement,
@@ -1203,22 +1293,23 @@ impl BuildingResponse {
         }
     }
 
-    /// The roof's rotation `R = R_z(θ) R_y(φ_y) R_x(φ_x)` and its first two time derivatives.
-    fn roof_rotation(state: &RoofState) -> [Matrix3; 3] {
-        let [a, ad, add] = rotation_with_derivatives(&Vector3::z(), &state.drift[2]);
-        let [b, bd, bdd] = rotation_with_derivatives(&Vector3::y(), &state.tilt[1]);
-        let [c, cd, cdd] = rotation_with_derivatives(&Vector3::x(), &state.tilt[0]);
-        let r = a * b * c;
-        let rd = ad * b * c + a * bd * c + a * b * cd;
-        let rdd = add * b * c
-            + a * bdd * c
-            + a * b * cdd
-            + (ad * bd * c + ad * b * cd + a * bd * cd) * 2.0;
-        [r, rd, rdd]
-    }
-
-    /// The translation `d = table + (u_x, u_y, uplift)` of the roof centre and its derivatives.
-    fn roof_translation(state: &RoofState) -> [Vector3; 3] {
+    /// The roof's rigid motion at time `t`: `R = R_z(θ) R_y(φ_y) R_x(φ_x)`,
+    /// `d = table + (u_x, u_y, uplift)`, and (with `derivatives`) their first two time derivatives.
+    pub fn roof_kinematics(&self, t: f64, derivatives: bool) -> RoofKinematics {
+        let state = self.roof_state(t);
+        let [a, ad, add] = elementary_rotation(2, &state.drift[2], derivatives);
+        let [b, bd, bdd] = elementary_rotation(1, &state.tilt[1], derivatives);
+        let [c, cd, cdd] = elementary_rotation(0, &state.tilt[0], derivatives);
+        let bc = b * c;
+        let r = a * bc;
+        let rotation = if derivatives {
+            let rd = ad * bc + a * (bd * c + b * cd);
+            let rdd =
+                add * bc + a * (bdd * c + b * cdd + (bd * cd) * 2.0) + ad * (bd * c + b * cd) * 2.0;
+            [r, rd, rdd]
+        } else {
+            [r, Matrix3::zeros(), Matrix3::zeros()]
+        };
         let g = |f: fn(&DofState) -> f64| {
             Vector3::new(
                 f(&state.table[0]) + f(&state.drift[0]),
@@ -1226,51 +1317,39 @@ impl BuildingResponse {
                 f(&state.table[2]) + f(&state.uplift),
             )
         };
-        [
-            g(|q| q.displacement),
-            g(|q| q.velocity),
-            g(|q| q.acceleration),
-        ]
+        RoofKinematics {
+            centre: self.roof_centre,
+            rotation,
+            translation: [
+                g(|q| q.displacement),
+                g(|q| q.velocity),
+                g(|q| q.acceleration),
+            ],
+        }
     }
 
     /// The rigid transform `world_from_rest` of the roof at time `t`: maps a roof point's rest
     /// position (world) to its current position.
     pub fn roof_pose(&self, t: f64) -> Pose {
-        let state = self.roof_state(t);
-        let [r, _, _] = Self::roof_rotation(&state);
-        let [d, _, _] = Self::roof_translation(&state);
-        let c = self.roof_centre.coords;
-        let rotation = Rotation3::from_matrix_unchecked(r);
-        Pose::new(rotation, c + d - rotation * c)
+        self.roof_kinematics(t, false).pose()
     }
 
     /// The roof's rotation at time `t` (world, relative to rest).
     pub fn roof_rotation_at(&self, t: f64) -> Rotation3<f64> {
-        Rotation3::from_matrix_unchecked(Self::roof_rotation(&self.roof_state(t))[0])
+        Rotation3::from_matrix_unchecked(self.roof_kinematics(t, false).rotation[0])
     }
 
     /// The absolute motion at time `t` of the roof point at rest position `rest` (world).
     pub fn roof_point(&self, t: f64, rest: &Point3) -> PointMotion {
-        let state = self.roof_state(t);
-        self.point_from_state(&state, rest)
+        self.roof_kinematics(t, true).point(rest)
     }
 
-    /// The absolute motion of several roof points at one instant (the roof state is evaluated once).
-    pub fn roof_points(&self, t: f64, rest: &[Point3], out: &mut Vec<PointMotion>) {
-        let state = self.roof_state(t);
+    /// The absolute positions at time `t` of roof points at rest positions `rest` (world), without
+    /// derivatives (the roof state is evaluated once).
+    pub fn roof_positions(&self, t: f64, rest: &[Point3], out: &mut Vec<Point3>) {
+        let pose = self.roof_pose(t);
         out.clear();
-        out.extend(rest.iter().map(|p| self.point_from_state(&state, p)));
-    }
-
-    fn point_from_state(&self, state: &RoofState, rest: &Point3) -> PointMotion {
-        let [r, rd, rdd] = Self::roof_rotation(state);
-        let [d, dd, ddd] = Self::roof_translation(state);
-        let lever = rest - self.roof_centre;
-        PointMotion {
-            position: self.roof_centre + d + r * lever,
-            velocity: dd + rd * lever,
-            acceleration: ddd + rdd * lever,
-        }
+        out.extend(rest.iter().map(|p| pose.transform_point(p)));
     }
 }
 
@@ -1308,15 +1387,31 @@ mod tests {
         let dir = format!("{SHARED}/reference/opensees");
         let cases = [
             ("FER180", "opensees_roof.csv", "opensees_model_params.json"),
-            ("ARL360", "other/opensees_roof_ARL360.csv", "other/opensees_model_params_ARL360.json"),
+            (
+                "ARL360",
+                "other/opensees_roof_ARL360.csv",
+                "other/opensees_model_params_ARL360.json",
+            ),
             (
                 "CE89486_ch2_090",
                 "other/opensees_roof_CE89486_ch2_090.csv",
                 "other/opensees_model_params_CE89486_ch2_090.json",
             ),
-            ("CLS000", "other/opensees_roof_CLS000.csv", "other/opensees_model_params_CLS000.json"),
-            ("ELC180", "other/opensees_roof_ELC180.csv", "other/opensees_model_params_ELC180.json"),
-            ("FOR090", "other/opensees_roof_FOR090.csv", "other/opensees_model_params_FOR090.json"),
+            (
+                "CLS000",
+                "other/opensees_roof_CLS000.csv",
+                "other/opensees_model_params_CLS000.json",
+            ),
+            (
+                "ELC180",
+                "other/opensees_roof_ELC180.csv",
+                "other/opensees_model_params_ELC180.json",
+            ),
+            (
+                "FOR090",
+                "other/opensees_roof_FOR090.csv",
+                "other/opensees_model_params_FOR090.json",
+            ),
         ];
         for (tag, csv, json) in cases {
             let p = opensees_json(&format!("{dir}/{json}"));
@@ -1338,7 +1433,10 @@ mod tests {
             let modes = model.modes().unwrap();
             for (i, tp) in p["periods_s"].as_array().unwrap().iter().enumerate() {
                 let tp = tp.as_f64().unwrap();
-                assert!((modes.periods[i] - tp).abs() < 1e-9 * tp, "{tag} period {i}");
+                assert!(
+                    (modes.periods[i] - tp).abs() < 1e-9 * tp,
+                    "{tag} period {i}"
+                );
             }
             let (t, ag_g, roof_ref, numpy_ref) = read_opensees(&format!("{dir}/{csv}"));
             assert!((t[1] - t[0] - dt).abs() < 1e-9);
@@ -1352,7 +1450,11 @@ mod tests {
             assert_eq!(roof.len(), roof_ref.len());
             let peak = |x: &[f64]| x.iter().fold(0.0f64, |m, v| m.max(v.abs()));
             let (pk, pk_ref) = (peak(&roof), peak(&roof_ref));
-            let rms = (roof.iter().zip(&roof_ref).map(|(a, b)| (a - b).powi(2)).sum::<f64>()
+            let rms = (roof
+                .iter()
+                .zip(&roof_ref)
+                .map(|(a, b)| (a - b).powi(2))
+                .sum::<f64>()
                 / roof.len() as f64)
                 .sqrt();
             let peak_err = (pk - pk_ref) / pk_ref * 100.0;
@@ -1366,13 +1468,18 @@ mod tests {
             assert!(rms < 2e-8, "{tag}: RMS difference {rms} m");
             // The other convention (start in equilibrium with the first ground sample) against
             // the reference's NumPy solution, which uses it.
-            let eq = model.integrate(dt, &ag, &[], &NewmarkOptions::default()).unwrap();
+            let eq = model
+                .integrate(dt, &ag, &[], &NewmarkOptions::default())
+                .unwrap();
             let d = eq
                 .displacement_series(n - 1)
                 .iter()
                 .zip(&numpy_ref)
                 .fold(0.0f64, |m, (a, b)| m.max((a - b).abs()));
-            assert!(d < 2e-7, "{tag}: equilibrium start vs NumPy reference {d:e} m");
+            assert!(
+                d < 2e-7,
+                "{tag}: equilibrium start vs NumPy reference {d:e} m"
+            );
             let json_peak = p["peak_roof_rel_disp_m"].as_f64().unwrap();
             assert!((pk_ref - json_peak).abs() < 1e-6 * json_peak);
         }
@@ -1381,13 +1488,14 @@ mod tests {
     /// Undamped SDOF under a constant ground acceleration: u = -a/ω² (1 - cos ω t).
     #[test]
     fn sdof_step_response_is_analytic() {
-        let (m, k) = (1000.0, 4.0e5);
-        let w = (k / m as f64).sqrt();
-        let model =
-            LinearModel::shear_chain(&[m], &[k], &Damping::Modal { ratio: 0.0 }).unwrap();
+        let (m, k): (f64, f64) = (1000.0, 4.0e5);
+        let w = (k / m).sqrt();
+        let model = LinearModel::shear_chain(&[m], &[k], &Damping::Modal { ratio: 0.0 }).unwrap();
         let dt = 1e-3;
         let ag = vec![2.0; 5001];
-        let h = model.integrate(dt, &ag, &[], &NewmarkOptions::default()).unwrap();
+        let h = model
+            .integrate(dt, &ag, &[], &NewmarkOptions::default())
+            .unwrap();
         let (mut worst, mut worst_discrete) = (0.0f64, 0.0f64);
         // The average-acceleration rule reproduces the free oscillation exactly at the discrete
         // frequency ω̃ with ω̃ dt = 2 atan(ω dt / 2) (period elongation ≈ (ω dt)²/12).
@@ -1399,7 +1507,10 @@ mod tests {
             worst = worst.max((h.displacement[i] - exact).abs());
             worst_discrete = worst_discrete.max((h.displacement[i] - discrete).abs());
         }
-        assert!(worst_discrete < 1e-12, "discrete solution off by {worst_discrete}");
+        assert!(
+            worst_discrete < 1e-12,
+            "discrete solution off by {worst_discrete}"
+        );
         // Against the continuous solution: phase error ω t (ω dt)²/12 = 3.3e-3 rad at 5 s on an
         // amplitude of 5e-3 m, i.e. 1.67e-5 m.
         assert!(worst < 1.7e-5, "worst {worst}");
@@ -1415,13 +1526,12 @@ mod tests {
     fn building_periods_hit_targets_and_modes_are_orthogonal() {
         let b = Building::new(BuildingParams::default()).unwrap();
         let targets = b.params.target_periods;
-        for i in 0..3 {
+        for (i, target) in targets.iter().enumerate() {
             assert!(
-                (b.modes.periods[i] - targets[i]).abs() < 1e-9,
-                "mode {} period {} vs {}",
+                (b.modes.periods[i] - target).abs() < 1e-9,
+                "mode {} period {} vs {target}",
                 i + 1,
                 b.modes.periods[i],
-                targets[i]
             );
         }
         // Mode characters: X, Y, torsion dominant in that order.
@@ -1439,8 +1549,16 @@ mod tests {
         for i in 0..n {
             for j in 0..n {
                 let id = if i == j { 1.0 } else { 0.0 };
-                assert!((gm[(i, j)] - id).abs() < 1e-9, "ΦᵀMΦ[{i},{j}] = {}", gm[(i, j)]);
-                let w2 = if i == j { b.modes.omegas[i].powi(2) } else { 0.0 };
+                assert!(
+                    (gm[(i, j)] - id).abs() < 1e-9,
+                    "ΦᵀMΦ[{i},{j}] = {}",
+                    gm[(i, j)]
+                );
+                let w2 = if i == j {
+                    b.modes.omegas[i].powi(2)
+                } else {
+                    0.0
+                };
                 assert!(
                     (gk[(i, j)] - w2).abs() < 1e-9 * b.modes.omegas[n - 1].powi(2),
                     "ΦᵀKΦ[{i},{j}]"
@@ -1496,7 +1614,8 @@ mod tests {
         let n = (duration / dt).round() as usize + 1;
         let f = |t: f64, phase: f64| {
             let env = (std::f64::consts::PI * t / duration).sin().powi(2);
-            env * (3.0 * (5.1 * t + phase).sin() + 2.0 * (8.3 * t + 2.0 * phase).sin()
+            env * (3.0 * (5.1 * t + phase).sin()
+                + 2.0 * (8.3 * t + 2.0 * phase).sin()
                 + 1.5 * (17.0 * t).cos())
         };
         let ax: Vec<f64> = (0..n).map(|i| f(i as f64 * dt, 0.0)).collect();
@@ -1513,7 +1632,9 @@ mod tests {
         let mut roofs = vec![];
         for div in [1usize, 2, 4] {
             let dt = RECOMMENDED_STEP * 2.0 / div as f64;
-            let r = b.simulate(&smooth_table(dt, duration), &NewmarkOptions::default()).unwrap();
+            let r = b
+                .simulate(&smooth_table(dt, duration), &NewmarkOptions::default())
+                .unwrap();
             // Sample on the coarse grid.
             let coarse: Vec<[f64; 3]> = (0..=(duration / (2.0 * RECOMMENDED_STEP)) as usize)
                 .map(|i| {
@@ -1524,9 +1645,14 @@ mod tests {
                 .collect();
             roofs.push(coarse);
         }
-        let peak: f64 = roofs[2].iter().flatten().fold(0.0f64, |m, v| m.max(v.abs()));
+        let peak: f64 = roofs[2]
+            .iter()
+            .flatten()
+            .fold(0.0f64, |m, v| m.max(v.abs()));
         let diff = |a: &[[f64; 3]], b: &[[f64; 3]], c: usize| {
-            a.iter().zip(b).fold(0.0f64, |m, (x, y)| m.max((x[c] - y[c]).abs()))
+            a.iter()
+                .zip(b)
+                .fold(0.0f64, |m, (x, y)| m.max((x[c] - y[c]).abs()))
         };
         for c in 0..3 {
             let scale = roofs[2].iter().fold(0.0f64, |m, v| m.max(v[c].abs()));
@@ -1552,7 +1678,12 @@ mod tests {
             ..BuildingParams::default()
         })
         .unwrap();
-        let r = b.simulate(&smooth_table(RECOMMENDED_STEP, 10.0), &NewmarkOptions::default()).unwrap();
+        let r = b
+            .simulate(
+                &smooth_table(RECOMMENDED_STEP, 10.0),
+                &NewmarkOptions::default(),
+            )
+            .unwrap();
         let p = [
             Point3::new(5.0, 5.0, 20.73),
             Point3::new(-5.1, 4.9, 20.73),
@@ -1580,11 +1711,19 @@ mod tests {
                 let c = r.roof_point(t + e, q);
                 let v_fd = (c.position - a.position) / (2.0 * e);
                 let v = r.roof_point(t, q).velocity;
-                assert!((v_fd - v).norm() < 1e-5 * (1.0 + v.norm()), "velocity {v_fd} {v}");
+                assert!(
+                    (v_fd - v).norm() < 1e-5 * (1.0 + v.norm()),
+                    "velocity {v_fd} {v}"
+                );
             }
             let s = r.roof_state(t);
             max_uplift = max_uplift.max(s.uplift.displacement);
-            max_tilt = max_tilt.max(s.tilt[0].displacement.abs().max(s.tilt[1].displacement.abs()));
+            max_tilt = max_tilt.max(
+                s.tilt[0]
+                    .displacement
+                    .abs()
+                    .max(s.tilt[1].displacement.abs()),
+            );
         }
         // Acceleration of a point = table + drift + rotation terms; check against the numerical
         // second derivative of position on the step grid average (Hermite's second derivative is
@@ -1599,7 +1738,10 @@ mod tests {
                 + r.roof_point(t - e, &q).position.coords)
                 / (e * e);
             let a = r.roof_point(t, &q).acceleration;
-            assert!((a_fd - a).norm() < 1e-4 * (1.0 + a.norm()), "acceleration {a_fd} {a}");
+            assert!(
+                (a_fd - a).norm() < 1e-4 * (1.0 + a.norm()),
+                "acceleration {a_fd} {a}"
+            );
         }
         assert!(max_uplift > 0.0 && max_tilt > 0.0);
         // Uplift = L (√(φ²+φ₀²) − φ₀) ≤ L |φ|√2.
@@ -1613,21 +1755,38 @@ mod tests {
             ..BuildingParams::default()
         })
         .unwrap();
-        let r = b.simulate(&smooth_table(RECOMMENDED_STEP, 6.0), &NewmarkOptions::default()).unwrap();
+        let r = b
+            .simulate(
+                &smooth_table(RECOMMENDED_STEP, 6.0),
+                &NewmarkOptions::default(),
+            )
+            .unwrap();
         let k = 3000;
         let t = r.history.time(k);
         let d = r.history.displacement_at(k);
         let (ux, uy, th) = (d[15], d[16], d[17]);
         let q = Point3::new(4.0, -3.0, 20.73);
         let m = r.roof_point(t, &q);
-        let tab = [r.table.displacement[0][k], r.table.displacement[1][k], r.table.displacement[2][k]];
+        let tab = [
+            r.table.displacement[0][k],
+            r.table.displacement[1][k],
+            r.table.displacement[2][k],
+        ];
         let expected = Point3::new(
             q.x + tab[0] + ux + (th.cos() - 1.0) * q.x - th.sin() * q.y,
             q.y + tab[1] + uy + th.sin() * q.x + (th.cos() - 1.0) * q.y,
             q.z + tab[2],
         );
-        assert!((m.position - expected).norm() < 1e-12, "{} vs {}", m.position, expected);
-        assert!(th.abs() > 1e-6, "torsion is excited by the eccentricity: θ = {th}");
+        assert!(
+            (m.position - expected).norm() < 1e-12,
+            "{} vs {}",
+            m.position,
+            expected
+        );
+        assert!(
+            th.abs() > 1e-6,
+            "torsion is excited by the eccentricity: θ = {th}"
+        );
         // At a step, the acceleration is the table's plus the relative one (+ centripetal).
         let a = r.history.acceleration[k * 18 + 15] + r.table.acceleration[0][k];
         let v_th = r.history.velocity[k * 18 + 17];
@@ -1635,7 +1794,12 @@ mod tests {
         let lever = Vector3::new(q.x, q.y, 0.0);
         let rot = Rotation3::from_axis_angle(&Vector3::z_axis(), th) * lever;
         let ax = a + (-a_th * rot.y - v_th * v_th * rot.x);
-        assert!((m.acceleration.x - ax).abs() < 1e-10, "{} {}", m.acceleration.x, ax);
+        assert!(
+            (m.acceleration.x - ax).abs() < 1e-10,
+            "{} {}",
+            m.acceleration.x,
+            ax
+        );
         assert!((m.acceleration.z - r.table.acceleration[2][k]).abs() < 1e-12);
     }
 
@@ -1660,7 +1824,17 @@ mod tests {
         ));
         let m = LinearModel::shear_chain(&[1.0, 1.0], &[1.0], &Damping::default());
         assert!(matches!(m, Err(BuildingError::WrongLength { .. })));
-        let m = LinearModel::shear_chain(&[1.0, 1.0], &[1.0, 1.0], &Damping::Rayleigh { ratio: 0.05, modes: (1, 3) });
-        assert!(matches!(m, Err(BuildingError::BadDampingModes { modes: 2, .. })));
+        let m = LinearModel::shear_chain(
+            &[1.0, 1.0],
+            &[1.0, 1.0],
+            &Damping::Rayleigh {
+                ratio: 0.05,
+                modes: (1, 3),
+            },
+        );
+        assert!(matches!(
+            m,
+            Err(BuildingError::BadDampingModes { modes: 2, .. })
+        ));
     }
 }

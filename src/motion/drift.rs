@@ -97,7 +97,14 @@ pub struct HoverDrift {
     nominal: Matrix3,
 }
 
-fn axis_components(seed: u64, axis: u64, n: usize, rms: f64, band: [f64; 2], exponent: f64) -> Vec<Sinusoid> {
+fn axis_components(
+    seed: u64,
+    axis: u64,
+    n: usize,
+    rms: f64,
+    band: [f64; 2],
+    exponent: f64,
+) -> Vec<Sinusoid> {
     let key = random::key(seed, "uav-drift", &[axis]);
     let ratio = band[1] / band[0];
     let mut comps: Vec<Sinusoid> = (0..n)
@@ -131,6 +138,13 @@ fn eval(comps: &[Sinusoid], t: f64) -> [f64; 3] {
     out
 }
 
+fn eval_value(comps: &[Sinusoid], t: f64) -> f64 {
+    comps
+        .iter()
+        .map(|c| c.amplitude * (c.omega * t + c.phase).sin())
+        .sum()
+}
+
 /// The nominal nadir `camera_from_world` rotation for yaw ψ (rows: camera axes in world).
 pub fn nadir_rotation(yaw: f64) -> Matrix3 {
     let (s, c) = yaw.sin_cos();
@@ -140,11 +154,13 @@ pub fn nadir_rotation(yaw: f64) -> Matrix3 {
 impl HoverDrift {
     /// The trajectory for a seed.
     pub fn new(params: DriftParams, seed: u64) -> Result<HoverDrift, DriftError> {
-        let bad = |what, value, requirement| Err(DriftError::BadParameter {
-            what,
-            value,
-            requirement,
-        });
+        let bad = |what, value, requirement| {
+            Err(DriftError::BadParameter {
+                what,
+                value,
+                requirement,
+            })
+        };
         for (what, v) in [
             ("horizontal_rms", params.horizontal_rms),
             ("vertical_rms", params.vertical_rms),
@@ -203,15 +219,20 @@ impl HoverDrift {
     /// The jitter rotation vector (camera frame, rad) at time `t`.
     pub fn jitter(&self, t: f64) -> Vector3 {
         Vector3::new(
-            eval(&self.axes[3], t)[0],
-            eval(&self.axes[4], t)[0],
-            eval(&self.axes[5], t)[0],
+            eval_value(&self.axes[3], t),
+            eval_value(&self.axes[4], t),
+            eval_value(&self.axes[5], t),
         )
     }
 
     /// The camera centre at time `t`, world.
     pub fn centre(&self, t: f64) -> Point3 {
-        self.params.hover_point + self.translation(t)[0]
+        self.params.hover_point
+            + Vector3::new(
+                eval_value(&self.axes[0], t),
+                eval_value(&self.axes[1], t),
+                eval_value(&self.axes[2], t),
+            )
     }
 
     /// The nominal (drift-free) pose: nadir with the yaw, at the hover point.
@@ -281,7 +302,10 @@ mod tests {
         assert!(worst[0] < 0.2 && worst[1] < 0.2, "horizontal {worst:?}");
         assert!(worst[2] < 0.1, "vertical {worst:?}");
         // Not trivially still: the drift is of the order of Figure 10's.
-        assert!(mean[0] > 0.05 && mean[1] > 0.05 && mean[2] > 0.025, "{mean:?}");
+        assert!(
+            mean[0] > 0.05 && mean[1] > 0.05 && mean[2] > 0.025,
+            "{mean:?}"
+        );
     }
 
     #[test]
@@ -303,9 +327,13 @@ mod tests {
             let pose = d.camera_from_world(t);
             angle2 += pose.rotation_angle_to(&nominal).powi(2) / n as f64;
         }
-        for a in 0..3 {
-            let rms = s2[a].sqrt();
-            assert!((rms / sigma - 1.0).abs() < 0.05, "axis {a}: {} deg", rms.to_degrees());
+        for (a, v) in s2.iter().enumerate() {
+            let rms = v.sqrt();
+            assert!(
+                (rms / sigma - 1.0).abs() < 0.05,
+                "axis {a}: {} deg",
+                rms.to_degrees()
+            );
         }
         // Total angle: three independent axes.
         assert!((angle2.sqrt() / (sigma * 3f64.sqrt()) - 1.0).abs() < 0.05);
@@ -328,10 +356,18 @@ mod tests {
             assert!(v.norm() <= w * (m[0] + m[1] + m[2]));
             // Between two frames the attitude turns by at most the bound on the jitter rate.
             let rate_bound: f64 = (3..6)
-                .map(|a| d.axes[a].iter().map(|c| c.amplitude.abs() * c.omega).sum::<f64>().powi(2))
+                .map(|a| {
+                    d.axes[a]
+                        .iter()
+                        .map(|c| c.amplitude.abs() * c.omega)
+                        .sum::<f64>()
+                        .powi(2)
+                })
                 .sum::<f64>()
                 .sqrt();
-            let turn = d.camera_from_world(t).rotation_angle_to(&d.camera_from_world(t + 1.0 / FPS));
+            let turn = d
+                .camera_from_world(t)
+                .rotation_angle_to(&d.camera_from_world(t + 1.0 / FPS));
             assert!(turn <= 1.001 * rate_bound / FPS, "{turn}");
         }
     }
@@ -343,9 +379,16 @@ mod tests {
         let c = HoverDrift::new(DriftParams::default(), 6).unwrap();
         for k in 0..50 {
             let t = k as f64 * 1.3;
-            let (pa, pb, pc) = (a.camera_from_world(t), b.camera_from_world(t), c.camera_from_world(t));
+            let (pa, pb, pc) = (
+                a.camera_from_world(t),
+                b.camera_from_world(t),
+                c.camera_from_world(t),
+            );
             assert_eq!(pa.translation.as_slice(), pb.translation.as_slice());
-            assert_eq!(pa.rotation.matrix().as_slice(), pb.rotation.matrix().as_slice());
+            assert_eq!(
+                pa.rotation.matrix().as_slice(),
+                pb.rotation.matrix().as_slice()
+            );
             assert_ne!(pa.translation.as_slice(), pc.translation.as_slice());
         }
     }
@@ -371,10 +414,21 @@ mod tests {
         assert!((px - Vector3::x()).norm() < 1e-12);
         assert!((py + Vector3::y()).norm() < 1e-12);
         // Same as look_at with up = +Y.
-        let la = Pose::look_at(&Point3::new(0.0, 0.0, 55.0), &Point3::origin(), &Vector3::y());
+        let la = Pose::look_at(
+            &Point3::new(0.0, 0.0, 55.0),
+            &Point3::origin(),
+            &Vector3::y(),
+        );
         assert!(la.rotation_angle_to(&pose) < 1e-12);
         // Yaw 90°: world +Y is image right.
-        let d = HoverDrift::new(DriftParams { yaw: 90f64.to_radians(), ..still }, 0).unwrap();
+        let d = HoverDrift::new(
+            DriftParams {
+                yaw: 90f64.to_radians(),
+                ..still
+            },
+            0,
+        )
+        .unwrap();
         let pose = d.camera_from_world(0.0);
         let r = pose.transform_vector(&Vector3::y());
         assert!((r - Vector3::x()).norm() < 1e-12);
@@ -389,7 +443,10 @@ mod tests {
         };
         assert!(matches!(
             HoverDrift::new(p, 0),
-            Err(DriftError::BadParameter { what: "translation_band", .. })
+            Err(DriftError::BadParameter {
+                what: "translation_band",
+                ..
+            })
         ));
         let p = DriftParams {
             horizontal_rms: -1.0,
