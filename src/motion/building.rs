@@ -1837,4 +1837,95 @@ mod tests {
             Err(BuildingError::BadDampingModes { modes: 2, .. })
         ));
     }
+
+    #[test]
+    fn position_only_pose_matches_full_kinematics_and_modal_damping_is_uniform() {
+        let b = Building::new(BuildingParams::default()).unwrap();
+        let r = b
+            .simulate(
+                &smooth_table(RECOMMENDED_STEP, 4.0),
+                &NewmarkOptions::default(),
+            )
+            .unwrap();
+        let pts = [Point3::new(5.2, -5.1, 20.73), Point3::new(-3.0, 2.0, 20.0)];
+        let mut out = vec![];
+        for k in 0..50 {
+            let t = 0.077 * k as f64;
+            r.roof_positions(t, &pts, &mut out);
+            for (p, q) in pts.iter().zip(&out) {
+                assert!((r.roof_point(t, p).position - q).norm() < 1e-13);
+            }
+        }
+        let modal = Building::new(BuildingParams {
+            damping: Damping::Modal { ratio: 0.03 },
+            ..BuildingParams::default()
+        })
+        .unwrap();
+        let phi = &modal.modes.shapes;
+        let gc = phi.transpose() * &modal.model.damping * phi;
+        for i in 0..modal.model.ndof() {
+            let zeta = gc[(i, i)] / (2.0 * modal.modes.omegas[i]);
+            assert!((zeta - 0.03).abs() < 1e-9, "mode {}: {zeta}", i + 1);
+            for j in 0..i {
+                assert!(gc[(i, j)].abs() < 1e-6 * gc[(i, i)].abs());
+            }
+        }
+    }
+
+    /// Ferndale 2022 (CSMIP 89486, the record of MID 12 and 15) scaled to Table 1's X and Y peak
+    /// input accelerations, against Table 2 (peak absolute roof acceleration; the linear model's
+    /// relative roof displacement, which excludes the table's stroke). Same order of magnitude is
+    /// all a linear 3 %-damped model of a rocking-wall building can promise.
+    #[test]
+    fn ferndale_scaled_to_table_1_is_of_the_order_of_table_2() {
+        let dir = format!("{SHARED}/reference/opensees");
+        let (_, x_g, _, _) = read_opensees(&format!("{dir}/opensees_roof.csv"));
+        let (_, y_g, _, _) =
+            read_opensees(&format!("{dir}/other/opensees_roof_CE89486_ch2_090.csv"));
+        let peak = |x: &[f64]| x.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+        let b = Building::new(BuildingParams::default()).unwrap();
+        // MID, PIA X, PIA Y (g); Table 2: roof acceleration X, Y (g), displacement X, Y (cm).
+        for (mid, pia, table2) in [
+            (12, [0.38, 0.41], [0.74, 0.83, 20.84, 15.99]),
+            (15, [0.59, 0.63], [0.91, 1.11, 29.16, 24.19]),
+        ] {
+            let sx = pia[0] / peak(&x_g) * STANDARD_GRAVITY;
+            let sy = pia[1] / peak(&y_g) * STANDARD_GRAVITY;
+            let ax: Vec<f64> = x_g.iter().map(|a| a * sx).collect();
+            let ay: Vec<f64> = y_g.iter().map(|a| a * sy).collect();
+            let table = TableMotion::from_acceleration(0.01, [&ax, &ay, &[]]).unwrap();
+            let opts = NewmarkOptions {
+                substeps: 10,
+                ..NewmarkOptions::default()
+            };
+            let r = b.simulate(&table, &opts).unwrap();
+            let c = r.roof_centre;
+            let (mut acc, mut rel) = ([0.0f64; 2], [0.0f64; 2]);
+            for i in 0..r.history.len() {
+                let t = r.history.time(i);
+                let m = r.roof_point(t, &c);
+                let d = r.history.displacement_at(i);
+                for a in 0..2 {
+                    acc[a] = acc[a].max(m.acceleration[a].abs() / STANDARD_GRAVITY);
+                    rel[a] = rel[a].max(d[15 + a].abs() * 100.0);
+                }
+            }
+            eprintln!(
+                "MID {mid}: roof acceleration X {:.2} g (Table 2: {}), Y {:.2} g ({}); relative roof displacement X {:.1} cm, Y {:.1} cm (Table 2 absolute: {}, {})",
+                acc[0], table2[0], acc[1], table2[1], rel[0], rel[1], table2[2], table2[3]
+            );
+            for a in 0..2 {
+                let ratio = acc[a] / table2[a];
+                assert!(
+                    (0.33..3.0).contains(&ratio),
+                    "MID {mid} axis {a}: acceleration ratio {ratio}"
+                );
+                let ratio = rel[a] / table2[2 + a];
+                assert!(
+                    (0.2..3.0).contains(&ratio),
+                    "MID {mid} axis {a}: displacement ratio {ratio}"
+                );
+            }
+        }
+    }
 }
