@@ -965,7 +965,10 @@ impl Building {
         3 * floor + component
     }
 
-    /// Simulates the response to a table motion and returns the evaluator of roof motion.
+    /// Simulates the response to a table motion (X and Y accelerations drive the model; Z moves
+    /// the roof rigidly) and returns the evaluator of roof motion. The integration step is
+    /// `table.dt / options.substeps`: give the table at [`RECOMMENDED_STEP`] (or a coarser step with
+    /// substeps) for 256 Hz sensors.
     pub fn simulate(
         &self,
         table: &TableMotion,
