@@ -413,13 +413,15 @@ mod tests {
         let py = pose.transform_point(&Point3::new(0.0, 1.0, 0.0)) - below;
         assert!((px - Vector3::x()).norm() < 1e-12);
         assert!((py + Vector3::y()).norm() < 1e-12);
-        // Same as look_at with up = +Y.
-        let la = Pose::look_at(
-            &Point3::new(0.0, 0.0, 55.0),
-            &Point3::origin(),
-            &Vector3::y(),
+        // OpenCV axes: the rows (camera axes in world) are right-handed, x × y = z.
+        let m = pose.rotation.matrix();
+        let (x, y, z) = (
+            m.row(0).transpose(),
+            m.row(1).transpose(),
+            m.row(2).transpose(),
         );
-        assert!(la.rotation_angle_to(&pose) < 1e-12);
+        assert!((x.cross(&y) - z).norm() < 1e-15);
+        assert!((z + Vector3::z()).norm() < 1e-15);
         // Yaw 90°: world +Y is image right.
         let d = HoverDrift::new(
             DriftParams {
