@@ -903,7 +903,9 @@ impl Building {
                     jac[(i, d)] = (phi.transpose() * &kd[d] * phi)[(0, 0)];
                 }
             }
-            if residual < 1e-14 {
+            // Newton converges quadratically to the eigen solver's noise floor (~2e-14 relative);
+            // 1e-12 in λ is 5e-13 in period, far inside the 1e-9 s the tests ask for.
+            if residual < 1e-12 {
                 break;
             }
             if iterations >= 60 {
@@ -1587,6 +1589,13 @@ mod tests {
             b.polar_inertia[0],
             b.tuning_iterations
         );
+        for mode in 0..3 {
+            eprintln!(
+                "mode {} x/y/θ fractions {:?}",
+                mode + 1,
+                b.mode_direction_fractions(mode)
+            );
+        }
     }
 
     #[test]
