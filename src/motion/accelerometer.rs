@@ -94,6 +94,10 @@ pub trait AccelerationSource {
     fn rotation(&self, _rest: &Point3, _t: f64) -> Rotation3<f64> {
         Rotation3::identity()
     }
+    /// Both at once (override where they share work).
+    fn acceleration_and_rotation(&self, rest: &Point3, t: f64) -> (Vector3, Rotation3<f64>) {
+        (self.acceleration(rest, t), self.rotation(rest, t))
+    }
 }
 
 impl<F: Fn(&Point3, f64) -> Vector3> AccelerationSource for F {
@@ -110,6 +114,13 @@ impl AccelerationSource for BuildingResponse {
     }
     fn rotation(&self, _rest: &Point3, t: f64) -> Rotation3<f64> {
         self.roof_rotation_at(t)
+    }
+    fn acceleration_and_rotation(&self, rest: &Point3, t: f64) -> (Vector3, Rotation3<f64>) {
+        let k = self.roof_kinematics(t, true);
+        (
+            k.point(rest).acceleration,
+            Rotation3::from_matrix_unchecked(k.rotation[0]),
+        )
     }
 }
 
@@ -181,7 +192,7 @@ pub fn record<S: AccelerationSource + ?Sized>(
             return bad(what, v, "finite and non-negative");
         }
     }
-    if !(params.range > 0.0) {
+    if params.range.is_nan() || params.range <= 0.0 {
         return bad("range", params.range, "positive (may be infinite)");
     }
     let sd = noise_sd(params.noise_density_ug, params.sample_rate);
@@ -208,8 +219,8 @@ pub fn record<S: AccelerationSource + ?Sized>(
         let readings = (0..samples)
             .map(|k| {
                 let t = params.start_time + k as f64 / params.sample_rate;
-                let a = source.acceleration(&sensor.position, t);
-                let n = source.rotation(&sensor.position, t) * axis;
+                let (a, rotation) = source.acceleration_and_rotation(&sensor.position, t);
+                let n = rotation * axis;
                 let mut r = gain * n.dot(&(a + gravity)) + bias;
                 if sd > 0.0 {
                     r += sd * random::normal(noise, k as u64);

@@ -264,9 +264,12 @@ fn locate(t: f64, dt: f64, n: usize) -> (usize, f64) {
     (i, x - i as f64)
 }
 
-/// Cubic Hermite interpolation on `[0, h]` at fraction `s`: value, derivative; second derivative
-/// taken as the linear interpolation of the given ones.
-fn hermite(u0: f64, v0: f64, a0: f64, u1: f64, v1: f64, a1: f64, h: f64, s: f64) -> DofState {
+/// Cubic Hermite interpolation on `[0, h]` at fraction `s` between `start` and `end`
+/// (displacement, velocity, acceleration): value, derivative; the second derivative is the linear
+/// interpolation of the given ones.
+fn hermite(start: [f64; 3], end: [f64; 3], h: f64, s: f64) -> DofState {
+    let [u0, v0, a0] = start;
+    let [u1, v1, a1] = end;
     let s2 = s * s;
     let s3 = s2 * s;
     let h00 = 2.0 * s3 - 3.0 * s2 + 1.0;
@@ -325,24 +328,37 @@ impl ResponseHistory {
     /// With Newmark average acceleration the Hermite cubic's second derivative is exactly the
     /// step's average acceleration, so the three are consistent.
     pub fn interpolate(&self, t: f64, dof: usize) -> DofState {
+        self.interpolate_many(t, [dof])[0]
+    }
+
+    /// Several DoFs' states at time `t` (the step is located once).
+    pub fn interpolate_many<const N: usize>(&self, t: f64, dofs: [usize; N]) -> [DofState; N] {
         let n = self.len();
         if n == 1 {
-            return DofState {
+            return dofs.map(|dof| DofState {
                 displacement: self.displacement[dof],
                 velocity: self.velocity[dof],
                 acceleration: self.acceleration[dof],
-            };
+            });
         }
         let (i, s) = locate(t, self.dt, n);
+        dofs.map(|dof| self.hermite_in_step(i, s, dof))
+    }
+
+    fn hermite_in_step(&self, i: usize, s: f64, dof: usize) -> DofState {
         let j0 = i * self.ndof + dof;
         let j1 = j0 + self.ndof;
         hermite(
-            self.displacement[j0],
-            self.velocity[j0],
-            self.acceleration[j0],
-            self.displacement[j1],
-            self.velocity[j1],
-            self.acceleration[j1],
+            [
+                self.displacement[j0],
+                self.velocity[j0],
+                self.acceleration[j0],
+            ],
+            [
+                self.displacement[j1],
+                self.velocity[j1],
+                self.acceleration[j1],
+            ],
             self.dt,
             s,
         )
@@ -384,7 +400,7 @@ fn solve_modes(mass: &[f64], stiffness: &DMatrix<f64>) -> Result<Modes, Building
     let mut shapes = DMatrix::zeros(n, n);
     for (col, &k) in order.iter().enumerate() {
         let lambda = eig.eigenvalues[k];
-        if !(lambda > 0.0) {
+        if lambda.is_nan() || lambda <= 0.0 {
             return Err(BuildingError::NotPositiveDefinite {
                 mode: col + 1,
                 eigenvalue: lambda,
@@ -887,7 +903,9 @@ impl Building {
                     jac[(i, d)] = (phi.transpose() * &kd[d] * phi)[(0, 0)];
                 }
             }
-            if residual < 1e-14 {
+            // Newton converges quadratically to the eigen solver's noise floor (~2e-14 relative);
+            // 1e-12 in λ is 5e-13 in period, far inside the 1e-9 s the tests ask for.
+            if residual < 1e-12 {
                 break;
             }
             if iterations >= 60 {
@@ -949,7 +967,10 @@ impl Building {
         3 * floor + component
     }
 
-    /// Simulates the response to a table motion and returns the evaluator of roof motion.
+    /// Simulates the response to a table motion (X and Y accelerations drive the model; Z moves
+    /// the roof rigidly) and returns the evaluator of roof motion. The integration step is
+    /// `table.dt / options.substeps`: give the table at [`RECOMMENDED_STEP`] (or a coarser step with
+    /// substeps) for 256 Hz sensors.
     pub fn simulate(
         &self,
         table: &TableMotion,
@@ -1115,16 +1136,14 @@ impl TableMotion {
                     acceleration: self.acceleration[axis][0],
                 };
             }
-            hermite(
-                self.displacement[axis][i],
-                self.velocity[axis][i],
-                self.acceleration[axis][i],
-                self.displacement[axis][i + 1],
-                self.velocity[axis][i + 1],
-                self.acceleration[axis][i + 1],
-                self.dt,
-                s,
-            )
+            let sample = |j: usize| {
+                [
+                    self.displacement[axis][j],
+                    self.velocity[axis][j],
+                    self.acceleration[axis][j],
+                ]
+            };
+            hermite(sample(i), sample(i + 1), self.dt, s)
         })
     }
 }
@@ -1175,18 +1194,70 @@ pub struct BuildingResponse {
     pub uplift_smoothing: f64,
 }
 
-fn skew(e: &Vector3) -> Matrix3 {
-    Matrix3::new(0.0, -e.z, e.y, e.z, 0.0, -e.x, -e.y, e.x, 0.0)
+/// An elementary rotation about world axis `axis` (0 = X, 1 = Y, 2 = Z) by angle `q` and its
+/// first and second time derivatives (`Ṙ = R' α̇`, `R̈ = R'' α̇² + R' α̈`).
+fn elementary_rotation(axis: usize, q: &DofState, derivatives: bool) -> [Matrix3; 3] {
+    let (s, c) = q.displacement.sin_cos();
+    let r = match axis {
+        0 => Matrix3::new(1.0, 0.0, 0.0, 0.0, c, -s, 0.0, s, c),
+        1 => Matrix3::new(c, 0.0, s, 0.0, 1.0, 0.0, -s, 0.0, c),
+        _ => Matrix3::new(c, -s, 0.0, s, c, 0.0, 0.0, 0.0, 1.0),
+    };
+    if !derivatives {
+        return [r, Matrix3::zeros(), Matrix3::zeros()];
+    }
+    let (d1, d2) = match axis {
+        0 => (
+            Matrix3::new(0.0, 0.0, 0.0, 0.0, -s, -c, 0.0, c, -s),
+            Matrix3::new(0.0, 0.0, 0.0, 0.0, -c, s, 0.0, -s, -c),
+        ),
+        1 => (
+            Matrix3::new(-s, 0.0, c, 0.0, 0.0, 0.0, -c, 0.0, -s),
+            Matrix3::new(-c, 0.0, -s, 0.0, 0.0, 0.0, s, 0.0, -c),
+        ),
+        _ => (
+            Matrix3::new(-s, -c, 0.0, c, -s, 0.0, 0.0, 0.0, 0.0),
+            Matrix3::new(-c, s, 0.0, -s, -c, 0.0, 0.0, 0.0, 0.0),
+        ),
+    };
+    [
+        r,
+        d1 * q.velocity,
+        d2 * (q.velocity * q.velocity) + d1 * q.acceleration,
+    ]
 }
 
-/// An elementary rotation about `axis` with its first and second time derivatives.
-fn rotation_with_derivatives(axis: &Vector3, q: &DofState) -> [Matrix3; 3] {
-    let r =
-        *Rotation3::from_axis_angle(&nalgebra::Unit::new_unchecked(*axis), q.displacement).matrix();
-    let s = skew(axis);
-    let rd = s * r * q.velocity;
-    let rdd = (s * q.acceleration + s * s * (q.velocity * q.velocity)) * r;
-    [r, rd, rdd]
+/// The roof's rigid motion at one instant: `p(t) = c + d + R (p₀ - c)` with the derivatives of
+/// `R` and `d`. Evaluate once per instant, then [`RoofKinematics::point`] per point.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct RoofKinematics {
+    /// The roof's centre of mass at rest, world, m.
+    pub centre: Point3,
+    /// `R`, `Ṙ`, `R̈` (zero when derivatives were not asked for).
+    pub rotation: [Matrix3; 3],
+    /// `d`, `ḋ`, `d̈` (the translation of the centre), m, m/s, m/s².
+    pub translation: [Vector3; 3],
+}
+
+impl RoofKinematics {
+    /// The absolute motion of the roof point at rest position `rest`.
+    pub fn point(&self, rest: &Point3) -> PointMotion {
+        let [r, rd, rdd] = &self.rotation;
+        let [d, dd, ddd] = &self.translation;
+        let lever = rest - self.centre;
+        PointMotion {
+            position: self.centre + d + r * lever,
+            velocity: dd + rd * lever,
+            acceleration: ddd + rdd * lever,
+        }
+    }
+
+    /// The rigid transform `world_from_rest`.
+    pub fn pose(&self) -> Pose {
+        let c = self.centre.coords;
+        let rotation = Rotation3::from_matrix_unchecked(self.rotation[0]);
+        Pose::new(rotation, c + self.translation[0] - rotation * c)
+    }
 }
 
 impl BuildingResponse {
@@ -1197,7 +1268,7 @@ impl BuildingResponse {
 
     /// The roof's rigid-body state at time `t` (s, clamped to the simulated interval).
     pub fn roof_state(&self, t: f64) -> RoofState {
-        let drift = self.roof_dofs.map(|d| self.history.interpolate(t, d));
+        let drift = self.history.interpolate_many(t, self.roof_dofs);
         let f = self.rocking_fraction / self.height;
         let scaled = |q: &DofState, c: f64| DofState {
             displacement: c * q.displacement,
@@ -1227,22 +1298,23 @@ impl BuildingResponse {
         }
     }
 
-    /// The roof's rotation `R = R_z(θ) R_y(φ_y) R_x(φ_x)` and its first two time derivatives.
-    fn roof_rotation(state: &RoofState) -> [Matrix3; 3] {
-        let [a, ad, add] = rotation_with_derivatives(&Vector3::z(), &state.drift[2]);
-        let [b, bd, bdd] = rotation_with_derivatives(&Vector3::y(), &state.tilt[1]);
-        let [c, cd, cdd] = rotation_with_derivatives(&Vector3::x(), &state.tilt[0]);
-        let r = a * b * c;
-        let rd = ad * b * c + a * bd * c + a * b * cd;
-        let rdd = add * b * c
-            + a * bdd * c
-            + a * b * cdd
-            + (ad * bd * c + ad * b * cd + a * bd * cd) * 2.0;
-        [r, rd, rdd]
-    }
-
-    /// The translation `d = table + (u_x, u_y, uplift)` of the roof centre and its derivatives.
-    fn roof_translation(state: &RoofState) -> [Vector3; 3] {
+    /// The roof's rigid motion at time `t`: `R = R_z(θ) R_y(φ_y) R_x(φ_x)`,
+    /// `d = table + (u_x, u_y, uplift)`, and (with `derivatives`) their first two time derivatives.
+    pub fn roof_kinematics(&self, t: f64, derivatives: bool) -> RoofKinematics {
+        let state = self.roof_state(t);
+        let [a, ad, add] = elementary_rotation(2, &state.drift[2], derivatives);
+        let [b, bd, bdd] = elementary_rotation(1, &state.tilt[1], derivatives);
+        let [c, cd, cdd] = elementary_rotation(0, &state.tilt[0], derivatives);
+        let bc = b * c;
+        let r = a * bc;
+        let rotation = if derivatives {
+            let rd = ad * bc + a * (bd * c + b * cd);
+            let rdd =
+                add * bc + a * (bdd * c + b * cdd + (bd * cd) * 2.0) + ad * (bd * c + b * cd) * 2.0;
+            [r, rd, rdd]
+        } else {
+            [r, Matrix3::zeros(), Matrix3::zeros()]
+        };
         let g = |f: fn(&DofState) -> f64| {
             Vector3::new(
                 f(&state.table[0]) + f(&state.drift[0]),
@@ -1250,51 +1322,39 @@ impl BuildingResponse {
                 f(&state.table[2]) + f(&state.uplift),
             )
         };
-        [
-            g(|q| q.displacement),
-            g(|q| q.velocity),
-            g(|q| q.acceleration),
-        ]
+        RoofKinematics {
+            centre: self.roof_centre,
+            rotation,
+            translation: [
+                g(|q| q.displacement),
+                g(|q| q.velocity),
+                g(|q| q.acceleration),
+            ],
+        }
     }
 
     /// The rigid transform `world_from_rest` of the roof at time `t`: maps a roof point's rest
     /// position (world) to its current position.
     pub fn roof_pose(&self, t: f64) -> Pose {
-        let state = self.roof_state(t);
-        let [r, _, _] = Self::roof_rotation(&state);
-        let [d, _, _] = Self::roof_translation(&state);
-        let c = self.roof_centre.coords;
-        let rotation = Rotation3::from_matrix_unchecked(r);
-        Pose::new(rotation, c + d - rotation * c)
+        self.roof_kinematics(t, false).pose()
     }
 
     /// The roof's rotation at time `t` (world, relative to rest).
     pub fn roof_rotation_at(&self, t: f64) -> Rotation3<f64> {
-        Rotation3::from_matrix_unchecked(Self::roof_rotation(&self.roof_state(t))[0])
+        Rotation3::from_matrix_unchecked(self.roof_kinematics(t, false).rotation[0])
     }
 
     /// The absolute motion at time `t` of the roof point at rest position `rest` (world).
     pub fn roof_point(&self, t: f64, rest: &Point3) -> PointMotion {
-        let state = self.roof_state(t);
-        self.point_from_state(&state, rest)
+        self.roof_kinematics(t, true).point(rest)
     }
 
-    /// The absolute motion of several roof points at one instant (the roof state is evaluated once).
-    pub fn roof_points(&self, t: f64, rest: &[Point3], out: &mut Vec<PointMotion>) {
-        let state = self.roof_state(t);
+    /// The absolute positions at time `t` of roof points at rest positions `rest` (world), without
+    /// derivatives (the roof state is evaluated once).
+    pub fn roof_positions(&self, t: f64, rest: &[Point3], out: &mut Vec<Point3>) {
+        let pose = self.roof_pose(t);
         out.clear();
-        out.extend(rest.iter().map(|p| self.point_from_state(&state, p)));
-    }
-
-    fn point_from_state(&self, state: &RoofState, rest: &Point3) -> PointMotion {
-        let [r, rd, rdd] = Self::roof_rotation(state);
-        let [d, dd, ddd] = Self::roof_translation(state);
-        let lever = rest - self.roof_centre;
-        PointMotion {
-            position: self.roof_centre + d + r * lever,
-            velocity: dd + rd * lever,
-            acceleration: ddd + rdd * lever,
-        }
+        out.extend(rest.iter().map(|p| pose.transform_point(p)));
     }
 }
 
@@ -1433,8 +1493,8 @@ mod tests {
     /// Undamped SDOF under a constant ground acceleration: u = -a/ω² (1 - cos ω t).
     #[test]
     fn sdof_step_response_is_analytic() {
-        let (m, k) = (1000.0, 4.0e5);
-        let w = (k / m as f64).sqrt();
+        let (m, k): (f64, f64) = (1000.0, 4.0e5);
+        let w = (k / m).sqrt();
         let model = LinearModel::shear_chain(&[m], &[k], &Damping::Modal { ratio: 0.0 }).unwrap();
         let dt = 1e-3;
         let ag = vec![2.0; 5001];
@@ -1471,13 +1531,12 @@ mod tests {
     fn building_periods_hit_targets_and_modes_are_orthogonal() {
         let b = Building::new(BuildingParams::default()).unwrap();
         let targets = b.params.target_periods;
-        for i in 0..3 {
+        for (i, target) in targets.iter().enumerate() {
             assert!(
-                (b.modes.periods[i] - targets[i]).abs() < 1e-9,
-                "mode {} period {} vs {}",
+                (b.modes.periods[i] - target).abs() < 1e-9,
+                "mode {} period {} vs {target}",
                 i + 1,
                 b.modes.periods[i],
-                targets[i]
             );
         }
         // Mode characters: X, Y, torsion dominant in that order.
@@ -1530,6 +1589,13 @@ mod tests {
             b.polar_inertia[0],
             b.tuning_iterations
         );
+        for mode in 0..3 {
+            eprintln!(
+                "mode {} x/y/θ fractions {:?}",
+                mode + 1,
+                b.mode_direction_fractions(mode)
+            );
+        }
     }
 
     #[test]
@@ -1782,5 +1848,96 @@ mod tests {
             m,
             Err(BuildingError::BadDampingModes { modes: 2, .. })
         ));
+    }
+
+    #[test]
+    fn position_only_pose_matches_full_kinematics_and_modal_damping_is_uniform() {
+        let b = Building::new(BuildingParams::default()).unwrap();
+        let r = b
+            .simulate(
+                &smooth_table(RECOMMENDED_STEP, 4.0),
+                &NewmarkOptions::default(),
+            )
+            .unwrap();
+        let pts = [Point3::new(5.2, -5.1, 20.73), Point3::new(-3.0, 2.0, 20.0)];
+        let mut out = vec![];
+        for k in 0..50 {
+            let t = 0.077 * k as f64;
+            r.roof_positions(t, &pts, &mut out);
+            for (p, q) in pts.iter().zip(&out) {
+                assert!((r.roof_point(t, p).position - q).norm() < 1e-13);
+            }
+        }
+        let modal = Building::new(BuildingParams {
+            damping: Damping::Modal { ratio: 0.03 },
+            ..BuildingParams::default()
+        })
+        .unwrap();
+        let phi = &modal.modes.shapes;
+        let gc = phi.transpose() * &modal.model.damping * phi;
+        for i in 0..modal.model.ndof() {
+            let zeta = gc[(i, i)] / (2.0 * modal.modes.omegas[i]);
+            assert!((zeta - 0.03).abs() < 1e-9, "mode {}: {zeta}", i + 1);
+            for j in 0..i {
+                assert!(gc[(i, j)].abs() < 1e-6 * gc[(i, i)].abs());
+            }
+        }
+    }
+
+    /// Ferndale 2022 (CSMIP 89486, the record of MID 12 and 15) scaled to Table 1's X and Y peak
+    /// input accelerations, against Table 2 (peak absolute roof acceleration; the linear model's
+    /// relative roof displacement, which excludes the table's stroke). Same order of magnitude is
+    /// all a linear 3 %-damped model of a rocking-wall building can promise.
+    #[test]
+    fn ferndale_scaled_to_table_1_is_of_the_order_of_table_2() {
+        let dir = format!("{SHARED}/reference/opensees");
+        let (_, x_g, _, _) = read_opensees(&format!("{dir}/opensees_roof.csv"));
+        let (_, y_g, _, _) =
+            read_opensees(&format!("{dir}/other/opensees_roof_CE89486_ch2_090.csv"));
+        let peak = |x: &[f64]| x.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+        let b = Building::new(BuildingParams::default()).unwrap();
+        // MID, PIA X, PIA Y (g); Table 2: roof acceleration X, Y (g), displacement X, Y (cm).
+        for (mid, pia, table2) in [
+            (12, [0.38, 0.41], [0.74, 0.83, 20.84, 15.99]),
+            (15, [0.59, 0.63], [0.91, 1.11, 29.16, 24.19]),
+        ] {
+            let sx = pia[0] / peak(&x_g) * STANDARD_GRAVITY;
+            let sy = pia[1] / peak(&y_g) * STANDARD_GRAVITY;
+            let ax: Vec<f64> = x_g.iter().map(|a| a * sx).collect();
+            let ay: Vec<f64> = y_g.iter().map(|a| a * sy).collect();
+            let table = TableMotion::from_acceleration(0.01, [&ax, &ay, &[]]).unwrap();
+            let opts = NewmarkOptions {
+                substeps: 10,
+                ..NewmarkOptions::default()
+            };
+            let r = b.simulate(&table, &opts).unwrap();
+            let c = r.roof_centre;
+            let (mut acc, mut rel) = ([0.0f64; 2], [0.0f64; 2]);
+            for i in 0..r.history.len() {
+                let t = r.history.time(i);
+                let m = r.roof_point(t, &c);
+                let d = r.history.displacement_at(i);
+                for a in 0..2 {
+                    acc[a] = acc[a].max(m.acceleration[a].abs() / STANDARD_GRAVITY);
+                    rel[a] = rel[a].max(d[15 + a].abs() * 100.0);
+                }
+            }
+            eprintln!(
+                "MID {mid}: roof acceleration X {:.2} g (Table 2: {}), Y {:.2} g ({}); relative roof displacement X {:.1} cm, Y {:.1} cm (Table 2 absolute: {}, {})",
+                acc[0], table2[0], acc[1], table2[1], rel[0], rel[1], table2[2], table2[3]
+            );
+            for a in 0..2 {
+                let ratio = acc[a] / table2[a];
+                assert!(
+                    (0.33..3.0).contains(&ratio),
+                    "MID {mid} axis {a}: acceleration ratio {ratio}"
+                );
+                let ratio = rel[a] / table2[2 + a];
+                assert!(
+                    (0.2..3.0).contains(&ratio),
+                    "MID {mid} axis {a}: displacement ratio {ratio}"
+                );
+            }
+        }
     }
 }

@@ -138,6 +138,13 @@ fn eval(comps: &[Sinusoid], t: f64) -> [f64; 3] {
     out
 }
 
+fn eval_value(comps: &[Sinusoid], t: f64) -> f64 {
+    comps
+        .iter()
+        .map(|c| c.amplitude * (c.omega * t + c.phase).sin())
+        .sum()
+}
+
 /// The nominal nadir `camera_from_world` rotation for yaw ψ (rows: camera axes in world).
 pub fn nadir_rotation(yaw: f64) -> Matrix3 {
     let (s, c) = yaw.sin_cos();
@@ -212,15 +219,20 @@ impl HoverDrift {
     /// The jitter rotation vector (camera frame, rad) at time `t`.
     pub fn jitter(&self, t: f64) -> Vector3 {
         Vector3::new(
-            eval(&self.axes[3], t)[0],
-            eval(&self.axes[4], t)[0],
-            eval(&self.axes[5], t)[0],
+            eval_value(&self.axes[3], t),
+            eval_value(&self.axes[4], t),
+            eval_value(&self.axes[5], t),
         )
     }
 
     /// The camera centre at time `t`, world.
     pub fn centre(&self, t: f64) -> Point3 {
-        self.params.hover_point + self.translation(t)[0]
+        self.params.hover_point
+            + Vector3::new(
+                eval_value(&self.axes[0], t),
+                eval_value(&self.axes[1], t),
+                eval_value(&self.axes[2], t),
+            )
     }
 
     /// The nominal (drift-free) pose: nadir with the yaw, at the hover point.
@@ -315,8 +327,8 @@ mod tests {
             let pose = d.camera_from_world(t);
             angle2 += pose.rotation_angle_to(&nominal).powi(2) / n as f64;
         }
-        for a in 0..3 {
-            let rms = s2[a].sqrt();
+        for (a, v) in s2.iter().enumerate() {
+            let rms = v.sqrt();
             assert!(
                 (rms / sigma - 1.0).abs() < 0.05,
                 "axis {a}: {} deg",
@@ -401,13 +413,15 @@ mod tests {
         let py = pose.transform_point(&Point3::new(0.0, 1.0, 0.0)) - below;
         assert!((px - Vector3::x()).norm() < 1e-12);
         assert!((py + Vector3::y()).norm() < 1e-12);
-        // Same as look_at with up = +Y.
-        let la = Pose::look_at(
-            &Point3::new(0.0, 0.0, 55.0),
-            &Point3::origin(),
-            &Vector3::y(),
+        // OpenCV axes: the rows (camera axes in world) are right-handed, x × y = z.
+        let m = pose.rotation.matrix();
+        let (x, y, z) = (
+            m.row(0).transpose(),
+            m.row(1).transpose(),
+            m.row(2).transpose(),
         );
-        assert!(la.rotation_angle_to(&pose) < 1e-12);
+        assert!((x.cross(&y) - z).norm() < 1e-15);
+        assert!((z + Vector3::z()).norm() < 1e-15);
         // Yaw 90°: world +Y is image right.
         let d = HoverDrift::new(
             DriftParams {
