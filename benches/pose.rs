@@ -128,8 +128,14 @@ fn bench(c: &mut Criterion) {
         b.iter(|| {
             f = (f + 1) % FRAMES;
             black_box(
-                estimate_pose(&s.camera, &s.stationary, &s.stationary_px[f], None, &pose_opts)
-                    .unwrap(),
+                estimate_pose(
+                    &s.camera,
+                    &s.stationary,
+                    &s.stationary_px[f],
+                    None,
+                    &pose_opts,
+                )
+                .unwrap(),
             )
         })
     });
@@ -182,8 +188,15 @@ fn bench(c: &mut Criterion) {
             .unwrap();
             prev = e.camera_from_world.unwrap();
             black_box(
-                reconstruct_frame(&s.camera, &s.reference, Some(&prev), &s.roof_px[f], None, &fixed)
-                    .unwrap(),
+                reconstruct_frame(
+                    &s.camera,
+                    &s.reference,
+                    Some(&prev),
+                    &s.roof_px[f],
+                    None,
+                    &fixed,
+                )
+                .unwrap(),
             )
         })
     });

@@ -59,6 +59,8 @@ fn sensors() -> Vec<Accelerometer> {
             } else {
                 Vector3::y()
             },
+            bias: None,
+            gain_error: None,
         })
         .collect()
 }

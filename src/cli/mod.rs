@@ -9,6 +9,7 @@ use anyhow::Context;
 use clap::{Parser, Subcommand};
 
 mod scene;
+mod simulate;
 
 /// UAV vision-based earthquake displacement monitoring of buildings from reference targets,
 /// with a simulator that knows the exact answer.
@@ -26,6 +27,24 @@ pub enum Command {
     /// Work with scene files.
     #[command(subcommand)]
     Scene(SceneCommand),
+    /// Simulate a test: the exact truth (target, camera and table trajectories, accelerometer
+    /// records) of a scene.
+    Simulate {
+        /// The scene file (TOML).
+        scene: PathBuf,
+        /// The output folder (written atomically: nothing appears on error).
+        #[arg(long)]
+        out: PathBuf,
+        /// Write only the truth, no frames.
+        #[arg(long)]
+        truth_only: bool,
+        /// Simulate only the first N frames.
+        #[arg(long)]
+        max_frames: Option<usize>,
+        /// Override the scene's seed.
+        #[arg(long)]
+        seed: Option<u64>,
+    },
 }
 
 /// `shaketrack scene ...`.
@@ -49,6 +68,20 @@ pub fn run(cli: Cli) -> ExitCode {
         Command::Scene(SceneCommand::Check { file }) => {
             scene::check(&file).with_context(|| format!("scene check {}", file.display()))
         }
+        Command::Simulate {
+            scene,
+            out,
+            truth_only,
+            max_frames,
+            seed,
+        } => simulate::simulate(&simulate::SimulateOptions {
+            scene: &scene,
+            out: &out,
+            truth_only,
+            max_frames,
+            seed,
+        })
+        .with_context(|| format!("simulate {}", scene.display())),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

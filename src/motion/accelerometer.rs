@@ -47,6 +47,11 @@ pub struct Accelerometer {
     pub position: Point3,
     /// Sensing axis at rest, world (normalised on use).
     pub axis: Vector3,
+    /// A fixed bias of this channel, m/s², instead of a draw from [`SensorParams::bias_sd`].
+    pub bias: Option<f64>,
+    /// A fixed relative gain error of this channel, instead of a draw from
+    /// [`SensorParams::gain_error_sd`].
+    pub gain_error: Option<f64>,
 }
 
 /// Sampling and error model shared by the sensors.
@@ -212,8 +217,13 @@ pub fn record<S: AccelerationSource + ?Sized>(
         }
         let axis = sensor.axis / norm;
         let errors = random::key(seed, "accelerometer-errors", &[index as u64]);
-        let bias = params.bias_sd * random::normal(errors, 0);
-        let gain = 1.0 + params.gain_error_sd * random::normal(errors, 1);
+        let bias = sensor
+            .bias
+            .unwrap_or_else(|| params.bias_sd * random::normal(errors, 0));
+        let gain = 1.0
+            + sensor
+                .gain_error
+                .unwrap_or_else(|| params.gain_error_sd * random::normal(errors, 1));
         let noise = random::key(seed, "accelerometer-noise", &[index as u64]);
         let mut clipped = 0;
         let readings = (0..samples)
@@ -257,6 +267,8 @@ mod tests {
             channel: name.to_string(),
             position: Point3::new(1.0, 2.0, 20.73),
             axis,
+            bias: None,
+            gain_error: None,
         }
     }
 
@@ -458,6 +470,8 @@ mod tests {
             channel: "C048".into(),
             position: Point3::new(4.0, 4.0, 20.73),
             axis: Vector3::x(),
+            bias: None,
+            gain_error: None,
         };
         let rec = record(std::slice::from_ref(&s), &r, &ideal(), 1000, 0).unwrap();
         let mut peak = 0.0f64;

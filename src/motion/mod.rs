@@ -14,3 +14,4 @@ pub mod drift;
 pub mod input;
 pub mod records;
 pub mod synthetic;
+pub mod truth;

@@ -549,10 +549,13 @@ fn check_building(cx: &Ctx, span: &Range<usize>, b: &BuildingParams) -> Result<(
     if !(b.damping_ratio >= 0.0 && b.damping_ratio < 1.0) {
         return bad("damping_ratio", "must be in [0, 1)");
     }
-    if !non_negative(b.vertical_coupling) || !non_negative(b.rocking_uplift_m) {
+    if !finite_positive(b.floor_mass_kg) {
+        return bad("floor_mass_kg", "must be positive");
+    }
+    if !non_negative(b.rocking_fraction) || !non_negative(b.uplift_lever_m) {
         return bad(
-            "vertical_coupling",
-            "vertical_coupling and rocking_uplift_m must be >= 0",
+            "rocking_fraction",
+            "rocking_fraction and uplift_lever_m must be >= 0",
         );
     }
     Ok(())

@@ -163,22 +163,23 @@ pub struct UavSpec {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct DriftParams {
-    /// RMS of each horizontal position component about the hover point, metres (default 0.06).
+    /// RMS of each horizontal position component about the hover point, metres (default 0.025:
+    /// over 200 seeds of 60 s the worst excursion stays under the article's 0.2 m).
     pub horizontal_rms_m: f64,
-    /// RMS of the vertical position about the hover point, metres (default 0.03).
+    /// RMS of the vertical position about the hover point, metres (default 0.012; worst
+    /// excursion under 0.1 m).
     pub vertical_rms_m: f64,
-    /// Largest horizontal excursion per component, metres; the drift is limited to it
-    /// (default 0.2).
-    pub horizontal_max_m: f64,
-    /// Largest vertical excursion, metres (default 0.1).
-    pub vertical_max_m: f64,
-    /// Bandwidth of the position drift (corner frequency of its low-pass spectrum), Hz
-    /// (default 0.1).
-    pub bandwidth_hz: f64,
-    /// RMS of the gimbal attitude jitter about each axis, degrees (0.01-0.05; default 0.02).
+    /// Frequency band of the position wander, Hz (default [0.01, 0.25]: the slow position hold
+    /// of a hovering multirotor).
+    pub band_hz: [f64; 2],
+    /// RMS of the gimbal attitude jitter about each camera axis, degrees (0.01-0.05; default 0.03).
     pub attitude_rms_deg: f64,
-    /// Bandwidth of the attitude jitter, Hz (default 2.0).
-    pub attitude_bandwidth_hz: f64,
+    /// Frequency band of the attitude jitter, Hz (default [0.2, 3]).
+    pub attitude_band_hz: [f64; 2],
+    /// Amplitude spectrum exponent of both: amplitude ∝ f^(−exponent) (default 0.5).
+    pub spectral_exponent: f64,
+    /// Random-phase sinusoids per axis (default 24).
+    pub components: usize,
     /// Name of the random stream (default "uav-drift").
     pub seed_stream: String,
 }
@@ -186,13 +187,13 @@ pub struct DriftParams {
 impl Default for DriftParams {
     fn default() -> DriftParams {
         DriftParams {
-            horizontal_rms_m: 0.06,
-            vertical_rms_m: 0.03,
-            horizontal_max_m: 0.2,
-            vertical_max_m: 0.1,
-            bandwidth_hz: 0.1,
-            attitude_rms_deg: 0.02,
-            attitude_bandwidth_hz: 2.0,
+            horizontal_rms_m: 0.025,
+            vertical_rms_m: 0.012,
+            band_hz: [0.01, 0.25],
+            attitude_rms_deg: 0.03,
+            attitude_band_hz: [0.2, 3.0],
+            spectral_exponent: 0.5,
+            components: 24,
             seed_stream: "uav-drift".into(),
         }
     }
@@ -240,14 +241,19 @@ pub struct BuildingParams {
     pub damping_ratio: f64,
     /// Damping model (default rayleigh).
     pub damping_model: DampingModel,
-    /// Offset of the centre of mass from the plan centre, metres (x, y; default (0.15, 0.10)),
-    /// which couples translation and torsion.
+    /// Mass of each floor, kg (default 60 t, about 0.55 t/m² of the 110 m² plan: mass-timber
+    /// floor panels, glulam frame, rocking walls and non-structural mass; the article gives none).
+    pub floor_mass_kg: f64,
+    /// Centre of stiffness minus centre of mass in plan, metres (x, y; default (0.26, 0.21),
+    /// about 2.5 % and 2 % of the plan), which couples translation and torsion.
     pub eccentricity_m: [f64; 2],
-    /// Fraction of the table's vertical motion the roof follows (the building is axially stiff:
-    /// default 1.0).
-    pub vertical_coupling: f64,
-    /// Peak vertical uplift of a rocking wall edge at the roof, metres (default 0: no rocking).
-    pub rocking_uplift_m: f64,
+    /// Fraction of the roof drift that is rigid rocking about the base (default 0.25): roof tilts
+    /// `φ_y = f u_x / H`, `φ_x = −f u_y / H`, so the roof plane is not exactly horizontal. 0 turns
+    /// tilt and uplift off.
+    pub rocking_fraction: f64,
+    /// Roof uplift per radian of rocking, metres (default 1.5, half a rocking-wall panel: about
+    /// 3 mm of uplift for a 17 cm roof drift).
+    pub uplift_lever_m: f64,
 }
 
 impl Default for BuildingParams {
@@ -265,9 +271,10 @@ impl Default for BuildingParams {
             },
             damping_ratio: 0.03,
             damping_model: DampingModel::Rayleigh,
-            eccentricity_m: [0.15, 0.10],
-            vertical_coupling: 1.0,
-            rocking_uplift_m: 0.0,
+            floor_mass_kg: 60.0e3,
+            eccentricity_m: [0.26, 0.21],
+            rocking_fraction: 0.25,
+            uplift_lever_m: 1.5,
         }
     }
 }
@@ -467,7 +474,8 @@ pub struct SyntheticSpec {
     pub magnitude: f64,
     /// Hypocentral distance, km.
     pub distance_km: f64,
-    /// Brune stress drop, bar (default 70).
+    /// Brune stress drop, bar (default 100: with the README's other parameters it gives the
+    /// 0.36 g median PGA of M6.7 at 12.8 km; 70 bar gives 0.26 g).
     #[serde(default = "default_stress_drop")]
     pub stress_drop_bar: f64,
     /// High-frequency decay κ0, seconds (default 0.04).
@@ -479,7 +487,7 @@ pub struct SyntheticSpec {
 }
 
 fn default_stress_drop() -> f64 {
-    70.0
+    100.0
 }
 
 fn default_kappa() -> f64 {

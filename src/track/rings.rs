@@ -451,7 +451,9 @@ impl RingTracker {
         let mut acc = vec![0u16; n * n * nr];
         let mut tables = Vec::with_capacity(nr);
         for &r in &rlist {
-            let steps = ((std::f64::consts::TAU * r) / (0.7 * ho.cell)).ceil().max(8.0) as usize;
+            let steps = ((std::f64::consts::TAU * r) / (0.7 * ho.cell))
+                .ceil()
+                .max(8.0) as usize;
             let t: Vec<(f64, f64)> = (0..steps)
                 .map(|k| {
                     let th = k as f64 * std::f64::consts::TAU / steps as f64;
@@ -562,7 +564,11 @@ impl RingTracker {
         for _ in 0..20 {
             for (k, c) in cands.iter().enumerate() {
                 assign[k] = (0..nring)
-                    .min_by(|&i, &j| (c.r - centres[i]).abs().total_cmp(&(c.r - centres[j]).abs()))
+                    .min_by(|&i, &j| {
+                        (c.r - centres[i])
+                            .abs()
+                            .total_cmp(&(c.r - centres[j]).abs())
+                    })
                     .unwrap_or(0);
             }
             let mut changed = false;
@@ -571,7 +577,9 @@ impl RingTracker {
                     .iter()
                     .zip(&assign)
                     .filter(|(_, a)| **a == i)
-                    .fold((0.0, 0.0), |(w, s), (c, _)| (w + c.votes, s + c.votes * c.r));
+                    .fold((0.0, 0.0), |(w, s), (c, _)| {
+                        (w + c.votes, s + c.votes * c.r)
+                    });
                 if sw > 0.0 && (sr / sw - *centre).abs() > 1e-12 {
                     *centre = sr / sw;
                     changed = true;
@@ -1009,7 +1017,13 @@ mod tests {
             let r = t.track(&flat);
             assert!(r.centre[0].is_nan() && r.centre[1].is_nan());
             assert!(
-                matches!(r.status, TrackStatus::Lost { reason: LostReason::LowContrast { .. }, frame: 1 }),
+                matches!(
+                    r.status,
+                    TrackStatus::Lost {
+                        reason: LostReason::LowContrast { .. },
+                        frame: 1
+                    }
+                ),
                 "{m:?} {:?}",
                 r.status
             );
@@ -1027,18 +1041,36 @@ mod tests {
                 let f = ring_image(120, 120, [x, 58.81], &radii, &[0.35, 0.04, 0.8, 0.04]);
                 let r = t.track(&f);
                 if !r.status.is_tracked() {
-                    assert!(matches!(r.status, TrackStatus::Lost { reason: LostReason::OutOfFrame, .. }), "{m:?} {:?}", r.status);
+                    assert!(
+                        matches!(
+                            r.status,
+                            TrackStatus::Lost {
+                                reason: LostReason::OutOfFrame,
+                                ..
+                            }
+                        ),
+                        "{m:?} {:?}",
+                        r.status
+                    );
                     lost_at = Some(k + 1);
                     break;
                 }
-                assert!((r.centre[0] - x).abs() < 0.3, "{m:?} at {x}: {:?}", r.centre);
+                assert!(
+                    (r.centre[0] - x).abs() < 0.3,
+                    "{m:?} at {x}: {:?}",
+                    r.centre
+                );
             }
             assert!(lost_at.is_some(), "{m:?} never lost");
 
             // Occluded: half the target under a bright patch.
             let mut t = RingTracker::init(&img, [61.0, 58.0], &radii, opts(m)).unwrap();
             let r = t.track(&occluded);
-            assert!(!r.status.is_tracked() && r.centre[0].is_nan(), "{m:?} {:?}", r);
+            assert!(
+                !r.status.is_tracked() && r.centre[0].is_nan(),
+                "{m:?} {:?}",
+                r
+            );
         }
         // Bad radii are an error, and so is a reference ROI with no target.
         assert!(matches!(

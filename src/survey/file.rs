@@ -1,0 +1,415 @@
+//! The survey file: the documented TOML a real user writes (and the simulator writes for its own
+//! frames).
+//!
+//! ```toml
+//! format = "shaketrack-survey-1"
+//!
+//! [camera]                       # OpenCV intrinsics of the recorded frames …
+//! fx = 3743.7
+//! fy = 3743.7
+//! cx = 1919.5
+//! cy = 1079.5
+//! width = 3840
+//! height = 2160
+//! distortion = { k1 = -0.02, k2 = 0.05, p1 = 0.0, p2 = 0.0, k3 = 0.0 }
+//! # … or an Agisoft Metashape calibration export instead of the keys above:
+//! # metashape_xml = "p1-calibration.xml"
+//!
+//! [video]
+//! frame_rate_hz = 59.94          # frames per second
+//! start_time_s = 0.0             # time of frame 0's exposure start
+//! reference_frame = 0            # the frame the ROIs are given in (displacements are relative to it)
+//!
+//! [[stationary]]                 # targets with surveyed world coordinates (ground, towers)
+//! id = "G1"
+//! type = "A"                     # a preset of Table 4 …
+//! world_m = [-15.2, 8.1, 0.0]    # target centre, world X Y Z
+//! roi_px = [812.0, 402.0]        # initial ROI centre in the reference frame (OpenCV pixels)
+//!
+//! [[moving]]                     # targets on the roof
+//! id = "R07"
+//! pattern = { checkerboard = { rows = 3, cols = 3, tile_m = 0.0667, first_tile_dark = true } }
+//! z0_m = 20.73                   # the plane Z = Z0 the target moves in
+//! roi_px = [1903.0, 1088.0]
+//! region = 1                     # optional: roof region, for the comparison plan
+//! ```
+//!
+//! A pattern is either `type` (a preset name) or `pattern` (any checkerboard or ring target, the
+//! catalogue's parametric description). Unknown keys are errors; every error names the file and
+//! line.
+
+use std::ops::Range;
+use std::path::{Path, PathBuf};
+
+use serde::{Deserialize, Serialize};
+use toml::Spanned;
+
+use crate::geometry::{Camera, Distortion, Point2, Point3};
+use crate::scene::{Pattern, Preset};
+
+use super::metashape::{MetashapeError, read_metashape_calibration};
+
+/// The format tag written in every survey file.
+pub const FORMAT: &str = "shaketrack-survey-1";
+
+/// Why a survey file could not be read.
+#[derive(Debug, thiserror::Error)]
+pub enum SurveyError {
+    /// The file could not be read or written.
+    #[error("{path}: {source}")]
+    Io {
+        /// The file.
+        path: String,
+        /// The error.
+        source: std::io::Error,
+    },
+    /// TOML syntax or schema error.
+    #[error("{path}:{line}: {message}")]
+    Parse {
+        /// The file.
+        path: String,
+        /// 1-based line.
+        line: usize,
+        /// What is wrong.
+        message: String,
+    },
+    /// A semantic error at a place in the file.
+    #[error("{path}:{line}: {message}")]
+    Invalid {
+        /// The file.
+        path: String,
+        /// 1-based line.
+        line: usize,
+        /// What is wrong.
+        message: String,
+    },
+    /// The Metashape calibration it names could not be imported.
+    #[error(transparent)]
+    Metashape(#[from] MetashapeError),
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct CameraSpec {
+    fx: Option<f64>,
+    fy: Option<f64>,
+    cx: Option<f64>,
+    cy: Option<f64>,
+    #[serde(default)]
+    skew: f64,
+    width: Option<u32>,
+    height: Option<u32>,
+    #[serde(default)]
+    distortion: Distortion,
+    metashape_xml: Option<Spanned<PathBuf>>,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct VideoSpec {
+    frame_rate_hz: f64,
+    #[serde(default)]
+    start_time_s: f64,
+    #[serde(default)]
+    reference_frame: usize,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct TargetSpec {
+    id: Spanned<String>,
+    #[serde(rename = "type")]
+    kind: Option<Spanned<String>>,
+    pattern: Option<Spanned<Pattern>>,
+    world_m: Option<[f64; 3]>,
+    z0_m: Option<f64>,
+    roi_px: [f64; 2],
+    region: Option<u32>,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct SurveySpec {
+    format: Spanned<String>,
+    camera: Spanned<CameraSpec>,
+    video: VideoSpec,
+    #[serde(default)]
+    stationary: Vec<TargetSpec>,
+    #[serde(default)]
+    moving: Vec<TargetSpec>,
+}
+
+/// One surveyed target.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SurveyTarget {
+    /// Identifier (unique in the file).
+    pub id: String,
+    /// The preset it was given as, if any.
+    pub preset: Option<Preset>,
+    /// Its exact geometry.
+    pub pattern: Pattern,
+    /// Stationary targets: the surveyed world coordinates of the centre.
+    pub world_m: Option<Point3>,
+    /// Moving targets: the height Z0 of the plane they move in.
+    pub z0_m: Option<f64>,
+    /// Initial ROI centre in the reference frame, OpenCV pixels.
+    pub roi_px: Point2,
+    /// Roof region (moving targets), for the comparison plan.
+    pub region: Option<u32>,
+}
+
+impl SurveyTarget {
+    /// The number of corners the article's method keeps for this target: the preset's rule
+    /// (16, 9 or 7), else every lattice corner of a checkerboard; `None` for rings.
+    pub fn corners_to_keep(&self) -> Option<usize> {
+        if let Some(p) = self.preset {
+            return p.corners_to_keep();
+        }
+        match &self.pattern {
+            Pattern::Checkerboard(_) => Some(self.pattern.corner_lattice().len()),
+            Pattern::Rings(_) => None,
+        }
+    }
+}
+
+/// Everything a user knows besides the frames.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Survey {
+    /// The calibrated camera of the recorded frames.
+    pub camera: Camera,
+    /// Frame rate, frames per second.
+    pub frame_rate_hz: f64,
+    /// Exposure start of frame 0, seconds.
+    pub start_time_s: f64,
+    /// The reference frame (ROIs are given in it; displacements are relative to it).
+    pub reference_frame: usize,
+    /// Targets with surveyed world coordinates.
+    pub stationary: Vec<SurveyTarget>,
+    /// Targets on the moving structure.
+    pub moving: Vec<SurveyTarget>,
+}
+
+fn line_of(text: &str, span: &Range<usize>) -> usize {
+    text[..span.start.min(text.len())].matches('\n').count() + 1
+}
+
+impl Survey {
+    /// Reads a survey file.
+    pub fn read(path: &Path) -> Result<Survey, SurveyError> {
+        let name = path.display().to_string();
+        let text = std::fs::read_to_string(path).map_err(|source| SurveyError::Io {
+            path: name.clone(),
+            source,
+        })?;
+        Survey::parse(&text, path)
+    }
+
+    /// Parses survey text; `path` names it in errors and anchors relative paths.
+    pub fn parse(text: &str, path: &Path) -> Result<Survey, SurveyError> {
+        let name = path.display().to_string();
+        let spec: SurveySpec = toml::from_str(text).map_err(|e| SurveyError::Parse {
+            path: name.clone(),
+            line: e.span().map(|s| line_of(text, &s)).unwrap_or(1),
+            message: e.message().trim().to_string(),
+        })?;
+        let invalid = |span: &Range<usize>, message: String| SurveyError::Invalid {
+            path: name.clone(),
+            line: line_of(text, span),
+            message,
+        };
+        if spec.format.get_ref() != FORMAT {
+            return Err(invalid(
+                &spec.format.span(),
+                format!("format {:?} is not {FORMAT:?}", spec.format.get_ref()),
+            ));
+        }
+        let cam_span = spec.camera.span();
+        let c = spec.camera.into_inner();
+        let camera = match (&c.metashape_xml, c.fx, c.fy, c.cx, c.cy, c.width, c.height) {
+            (Some(xml), None, None, None, None, None, None) => {
+                let p = path.parent().unwrap_or(Path::new(".")).join(xml.get_ref());
+                read_metashape_calibration(&p)?
+            }
+            (None, Some(fx), Some(fy), Some(cx), Some(cy), Some(width), Some(height)) => Camera {
+                fx,
+                fy,
+                cx,
+                cy,
+                skew: c.skew,
+                width,
+                height,
+                distortion: c.distortion,
+            },
+            _ => {
+                return Err(invalid(
+                    &cam_span,
+                    "[camera] needs either fx, fy, cx, cy, width, height (OpenCV form) or metashape_xml alone".into(),
+                ));
+            }
+        };
+        if !(crate::geometry::positive(camera.fx) && crate::geometry::positive(camera.fy)) || camera.width == 0 || camera.height == 0 {
+            return Err(invalid(&cam_span, "[camera] focal lengths and size must be positive".into()));
+        }
+        if !crate::geometry::positive(spec.video.frame_rate_hz) {
+            return Err(SurveyError::Invalid {
+                path: name.clone(),
+                line: 1,
+                message: "[video] frame_rate_hz must be positive".into(),
+            });
+        }
+        let mut ids = std::collections::BTreeSet::new();
+        let mut convert = |t: TargetSpec, stationary: bool| -> Result<SurveyTarget, SurveyError> {
+            let id_span = t.id.span();
+            let id = t.id.into_inner();
+            if !ids.insert(id.clone()) {
+                return Err(invalid(&id_span, format!("target {id:?} appears twice")));
+            }
+            let (preset, pattern) = match (t.kind, t.pattern) {
+                (Some(k), None) => {
+                    let p = Preset::from_name(k.get_ref()).ok_or_else(|| {
+                        invalid(
+                            &k.span(),
+                            format!("target {id:?}: unknown type {:?} (presets: A, B, C, 1, 2, 3, 3_R, 3_M, 3_S, 4)", k.get_ref()),
+                        )
+                    })?;
+                    (Some(p), p.pattern())
+                }
+                (None, Some(p)) => {
+                    let span = p.span();
+                    let p = p.into_inner();
+                    p.validate()
+                        .map_err(|e| invalid(&span, format!("target {id:?}: {e}")))?;
+                    (None, p)
+                }
+                _ => {
+                    return Err(invalid(
+                        &id_span,
+                        format!("target {id:?}: give exactly one of `type` and `pattern`"),
+                    ));
+                }
+            };
+            let roi = Point2::new(t.roi_px[0], t.roi_px[1]);
+            if !camera.contains(roi) {
+                return Err(invalid(
+                    &id_span,
+                    format!("target {id:?}: roi_px {:?} is outside the {}x{} frame", t.roi_px, camera.width, camera.height),
+                ));
+            }
+            if stationary {
+                let w = t.world_m.ok_or_else(|| {
+                    invalid(&id_span, format!("stationary target {id:?} needs world_m"))
+                })?;
+                if t.z0_m.is_some() {
+                    return Err(invalid(&id_span, format!("stationary target {id:?}: z0_m is for moving targets")));
+                }
+                Ok(SurveyTarget {
+                    id,
+                    preset,
+                    pattern,
+                    world_m: Some(Point3::new(w[0], w[1], w[2])),
+                    z0_m: None,
+                    roi_px: roi,
+                    region: t.region,
+                })
+            } else {
+                let z0 = t
+                    .z0_m
+                    .ok_or_else(|| invalid(&id_span, format!("moving target {id:?} needs z0_m")))?;
+                if t.world_m.is_some() {
+                    return Err(invalid(&id_span, format!("moving target {id:?}: world_m is for stationary targets")));
+                }
+                Ok(SurveyTarget {
+                    id,
+                    preset,
+                    pattern,
+                    world_m: None,
+                    z0_m: Some(z0),
+                    roi_px: roi,
+                    region: t.region,
+                })
+            }
+        };
+        let stationary = spec
+            .stationary
+            .into_iter()
+            .map(|t| convert(t, true))
+            .collect::<Result<Vec<_>, _>>()?;
+        let moving = spec
+            .moving
+            .into_iter()
+            .map(|t| convert(t, false))
+            .collect::<Result<Vec<_>, _>>()?;
+        Ok(Survey {
+            camera,
+            frame_rate_hz: spec.video.frame_rate_hz,
+            start_time_s: spec.video.start_time_s,
+            reference_frame: spec.video.reference_frame,
+            stationary,
+            moving,
+        })
+    }
+
+    /// The survey as TOML text in the documented format (inverse of [`Survey::parse`]).
+    pub fn to_toml(&self) -> String {
+        #[derive(Serialize)]
+        struct OutTarget<'a> {
+            id: &'a str,
+            #[serde(rename = "type", skip_serializing_if = "Option::is_none")]
+            kind: Option<&'a str>,
+            #[serde(skip_serializing_if = "Option::is_none")]
+            pattern: Option<&'a Pattern>,
+            #[serde(skip_serializing_if = "Option::is_none")]
+            world_m: Option<[f64; 3]>,
+            #[serde(skip_serializing_if = "Option::is_none")]
+            z0_m: Option<f64>,
+            roi_px: [f64; 2],
+            #[serde(skip_serializing_if = "Option::is_none")]
+            region: Option<u32>,
+        }
+        #[derive(Serialize)]
+        struct OutVideo {
+            frame_rate_hz: f64,
+            start_time_s: f64,
+            reference_frame: usize,
+        }
+        #[derive(Serialize)]
+        struct Out<'a> {
+            format: &'a str,
+            camera: &'a Camera,
+            video: OutVideo,
+            stationary: Vec<OutTarget<'a>>,
+            moving: Vec<OutTarget<'a>>,
+        }
+        fn target(t: &SurveyTarget) -> OutTarget<'_> {
+            OutTarget {
+            id: &t.id,
+            kind: t.preset.map(|p| p.name()),
+            pattern: if t.preset.is_some() { None } else { Some(&t.pattern) },
+            world_m: t.world_m.map(|p| [p.x, p.y, p.z]),
+            z0_m: t.z0_m,
+            roi_px: [t.roi_px.x, t.roi_px.y],
+            region: t.region,
+        }
+        }
+        let out = Out {
+            format: FORMAT,
+            camera: &self.camera,
+            video: OutVideo {
+                frame_rate_hz: self.frame_rate_hz,
+                start_time_s: self.start_time_s,
+                reference_frame: self.reference_frame,
+            },
+            stationary: self.stationary.iter().map(target).collect(),
+            moving: self.moving.iter().map(target).collect(),
+        };
+        toml::to_string(&out).expect("a survey always serialises")
+    }
+
+    /// Writes the survey file.
+    pub fn write(&self, path: &Path) -> Result<(), SurveyError> {
+        std::fs::write(path, self.to_toml()).map_err(|source| SurveyError::Io {
+            path: path.display().to_string(),
+            source,
+        })
+    }
+}
