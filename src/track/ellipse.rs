@@ -396,7 +396,7 @@ pub fn fit_dual_conic(
     let mut rows = Vec::with_capacity(samples.len());
     for (p, g) in samples {
         let gn = g[0].hypot(g[1]);
-        if !(gn > 0.0) {
+        if gn.is_nan() || gn <= 0.0 {
             continue;
         }
         let (x, y) = ((p[0] - origin[0]) / scale, (p[1] - origin[1]) / scale);
@@ -503,7 +503,7 @@ pub fn concentric_centre(ellipses: &[(Ellipse, f64)]) -> Option<[f64; 2]> {
             lb += w * l[1] / l[2];
         }
     }
-    if !(lw > 0.0) {
+    if lw.is_nan() || lw <= 0.0 {
         return None;
     }
     let l = Vector3::new(la / lw, lb / lw, 1.0);

@@ -25,13 +25,22 @@
 //!    mean the target is lost (the circles are not one target).
 //!
 //! # `Method::Refined`
-//! A coarse centre from a gradient-directed Hough vote (every edge point votes along its gradient
-//! line at the expected radii), then sub-pixel Canny edge points are assigned to the rings by their
-//! distance from that centre (and the gradient polarity learned in the reference frame), each
-//! ring gets a robust ellipse fit ([`super::ellipse::fit_ellipse`]), and the projected centre is
-//! recovered from the ellipses by the pole / vanishing-line construction of
-//! [`super::ellipse::concentric_centre`] (perspective correction: the centre of an image ellipse
-//! is not the image of the circle's centre). Assignment and fit are repeated once from the fitted
+//! The ROI (at least 51 x 51, centred on the previous centre) is first mapped through the sRGB
+//! decoding curve (`linearize_srgb`: an edge pixel's value is then linear in the area each side
+//! covers, which makes the edge profile symmetric and cuts the pixel-phase bias of sub-pixel
+//! edges; on the Mitsuba frames it took the RMS from 0.0091 to 0.0048 px). A coarse centre comes
+//! from a gradient-directed Hough vote (every Canny edge point votes along its gradient line at the
+//! expected radii); sub-pixel Canny edge points are assigned to the rings by their distance from
+//! that centre, a mostly radial gradient and the ring's gradient polarity (learned in the reference
+//! frame); each ring gets a robust ellipse fit ([`super::ellipse::fit_ellipse`]: Fitzgibbon direct
+//! fit, geometric Gauss-Newton, MAD outlier rejection) or, with [`RingFit::DualConic`], a
+//! dual-conic fit to the gradients of all pixels near the edge. Perspective correction (the
+//! centre of an image ellipse is not the image of the circle's centre): with the plane's vanishing
+//! line known ([`RingTracker::set_vanishing_line`], e.g. from the camera pose), the centre is the
+//! pole of that line with respect to each ellipse ([`super::ellipse::centre_from_vanishing_line`]);
+//! without it, the line is recovered from the concentric ellipses themselves
+//! ([`super::ellipse::concentric_centre`], exact but noisier). The per-ring centres are averaged
+//! with weights from their fit uncertainty. Assignment and fit are repeated once from the fitted
 //! centre. No error propagates from frame to frame beyond the ROI placement.
 //!
 //! # Lost targets
@@ -255,7 +264,7 @@ impl RingTracker {
         radii.sort_by(|a, b| b.total_cmp(a));
         let required = options.min_rings.max(1);
         if radii.len() < required
-            || radii.iter().any(|r| !(*r > 0.0) || !r.is_finite())
+            || radii.iter().any(|r| !r.is_finite() || *r <= 0.0)
             || radii.windows(2).any(|w| w[0] - w[1] < 1.0)
         {
             return Err(RingError::InvalidRadii {
@@ -389,7 +398,7 @@ impl RingTracker {
         }
         let roi = frame.crop(origin[0], origin[1], size, size);
         let contrast = roi_contrast(&roi);
-        if !(contrast >= self.options.min_contrast) {
+        if contrast.is_nan() || contrast < self.options.min_contrast {
             return Err(LostReason::LowContrast { contrast });
         }
         let roi = if self.options.method == Method::Refined && self.options.linearize_srgb {
@@ -880,7 +889,7 @@ fn ring_gradient_samples(
             }
             let g = [gx.get(x, y) as f64, gy.get(x, y) as f64];
             let gn = g[0].hypot(g[1]);
-            if !(gn > 0.0) {
+            if gn.is_nan() || gn <= 0.0 {
                 continue;
             }
             let radial = (g[0] * dx + g[1] * dy) / (gn * rho);
