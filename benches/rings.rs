@@ -54,10 +54,25 @@ fn bench(c: &mut Criterion) {
         use opencv::prelude::*;
         use shaketrack::track::rings::FrameView;
         let centre = coarse_click(id);
-        let (x0, y0) = (centre[0].round() as isize - 25, centre[1].round() as isize - 25);
+        let (x0, y0) = (
+            centre[0].round() as isize - 25,
+            centre[1].round() as isize - 25,
+        );
         for (name, method, min_dist, p1, p2) in [
-            ("rings/opencv_hough_gradient", imgproc::HOUGH_GRADIENT, 20.0, 100.0, 10.0),
-            ("rings/opencv_hough_gradient_alt", imgproc::HOUGH_GRADIENT_ALT, 1.0, 300.0, 0.8),
+            (
+                "rings/opencv_hough_gradient",
+                imgproc::HOUGH_GRADIENT,
+                20.0,
+                100.0,
+                10.0,
+            ),
+            (
+                "rings/opencv_hough_gradient_alt",
+                imgproc::HOUGH_GRADIENT_ALT,
+                1.0,
+                300.0,
+                0.8,
+            ),
         ] {
             let mut k = 0usize;
             c.bench_function(name, |b| {

@@ -46,7 +46,11 @@ fn errors_with_line(options: RingOptions, line: Option<[f64; 3]>) -> Vec<Vec<[f6
 }
 
 fn rms(e: &[Vec<[f64; 2]>]) -> f64 {
-    let all: Vec<f64> = e.iter().flatten().map(|d| d[0] * d[0] + d[1] * d[1]).collect();
+    let all: Vec<f64> = e
+        .iter()
+        .flatten()
+        .map(|d| d[0] * d[0] + d[1] * d[1])
+        .collect();
     (all.iter().sum::<f64>() / all.len() as f64).sqrt()
 }
 
@@ -77,7 +81,10 @@ fn perspective_offset_of_the_ellipse_centres_is_small_here() {
                 format!("{d:.5}")
             })
             .collect();
-        println!("{id} exact ellipse-centre offset (outer, middle, inner), px: {}", offs.join(" "));
+        println!(
+            "{id} exact ellipse-centre offset (outer, middle, inner), px: {}",
+            offs.join(" ")
+        );
     }
     // Small (a camera looking almost straight down at 20 m), but not zero.
     assert!(worst > 1e-4 && worst < 0.02, "{worst}");

@@ -34,7 +34,12 @@ fn to_mat(img: &ImageF32) -> Mat {
 
 /// HoughCircles' target centre on the 51 x 51 crop centred on `roi_centre`: the mean of the
 /// centres of the circles it returns (frame pixels), or None.
-fn opencv_centre(frame: &impl FrameView, roi_centre: [f64; 2], radii: &[f64; 3], alt: bool) -> Option<[f64; 2]> {
+fn opencv_centre(
+    frame: &impl FrameView,
+    roi_centre: [f64; 2],
+    radii: &[f64; 3],
+    alt: bool,
+) -> Option<[f64; 2]> {
     let x0 = roi_centre[0].round() as isize - 25;
     let y0 = roi_centre[1].round() as isize - 25;
     let crop = frame.crop(x0, y0, 51, 51);
@@ -123,7 +128,8 @@ fn hough_circles_beside_our_ring_trackers() {
             },
         )
         .unwrap();
-        let mut refd = RingTracker::init(&fr[0], coarse_click(id), &radii, RingOptions::default()).unwrap();
+        let mut refd =
+            RingTracker::init(&fr[0], coarse_click(id), &radii, RingOptions::default()).unwrap();
         refd.set_vanishing_line(Some(vanishing_line(0)));
         let mut prev_art = art.reference().centre;
         let err = |c: [f64; 2], k: usize| {
@@ -154,14 +160,25 @@ fn hough_circles_beside_our_ring_trackers() {
         let _ = prev_art;
     }
     println!("centre error RMS over 3 ring targets x 7 Mitsuba frames (px):");
-    println!("  cv::HoughCircles HOUGH_GRADIENT      {:.4} ({} of 21 found)", rms(&e_cv), 21 - miss_cv);
-    println!("  cv::HoughCircles HOUGH_GRADIENT_ALT  {:.4} ({} of 21 found)", rms(&e_alt), e_alt.len());
+    println!(
+        "  cv::HoughCircles HOUGH_GRADIENT      {:.4} ({} of 21 found)",
+        rms(&e_cv),
+        21 - miss_cv
+    );
+    println!(
+        "  cv::HoughCircles HOUGH_GRADIENT_ALT  {:.4} ({} of 21 found)",
+        rms(&e_alt),
+        e_alt.len()
+    );
     println!("  ours, article Hough (§3.2)           {:.4}", rms(&e_art));
     println!("  ours, refined (ellipse fits)         {:.4}", rms(&e_ref));
     // HOUGH_GRADIENT reports accumulator-cell centres (dp = 1: x + 0.5), so it cannot do better
     // than about 0.4 px; measured before on these frames: 0.40 px (parameters not recorded).
     let cv = rms(&e_cv);
-    assert!((0.2..1.5).contains(&cv), "HoughCircles RMS {cv} outside the expected range");
+    assert!(
+        (0.2..1.5).contains(&cv),
+        "HoughCircles RMS {cv} outside the expected range"
+    );
     assert!(e_alt.len() >= 15 && (0.2..1.5).contains(&rms(&e_alt)));
     assert!(rms(&e_art) < 0.5 && rms(&e_art) < cv * 1.2);
     assert!(rms(&e_ref) < cv / 20.0);

@@ -280,7 +280,14 @@ pub(crate) mod tests {
 
     /// A disk of radius `r` centred at `c`, rendered by exact area coverage: `bg` outside, `fg`
     /// inside, pixel (x, y) covering [x - 0.5, x + 0.5] x [y - 0.5, y + 0.5].
-    pub(crate) fn disk_image(w: usize, h: usize, c: [f64; 2], r: f64, bg: f32, fg: f32) -> ImageF32 {
+    pub(crate) fn disk_image(
+        w: usize,
+        h: usize,
+        c: [f64; 2],
+        r: f64,
+        bg: f32,
+        fg: f32,
+    ) -> ImageF32 {
         ImageF32::from_fn(w, h, |x, y| {
             let (x0, x1) = (x as f64 - 0.5 - c[0], x as f64 + 0.5 - c[0]);
             let (y0, y1) = (y as f64 - 0.5 - c[1], y as f64 + 0.5 - c[1]);
@@ -292,7 +299,13 @@ pub(crate) mod tests {
 
     /// Concentric disks (radii largest first) by exact area coverage: `values[0]` outside,
     /// `values[k + 1]` inside radius `k`.
-    pub(crate) fn ring_image(w: usize, h: usize, c: [f64; 2], radii: &[f64], values: &[f32]) -> ImageF32 {
+    pub(crate) fn ring_image(
+        w: usize,
+        h: usize,
+        c: [f64; 2],
+        radii: &[f64],
+        values: &[f32],
+    ) -> ImageF32 {
         let mut img = ImageF32::new(w, h, values[0]);
         for (k, &r) in radii.iter().enumerate() {
             let d = disk_image(w, h, c, r, 0.0, 1.0);
@@ -307,7 +320,10 @@ pub(crate) mod tests {
     fn coverage_sums_to_the_disk_area() {
         let img = disk_image(40, 40, [19.3, 20.1], 9.7, 0.0, 1.0);
         let sum: f64 = img.data().iter().map(|&v| v as f64).sum();
-        assert!((sum - std::f64::consts::PI * 9.7 * 9.7).abs() < 1e-3, "{sum}");
+        assert!(
+            (sum - std::f64::consts::PI * 9.7 * 9.7).abs() < 1e-3,
+            "{sum}"
+        );
         assert_eq!(img.get(19, 20), 1.0);
         assert_eq!(img.get(0, 0), 0.0);
     }
@@ -349,14 +365,20 @@ pub(crate) mod tests {
         // An 8-connected digital circle has about 4√2 R pixels.
         assert!(n > 100, "{n} edge points");
         assert!(spread < 0.03, "spread {spread}");
-        assert!(max < 0.07 && (-0.05..0.0).contains(&mean), "max {max} mean {mean}");
+        assert!(
+            max < 0.07 && (-0.05..0.0).contains(&mean),
+            "max {max} mean {mean}"
+        );
         // No smoothing: no curvature bias, but the parabola on an unsmoothed step "pixel-locks".
         let (max, _, mean, _) = radial_errors(SubpixelMode::Devernay, 0.0, 20.0);
         assert!(max < 0.07 && mean.abs() < 0.02, "max {max} mean {mean}");
         // The bilinear along-gradient variant is worse (interpolating the magnitude biases the
         // vertex with the edge orientation) but still sub-pixel.
         let (max, spread, _, _) = radial_errors(SubpixelMode::GradientParabola, 1.0, 20.0);
-        assert!(max < 0.15 && spread > 0.03, "gradient-parabola max {max} spread {spread}");
+        assert!(
+            max < 0.15 && spread > 0.03,
+            "gradient-parabola max {max} spread {spread}"
+        );
     }
 
     #[test]

@@ -231,11 +231,7 @@ fn direct_fit(pts: &[[f64; 2]]) -> Option<Ellipse> {
     let t = -s3.try_inverse()? * s2.transpose();
     let m = s1 + s2 * t;
     // C1⁻¹ M with C1 = [[0 0 2] [0 -1 0] [2 0 0]].
-    let mm = Matrix3::from_rows(&[
-        m.row(2) * 0.5,
-        m.row(1) * -1.0,
-        m.row(0) * 0.5,
-    ]);
+    let mm = Matrix3::from_rows(&[m.row(2) * 0.5, m.row(1) * -1.0, m.row(0) * 0.5]);
     let eig = mm.complex_eigenvalues();
     let mut best: Option<Vector3<f64>> = None;
     for l in eig.iter() {
@@ -302,6 +298,10 @@ fn geometric_refine(mut e: Ellipse, pts: &[[f64; 2]], iterations: usize) -> Elli
                 lambda *= 10.0;
                 continue;
             };
+            // Converged: the step is below a millionth of a pixel.
+            if delta.norm() < 1e-6 {
+                break;
+            }
             let cand = Ellipse {
                 centre: [e.centre[0] + delta[0], e.centre[1] + delta[1]],
                 semi_axes: [e.semi_axes[0] + delta[2], e.semi_axes[1] + delta[3]],
@@ -313,11 +313,11 @@ fn geometric_refine(mut e: Ellipse, pts: &[[f64; 2]], iterations: usize) -> Elli
             }
             let c1 = cost(&cand);
             if c1 <= c0 {
-                let small = delta.norm() < 1e-10;
+                // Keep iterating only while the cost still falls noticeably.
+                improved = c0 - c1 > 1e-6 * c0;
                 e = cand;
                 c0 = c1;
                 lambda = (lambda * 0.1).max(1e-9);
-                improved = !small;
                 break;
             }
             lambda *= 10.0;
@@ -527,7 +527,10 @@ pub fn concentric_centre(ellipses: &[(Ellipse, f64)]) -> Option<[f64; 2]> {
 /// deviation of ellipse i, pixels). Exact for exact ellipses and adds no noise to the ellipse
 /// centres' own: the correction is computed, not extrapolated. `None` when no ellipse is given or
 /// the line passes through an ellipse's centre.
-pub fn centre_from_vanishing_line(ellipses: &[(Ellipse, f64)], vanishing_line: [f64; 3]) -> Option<[f64; 2]> {
+pub fn centre_from_vanishing_line(
+    ellipses: &[(Ellipse, f64)],
+    vanishing_line: [f64; 3],
+) -> Option<[f64; 2]> {
     let (mut sw, mut sx, mut sy) = (0.0, 0.0, 0.0);
     for (e, sd) in ellipses {
         // Work about the ellipse centre, scaled by its radius, for conditioning.
@@ -572,10 +575,15 @@ mod tests {
         let f = Ellipse::from_conic(&q).or(f).unwrap();
         assert!((f.centre[0] - 3.5).abs() < 1e-12 && (f.centre[1] + 2.25).abs() < 1e-12);
         assert!((f.semi_axes[0] - 7.0).abs() < 1e-12 && (f.semi_axes[1] - 4.0).abs() < 1e-12);
-        assert!((f.angle - 0.6).abs() < 1e-12 || (f.angle - 0.6 + std::f64::consts::PI).abs() < 1e-12);
+        assert!(
+            (f.angle - 0.6).abs() < 1e-12 || (f.angle - 0.6 + std::f64::consts::PI).abs() < 1e-12
+        );
         // A point on the ellipse has zero distance; one outside, positive.
         let (s, c) = 0.6f64.sin_cos();
-        let p = [3.5 + 7.0 * c * 0.3f64.cos() - 4.0 * s * 0.3f64.sin(), -2.25 + 7.0 * s * 0.3f64.cos() + 4.0 * c * 0.3f64.sin()];
+        let p = [
+            3.5 + 7.0 * c * 0.3f64.cos() - 4.0 * s * 0.3f64.sin(),
+            -2.25 + 7.0 * s * 0.3f64.cos() + 4.0 * c * 0.3f64.sin(),
+        ];
         assert!(e.distance(p).abs() < 1e-10);
         assert!((e.distance([3.5 + 9.0 * c, -2.25 + 9.0 * s]) - 2.0).abs() < 1e-10);
     }
@@ -603,7 +611,10 @@ mod tests {
         // The three outliers go; a 3σ cut may also drop a genuine point or two.
         assert!((116..=120).contains(&f.inliers), "{} inliers", f.inliers);
         let e = f.ellipse;
-        assert!((e.centre[0] - 25.3).abs() < 0.01 && (e.centre[1] - 24.7).abs() < 0.01, "{e:?}");
+        assert!(
+            (e.centre[0] - 25.3).abs() < 0.01 && (e.centre[1] - 24.7).abs() < 0.01,
+            "{e:?}"
+        );
         assert!((e.semi_axes[0] - 10.5).abs() < 0.01 && (e.semi_axes[1] - 9.2).abs() < 0.01);
         assert!(f.rms > 0.01 && f.rms < 0.03, "rms {}", f.rms);
     }
@@ -613,8 +624,28 @@ mod tests {
         // Circles of radii 1, 2/3, 1/3 in a plane, seen by a strongly tilted perspective camera:
         // x ~ H (X, Y, 1) with H = K [r1 r2 t].
         let (ax, ay) = (0.7f64, -0.4f64);
-        let rx = Matrix3::new(1.0, 0.0, 0.0, 0.0, ax.cos(), -ax.sin(), 0.0, ax.sin(), ax.cos());
-        let ry = Matrix3::new(ay.cos(), 0.0, ay.sin(), 0.0, 1.0, 0.0, -ay.sin(), 0.0, ay.cos());
+        let rx = Matrix3::new(
+            1.0,
+            0.0,
+            0.0,
+            0.0,
+            ax.cos(),
+            -ax.sin(),
+            0.0,
+            ax.sin(),
+            ax.cos(),
+        );
+        let ry = Matrix3::new(
+            ay.cos(),
+            0.0,
+            ay.sin(),
+            0.0,
+            1.0,
+            0.0,
+            -ay.sin(),
+            0.0,
+            ay.cos(),
+        );
         let r = ry * rx;
         let k = Matrix3::new(800.0, 0.0, 320.0, 0.0, 800.0, 240.0, 0.0, 0.0, 1.0);
         let mut h = Matrix3::zeros();
@@ -630,7 +661,9 @@ mod tests {
             .map(|&rho: &f64| {
                 let cm = Matrix3::from_diagonal(&Vector3::new(1.0, 1.0, -rho * rho));
                 let q = hinv.transpose() * cm * hinv;
-                let e = Ellipse::from_conic(&q).or_else(|| Ellipse::from_conic(&(-q))).unwrap();
+                let e = Ellipse::from_conic(&q)
+                    .or_else(|| Ellipse::from_conic(&(-q)))
+                    .unwrap();
                 (e, 0.01 / rho)
             })
             .collect();
@@ -640,7 +673,10 @@ mod tests {
         // ... the pole construction is exact, from any two or from all three.
         for set in [&ellipses[..], &ellipses[..2], &ellipses[1..]] {
             let got = concentric_centre(set).unwrap();
-            assert!((got[0] - truth[0]).abs() < 1e-8 && (got[1] - truth[1]).abs() < 1e-8, "{got:?} {truth:?}");
+            assert!(
+                (got[0] - truth[0]).abs() < 1e-8 && (got[1] - truth[1]).abs() < 1e-8,
+                "{got:?} {truth:?}"
+            );
         }
         assert!(concentric_centre(&ellipses[..1]).is_none());
         // With the vanishing line known (the image of the line at infinity, H⁻ᵀ (0, 0, 1)), any
@@ -648,7 +684,10 @@ mod tests {
         let l = hinv.transpose() * Vector3::new(0.0, 0.0, 1.0);
         for k in 0..3 {
             let got = centre_from_vanishing_line(&ellipses[k..k + 1], [l[0], l[1], l[2]]).unwrap();
-            assert!((got[0] - truth[0]).abs() < 1e-8 && (got[1] - truth[1]).abs() < 1e-8, "{got:?} {truth:?}");
+            assert!(
+                (got[0] - truth[0]).abs() < 1e-8 && (got[1] - truth[1]).abs() < 1e-8,
+                "{got:?} {truth:?}"
+            );
         }
     }
 }

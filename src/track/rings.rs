@@ -460,7 +460,9 @@ impl RingTracker {
         let mut acc = vec![0u16; n * n * nr];
         let mut tables = Vec::with_capacity(nr);
         for &r in &rlist {
-            let steps = ((std::f64::consts::TAU * r) / (0.7 * ho.cell)).ceil().max(8.0) as usize;
+            let steps = ((std::f64::consts::TAU * r) / (0.7 * ho.cell))
+                .ceil()
+                .max(8.0) as usize;
             let t: Vec<(f64, f64)> = (0..steps)
                 .map(|k| {
                     let th = k as f64 * std::f64::consts::TAU / steps as f64;
@@ -571,7 +573,11 @@ impl RingTracker {
         for _ in 0..20 {
             for (k, c) in cands.iter().enumerate() {
                 assign[k] = (0..nring)
-                    .min_by(|&i, &j| (c.r - centres[i]).abs().total_cmp(&(c.r - centres[j]).abs()))
+                    .min_by(|&i, &j| {
+                        (c.r - centres[i])
+                            .abs()
+                            .total_cmp(&(c.r - centres[j]).abs())
+                    })
                     .unwrap_or(0);
             }
             let mut changed = false;
@@ -580,7 +586,9 @@ impl RingTracker {
                     .iter()
                     .zip(&assign)
                     .filter(|(_, a)| **a == i)
-                    .fold((0.0, 0.0), |(w, s), (c, _)| (w + c.votes, s + c.votes * c.r));
+                    .fold((0.0, 0.0), |(w, s), (c, _)| {
+                        (w + c.votes, s + c.votes * c.r)
+                    });
                 if sw > 0.0 && (sr / sw - *centre).abs() > 1e-12 {
                     *centre = sr / sw;
                     changed = true;
@@ -749,8 +757,8 @@ impl RingTracker {
                 pol[i] += radial.signum();
             }
             if learn && pass == 0 {
-                for i in 0..nring {
-                    self.polarity[i] = if pol[i] >= 0.0 { 1.0 } else { -1.0 };
+                for (dst, &p) in self.polarity.iter_mut().zip(&pol) {
+                    *dst = if p >= 0.0 { 1.0 } else { -1.0 };
                 }
             }
             let mut found = Vec::new();
@@ -978,6 +986,15 @@ mod tests {
     use super::*;
     use crate::imgproc::canny_test_support::ring_image;
 
+    /// The sRGB encoding curve (IEC 61966-2-1).
+    fn linear_to_srgb(v: f32) -> f32 {
+        if v <= 0.0031308 {
+            12.92 * v
+        } else {
+            1.055 * v.powf(1.0 / 2.4) - 0.055
+        }
+    }
+
     fn opts(method: Method) -> RingOptions {
         RingOptions {
             method,
@@ -987,11 +1004,19 @@ mod tests {
 
     #[test]
     fn both_methods_find_an_analytic_ring_target() {
-        // Outer black disk r = 11 on grey 0.35, white annulus below r = 7.33, black disk below 3.67.
+        // Outer black disk r = 11 on grey 0.35, white annulus below r = 7.33, black disk below
+        // 3.67 (linear radiance by exact area coverage), then sRGB-encoded as a camera would.
         let radii = [11.0, 11.0 * 2.0 / 3.0, 11.0 / 3.0];
         let c = [60.37, 58.81];
-        let img = ring_image(120, 120, c, &radii, &[0.35, 0.04, 0.8, 0.04]);
-        for (m, tol) in [(Method::Article, 0.25), (Method::Refined, 0.01)] {
+        let mut img = ring_image(120, 120, c, &radii, &[0.35, 0.04, 0.8, 0.04]);
+        for v in img.data_mut() {
+            *v = linear_to_srgb(*v);
+        }
+        // The tracker's decoding inverts this encoding.
+        for x in [0.001f32, 0.04, 0.35, 0.8] {
+            assert!((srgb_to_linear(linear_to_srgb(x)) - x).abs() < 1e-6);
+        }
+        for (m, tol) in [(Method::Article, 0.25), (Method::Refined, 0.005)] {
             let t = RingTracker::init(&img, [61.0, 58.0], &radii, opts(m)).unwrap();
             let got = t.reference().centre;
             let err = (got[0] - c[0]).hypot(got[1] - c[1]);
@@ -1018,7 +1043,13 @@ mod tests {
             let r = t.track(&flat);
             assert!(r.centre[0].is_nan() && r.centre[1].is_nan());
             assert!(
-                matches!(r.status, TrackStatus::Lost { reason: LostReason::LowContrast { .. }, frame: 1 }),
+                matches!(
+                    r.status,
+                    TrackStatus::Lost {
+                        reason: LostReason::LowContrast { .. },
+                        frame: 1
+                    }
+                ),
                 "{m:?} {:?}",
                 r.status
             );
@@ -1036,18 +1067,36 @@ mod tests {
                 let f = ring_image(120, 120, [x, 58.81], &radii, &[0.35, 0.04, 0.8, 0.04]);
                 let r = t.track(&f);
                 if !r.status.is_tracked() {
-                    assert!(matches!(r.status, TrackStatus::Lost { reason: LostReason::OutOfFrame, .. }), "{m:?} {:?}", r.status);
+                    assert!(
+                        matches!(
+                            r.status,
+                            TrackStatus::Lost {
+                                reason: LostReason::OutOfFrame,
+                                ..
+                            }
+                        ),
+                        "{m:?} {:?}",
+                        r.status
+                    );
                     lost_at = Some(k + 1);
                     break;
                 }
-                assert!((r.centre[0] - x).abs() < 0.3, "{m:?} at {x}: {:?}", r.centre);
+                assert!(
+                    (r.centre[0] - x).abs() < 0.3,
+                    "{m:?} at {x}: {:?}",
+                    r.centre
+                );
             }
             assert!(lost_at.is_some(), "{m:?} never lost");
 
             // Occluded: half the target under a bright patch.
             let mut t = RingTracker::init(&img, [61.0, 58.0], &radii, opts(m)).unwrap();
             let r = t.track(&occluded);
-            assert!(!r.status.is_tracked() && r.centre[0].is_nan(), "{m:?} {:?}", r);
+            assert!(
+                !r.status.is_tracked() && r.centre[0].is_nan(),
+                "{m:?} {:?}",
+                r
+            );
         }
         // Bad radii are an error, and so is a reference ROI with no target.
         assert!(matches!(
