@@ -47,14 +47,16 @@ pub fn separable_filter(img: &ImageF32, kx: &[f32], ky: &[f32]) -> ImageF32 {
     let (w, h) = (img.width(), img.height());
     let rx = (kx.len() / 2) as isize;
     let ry = (ky.len() / 2) as isize;
+    // Reflected indices, computed once (reflect101 divides; per tap it dominated small images).
+    let xs: Vec<usize> = (-rx..w as isize + rx).map(|i| reflect101(i, w)).collect();
+    let ys: Vec<usize> = (-ry..h as isize + ry).map(|i| reflect101(i, h)).collect();
     let mut tmp = ImageF32::new(w, h, 0.0);
     for y in 0..h {
         let row = img.row(y);
         let out = &mut tmp.data_mut()[y * w..(y + 1) * w];
         for (x, o) in out.iter_mut().enumerate() {
             let mut acc = 0.0f32;
-            for (i, &k) in kx.iter().enumerate() {
-                let xx = reflect101(x as isize + i as isize - rx, w);
+            for (&k, &xx) in kx.iter().zip(&xs[x..x + kx.len()]) {
                 acc += k * row[xx];
             }
             *o = acc;
@@ -63,7 +65,7 @@ pub fn separable_filter(img: &ImageF32, kx: &[f32], ky: &[f32]) -> ImageF32 {
     let mut out = ImageF32::new(w, h, 0.0);
     for y in 0..h {
         for (i, &k) in ky.iter().enumerate() {
-            let yy = reflect101(y as isize + i as isize - ry, h);
+            let yy = ys[y + i];
             let src = &tmp.data()[yy * w..(yy + 1) * w];
             let dst = &mut out.data_mut()[y * w..(y + 1) * w];
             for (d, s) in dst.iter_mut().zip(src) {

@@ -932,9 +932,14 @@ fn roi_contrast(img: &ImageF32) -> f32 {
     if v.is_empty() {
         return 0.0;
     }
-    v.sort_by(f32::total_cmp);
-    let q = |f: f64| v[((v.len() - 1) as f64 * f).round() as usize];
-    q(0.95) - q(0.05)
+    let k = |f: f64| ((v.len() - 1) as f64 * f).round() as usize;
+    let (k5, k95) = (k(0.05), k(0.95));
+    let hi = *v.select_nth_unstable_by(k95, f32::total_cmp).1;
+    // Everything below index k95 is now <= hi; the 5th percentile lies among it.
+    let lo = *v[..k95.max(1)]
+        .select_nth_unstable_by(k5.min(k95.max(1) - 1), f32::total_cmp)
+        .1;
+    hi - lo
 }
 
 /// A coarse centre: every edge point votes along its gradient line (both ways) at the expected
