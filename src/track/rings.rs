@@ -28,7 +28,8 @@
 //! The ROI (at least 51 x 51, centred on the previous centre) is first mapped through the sRGB
 //! decoding curve (`linearize_srgb`: an edge pixel's value is then linear in the area each side
 //! covers, which makes the edge profile symmetric and cuts the pixel-phase bias of sub-pixel
-//! edges; on the Mitsuba frames it took the RMS from 0.0091 to 0.0048 px). A coarse centre comes
+//! edges; on the Mitsuba frames it took the RMS from 0.0091 to 0.0071 px with the pencil
+//! correction). A coarse centre comes
 //! from a gradient-directed Hough vote (every Canny edge point votes along its gradient line at the
 //! expected radii); sub-pixel Canny edge points are assigned to the rings by their distance from
 //! that centre, a mostly radial gradient and the ring's gradient polarity (learned in the reference
