@@ -298,6 +298,10 @@ fn geometric_refine(mut e: Ellipse, pts: &[[f64; 2]], iterations: usize) -> Elli
                 lambda *= 10.0;
                 continue;
             };
+            // Converged: the step is below a millionth of a pixel.
+            if delta.norm() < 1e-6 {
+                break;
+            }
             let cand = Ellipse {
                 centre: [e.centre[0] + delta[0], e.centre[1] + delta[1]],
                 semi_axes: [e.semi_axes[0] + delta[2], e.semi_axes[1] + delta[3]],
@@ -309,11 +313,11 @@ fn geometric_refine(mut e: Ellipse, pts: &[[f64; 2]], iterations: usize) -> Elli
             }
             let c1 = cost(&cand);
             if c1 <= c0 {
-                let small = delta.norm() < 1e-10;
+                // Keep iterating only while the cost still falls noticeably.
+                improved = c0 - c1 > 1e-6 * c0;
                 e = cand;
                 c0 = c1;
                 lambda = (lambda * 0.1).max(1e-9);
-                improved = !small;
                 break;
             }
             lambda *= 10.0;
@@ -392,7 +396,7 @@ pub fn fit_dual_conic(
     let mut rows = Vec::with_capacity(samples.len());
     for (p, g) in samples {
         let gn = g[0].hypot(g[1]);
-        if !(gn > 0.0) {
+        if gn.is_nan() || gn <= 0.0 {
             continue;
         }
         let (x, y) = ((p[0] - origin[0]) / scale, (p[1] - origin[1]) / scale);
@@ -499,7 +503,7 @@ pub fn concentric_centre(ellipses: &[(Ellipse, f64)]) -> Option<[f64; 2]> {
             lb += w * l[1] / l[2];
         }
     }
-    if !(lw > 0.0) {
+    if lw.is_nan() || lw <= 0.0 {
         return None;
     }
     let l = Vector3::new(la / lw, lb / lw, 1.0);

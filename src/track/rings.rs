@@ -25,13 +25,23 @@
 //!    mean the target is lost (the circles are not one target).
 //!
 //! # `Method::Refined`
-//! A coarse centre from a gradient-directed Hough vote (every edge point votes along its gradient
-//! line at the expected radii), then sub-pixel Canny edge points are assigned to the rings by their
-//! distance from that centre (and the gradient polarity learned in the reference frame), each
-//! ring gets a robust ellipse fit ([`super::ellipse::fit_ellipse`]), and the projected centre is
-//! recovered from the ellipses by the pole / vanishing-line construction of
-//! [`super::ellipse::concentric_centre`] (perspective correction: the centre of an image ellipse
-//! is not the image of the circle's centre). Assignment and fit are repeated once from the fitted
+//! The ROI (at least 51 x 51, centred on the previous centre) is first mapped through the sRGB
+//! decoding curve (`linearize_srgb`: an edge pixel's value is then linear in the area each side
+//! covers, which makes the edge profile symmetric and cuts the pixel-phase bias of sub-pixel
+//! edges; on the Mitsuba frames it took the RMS from 0.0091 to 0.0071 px with the pencil
+//! correction). A coarse centre comes
+//! from a gradient-directed Hough vote (every Canny edge point votes along its gradient line at the
+//! expected radii); sub-pixel Canny edge points are assigned to the rings by their distance from
+//! that centre, a mostly radial gradient and the ring's gradient polarity (learned in the reference
+//! frame); each ring gets a robust ellipse fit ([`super::ellipse::fit_ellipse`]: Fitzgibbon direct
+//! fit, geometric Gauss-Newton, MAD outlier rejection) or, with [`RingFit::DualConic`], a
+//! dual-conic fit to the gradients of all pixels near the edge. Perspective correction (the
+//! centre of an image ellipse is not the image of the circle's centre): with the plane's vanishing
+//! line known ([`RingTracker::set_vanishing_line`], e.g. from the camera pose), the centre is the
+//! pole of that line with respect to each ellipse ([`super::ellipse::centre_from_vanishing_line`]);
+//! without it, the line is recovered from the concentric ellipses themselves
+//! ([`super::ellipse::concentric_centre`], exact but noisier). The per-ring centres are averaged
+//! with weights from their fit uncertainty. Assignment and fit are repeated once from the fitted
 //! centre. No error propagates from frame to frame beyond the ROI placement.
 //!
 //! # Lost targets
@@ -255,7 +265,7 @@ impl RingTracker {
         radii.sort_by(|a, b| b.total_cmp(a));
         let required = options.min_rings.max(1);
         if radii.len() < required
-            || radii.iter().any(|r| !(*r > 0.0) || !r.is_finite())
+            || radii.iter().any(|r| !r.is_finite() || *r <= 0.0)
             || radii.windows(2).any(|w| w[0] - w[1] < 1.0)
         {
             return Err(RingError::InvalidRadii {
@@ -389,7 +399,7 @@ impl RingTracker {
         }
         let roi = frame.crop(origin[0], origin[1], size, size);
         let contrast = roi_contrast(&roi);
-        if !(contrast >= self.options.min_contrast) {
+        if contrast.is_nan() || contrast < self.options.min_contrast {
             return Err(LostReason::LowContrast { contrast });
         }
         let roi = if self.options.method == Method::Refined && self.options.linearize_srgb {
@@ -748,8 +758,8 @@ impl RingTracker {
                 pol[i] += radial.signum();
             }
             if learn && pass == 0 {
-                for i in 0..nring {
-                    self.polarity[i] = if pol[i] >= 0.0 { 1.0 } else { -1.0 };
+                for (dst, &p) in self.polarity.iter_mut().zip(&pol) {
+                    *dst = if p >= 0.0 { 1.0 } else { -1.0 };
                 }
             }
             let mut found = Vec::new();
@@ -888,7 +898,7 @@ fn ring_gradient_samples(
             }
             let g = [gx.get(x, y) as f64, gy.get(x, y) as f64];
             let gn = g[0].hypot(g[1]);
-            if !(gn > 0.0) {
+            if gn.is_nan() || gn <= 0.0 {
                 continue;
             }
             let radial = (g[0] * dx + g[1] * dy) / (gn * rho);
@@ -923,9 +933,14 @@ fn roi_contrast(img: &ImageF32) -> f32 {
     if v.is_empty() {
         return 0.0;
     }
-    v.sort_by(f32::total_cmp);
-    let q = |f: f64| v[((v.len() - 1) as f64 * f).round() as usize];
-    q(0.95) - q(0.05)
+    let k = |f: f64| ((v.len() - 1) as f64 * f).round() as usize;
+    let (k5, k95) = (k(0.05), k(0.95));
+    let hi = *v.select_nth_unstable_by(k95, f32::total_cmp).1;
+    // Everything below index k95 is now <= hi; the 5th percentile lies among it.
+    let lo = *v[..k95.max(1)]
+        .select_nth_unstable_by(k5.min(k95.max(1) - 1), f32::total_cmp)
+        .1;
+    hi - lo
 }
 
 /// A coarse centre: every edge point votes along its gradient line (both ways) at the expected
@@ -977,6 +992,15 @@ mod tests {
     use super::*;
     use crate::imgproc::canny_test_support::ring_image;
 
+    /// The sRGB encoding curve (IEC 61966-2-1).
+    fn linear_to_srgb(v: f32) -> f32 {
+        if v <= 0.0031308 {
+            12.92 * v
+        } else {
+            1.055 * v.powf(1.0 / 2.4) - 0.055
+        }
+    }
+
     fn opts(method: Method) -> RingOptions {
         RingOptions {
             method,
@@ -986,11 +1010,19 @@ mod tests {
 
     #[test]
     fn both_methods_find_an_analytic_ring_target() {
-        // Outer black disk r = 11 on grey 0.35, white annulus below r = 7.33, black disk below 3.67.
+        // Outer black disk r = 11 on grey 0.35, white annulus below r = 7.33, black disk below
+        // 3.67 (linear radiance by exact area coverage), then sRGB-encoded as a camera would.
         let radii = [11.0, 11.0 * 2.0 / 3.0, 11.0 / 3.0];
         let c = [60.37, 58.81];
-        let img = ring_image(120, 120, c, &radii, &[0.35, 0.04, 0.8, 0.04]);
-        for (m, tol) in [(Method::Article, 0.25), (Method::Refined, 0.01)] {
+        let mut img = ring_image(120, 120, c, &radii, &[0.35, 0.04, 0.8, 0.04]);
+        for v in img.data_mut() {
+            *v = linear_to_srgb(*v);
+        }
+        // The tracker's decoding inverts this encoding.
+        for x in [0.001f32, 0.04, 0.35, 0.8] {
+            assert!((srgb_to_linear(linear_to_srgb(x)) - x).abs() < 1e-6);
+        }
+        for (m, tol) in [(Method::Article, 0.25), (Method::Refined, 0.005)] {
             let t = RingTracker::init(&img, [61.0, 58.0], &radii, opts(m)).unwrap();
             let got = t.reference().centre;
             let err = (got[0] - c[0]).hypot(got[1] - c[1]);
