@@ -5,3 +5,4 @@ pub mod geometry;
 pub mod imgproc;
 pub mod random;
 pub mod track;
+pub mod render;

@@ -1,0 +1,227 @@
+//! Lazy frames: fixed tiles rendered on demand, cached, thread-safe, and identical whichever
+//! way they are computed.
+
+use std::sync::{Arc, OnceLock};
+
+use rayon::prelude::*;
+
+use super::jpeg::jpeg_roundtrip;
+use super::options::Compression;
+use super::raster::Renderer;
+use super::sensor::{apply_sensor, frame_noise_key, quantize};
+use crate::imgproc::ImageF32;
+
+/// Grey level of an 8-bit sRGB pixel as MATLAB's `rgb2gray` weighs it (0.2989 R' + 0.5870 G' +
+/// 0.1140 B' on the encoded values), scaled to [0, 1] and not rounded to 8 bits.
+#[inline]
+pub fn rgb2gray(p: [u8; 3]) -> f32 {
+    (0.2989 * f32::from(p[0]) + 0.5870 * f32::from(p[1]) + 0.1140 * f32::from(p[2])) / 255.0
+}
+
+/// What a tracker reads from a frame: grey windows.
+pub trait FrameView: Sync {
+    /// Frame width, pixels.
+    fn width(&self) -> usize;
+    /// Frame height, pixels.
+    fn height(&self) -> usize;
+    /// The grey `w x h` window whose top-left pixel is `(x0, y0)`; pixels outside the frame
+    /// replicate the border (as `ImageF32::crop`).
+    fn crop(&self, x0: isize, y0: isize, w: usize, h: usize) -> ImageF32;
+}
+
+impl FrameView for ImageF32 {
+    fn width(&self) -> usize {
+        ImageF32::width(self)
+    }
+    fn height(&self) -> usize {
+        ImageF32::height(self)
+    }
+    fn crop(&self, x0: isize, y0: isize, w: usize, h: usize) -> ImageF32 {
+        ImageF32::crop(self, x0, y0, w, h)
+    }
+}
+
+/// One frame of the rendered video, rendered tile by tile as it is read.
+pub struct Frame {
+    renderer: Arc<Renderer>,
+    index: u64,
+    time_samples: u32,
+    tile: usize,
+    tiles_x: usize,
+    tiles_y: usize,
+    tiles: Vec<OnceLock<Box<[u8]>>>,
+}
+
+impl std::fmt::Debug for Frame {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Frame")
+            .field("index", &self.index)
+            .field("time_samples", &self.time_samples)
+            .field("tiles_rendered", &self.tiles_rendered())
+            .finish()
+    }
+}
+
+impl Frame {
+    /// Frame `index` of the video the renderer draws (nothing is rendered yet).
+    pub fn new(renderer: Arc<Renderer>, index: u64) -> Frame {
+        let tile = renderer.options().tile_size as usize;
+        let cam = &renderer.scene().camera;
+        let tiles_x = (cam.width as usize).div_ceil(tile);
+        let tiles_y = (cam.height as usize).div_ceil(tile);
+        let time_samples = renderer.time_samples_for_frame(index);
+        Frame {
+            renderer,
+            index,
+            time_samples,
+            tile,
+            tiles_x,
+            tiles_y,
+            tiles: (0..tiles_x * tiles_y).map(|_| OnceLock::new()).collect(),
+        }
+    }
+
+    /// The frame index.
+    pub fn index(&self) -> u64 {
+        self.index
+    }
+
+    /// The instants averaged in this frame's exposure.
+    pub fn time_samples(&self) -> u32 {
+        self.time_samples
+    }
+
+    /// How many tiles have been rendered so far.
+    pub fn tiles_rendered(&self) -> usize {
+        self.tiles.iter().filter(|t| t.get().is_some()).count()
+    }
+
+    /// Tile side, pixels.
+    pub fn tile_size(&self) -> usize {
+        self.tile
+    }
+
+    /// The RGB8 bytes of tile `(tx, ty)` (`tile x tile x 3`, row-major), rendering it if needed.
+    pub fn tile_rgb(&self, tx: usize, ty: usize) -> &[u8] {
+        self.tiles[ty * self.tiles_x + tx].get_or_init(|| self.render_tile(tx, ty))
+    }
+
+    /// Renders every tile in parallel (rayon).
+    pub fn render_all(&self) {
+        (0..self.tiles.len()).into_par_iter().for_each(|i| {
+            let _ = self.tile_rgb(i % self.tiles_x, i / self.tiles_x);
+        });
+    }
+
+    /// The full frame as 8-bit sRGB (rendered in parallel where not cached).
+    pub fn rgb8(&self) -> image::RgbImage {
+        self.render_all();
+        let (w, h) = (self.width(), self.height());
+        let mut img = image::RgbImage::new(w as u32, h as u32);
+        for y in 0..h {
+            for x in 0..w {
+                img.put_pixel(x as u32, y as u32, image::Rgb(self.pixel(x, y)));
+            }
+        }
+        img
+    }
+
+    /// The 8-bit RGB of pixel `(x, y)` (inside the frame), rendering its tile if needed.
+    pub fn pixel(&self, x: usize, y: usize) -> [u8; 3] {
+        let t = self.tile;
+        let data = self.tile_rgb(x / t, y / t);
+        let i = ((y % t) * t + x % t) * 3;
+        [data[i], data[i + 1], data[i + 2]]
+    }
+
+    /// The 8-bit RGB window at `(x0, y0)` of size `w x h` (border replicated outside the frame).
+    pub fn crop_rgb(&self, x0: isize, y0: isize, w: usize, h: usize) -> Vec<[u8; 3]> {
+        let (fw, fh) = (self.width() as isize, self.height() as isize);
+        let mut out = Vec::with_capacity(w * h);
+        for y in 0..h as isize {
+            let yy = (y0 + y).clamp(0, fh - 1) as usize;
+            for x in 0..w as isize {
+                let xx = (x0 + x).clamp(0, fw - 1) as usize;
+                out.push(self.pixel(xx, yy));
+            }
+        }
+        out
+    }
+
+    fn render_tile(&self, tx: usize, ty: usize) -> Box<[u8]> {
+        let r = &self.renderer;
+        let o = r.options();
+        let t = self.tile;
+        let (x0, y0) = ((tx * t) as i64, (ty * t) as i64);
+        // The sensor's Bayer demosaic needs one pixel around the tile.
+        let b = usize::from(o.sensor.bayer);
+        let irr = r.sensor_irradiance(
+            self.index,
+            self.time_samples,
+            x0 - b as i64,
+            y0 - b as i64,
+            t + 2 * b,
+            t + 2 * b,
+        );
+        let key = frame_noise_key(o.seed, self.index);
+        let lin = apply_sensor(
+            &o.sensor,
+            key,
+            &irr,
+            x0 - b as i64,
+            y0 - b as i64,
+            t + 2 * b,
+            t + 2 * b,
+        );
+        let mut rgb: Vec<u8> = lin
+            .iter()
+            .flat_map(|p| p.map(|v| quantize(v, o.sensor.srgb)))
+            .collect();
+        if let Compression::Jpeg {
+            quality,
+            chroma_420,
+        } = o.compression
+        {
+            jpeg_roundtrip(&mut rgb, t, t, quality, chroma_420);
+        }
+        rgb.into_boxed_slice()
+    }
+}
+
+impl FrameView for Frame {
+    fn width(&self) -> usize {
+        self.renderer.scene().camera.width as usize
+    }
+    fn height(&self) -> usize {
+        self.renderer.scene().camera.height as usize
+    }
+    fn crop(&self, x0: isize, y0: isize, w: usize, h: usize) -> ImageF32 {
+        let px = self.crop_rgb(x0, y0, w, h);
+        ImageF32::from_vec(w, h, px.into_iter().map(rgb2gray).collect())
+            .expect("the window has w x h pixels")
+    }
+}
+
+/// The tiles of `tiles_x` columns that a set of windows `(x0, y0, w, h)` touches, deduplicated.
+pub fn tiles_for_windows(
+    windows: &[(isize, isize, usize, usize)],
+    tile: usize,
+    width: usize,
+    height: usize,
+) -> Vec<(usize, usize)> {
+    let mut v = Vec::new();
+    for &(x0, y0, w, h) in windows {
+        let xa = x0.clamp(0, width as isize - 1) as usize / tile;
+        let xb = (x0 + w as isize - 1).clamp(0, width as isize - 1) as usize / tile;
+        let ya = y0.clamp(0, height as isize - 1) as usize / tile;
+        let yb = (y0 + h as isize - 1).clamp(0, height as isize - 1) as usize / tile;
+        for ty in ya..=yb {
+            for tx in xa..=xb {
+                v.push((tx, ty));
+            }
+        }
+    }
+    v.sort_unstable();
+    v.dedup();
+    v
+}

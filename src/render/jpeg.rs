@@ -1,0 +1,240 @@
+//! Baseline JPEG's lossy pixel path, per block aligned to the frame grid: JFIF YCbCr, optional
+//! 4:2:0 chroma (2 x 2 means), 8 x 8 DCT-II, quantisation by the IJG quality-scaled tables of
+//! ITU-T T.81 Annex K, dequantisation, inverse DCT, chroma replication, RGB, rounding.
+//! Entropy coding is lossless and therefore omitted.
+
+use std::sync::OnceLock;
+
+/// ITU-T T.81 Table K.1 (luminance), natural (row-major) order.
+const LUMA_Q: [u16; 64] = [
+    16, 11, 10, 16, 24, 40, 51, 61, 12, 12, 14, 19, 26, 58, 60, 55, 14, 13, 16, 24, 40, 57, 69, 56,
+    14, 17, 22, 29, 51, 87, 80, 62, 18, 22, 37, 56, 68, 109, 103, 77, 24, 35, 55, 64, 81, 104, 113,
+    92, 49, 64, 78, 87, 103, 121, 120, 101, 72, 92, 95, 98, 112, 100, 103, 99,
+];
+
+/// ITU-T T.81 Table K.2 (chrominance).
+const CHROMA_Q: [u16; 64] = [
+    17, 18, 24, 47, 99, 99, 99, 99, 18, 21, 26, 66, 99, 99, 99, 99, 24, 26, 56, 99, 99, 99, 99, 99,
+    47, 66, 99, 99, 99, 99, 99, 99, 99, 99, 99, 99, 99, 99, 99, 99, 99, 99, 99, 99, 99, 99, 99, 99,
+    99, 99, 99, 99, 99, 99, 99, 99, 99, 99, 99, 99, 99, 99, 99, 99,
+];
+
+/// The IJG (libjpeg `jpeg_quality_scaling`) table for a quality 1-100.
+pub fn quant_table(base: &[u16; 64], quality: u8) -> [f32; 64] {
+    let q = i32::from(quality.clamp(1, 100));
+    let scale = if q < 50 { 5000 / q } else { 200 - 2 * q };
+    std::array::from_fn(|i| ((i32::from(base[i]) * scale + 50) / 100).clamp(1, 255) as f32)
+}
+
+/// The orthonormal 8-point DCT-II matrix `C[k][n] = a(k) cos((2n + 1) k π / 16)`.
+fn dct_matrix() -> &'static [[f32; 8]; 8] {
+    static M: OnceLock<[[f32; 8]; 8]> = OnceLock::new();
+    M.get_or_init(|| {
+        std::array::from_fn(|k| {
+            std::array::from_fn(|n| {
+                let a = if k == 0 { (1.0f64 / 8.0).sqrt() } else { 0.25f64.sqrt() };
+                (a * ((2 * n + 1) as f64 * k as f64 * std::f64::consts::PI / 16.0).cos()) as f32
+            })
+        })
+    })
+}
+
+/// 2-D DCT of an 8 x 8 block (row-major), `C B Cᵀ`.
+pub fn dct8x8(b: &[f32; 64]) -> [f32; 64] {
+    let c = dct_matrix();
+    let mut tmp = [0.0f32; 64];
+    for y in 0..8 {
+        for k in 0..8 {
+            tmp[y * 8 + k] = (0..8).map(|n| c[k][n] * b[y * 8 + n]).sum();
+        }
+    }
+    let mut out = [0.0f32; 64];
+    for k in 0..8 {
+        for x in 0..8 {
+            out[k * 8 + x] = (0..8).map(|n| c[k][n] * tmp[n * 8 + x]).sum();
+        }
+    }
+    out
+}
+
+/// 2-D inverse DCT, `Cᵀ F C`.
+pub fn idct8x8(f: &[f32; 64]) -> [f32; 64] {
+    let c = dct_matrix();
+    let mut tmp = [0.0f32; 64];
+    for k in 0..8 {
+        for n in 0..8 {
+            tmp[k * 8 + n] = (0..8).map(|j| c[j][n] * f[k * 8 + j]).sum();
+        }
+    }
+    let mut out = [0.0f32; 64];
+    for n in 0..8 {
+        for x in 0..8 {
+            out[n * 8 + x] = (0..8).map(|k| c[k][n] * tmp[k * 8 + x]).sum();
+        }
+    }
+    out
+}
+
+fn quantise_block(b: &mut [f32; 64], q: &[f32; 64]) {
+    let mut f = dct8x8(b);
+    for (v, qq) in f.iter_mut().zip(q) {
+        *v = (*v / qq).round() * qq;
+    }
+    *b = idct8x8(&f);
+}
+
+/// Compresses and decompresses, in place, an RGB8 image of `w x h` pixels (row-major, 3 bytes per
+/// pixel) whose sides are multiples of the MCU (16 with 4:2:0, else 8). The caller aligns it to
+/// the frame grid, so each MCU is processed on its own.
+pub fn jpeg_roundtrip(rgb: &mut [u8], w: usize, h: usize, quality: u8, chroma_420: bool) {
+    let mcu = if chroma_420 { 16 } else { 8 };
+    assert!(w % mcu == 0 && h % mcu == 0, "image not a whole number of MCUs");
+    let ql = quant_table(&LUMA_Q, quality);
+    let qc = quant_table(&CHROMA_Q, quality);
+    for by in (0..h).step_by(mcu) {
+        for bx in (0..w).step_by(mcu) {
+            // YCbCr of the MCU (level-shifted by 128).
+            let mut yv = vec![0.0f32; mcu * mcu];
+            let mut cb = vec![0.0f32; mcu * mcu];
+            let mut cr = vec![0.0f32; mcu * mcu];
+            for y in 0..mcu {
+                for x in 0..mcu {
+                    let i = ((by + y) * w + bx + x) * 3;
+                    let (r, g, b) = (
+                        f32::from(rgb[i]),
+                        f32::from(rgb[i + 1]),
+                        f32::from(rgb[i + 2]),
+                    );
+                    yv[y * mcu + x] = 0.299 * r + 0.587 * g + 0.114 * b - 128.0;
+                    cb[y * mcu + x] = -0.168_736 * r - 0.331_264 * g + 0.5 * b;
+                    cr[y * mcu + x] = 0.5 * r - 0.418_688 * g - 0.081_312 * b;
+                }
+            }
+            // Luma: every 8 x 8 block.
+            for oy in (0..mcu).step_by(8) {
+                for ox in (0..mcu).step_by(8) {
+                    let mut blk: [f32; 64] =
+                        std::array::from_fn(|i| yv[(oy + i / 8) * mcu + ox + i % 8]);
+                    quantise_block(&mut blk, &ql);
+                    for i in 0..64 {
+                        yv[(oy + i / 8) * mcu + ox + i % 8] = blk[i];
+                    }
+                }
+            }
+            // Chroma: one 8 x 8 block of 2 x 2 means (4:2:0) or the full block.
+            for ch in [&mut cb, &mut cr] {
+                if chroma_420 {
+                    let mut blk: [f32; 64] = std::array::from_fn(|i| {
+                        let (y, x) = (2 * (i / 8), 2 * (i % 8));
+                        0.25 * (ch[y * 16 + x]
+                            + ch[y * 16 + x + 1]
+                            + ch[(y + 1) * 16 + x]
+                            + ch[(y + 1) * 16 + x + 1])
+                    });
+                    quantise_block(&mut blk, &qc);
+                    for y in 0..16 {
+                        for x in 0..16 {
+                            ch[y * 16 + x] = blk[(y / 2) * 8 + x / 2];
+                        }
+                    }
+                } else {
+                    let mut blk: [f32; 64] = std::array::from_fn(|i| ch[i]);
+                    quantise_block(&mut blk, &qc);
+                    ch.copy_from_slice(&blk);
+                }
+            }
+            for y in 0..mcu {
+                for x in 0..mcu {
+                    let k = y * mcu + x;
+                    let (yy, b, r) = (yv[k] + 128.0, cb[k], cr[k]);
+                    let i = ((by + y) * w + bx + x) * 3;
+                    let to8 = |v: f32| v.round().clamp(0.0, 255.0) as u8;
+                    rgb[i] = to8(yy + 1.402 * r);
+                    rgb[i + 1] = to8(yy - 0.344_136 * b - 0.714_136 * r);
+                    rgb[i + 2] = to8(yy + 1.772 * b);
+                }
+            }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn dct_matches_the_definition_and_inverts() {
+        let b: [f32; 64] = std::array::from_fn(|i| ((i * 37) % 101) as f32 - 50.0);
+        let f = dct8x8(&b);
+        // Direct double sum of T.81's FDCT (A.3.3) for two coefficients.
+        for (u, v) in [(0usize, 0usize), (3, 5)] {
+            let cu = if u == 0 { 1.0 / 2f64.sqrt() } else { 1.0 };
+            let cv = if v == 0 { 1.0 / 2f64.sqrt() } else { 1.0 };
+            let mut s = 0.0;
+            for y in 0..8 {
+                for x in 0..8 {
+                    s += f64::from(b[y * 8 + x])
+                        * (((2 * x + 1) * u) as f64 * std::f64::consts::PI / 16.0).cos()
+                        * (((2 * y + 1) * v) as f64 * std::f64::consts::PI / 16.0).cos();
+                }
+            }
+            let expect = 0.25 * cu * cv * s;
+            assert!((f64::from(f[v * 8 + u]) - expect).abs() < 1e-3, "{u},{v}");
+        }
+        let back = idct8x8(&f);
+        for (a, b) in back.iter().zip(&b) {
+            assert!((a - b).abs() < 1e-3);
+        }
+    }
+
+    #[test]
+    fn quality_tables_follow_ijg() {
+        assert_eq!(quant_table(&LUMA_Q, 50)[0], 16.0);
+        assert_eq!(quant_table(&LUMA_Q, 100), [1.0; 64]);
+        // Quality 75: scale 50 -> (16 * 50 + 50) / 100 = 8.
+        assert_eq!(quant_table(&LUMA_Q, 75)[0], 8.0);
+        assert_eq!(quant_table(&CHROMA_Q, 10)[63], 255.0);
+    }
+
+    #[test]
+    fn error_grows_as_quality_falls_and_blocks_are_independent() {
+        let (w, h) = (32usize, 32usize);
+        let img: Vec<u8> = (0..w * h * 3)
+            .map(|i| {
+                let p = i / 3;
+                let (x, y) = (p % w, p / w);
+                ((x * 7 + y * 3 + (i % 3) * 40 + ((x / 5 + y / 3) % 2) * 60) % 256) as u8
+            })
+            .collect();
+        let rms = |q: u8| {
+            let mut c = img.clone();
+            jpeg_roundtrip(&mut c, w, h, q, true);
+            let s: f64 = c
+                .iter()
+                .zip(&img)
+                .map(|(a, b)| (f64::from(*a) - f64::from(*b)).powi(2))
+                .sum();
+            (s / c.len() as f64).sqrt()
+        };
+        let (e100, e90, e50, e10) = (rms(100), rms(90), rms(50), rms(10));
+        assert!(e100 < e90 && e90 < e50 && e50 < e10, "{e100} {e90} {e50} {e10}");
+        // A flat grey block is reproduced exactly.
+        let mut flat = vec![77u8; 16 * 16 * 3];
+        jpeg_roundtrip(&mut flat, 16, 16, 50, true);
+        assert!(flat.iter().all(|&v| v == 77));
+        // Changing one MCU leaves the others untouched.
+        let mut a = img.clone();
+        jpeg_roundtrip(&mut a, w, h, 60, true);
+        let mut changed = img.clone();
+        changed[0] = 255;
+        jpeg_roundtrip(&mut changed, w, h, 60, true);
+        for y in 0..h {
+            for x in 0..w {
+                let i = (y * w + x) * 3;
+                if x >= 16 || y >= 16 {
+                    assert_eq!(a[i..i + 3], changed[i..i + 3]);
+                }
+            }
+        }
+    }
+}

@@ -1,0 +1,812 @@
+//! The geometric core: exact pixel footprints on the scene's surfaces, shaded with analytic
+//! coverage, averaged over the exposure, blurred by the PSF before pixel integration.
+
+use std::collections::HashMap;
+use std::sync::{Arc, Mutex};
+
+use glam::{DMat3, DVec2, DVec3};
+
+use super::options::{RenderOptions, Vignetting};
+use super::pattern::{Coverage, clip_half_plane, polygon_area};
+use super::scene::{Mount, RenderScene, SceneMotion, SurfaceTexture};
+use super::RenderError;
+use crate::geometry::{Point2, Pose};
+
+/// Index of the ground among the plane surfaces.
+const GROUND: usize = 0;
+/// Index of the roof among the plane surfaces.
+const ROOF: usize = 1;
+/// "No surface": the ray sees the sky.
+const SKY: u16 = u16::MAX;
+
+/// A horizontal rectangle (or the unbounded ground) in its rest frame.
+#[derive(Debug, Clone)]
+struct PlaneSurface {
+    z: f64,
+    centre: DVec2,
+    half: DVec2,
+    cos: f64,
+    sin: f64,
+    bounded: bool,
+    moving: bool,
+    texture: SurfaceTexture,
+    /// Targets on this surface, binned on a square grid.
+    grid: TargetGrid,
+}
+
+/// A target prepared for the hot loop.
+#[derive(Clone)]
+struct PreparedTarget {
+    centre: DVec2,
+    cos: f64,
+    sin: f64,
+    radius: f64,
+    pattern: Arc<dyn super::pattern::TargetPattern>,
+}
+
+/// Targets binned by cell so a footprint only meets the few near it.
+#[derive(Debug, Clone, Default)]
+struct TargetGrid {
+    origin: DVec2,
+    cell: f64,
+    nx: usize,
+    ny: usize,
+    cells: Vec<Vec<u32>>,
+}
+
+impl TargetGrid {
+    fn build(targets: &[(u32, DVec2, f64)], reach: f64) -> TargetGrid {
+        if targets.is_empty() {
+            return TargetGrid::default();
+        }
+        let mut lo = DVec2::splat(f64::INFINITY);
+        let mut hi = DVec2::splat(f64::NEG_INFINITY);
+        for (_, c, r) in targets {
+            lo = lo.min(*c - DVec2::splat(r + reach));
+            hi = hi.max(*c + DVec2::splat(r + reach));
+        }
+        let cell = 0.5;
+        let nx = (((hi.x - lo.x) / cell).ceil() as usize).max(1);
+        let ny = (((hi.y - lo.y) / cell).ceil() as usize).max(1);
+        let mut cells = vec![Vec::new(); nx * ny];
+        for (i, c, r) in targets {
+            let a = ((*c - DVec2::splat(r + reach) - lo) / cell).floor();
+            let b = ((*c + DVec2::splat(r + reach) - lo) / cell).floor();
+            for y in (a.y.max(0.0) as usize)..=(b.y as usize).min(ny - 1) {
+                for x in (a.x.max(0.0) as usize)..=(b.x as usize).min(nx - 1) {
+                    cells[y * nx + x].push(*i);
+                }
+            }
+        }
+        TargetGrid {
+            origin: lo,
+            cell,
+            nx,
+            ny,
+            cells,
+        }
+    }
+
+    #[inline]
+    fn lookup(&self, p: DVec2) -> &[u32] {
+        if self.cells.is_empty() {
+            return &[];
+        }
+        let q = (p - self.origin) / self.cell;
+        if q.x < 0.0 || q.y < 0.0 {
+            return &[];
+        }
+        let (x, y) = (q.x as usize, q.y as usize);
+        if x >= self.nx || y >= self.ny {
+            return &[];
+        }
+        &self.cells[y * self.nx + x]
+    }
+}
+
+/// Camera and roof state at one instant.
+#[derive(Debug, Clone, Copy)]
+struct Instant {
+    t: f64,
+    /// world_from_camera rotation and camera centre.
+    r_wc: DMat3,
+    centre: DVec3,
+    /// roof_from_world.
+    r_rw: DMat3,
+    t_rw: DVec3,
+    /// world_from_roof.
+    r_wr: DMat3,
+    t_wr: DVec3,
+}
+
+fn mat3(p: &Pose) -> (DMat3, DVec3) {
+    let m = p.rotation.matrix();
+    let r = DMat3::from_cols(
+        DVec3::new(m[(0, 0)], m[(1, 0)], m[(2, 0)]),
+        DVec3::new(m[(0, 1)], m[(1, 1)], m[(2, 1)]),
+        DVec3::new(m[(0, 2)], m[(1, 2)], m[(2, 2)]),
+    );
+    let t = DVec3::new(p.translation.x, p.translation.y, p.translation.z);
+    (r, t)
+}
+
+/// Per-corner intersections: the nearest surface and the point on every plane.
+#[derive(Clone, Copy)]
+struct CornerHit {
+    surface: u16,
+    /// Rest-frame X, Y on each plane surface (up to `MAX_PLANES`).
+    on_plane: [DVec2; MAX_PLANES],
+}
+
+/// Ground, roof and up to six tower tops.
+const MAX_PLANES: usize = 8;
+
+/// The renderer: a scene, its motion and the options, prepared for fast repeated evaluation.
+pub struct Renderer {
+    pub(crate) scene: RenderScene,
+    pub(crate) options: RenderOptions,
+    pub(crate) motion: Arc<dyn SceneMotion>,
+    planes: Vec<PlaneSurface>,
+    targets: Vec<PreparedTarget>,
+    /// Exact undistorted normalised corner coordinates per region (only with lens distortion).
+    corner_cache: Mutex<HashMap<(i64, i64, usize, usize, u32), Arc<Vec<DVec2>>>>,
+}
+
+impl std::fmt::Debug for Renderer {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Renderer")
+            .field("options", &self.options)
+            .field("targets", &self.targets.len())
+            .finish()
+    }
+}
+
+impl Renderer {
+    /// Prepares a scene for rendering. Fails on options or geometry the renderer cannot honour.
+    pub fn new(
+        scene: RenderScene,
+        motion: Arc<dyn SceneMotion>,
+        options: RenderOptions,
+    ) -> Result<Renderer, RenderError> {
+        let bad = |reason: String| Err(RenderError::InvalidOptions { reason });
+        if options.tile_size == 0 || options.tile_size % 16 != 0 {
+            return bad(format!(
+                "tile_size {} is not a positive multiple of 16",
+                options.tile_size
+            ));
+        }
+        if options.time_samples == 0 || options.silhouette_subsamples == 0 {
+            return bad("time_samples and silhouette_subsamples must be at least 1".into());
+        }
+        if options.psf.supersampling == 0 || options.psf.supersampling > 8 {
+            return bad("psf.supersampling must be 1..=8".into());
+        }
+        if !(options.frame_rate_hz > 0.0) || !(options.exposure_time_s >= 0.0) {
+            return bad("frame rate must be positive and exposure non-negative".into());
+        }
+        if scene.towers.len() + 2 > MAX_PLANES {
+            return bad(format!("at most {} towers", MAX_PLANES - 2));
+        }
+        let mut planes = vec![PlaneSurface {
+            z: scene.ground.z_m,
+            centre: DVec2::ZERO,
+            half: DVec2::splat(f64::INFINITY),
+            cos: 1.0,
+            sin: 0.0,
+            bounded: false,
+            moving: false,
+            texture: scene.ground.texture.clone(),
+            grid: TargetGrid::default(),
+        }];
+        let roof = scene.roof.clone().unwrap_or(super::scene::Roof {
+            z_m: 0.0,
+            centre: [0.0, 0.0],
+            size_m: [0.0, 0.0],
+            yaw: 0.0,
+            texture: SurfaceTexture::flat([0.0; 3]),
+        });
+        planes.push(PlaneSurface {
+            z: roof.z_m,
+            centre: DVec2::from(roof.centre),
+            half: DVec2::from(roof.size_m) * 0.5,
+            cos: roof.yaw.cos(),
+            sin: roof.yaw.sin(),
+            bounded: true,
+            moving: true,
+            texture: roof.texture.clone(),
+            grid: TargetGrid::default(),
+        });
+        for t in &scene.towers {
+            planes.push(PlaneSurface {
+                z: t.z_m,
+                centre: DVec2::from(t.centre),
+                half: DVec2::from(t.size_m) * 0.5,
+                cos: t.yaw.cos(),
+                sin: t.yaw.sin(),
+                bounded: true,
+                moving: false,
+                texture: t.texture.clone(),
+                grid: TargetGrid::default(),
+            });
+        }
+        let mut per_plane: Vec<Vec<(u32, DVec2, f64)>> = vec![Vec::new(); planes.len()];
+        let mut targets = Vec::new();
+        for (i, t) in scene.targets.iter().enumerate() {
+            let p = match t.mount {
+                Mount::Ground => GROUND,
+                Mount::Roof => {
+                    if scene.roof.is_none() {
+                        return bad(format!("target {} is on the roof but there is none", t.id));
+                    }
+                    ROOF
+                }
+                Mount::Tower(k) => {
+                    if k >= scene.towers.len() {
+                        return bad(format!("target {} is on tower {k}, which is missing", t.id));
+                    }
+                    2 + k
+                }
+            };
+            let radius = t.pattern.half_extent_m() * std::f64::consts::SQRT_2;
+            let c = DVec2::from(t.centre);
+            per_plane[p].push((i as u32, c, radius));
+            targets.push(PreparedTarget {
+                centre: c,
+                cos: t.yaw.cos(),
+                sin: t.yaw.sin(),
+                radius,
+                pattern: t.pattern.clone(),
+            });
+        }
+        for (p, list) in planes.iter_mut().zip(&per_plane) {
+            // Footprints are at most a few centimetres across at the article's ranges.
+            p.grid = TargetGrid::build(list, 0.25);
+        }
+        Ok(Renderer {
+            scene,
+            options,
+            motion,
+            planes,
+            targets,
+            corner_cache: Mutex::new(HashMap::new()),
+        })
+    }
+
+    /// The scene.
+    pub fn scene(&self) -> &RenderScene {
+        &self.scene
+    }
+
+    /// The options.
+    pub fn options(&self) -> &RenderOptions {
+        &self.options
+    }
+
+    /// The motion.
+    pub fn motion(&self) -> &dyn SceneMotion {
+        self.motion.as_ref()
+    }
+
+    fn instant(&self, t: f64) -> Instant {
+        let cam = self.motion.camera_from_world(t);
+        let (r_cw, t_cw) = mat3(&cam);
+        let r_wc = r_cw.transpose();
+        let centre = -(r_wc * t_cw);
+        let wr = self.motion.world_from_roof(t);
+        let (r_wr, t_wr) = mat3(&wr);
+        let r_rw = r_wr.transpose();
+        let t_rw = -(r_rw * t_wr);
+        Instant {
+            t,
+            r_wc,
+            centre,
+            r_rw,
+            t_rw,
+            r_wr,
+            t_wr,
+        }
+    }
+
+    /// The instants averaged for pixel row `row` of frame `frame` with `n` samples.
+    pub fn row_times(&self, frame: u64, row: i64, n: u32) -> Vec<f64> {
+        let o = &self.options;
+        let t0 = o.row_start_time(frame, row as f64, self.scene.camera.height);
+        if !o.motion_blur || n <= 1 {
+            return vec![t0 + 0.5 * o.exposure_time_s];
+        }
+        (0..n)
+            .map(|j| t0 + (f64::from(j) + 0.5) / f64::from(n) * o.exposure_time_s)
+            .collect()
+    }
+
+    /// How many instants frame `frame` needs: enough that no target (nor the image corners on the
+    /// ground) moves more than `time_sample_step_px` between instants, capped by `time_samples`.
+    /// A function of the frame only, so every tile of a frame uses the same count.
+    pub fn time_samples_for_frame(&self, frame: u64) -> u32 {
+        let o = &self.options;
+        if !o.motion_blur || o.time_samples <= 1 || o.exposure_time_s == 0.0 {
+            return 1;
+        }
+        let cam = &self.scene.camera;
+        let h = cam.height;
+        let mut pts: Vec<(DVec3, bool)> = self
+            .scene
+            .targets
+            .iter()
+            .map(|t| {
+                let z = match t.mount {
+                    Mount::Ground => self.scene.ground.z_m,
+                    Mount::Roof => self.planes[ROOF].z,
+                    Mount::Tower(k) => self.planes[2 + k].z,
+                };
+                (DVec3::new(t.centre[0], t.centre[1], z), t.mount == Mount::Roof)
+            })
+            .collect();
+        // The ground seen at the image corners and centre (camera motion).
+        let t_mid = o.row_start_time(frame, f64::from(h) / 2.0, h);
+        let inst = self.instant(t_mid);
+        for (u, v) in [
+            (0.0, 0.0),
+            (f64::from(cam.width), 0.0),
+            (0.0, f64::from(h)),
+            (f64::from(cam.width), f64::from(h)),
+            (f64::from(cam.width) / 2.0, f64::from(h) / 2.0),
+        ] {
+            if let Ok(ray) = cam.unproject(Point2::new(u, v)) {
+                let d = inst.r_wc * DVec3::new(ray.x, ray.y, ray.z);
+                if d.z < 0.0 {
+                    let s = (self.scene.ground.z_m - inst.centre.z) / d.z;
+                    pts.push((inst.centre + s * d, false));
+                }
+            }
+        }
+        let mut worst: f64 = 0.0;
+        for (p, on_roof) in pts {
+            let project = |t: f64| -> Option<DVec2> {
+                let i = self.instant(t);
+                let w = if on_roof { i.r_wr * p + i.t_wr } else { p };
+                let c = i.r_wc.transpose() * (w - i.centre);
+                if c.z <= 0.0 {
+                    return None;
+                }
+                Some(DVec2::new(cam.fx * c.x / c.z, cam.fy * c.y / c.z))
+            };
+            let t0 = o.row_start_time(frame, f64::from(h) / 2.0, h);
+            if let (Some(a), Some(b)) = (project(t0), project(t0 + o.exposure_time_s)) {
+                worst = worst.max((b - a).length());
+            }
+        }
+        let n = (worst / o.time_sample_step_px.max(1e-9)).ceil() as u32;
+        n.clamp(1, o.time_samples)
+    }
+
+    /// Normalised undistorted coordinates of the corner grid of a region at sub-pixel factor `s`:
+    /// `(w s + 1) x (h s + 1)` corners, corner `(i, j)` at pixel `(x0 - ½ + i/s, y0 - ½ + j/s)`.
+    fn corner_normals(&self, x0: i64, y0: i64, w: usize, h: usize, s: u32) -> Arc<Vec<DVec2>> {
+        let cam = &self.scene.camera;
+        let nw = w * s as usize + 1;
+        let nh = h * s as usize + 1;
+        let compute = || {
+            let mut v = Vec::with_capacity(nw * nh);
+            for j in 0..nh {
+                let py = y0 as f64 - 0.5 + j as f64 / f64::from(s);
+                for i in 0..nw {
+                    let px = x0 as f64 - 0.5 + i as f64 / f64::from(s);
+                    let n = cam.pixel_to_normalized(Point2::new(px, py));
+                    let u = cam
+                        .distortion
+                        .undistort(n)
+                        .unwrap_or(Point2::new(f64::NAN, f64::NAN));
+                    v.push(DVec2::new(u.x, u.y));
+                }
+            }
+            Arc::new(v)
+        };
+        if cam.distortion.is_none() {
+            return compute();
+        }
+        let key = (x0, y0, w, h, s);
+        if let Some(v) = self.corner_cache.lock().expect("cache lock").get(&key) {
+            return v.clone();
+        }
+        let v = compute();
+        self.corner_cache
+            .lock()
+            .expect("cache lock")
+            .insert(key, v.clone());
+        v
+    }
+
+    /// Where the ray with camera-frame direction `(n.x, n.y, 1)` meets every plane, and which
+    /// surface it sees first.
+    #[inline]
+    fn hit(&self, inst: &Instant, n: DVec2) -> CornerHit {
+        let d = inst.r_wc * DVec3::new(n.x, n.y, 1.0);
+        let o = inst.centre;
+        let mut best_t = f64::INFINITY;
+        let mut surface = SKY;
+        let mut on_plane = [DVec2::ZERO; MAX_PLANES];
+        for (k, p) in self.planes.iter().enumerate() {
+            let (po, pd) = if p.moving {
+                (inst.r_rw * o + inst.t_rw, inst.r_rw * d)
+            } else {
+                (o, d)
+            };
+            let s = (p.z - po.z) / pd.z;
+            let q = DVec2::new(po.x + s * pd.x, po.y + s * pd.y);
+            on_plane[k] = q;
+            if !(s > 0.0) || s >= best_t {
+                continue;
+            }
+            if p.bounded {
+                let r = q - p.centre;
+                let lx = p.cos * r.x + p.sin * r.y;
+                let ly = -p.sin * r.x + p.cos * r.y;
+                if lx.abs() > p.half.x || ly.abs() > p.half.y {
+                    continue;
+                }
+            }
+            best_t = s;
+            surface = k as u16;
+        }
+        for (m, mesh) in self.scene.meshes.iter().enumerate() {
+            if let Some(h) = mesh.intersect(o, d)
+                && h.t < best_t
+            {
+                best_t = h.t;
+                surface = (self.planes.len() + m) as u16;
+            }
+        }
+        CornerHit { surface, on_plane }
+    }
+
+    /// Linear RGB of the footprint quad `q` (pixel corners TL, TR, BR, BL) on plane `k`.
+    fn shade_quad(&self, k: usize, q: &[DVec2; 4], inst: &Instant) -> [f64; 3] {
+        let p = &self.planes[k];
+        let c = (q[0] + q[1] + q[2] + q[3]) * 0.25;
+        let bg = self.texture_box(p, q, c);
+        let mut acc = [0.0f64; 3];
+        let mut covered = 0.0f64;
+        let ids = p.grid.lookup(c);
+        if !ids.is_empty() {
+            let reach = (q[0] - c)
+                .length()
+                .max((q[1] - c).length())
+                .max((q[2] - c).length())
+                .max((q[3] - c).length());
+            for &i in ids {
+                let t = &self.targets[i as usize];
+                if (c - t.centre).length() > t.radius + reach {
+                    continue;
+                }
+                let local: [Point2; 4] = std::array::from_fn(|j| {
+                    let r = q[j] - t.centre;
+                    Point2::new(t.cos * r.x + t.sin * r.y, -t.sin * r.x + t.cos * r.y)
+                });
+                let cov: Coverage = t.pattern.coverage(&local);
+                for (a, v) in acc.iter_mut().zip(cov.covered_rgb) {
+                    *a += v;
+                }
+                covered += 1.0 - cov.uncovered;
+            }
+        }
+        let unc = (1.0 - covered).max(0.0);
+        let world = if p.moving {
+            inst.r_wr * DVec3::new(c.x, c.y, p.z) + inst.t_wr
+        } else {
+            DVec3::new(c.x, c.y, p.z)
+        };
+        let normal = if p.moving {
+            inst.r_wr * DVec3::Z
+        } else {
+            DVec3::Z
+        };
+        let e = self.scene.light.irradiance(world, normal, inst.t);
+        [
+            e * (acc[0] + unc * bg[0]),
+            e * (acc[1] + unc * bg[1]),
+            e * (acc[2] + unc * bg[2]),
+        ]
+    }
+
+    /// The box filter of a surface's albedo over a footprint (rest frame X, Y).
+    fn texture_box(&self, p: &PlaneSurface, q: &[DVec2; 4], c: DVec2) -> [f64; 3] {
+        let tex = &p.texture;
+        if !self.options.background_texture || (tex.waves.is_empty() && tex.seams.is_none()) {
+            return tex.base_rgb;
+        }
+        let to_local = |v: DVec2| DVec2::new(p.cos * v.x + p.sin * v.y, -p.sin * v.x + p.cos * v.y);
+        let lc = to_local(c - p.centre);
+        let a = to_local(((q[1] - q[0]) + (q[2] - q[3])) * 0.5);
+        let b = to_local(((q[3] - q[0]) + (q[2] - q[1])) * 0.5);
+        let m = 1.0 + tex.modulation_box(lc, a, b);
+        let tone = match tex.seams {
+            None => 1.0,
+            Some(s) => {
+                let lq: [DVec2; 4] = std::array::from_fn(|j| to_local(q[j] - p.centre));
+                let xmin = lq.iter().map(|v| v.x).fold(f64::INFINITY, f64::min);
+                let xmax = lq.iter().map(|v| v.x).fold(f64::NEG_INFINITY, f64::max);
+                let g = 0.5 * s.width_m;
+                let k_lo = ((xmin - s.origin_x_m + g) / s.spacing_m).floor() as i64;
+                let k_hi = ((xmax - s.origin_x_m - g) / s.spacing_m).floor() as i64;
+                let k_c = ((lc.x - s.origin_x_m) / s.spacing_m).floor() as i64;
+                // Any seam band within [xmin, xmax]?
+                let first_seam = ((xmin - s.origin_x_m - g) / s.spacing_m).ceil() as i64;
+                let seam_x = s.origin_x_m + first_seam as f64 * s.spacing_m;
+                if seam_x - g > xmax && k_lo == k_hi {
+                    tex.panel_tone(k_c)
+                } else {
+                    // Partition [xmin, xmax] into panel and seam intervals and clip exactly.
+                    let poly: Vec<Point2> = lq.iter().map(|v| Point2::new(v.x, v.y)).collect();
+                    let total = polygon_area(&poly).max(1e-300);
+                    let mut sum = 0.0;
+                    let k0 = ((xmin - s.origin_x_m) / s.spacing_m).floor() as i64 - 1;
+                    let k1 = ((xmax - s.origin_x_m) / s.spacing_m).floor() as i64 + 1;
+                    for kk in k0..=k1 {
+                        let x_seam = s.origin_x_m + kk as f64 * s.spacing_m;
+                        // Seam band [x_seam - g, x_seam + g], then panel kk up to the next band.
+                        let bands = [
+                            (x_seam - g, x_seam + g, s.darkening),
+                            (x_seam + g, x_seam + s.spacing_m - g, tex.panel_tone(kk)),
+                        ];
+                        for (xa, xb, val) in bands {
+                            if xb < xmin || xa > xmax {
+                                continue;
+                            }
+                            let piece = clip_half_plane(&poly, [-1.0, 0.0], -xa);
+                            let piece = clip_half_plane(&piece, [1.0, 0.0], xb);
+                            sum += val * polygon_area(&piece);
+                        }
+                    }
+                    sum / total
+                }
+            }
+        };
+        let f = m * tone;
+        [tex.base_rgb[0] * f, tex.base_rgb[1] * f, tex.base_rgb[2] * f]
+    }
+
+    /// Linear RGB of the scene box-filtered over the `w s x h s` sub-pixel footprints of a region,
+    /// averaged over `n_time` instants per row (row-wise rolling shutter). Sub-pixel `(i, j)`
+    /// covers pixel coordinates `[x0 - ½ + i/s, x0 - ½ + (i+1)/s] x [...]`.
+    pub(crate) fn radiance_region(
+        &self,
+        frame: u64,
+        x0: i64,
+        y0: i64,
+        w: usize,
+        h: usize,
+        s: u32,
+        n_time: u32,
+    ) -> Vec<[f32; 3]> {
+        let su = s as usize;
+        let fw = w * su;
+        let nw = fw + 1;
+        let normals = self.corner_normals(x0, y0, w, h, s);
+        let mut out = vec![[0.0f32; 3]; fw * h * su];
+        let mut top = vec![
+            CornerHit {
+                surface: SKY,
+                on_plane: [DVec2::ZERO; MAX_PLANES]
+            };
+            nw
+        ];
+        let mut bot = top.clone();
+        let sub = self.options.silhouette_subsamples.max(1) as usize;
+        for py in 0..h {
+            let times = self.row_times(frame, y0 + py as i64, n_time);
+            let wt = 1.0 / times.len() as f64;
+            for &t in &times {
+                let inst = self.instant(t);
+                for (i, c) in top.iter_mut().enumerate() {
+                    *c = self.hit(&inst, normals[py * su * nw + i]);
+                }
+                for fy in 0..su {
+                    let row = py * su + fy;
+                    for (i, c) in bot.iter_mut().enumerate() {
+                        *c = self.hit(&inst, normals[(row + 1) * nw + i]);
+                    }
+                    let orow = &mut out[row * fw..(row + 1) * fw];
+                    for (fx, o) in orow.iter_mut().enumerate() {
+                        let c = [&top[fx], &top[fx + 1], &bot[fx + 1], &bot[fx]];
+                        let sfc = c[0].surface;
+                        let v = if c.iter().all(|h| h.surface == sfc) && (sfc as usize) < self.planes.len() {
+                            let k = sfc as usize;
+                            let q = [c[0].on_plane[k], c[1].on_plane[k], c[2].on_plane[k], c[3].on_plane[k]];
+                            self.shade_quad(k, &q, &inst)
+                        } else {
+                            let n = [
+                                normals[row * nw + fx],
+                                normals[row * nw + fx + 1],
+                                normals[(row + 1) * nw + fx + 1],
+                                normals[(row + 1) * nw + fx],
+                            ];
+                            self.shade_mixed(&n, sub, &inst)
+                        };
+                        o[0] += (wt * v[0]) as f32;
+                        o[1] += (wt * v[1]) as f32;
+                        o[2] += (wt * v[2]) as f32;
+                    }
+                    std::mem::swap(&mut top, &mut bot);
+                }
+            }
+        }
+        out
+    }
+
+    /// A footprint that straddles a silhouette: split into `sub x sub` parts, each integrated
+    /// exactly on the surface its centre sees (meshes: point-shaded at the centre).
+    fn shade_mixed(&self, n: &[DVec2; 4], sub: usize, inst: &Instant) -> [f64; 3] {
+        let bil = |u: f64, v: f64| {
+            (n[0] * (1.0 - u) + n[1] * u) * (1.0 - v) + (n[3] * (1.0 - u) + n[2] * u) * v
+        };
+        let mut acc = [0.0f64; 3];
+        let inv = 1.0 / sub as f64;
+        for j in 0..sub {
+            for i in 0..sub {
+                let (u0, v0) = (i as f64 * inv, j as f64 * inv);
+                let centre = bil(u0 + 0.5 * inv, v0 + 0.5 * inv);
+                let hc = self.hit(inst, centre);
+                let v = match hc.surface {
+                    SKY => [0.0; 3],
+                    k if (k as usize) < self.planes.len() => {
+                        let k = k as usize;
+                        let q = [
+                            self.hit(inst, bil(u0, v0)).on_plane[k],
+                            self.hit(inst, bil(u0 + inv, v0)).on_plane[k],
+                            self.hit(inst, bil(u0 + inv, v0 + inv)).on_plane[k],
+                            self.hit(inst, bil(u0, v0 + inv)).on_plane[k],
+                        ];
+                        self.shade_quad(k, &q, inst)
+                    }
+                    m => {
+                        let mesh = &self.scene.meshes[m as usize - self.planes.len()];
+                        let d = inst.r_wc * DVec3::new(centre.x, centre.y, 1.0);
+                        match mesh.intersect(inst.centre, d) {
+                            Some(h) => {
+                                let p = inst.centre + h.t * d;
+                                let e = self.scene.light.irradiance(p, h.normal, inst.t);
+                                [e * mesh.albedo_rgb[0], e * mesh.albedo_rgb[1], e * mesh.albedo_rgb[2]]
+                            }
+                            None => [0.0; 3],
+                        }
+                    }
+                };
+                for (a, x) in acc.iter_mut().zip(v) {
+                    *a += x;
+                }
+            }
+        }
+        let k = inv * inv;
+        [acc[0] * k, acc[1] * k, acc[2] * k]
+    }
+
+    /// The relative illumination of the lens at pixel `(x, y)`.
+    pub fn vignetting(&self, x: f64, y: f64) -> f64 {
+        let cam = &self.scene.camera;
+        match self.options.vignetting {
+            Vignetting::None => 1.0,
+            Vignetting::CosFourth => {
+                let nx = (x - cam.cx) / cam.fx;
+                let ny = (y - cam.cy) / cam.fy;
+                let c2 = 1.0 / (1.0 + nx * nx + ny * ny);
+                c2 * c2
+            }
+            Vignetting::Polynomial { a1, a2 } => {
+                let hw = 0.5 * f64::from(cam.width);
+                let hh = 0.5 * f64::from(cam.height);
+                let r2 = ((x - cam.cx).powi(2) + (y - cam.cy).powi(2)) / (hw * hw + hh * hh);
+                1.0 + a1 * r2 + a2 * r2 * r2
+            }
+        }
+    }
+
+    /// The PSF kernel on the sub-pixel grid (symmetric, normalised) and its radius in sub-pixels.
+    fn psf_kernel(&self) -> Vec<f32> {
+        let sigma = self.options.psf.sigma_px();
+        if sigma <= 0.0 {
+            return vec![1.0];
+        }
+        let s = f64::from(self.options.psf.supersampling);
+        let sf = sigma * s;
+        let r = (3.5 * sf).ceil() as usize;
+        crate::imgproc::gaussian_kernel(sf, r)
+    }
+
+    /// The margin in whole pixels that the PSF needs around a region.
+    pub(crate) fn psf_margin_px(&self) -> usize {
+        let k = self.psf_kernel();
+        let s = self.options.psf.supersampling as usize;
+        (k.len() / 2).div_ceil(s)
+    }
+
+    /// Linear RGB irradiance on the sensor (scene radiance box-filtered, averaged over the
+    /// exposure, blurred by the PSF, times vignetting) for the `w x h` pixels at `(x0, y0)` of
+    /// frame `frame`, using `n_time` instants. Values are relative: a sun-lit albedo-1 surface
+    /// is 1.
+    pub fn sensor_irradiance(
+        &self,
+        frame: u64,
+        n_time: u32,
+        x0: i64,
+        y0: i64,
+        w: usize,
+        h: usize,
+    ) -> Vec<[f32; 3]> {
+        let s = if self.options.psf.enabled {
+            self.options.psf.supersampling
+        } else {
+            1
+        };
+        let su = s as usize;
+        let m = if self.options.psf.enabled {
+            self.psf_margin_px()
+        } else {
+            0
+        };
+        let (rw, rh) = (w + 2 * m, h + 2 * m);
+        let fine = self.radiance_region(frame, x0 - m as i64, y0 - m as i64, rw, rh, s, n_time);
+        let fw = rw * su;
+        let fh = rh * su;
+        let blurred = if self.options.psf.enabled {
+            blur3(&fine, fw, fh, &self.psf_kernel())
+        } else {
+            fine
+        };
+        let mut out = vec![[0.0f32; 3]; w * h];
+        let inv = 1.0 / (su * su) as f32;
+        for y in 0..h {
+            for x in 0..w {
+                let mut a = [0.0f32; 3];
+                for j in 0..su {
+                    let row = (y + m) * su + j;
+                    for i in 0..su {
+                        let v = blurred[row * fw + (x + m) * su + i];
+                        a[0] += v[0];
+                        a[1] += v[1];
+                        a[2] += v[2];
+                    }
+                }
+                let vg = self.vignetting((x0 + x as i64) as f64, (y0 + y as i64) as f64) as f32;
+                out[y * w + x] = [a[0] * inv * vg, a[1] * inv * vg, a[2] * inv * vg];
+            }
+        }
+        let _ = fh;
+        out
+    }
+}
+
+/// Separable convolution of an RGB image with a symmetric kernel, "valid" in effect: the caller
+/// rendered a margin of at least the kernel radius, and border values (clamped) are never used.
+fn blur3(img: &[[f32; 3]], w: usize, h: usize, k: &[f32]) -> Vec<[f32; 3]> {
+    let r = k.len() / 2;
+    let mut tmp = vec![[0.0f32; 3]; w * h];
+    for y in 0..h {
+        let row = &img[y * w..(y + 1) * w];
+        for x in 0..w {
+            let mut a = [0.0f32; 3];
+            for (i, &kv) in k.iter().enumerate() {
+                let xx = (x + i).saturating_sub(r).min(w - 1);
+                let v = row[xx];
+                a[0] += kv * v[0];
+                a[1] += kv * v[1];
+                a[2] += kv * v[2];
+            }
+            tmp[y * w + x] = a;
+        }
+    }
+    let mut out = vec![[0.0f32; 3]; w * h];
+    for y in 0..h {
+        for (i, &kv) in k.iter().enumerate() {
+            let yy = (y + i).saturating_sub(r).min(h - 1);
+            let src = &tmp[yy * w..(yy + 1) * w];
+            let dst = &mut out[y * w..(y + 1) * w];
+            for (d, s) in dst.iter_mut().zip(src) {
+                d[0] += kv * s[0];
+                d[1] += kv * s[1];
+                d[2] += kv * s[2];
+            }
+        }
+    }
+    out
+}

@@ -1,0 +1,414 @@
+//! The scene the renderer draws: plain geometry (ground plane, roof rectangle, tower tops, placed
+//! targets, optional meshes), the light, the procedural surface textures, and the motion trait.
+
+use std::sync::Arc;
+
+use glam::{DVec2, DVec3};
+
+use super::mesh::Mesh;
+use super::pattern::TargetPattern;
+use crate::geometry::{Camera, Pose};
+use crate::random;
+
+/// The motion of everything that moves, as functions of time (seconds from the start of the test).
+pub trait SceneMotion: Sync + Send {
+    /// The camera pose at time `t`: `camera_from_world` (OpenCV camera axes).
+    fn camera_from_world(&self, t: f64) -> Pose;
+    /// The roof's rigid motion at time `t`: maps a point of the roof at rest (world coordinates of
+    /// the undisplaced building) to where it is at `t`. Identity when the building is at rest.
+    fn world_from_roof(&self, t: f64) -> Pose;
+}
+
+/// A motion that never changes: a fixed camera and a roof at rest (or at one fixed displacement).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct StaticMotion {
+    /// The camera pose at every instant.
+    pub camera_from_world: Pose,
+    /// The roof displacement at every instant.
+    pub world_from_roof: Pose,
+}
+
+impl SceneMotion for StaticMotion {
+    fn camera_from_world(&self, _t: f64) -> Pose {
+        self.camera_from_world
+    }
+    fn world_from_roof(&self, _t: f64) -> Pose {
+        self.world_from_roof
+    }
+}
+
+/// Which procedural texture a surface carries.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum TextureKind {
+    /// One constant linear albedo (for cross-checks against other renderers).
+    Flat,
+    /// Light broom-finished concrete (the LHPOST6 apron): grey with band-limited mottling.
+    Concrete,
+    /// Darker asphalt with fine-grained variation.
+    Asphalt,
+    /// Mass-timber roof panels: panels along x with per-panel tone, grain and dark seams.
+    TimberPanels,
+    /// Plywood / steel-deck tops of the safety towers.
+    TowerTop,
+}
+
+/// One sinusoidal component of a texture: relative modulation `amplitude · cos(k · p + phase)`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Wave {
+    /// Wave vector, radians per metre, in the surface's local frame.
+    pub k: DVec2,
+    /// Relative amplitude (fraction of the base albedo).
+    pub amplitude: f64,
+    /// Phase, radians.
+    pub phase: f64,
+}
+
+/// Seams between panels: straight grooves perpendicular to the surface's local x axis.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Seams {
+    /// Panel width (seam spacing) along x, metres.
+    pub spacing_m: f64,
+    /// Local x of one seam, metres.
+    pub origin_x_m: f64,
+    /// Groove width, metres.
+    pub width_m: f64,
+    /// Albedo multiplier inside the groove.
+    pub darkening: f64,
+    /// Relative standard deviation of the tone from panel to panel.
+    pub panel_tone_sd: f64,
+}
+
+/// A band-limited procedural albedo: `base · (1 + Σ waves)` with optional seams, so that its box
+/// filter over a pixel footprint has a closed form (sinc per wave) and is exact for a
+/// parallelogram footprint.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SurfaceTexture {
+    /// Mean linear RGB albedo.
+    pub base_rgb: [f64; 3],
+    /// Sinusoidal components (relative to the base).
+    pub waves: Vec<Wave>,
+    /// Panel seams, if any.
+    pub seams: Option<Seams>,
+    /// Seed of the per-panel tones.
+    pub seed: u64,
+}
+
+impl SurfaceTexture {
+    /// A constant albedo.
+    pub fn flat(rgb: [f64; 3]) -> SurfaceTexture {
+        SurfaceTexture {
+            base_rgb: rgb,
+            waves: Vec::new(),
+            seams: None,
+            seed: 0,
+        }
+    }
+
+    /// A seeded procedural texture of a kind, with mean albedo `base_rgb`. The waves have
+    /// wavelengths from 2 cm (about two pixels at the article's ranges) to a few metres, with
+    /// random directions and phases drawn from `crate::random` keyed by `(seed, stream)`.
+    pub fn procedural(kind: TextureKind, base_rgb: [f64; 3], seed: u64) -> SurfaceTexture {
+        // (count, shortest wavelength, longest wavelength, rms relative amplitude, anisotropy)
+        let (count, lmin, lmax, rms, stream, aniso) = match kind {
+            TextureKind::Flat => return SurfaceTexture::flat(base_rgb),
+            TextureKind::Concrete => (10, 0.02, 3.0, 0.08, "texture-concrete", 1.0),
+            TextureKind::Asphalt => (10, 0.02, 1.5, 0.12, "texture-asphalt", 1.0),
+            TextureKind::TimberPanels => (8, 0.02, 1.2, 0.07, "texture-timber", 0.15),
+            TextureKind::TowerTop => (6, 0.03, 1.0, 0.06, "texture-tower", 1.0),
+        };
+        let key = random::key(seed, stream, &[]);
+        let amp = rms * (2.0 / count as f64).sqrt();
+        let waves = (0..count)
+            .map(|i| {
+                let i = i as u64;
+                // Log-uniform wavelength; grain (timber) mostly varies across the panel length.
+                let u = random::uniform(key, 4 * i);
+                let lambda = lmin * (lmax / lmin as f64).powf(u);
+                let theta = if aniso < 1.0 {
+                    (random::uniform(key, 4 * i + 1) - 0.5) * aniso * std::f64::consts::PI
+                } else {
+                    random::uniform(key, 4 * i + 1) * std::f64::consts::TAU
+                };
+                let kk = std::f64::consts::TAU / lambda;
+                Wave {
+                    k: DVec2::new(kk * theta.cos(), kk * theta.sin()),
+                    amplitude: amp * (0.5 + random::uniform(key, 4 * i + 2)),
+                    phase: random::uniform(key, 4 * i + 3) * std::f64::consts::TAU,
+                }
+            })
+            .collect();
+        let seams = (kind == TextureKind::TimberPanels).then_some(Seams {
+            spacing_m: 2.4,
+            origin_x_m: 0.0,
+            width_m: 0.012,
+            darkening: 0.35,
+            panel_tone_sd: 0.06,
+        });
+        SurfaceTexture {
+            base_rgb,
+            waves,
+            seams,
+            seed,
+        }
+    }
+
+    /// The relative modulation `Σ waves` box-filtered over the parallelogram `c + s a + t b`,
+    /// `s, t ∈ [-½, ½]` (exact: each wave contributes `cos(k·c + φ) sinc(k·a/2) sinc(k·b/2)`).
+    pub fn modulation_box(&self, c: DVec2, a: DVec2, b: DVec2) -> f64 {
+        let mut m = 0.0;
+        for w in &self.waves {
+            m += w.amplitude
+                * (w.k.dot(c) + w.phase).cos()
+                * sinc(0.5 * w.k.dot(a))
+                * sinc(0.5 * w.k.dot(b));
+        }
+        m
+    }
+
+    /// The tone multiplier of panel `index` (1 without seams).
+    pub fn panel_tone(&self, index: i64) -> f64 {
+        match self.seams {
+            None => 1.0,
+            Some(s) => {
+                let k = random::key(self.seed, "roof-panel-tone", &[index as u64]);
+                1.0 + s.panel_tone_sd * random::normal(k, 0)
+            }
+        }
+    }
+}
+
+/// `sin(x) / x`, with its Taylor series near zero.
+#[inline]
+pub fn sinc(x: f64) -> f64 {
+    if x.abs() < 1e-4 {
+        1.0 - x * x / 6.0
+    } else {
+        x.sin() / x
+    }
+}
+
+/// The ground: the plane Z = 0 around the table (platen top level).
+#[derive(Debug, Clone, PartialEq)]
+pub struct Ground {
+    /// Height of the plane, metres (0 by convention).
+    pub z_m: f64,
+    /// Its albedo texture (local frame = world X, Y).
+    pub texture: SurfaceTexture,
+}
+
+/// The roof: a horizontal rectangle at Z0 that moves with `SceneMotion::world_from_roof`.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Roof {
+    /// Height Z0 of the roof plane at rest, metres (20.73 m for the 6-storey specimen).
+    pub z_m: f64,
+    /// Centre of the rectangle at rest (world X, Y), metres.
+    pub centre: [f64; 2],
+    /// Side lengths along the rectangle's own x and y, metres (10.52 x 10.46 m in the article).
+    pub size_m: [f64; 2],
+    /// Rotation of the rectangle about Z, radians.
+    pub yaw: f64,
+    /// Its albedo texture, in the rectangle's frame at rest (x along the first side).
+    pub texture: SurfaceTexture,
+}
+
+/// A static horizontal rectangle: the top of a safety tower.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Tower {
+    /// Height of the top, metres.
+    pub z_m: f64,
+    /// Centre (world X, Y), metres.
+    pub centre: [f64; 2],
+    /// Side lengths, metres.
+    pub size_m: [f64; 2],
+    /// Rotation about Z, radians.
+    pub yaw: f64,
+    /// Albedo texture in the rectangle's frame.
+    pub texture: SurfaceTexture,
+}
+
+/// Where a target is fixed.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Mount {
+    /// On the ground plane (stationary).
+    Ground,
+    /// On the top of tower `i` (stationary).
+    Tower(usize),
+    /// On the roof (moves with it).
+    Roof,
+}
+
+/// A target placed in the scene.
+#[derive(Clone)]
+pub struct PlacedTarget {
+    /// Its name (`R00`, `G03`).
+    pub id: String,
+    /// The exact pattern.
+    pub pattern: Arc<dyn TargetPattern>,
+    /// The surface it is fixed to; its plane is that surface's plane.
+    pub mount: Mount,
+    /// Centre in world X, Y (for the roof: at rest), metres.
+    pub centre: [f64; 2],
+    /// Rotation of the pattern's x axis from world X about Z, radians.
+    pub yaw: f64,
+}
+
+impl std::fmt::Debug for PlacedTarget {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("PlacedTarget")
+            .field("id", &self.id)
+            .field("mount", &self.mount)
+            .field("centre", &self.centre)
+            .field("yaw", &self.yaw)
+            .field("half_extent_m", &self.pattern.half_extent_m())
+            .finish()
+    }
+}
+
+/// A moving soft-edged cloud shadow: a disc of radius `radius_m` drifting with the wind.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct CloudShadow {
+    /// Centre at t = 0 (world X, Y), metres.
+    pub centre0: [f64; 2],
+    /// Drift velocity (world X, Y), m/s.
+    pub velocity: [f64; 2],
+    /// Radius, metres.
+    pub radius_m: f64,
+    /// Width of the penumbra (a smoothstep), metres.
+    pub softness_m: f64,
+    /// Fraction of the direct sun blocked inside (0 = none, 1 = all).
+    pub depth: f64,
+}
+
+/// Daylight: a sun (direct, directional) and a sky (diffuse) with a smooth spatial gradient.
+///
+/// The irradiance is normalised so that an unshadowed horizontal surface at `reference_xy` gets
+/// 1: its linear radiance then equals its albedo (the convention of the Mitsuba fixtures).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Light {
+    /// Unit vector towards the sun (world).
+    pub to_sun: [f64; 3],
+    /// Share of the horizontal irradiance that comes from the sun (the rest from the sky).
+    pub sun_share: f64,
+    /// Relative change of the sky irradiance per metre along world X and Y.
+    pub sky_gradient_per_m: [f64; 2],
+    /// Where the sky term equals its nominal value (world X, Y).
+    pub reference_xy: [f64; 2],
+    /// An optional moving cloud shadow.
+    pub cloud: Option<CloudShadow>,
+}
+
+impl Default for Light {
+    /// Clear Southern-California daylight: sun 50° above the horizon from the south-west, 85 % of
+    /// the horizontal irradiance direct, a 0.2 %/m sky gradient, no cloud.
+    fn default() -> Light {
+        let elev = 50f64.to_radians();
+        let az = 225f64.to_radians(); // from north, clockwise; world Y = north, X = east
+        Light {
+            to_sun: [elev.cos() * az.sin(), elev.cos() * az.cos(), elev.sin()],
+            sun_share: 0.85,
+            sky_gradient_per_m: [0.002, -0.001],
+            reference_xy: [0.0, 0.0],
+            cloud: None,
+        }
+    }
+}
+
+impl Light {
+    /// Sun only, straight from `to_sun`, no sky: the lighting of the Mitsuba fixtures.
+    pub fn sun_only(to_sun: [f64; 3]) -> Light {
+        let s = DVec3::from(to_sun).normalize();
+        Light {
+            to_sun: s.into(),
+            sun_share: 1.0,
+            sky_gradient_per_m: [0.0, 0.0],
+            reference_xy: [0.0, 0.0],
+            cloud: None,
+        }
+    }
+
+    /// Irradiance (relative) at world point `p` on a surface of unit normal `n`, time `t`.
+    pub fn irradiance(&self, p: DVec3, n: DVec3, t: f64) -> f64 {
+        let s = DVec3::from(self.to_sun);
+        let sun = self.sun_share * (n.dot(s).max(0.0) / s.z.max(1e-6));
+        let mut shade = 1.0;
+        if let Some(c) = self.cloud {
+            // Shadow of the cloud projected along the sun direction onto the surface.
+            let cx = c.centre0[0] + c.velocity[0] * t;
+            let cy = c.centre0[1] + c.velocity[1] * t;
+            let d = ((p.x - cx).powi(2) + (p.y - cy).powi(2)).sqrt();
+            let e = ((c.radius_m + 0.5 * c.softness_m - d) / c.softness_m.max(1e-9)).clamp(0.0, 1.0);
+            let inside = e * e * (3.0 - 2.0 * e);
+            shade = 1.0 - c.depth * inside;
+        }
+        let sky = (1.0 - self.sun_share)
+            * 0.5
+            * (1.0 + n.z)
+            * (1.0
+                + self.sky_gradient_per_m[0] * (p.x - self.reference_xy[0])
+                + self.sky_gradient_per_m[1] * (p.y - self.reference_xy[1]));
+        sun * shade + sky
+    }
+}
+
+/// Everything the renderer draws.
+#[derive(Debug, Clone)]
+pub struct RenderScene {
+    /// The camera (intrinsics, distortion, image size).
+    pub camera: Camera,
+    /// The ground plane.
+    pub ground: Ground,
+    /// The roof, if the building is in the scene.
+    pub roof: Option<Roof>,
+    /// Safety-tower tops.
+    pub towers: Vec<Tower>,
+    /// The targets.
+    pub targets: Vec<PlacedTarget>,
+    /// Optional triangle meshes (walls, towers, table), nearest hit wins.
+    pub meshes: Vec<Mesh>,
+    /// The light.
+    pub light: Light,
+}
+
+impl RenderScene {
+    /// The CD Phase II setting without targets: the P1 camera, a concrete ground, the 10.52 x
+    /// 10.46 m timber roof at 20.73 m centred on the table, two tower tops, default daylight.
+    pub fn cd_phase2_empty(seed: u64) -> RenderScene {
+        RenderScene {
+            camera: Camera::default(),
+            ground: Ground {
+                z_m: 0.0,
+                texture: SurfaceTexture::procedural(TextureKind::Concrete, [0.20; 3], seed),
+            },
+            roof: Some(Roof {
+                z_m: 20.73,
+                centre: [0.0, 0.0],
+                size_m: [10.52, 10.46],
+                yaw: 0.0,
+                texture: SurfaceTexture::procedural(
+                    TextureKind::TimberPanels,
+                    [0.42, 0.33, 0.22],
+                    seed,
+                ),
+            }),
+            towers: vec![
+                Tower {
+                    z_m: 15.0,
+                    centre: [-11.0, -9.0],
+                    size_m: [2.4, 2.4],
+                    yaw: 0.0,
+                    texture: SurfaceTexture::procedural(TextureKind::TowerTop, [0.3; 3], seed),
+                },
+                Tower {
+                    z_m: 15.0,
+                    centre: [11.0, 9.0],
+                    size_m: [2.4, 2.4],
+                    yaw: 0.0,
+                    texture: SurfaceTexture::procedural(TextureKind::TowerTop, [0.3; 3], seed + 1),
+                },
+            ],
+            targets: Vec::new(),
+            meshes: Vec::new(),
+            light: Light::default(),
+        }
+    }
+}

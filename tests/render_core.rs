@@ -1,0 +1,191 @@
+//! The renderer's exactness and determinism: a sub-pixel shift of a target moves its rendered
+//! intensity centroid by the same amount; tiles are identical however they are rendered.
+
+mod common;
+
+use std::sync::Arc;
+
+use common::{BLACK, Checker, Rings, WHITE, signed_centroid};
+use shaketrack::geometry::{Camera, Pose, Vector3};
+use shaketrack::render::{
+    Frame, FrameView, Ground, Light, Mount, PlacedTarget, RenderOptions, RenderScene, Renderer,
+    SceneMotion, StaticMotion, SurfaceTexture, TargetPattern,
+};
+
+const FX: f64 = 3743.7326;
+const RANGE: f64 = 35.0;
+
+/// A nadir camera `RANGE` m above the ground at the origin: world X -> image x, world Y -> -y.
+fn nadir_pose() -> Pose {
+    Pose::from_matrix(
+        &shaketrack::geometry::Matrix3::new(1.0, 0.0, 0.0, 0.0, -1.0, 0.0, 0.0, 0.0, -1.0),
+        Vector3::new(0.0, 0.0, RANGE),
+    )
+}
+
+fn small_camera(size: u32) -> Camera {
+    let c = (f64::from(size) - 1.0) / 2.0;
+    Camera::pinhole(FX, FX, c, c, size, size)
+}
+
+fn scene_with(target: Arc<dyn TargetPattern>, centre: [f64; 2], yaw: f64) -> RenderScene {
+    RenderScene {
+        camera: small_camera(128),
+        ground: Ground { z_m: 0.0, texture: SurfaceTexture::flat(BLACK) },
+        roof: None,
+        towers: vec![],
+        targets: vec![PlacedTarget {
+            id: "T".into(),
+            pattern: target,
+            mount: Mount::Ground,
+            centre,
+            yaw,
+        }],
+        meshes: vec![],
+        light: Light::sun_only([0.0, 0.0, 1.0]),
+    }
+}
+
+/// Max |Δcentroid - Δshift| over a sweep of shifts across one pixel, in pixels.
+fn centroid_residual(target: Arc<dyn TargetPattern>, yaw: f64, dir: [f64; 2], opts: RenderOptions) -> f64 {
+    let motion = Arc::new(StaticMotion { camera_from_world: nadir_pose(), world_from_roof: Pose::identity() });
+    let (x0, y0, w) = (44i64, 44i64, 40usize);
+    let centroid = |shift_px: f64| {
+        let m = shift_px * RANGE / FX;
+        let sc = scene_with(target.clone(), [dir[0] * m + 0.0013, dir[1] * m - 0.0021], yaw);
+        let r = Renderer::new(sc, motion.clone(), opts).unwrap();
+        let irr = r.sensor_irradiance(0, 1, x0, y0, w, w);
+        let v: Vec<f64> = irr.iter().map(|p| f64::from(p[0])).collect();
+        signed_centroid(&v, w, w, x0 as f64, y0 as f64, BLACK[0])
+    };
+    let c0 = centroid(0.0);
+    let mut worst: f64 = 0.0;
+    for i in 1..=10 {
+        let s = i as f64 / 10.0;
+        let c = centroid(s);
+        // World +Y is image -y.
+        let ex = c0.0 + dir[0] * s;
+        let ey = c0.1 - dir[1] * s;
+        worst = worst.max((c.0 - ex).abs()).max((c.1 - ey).abs());
+    }
+    worst
+}
+
+#[test]
+fn sub_pixel_shift_moves_the_centroid_exactly() {
+    let checker: Arc<dyn TargetPattern> =
+        Arc::new(Checker { n: 4, side: 0.2, dark: BLACK, light: WHITE, dark_parity: 0 });
+    let rings: Arc<dyn TargetPattern> = Arc::new(Rings {
+        side: 0.2,
+        square: BLACK,
+        discs: vec![(0.1, WHITE), (0.2 / 3.0, BLACK), (0.1 / 3.0, WHITE)],
+    });
+    let mut opts = RenderOptions::ideal();
+    opts.psf.enabled = true; // default PSF: σ ≈ 0.52 px on a 2 x 2 sub-pixel grid
+    opts.psf.supersampling = 2;
+    let mut box_only = RenderOptions::ideal();
+    box_only.psf.enabled = false;
+    let mut report = Vec::new();
+    for (name, pat) in [("checker", &checker), ("rings", &rings)] {
+        for yaw in [0.0f64, 0.35] {
+            for dir in [[1.0, 0.0], [0.0, 1.0], [std::f64::consts::FRAC_1_SQRT_2; 2]] {
+                let r = centroid_residual(pat.clone(), yaw, dir, opts);
+                let rb = centroid_residual(pat.clone(), yaw, dir, box_only);
+                report.push(format!("{name} yaw {yaw} dir {dir:?}: psf {r:.2e} px, box only {rb:.2e} px"));
+                assert!(r < 1e-3, "{name} yaw {yaw} dir {dir:?}: residual {r} px");
+            }
+        }
+    }
+    println!("{}", report.join("\n"));
+}
+
+/// A moving scene: roof sways, camera drifts.
+struct Sway;
+impl SceneMotion for Sway {
+    fn camera_from_world(&self, t: f64) -> Pose {
+        let p = nadir_pose();
+        Pose::new(
+            p.rotation * nalgebra::Rotation3::new(Vector3::new(1e-4 * t.sin(), 0.0, 2e-4 * t)),
+            p.translation + Vector3::new(0.01 * t, 0.0, 0.0),
+        )
+    }
+    fn world_from_roof(&self, t: f64) -> Pose {
+        Pose::new(
+            nalgebra::Rotation3::identity(),
+            Vector3::new(0.3 * (7.0 * t).sin(), 0.1 * (5.0 * t).cos(), 0.0),
+        )
+    }
+}
+
+fn busy_renderer(seed: u64) -> Arc<Renderer> {
+    let mut scene = RenderScene::cd_phase2_empty(seed);
+    scene.camera = Camera::pinhole(FX, FX, 150.3, 120.7, 300, 200);
+    scene.camera.distortion = shaketrack::geometry::Distortion { k1: -0.08, k2: 0.05, p1: 1e-4, ..Default::default() };
+    let checker: Arc<dyn TargetPattern> =
+        Arc::new(Checker { n: 5, side: 0.2, dark: BLACK, light: WHITE, dark_parity: 0 });
+    // Targets on the roof around the image centre (the roof is at 20.73 m, camera at 35 m).
+    for (i, c) in [[0.0, 0.0], [0.25, 0.1], [-0.2, -0.15]].iter().enumerate() {
+        scene.targets.push(PlacedTarget {
+            id: format!("R{i}"),
+            pattern: checker.clone(),
+            mount: Mount::Roof,
+            centre: *c,
+            yaw: 0.3 * i as f64,
+        });
+    }
+    let mut opts = RenderOptions::default();
+    opts.seed = seed;
+    opts.sensor.bayer = true;
+    opts.tile_size = 32;
+    Arc::new(Renderer::new(scene, Arc::new(Sway), opts).unwrap())
+}
+
+fn fnv(bytes: &[u8]) -> u64 {
+    let mut h: u64 = 0xCBF2_9CE4_8422_2325;
+    for b in bytes {
+        h ^= u64::from(*b);
+        h = h.wrapping_mul(0x0000_0100_0000_01B3);
+    }
+    h
+}
+
+#[test]
+fn tiles_are_identical_however_rendered() {
+    let r = busy_renderer(5);
+    // Whole frame on a 3-thread pool.
+    let full = {
+        let f = Frame::new(r.clone(), 42);
+        let pool = rayon::ThreadPoolBuilder::new().num_threads(3).build().unwrap();
+        pool.install(|| f.rgb8())
+    };
+    // Tiles one by one in a scrambled order, single thread.
+    let f2 = Frame::new(r.clone(), 42);
+    let order = [5usize, 0, 17, 3, 11, 8, 1, 19, 2, 14, 7, 4, 6, 9, 10, 12, 13, 15, 16, 18, 20, 21, 22, 23, 24, 25, 26, 27, 28, 29, 30, 31, 32, 33, 34, 35, 36, 37, 38, 39];
+    let tx = 300usize.div_ceil(32);
+    for &i in order.iter().filter(|&&i| i < tx * 7) {
+        let _ = f2.tile_rgb(i % tx, i / tx);
+    }
+    let scrambled = f2.rgb8();
+    assert_eq!(fnv(full.as_raw()), fnv(scrambled.as_raw()));
+    // One tile alone in a fresh frame, through the grey crop too.
+    let f3 = Frame::new(r.clone(), 42);
+    let alone = f3.tile_rgb(4, 3).to_vec();
+    assert_eq!(f3.tiles_rendered(), 1);
+    let mut from_full = Vec::new();
+    for y in 96..128 {
+        for x in 128..160 {
+            from_full.extend_from_slice(&full.get_pixel(x, y).0);
+        }
+    }
+    assert_eq!(fnv(&alone), fnv(&from_full));
+    let g = f3.crop(130, 100, 8, 8);
+    let p = full.get_pixel(133, 102).0;
+    assert_eq!(g.get(3, 2), shaketrack::render::rgb2gray(p));
+    // Another frame or another seed gives other bytes; the same seed on a new renderer the same.
+    let other = Frame::new(r.clone(), 43).rgb8();
+    assert_ne!(fnv(other.as_raw()), fnv(full.as_raw()));
+    let same = Frame::new(busy_renderer(5), 42).rgb8();
+    assert_eq!(fnv(same.as_raw()), fnv(full.as_raw()));
+    let reseeded = Frame::new(busy_renderer(6), 42).rgb8();
+    assert_ne!(fnv(reseeded.as_raw()), fnv(full.as_raw()));
+}
