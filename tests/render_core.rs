@@ -81,22 +81,24 @@ fn sub_pixel_shift_moves_the_centroid_exactly() {
         discs: vec![(0.1, WHITE), (0.2 / 3.0, BLACK), (0.1 / 3.0, WHITE)],
     });
     let mut opts = RenderOptions::ideal();
-    opts.psf.enabled = true; // default PSF: σ ≈ 0.52 px on a 2 x 2 sub-pixel grid
-    opts.psf.supersampling = 2;
+    opts.psf.enabled = true; // default PSF: σ ≈ 0.52 px on a 3 x 3 sub-pixel grid
+    assert_eq!(opts.psf.supersampling, 3);
     let mut box_only = RenderOptions::ideal();
     box_only.psf.enabled = false;
     let mut report = Vec::new();
+    let mut worst: f64 = 0.0;
     for (name, pat) in [("checker", &checker), ("rings", &rings)] {
         for yaw in [0.0f64, 0.35] {
             for dir in [[1.0, 0.0], [0.0, 1.0], [std::f64::consts::FRAC_1_SQRT_2; 2]] {
                 let r = centroid_residual(pat.clone(), yaw, dir, opts);
                 let rb = centroid_residual(pat.clone(), yaw, dir, box_only);
                 report.push(format!("{name} yaw {yaw} dir {dir:?}: psf {r:.2e} px, box only {rb:.2e} px"));
-                assert!(r < 1e-3, "{name} yaw {yaw} dir {dir:?}: residual {r} px");
+                worst = worst.max(r);
             }
         }
     }
     println!("{}", report.join("\n"));
+    assert!(worst < 1e-3, "worst residual {worst} px:\n{}", report.join("\n"));
 }
 
 /// A moving scene: roof sways, camera drifts.

@@ -54,7 +54,7 @@ impl Default for Psf {
             wavelength_m: 550e-9,
             pixel_pitch_m: 35.9e-3 / 3840.0,
             defocus_sigma_px: 0.5,
-            supersampling: 2,
+            supersampling: 3,
         }
     }
 }
