@@ -158,14 +158,15 @@ impl SurfaceTexture {
         let mut m = 0.0;
         for w in &self.waves {
             m += w.amplitude
-                * (w.k.dot(c) + w.phase).cos()
-                * sinc(0.5 * w.k.dot(a))
-                * sinc(0.5 * w.k.dot(b));
+                * fast_cos(w.k.dot(c) + w.phase)
+                * fast_sinc(0.5 * w.k.dot(a))
+                * fast_sinc(0.5 * w.k.dot(b));
         }
         m
     }
 
     /// The tone multiplier of panel `index` (1 without seams).
+    #[inline]
     pub fn panel_tone(&self, index: i64) -> f64 {
         match self.seams {
             None => 1.0,
@@ -174,6 +175,39 @@ impl SurfaceTexture {
                 1.0 + s.panel_tone_sd * random::normal(k, 0)
             }
         }
+    }
+}
+
+/// `sin x` by quadrant reduction and Taylor polynomials on [-π/4, π/4] (|error| < 4e-9; for the
+/// band-limited textures, where libm's exactness costs half the render time).
+#[inline]
+pub fn fast_sin(x: f64) -> f64 {
+    let q = (x * std::f64::consts::FRAC_2_PI).round();
+    let r = x - q * std::f64::consts::FRAC_PI_2;
+    let r2 = r * r;
+    let s = r * (1.0 + r2 * (-1.0 / 6.0 + r2 * (1.0 / 120.0 + r2 * (-1.0 / 5040.0 + r2 / 362_880.0))));
+    let c = 1.0 + r2 * (-0.5 + r2 * (1.0 / 24.0 + r2 * (-1.0 / 720.0 + r2 * (1.0 / 40320.0 - r2 / 3_628_800.0))));
+    match (q as i64).rem_euclid(4) {
+        0 => s,
+        1 => c,
+        2 => -s,
+        _ => -c,
+    }
+}
+
+/// `cos x` through [`fast_sin`].
+#[inline]
+pub fn fast_cos(x: f64) -> f64 {
+    fast_sin(x + std::f64::consts::FRAC_PI_2)
+}
+
+/// `sin(x) / x` through [`fast_sin`].
+#[inline]
+pub fn fast_sinc(x: f64) -> f64 {
+    if x.abs() < 1e-4 {
+        1.0 - x * x / 6.0
+    } else {
+        fast_sin(x) / x
     }
 }
 
@@ -410,5 +444,42 @@ impl RenderScene {
             meshes: Vec::new(),
             light: Light::default(),
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn fast_trig_matches_libm() {
+        for i in -20000..20000 {
+            let x = i as f64 * 0.01234;
+            assert!((fast_sin(x) - x.sin()).abs() < 1e-8, "{x}");
+            assert!((fast_cos(x) - x.cos()).abs() < 1e-8, "{x}");
+        }
+    }
+
+    #[test]
+    fn box_filter_of_a_wave_matches_numerical_integration() {
+        let tex = SurfaceTexture {
+            base_rgb: [0.5; 3],
+            waves: vec![Wave { k: DVec2::new(180.0, -95.0), amplitude: 0.3, phase: 0.7 }],
+            seams: None,
+            seed: 0,
+        };
+        let (c, a, b) = (DVec2::new(0.31, -0.2), DVec2::new(0.011, 0.002), DVec2::new(-0.003, 0.009));
+        let n = 400;
+        let mut s = 0.0;
+        for i in 0..n {
+            for j in 0..n {
+                let u = (i as f64 + 0.5) / n as f64 - 0.5;
+                let v = (j as f64 + 0.5) / n as f64 - 0.5;
+                let p = c + a * u + b * v;
+                s += 0.3 * (tex.waves[0].k.dot(p) + 0.7).cos();
+            }
+        }
+        let numeric = s / (n * n) as f64;
+        assert!((tex.modulation_box(c, a, b) - numeric).abs() < 1e-6);
     }
 }

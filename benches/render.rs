@@ -1,0 +1,163 @@
+//! Renderer speed: a full 3840 x 2160 frame, and lazy rendering of only the tiles around the 38
+//! targets that the analysis reads. `cargo bench --bench render -- --quick`.
+
+#[path = "../tests/common/mod.rs"]
+mod common;
+
+use std::sync::Arc;
+
+use common::{BLACK, Checker, RED, Rings, WHITE};
+use criterion::{Criterion, criterion_group, criterion_main};
+use shaketrack::geometry::{Point3, Pose, Vector3};
+use shaketrack::render::{
+    Frame, FrameView, Mount, PlacedTarget, RenderOptions, RenderScene, Renderer, SceneMotion,
+    TargetPattern,
+};
+
+/// The CD Phase II layout in miniature: 28 roof targets, 8 ground, 2 tower tops.
+fn scene() -> RenderScene {
+    let mut s = RenderScene::cd_phase2_empty(1);
+    let cb = |n, dark| -> Arc<dyn TargetPattern> {
+        Arc::new(Checker { n, side: 0.2, dark, light: WHITE, dark_parity: 0 })
+    };
+    let ring: Arc<dyn TargetPattern> = Arc::new(Rings {
+        side: 0.2,
+        square: WHITE,
+        discs: vec![(0.1, BLACK), (0.2 / 3.0, WHITE), (0.1 / 3.0, BLACK)],
+    });
+    let pats = [cb(2, BLACK), cb(4, BLACK), cb(5, BLACK), cb(2, RED), cb(4, RED), ring];
+    for i in 0..28 {
+        let (x, y) = ((i % 7) as f64 * 1.4 - 4.2, (i / 7) as f64 * 2.4 - 3.6);
+        s.targets.push(PlacedTarget {
+            id: format!("R{i:02}"),
+            pattern: pats[i % pats.len()].clone(),
+            mount: Mount::Roof,
+            centre: [x, y],
+            yaw: 0.1 * i as f64,
+        });
+    }
+    let g: Arc<dyn TargetPattern> =
+        Arc::new(Checker { n: 4, side: 0.457, dark: BLACK, light: WHITE, dark_parity: 0 });
+    for i in 0..8 {
+        let a = i as f64 * std::f64::consts::TAU / 8.0;
+        s.targets.push(PlacedTarget {
+            id: format!("G{i}"),
+            pattern: g.clone(),
+            mount: Mount::Ground,
+            centre: [16.0 * a.cos(), 12.0 * a.sin()],
+            yaw: a,
+        });
+    }
+    for k in 0..2 {
+        s.targets.push(PlacedTarget {
+            id: format!("T{k}"),
+            pattern: g.clone(),
+            mount: Mount::Tower(k),
+            centre: s.towers[k].centre,
+            yaw: 0.2,
+        });
+    }
+    s
+}
+
+/// A hovering UAV with a little drift and a swaying roof.
+struct Shake;
+impl SceneMotion for Shake {
+    fn camera_from_world(&self, t: f64) -> Pose {
+        let base = Pose::look_at(
+            &Point3::new(0.8 + 0.02 * t, -2.5, 55.0),
+            &Point3::new(0.0, 0.0, 0.0),
+            &Vector3::new(0.0, 1.0, 0.0),
+        );
+        Pose::new(base.rotation, base.translation)
+    }
+    fn world_from_roof(&self, t: f64) -> Pose {
+        Pose::new(
+            nalgebra::Rotation3::identity(),
+            Vector3::new(0.2 * (6.0 * t).sin(), 0.1 * (4.0 * t).sin(), 0.0),
+        )
+    }
+}
+
+/// The windows the trackers read: 48 x 48 around each target's projection.
+fn windows(r: &Renderer, frame: u64) -> Vec<(isize, isize, usize, usize)> {
+    let t = frame as f64 / r.options().frame_rate_hz;
+    let cam = r.scene().camera;
+    let pose = r.motion().camera_from_world(t);
+    let roof = r.motion().world_from_roof(t);
+    r.scene()
+        .targets
+        .iter()
+        .filter_map(|tg| {
+            let z = match tg.mount {
+                Mount::Ground => 0.0,
+                Mount::Roof => 20.73,
+                Mount::Tower(k) => r.scene().towers[k].z_m,
+            };
+            let mut p = Point3::new(tg.centre[0], tg.centre[1], z);
+            if tg.mount == Mount::Roof {
+                p = roof.transform_point(&p);
+            }
+            let px = cam.project_world(&pose, &p).ok()?;
+            Some((px.x as isize - 24, px.y as isize - 24, 48, 48))
+        })
+        .collect()
+}
+
+fn bench(c: &mut Criterion) {
+    let mut g = c.benchmark_group("render");
+    g.sample_size(10);
+    {
+        let r = Arc::new(Renderer::new(scene(), Arc::new(Shake), RenderOptions::ideal()).unwrap());
+        let mut k = 0u64;
+        g.bench_function("full_4k_ideal_box", |b| {
+            b.iter(|| {
+                k += 1;
+                Frame::new(r.clone(), k).rgb8()
+            })
+        });
+    }
+    {
+        // All effects: one row of 64-px tiles across the frame (60 of the 2040 tiles, through
+        // the roof); a full frame is 34 such rows.
+        let r = Arc::new(Renderer::new(scene(), Arc::new(Shake), RenderOptions::default()).unwrap());
+        let mut k = 0u64;
+        g.bench_function("tile_row_of_4k_all_effects", |b| {
+            b.iter(|| {
+                k += 1;
+                let f = Frame::new(r.clone(), k);
+                use rayon::prelude::*;
+                (0..60usize).into_par_iter().for_each(|tx| {
+                    let _ = f.tile_rgb(tx, 16);
+                });
+                f.tiles_rendered()
+            })
+        });
+    }
+    for (name, opts) in [
+        ("lazy_38_targets_all_effects", RenderOptions::default()),
+        (
+            "lazy_38_targets_all_effects_tile32",
+            RenderOptions { tile_size: 32, ..RenderOptions::default() },
+        ),
+        ("lazy_38_targets_ideal_box", RenderOptions::ideal()),
+    ] {
+        let r = Arc::new(Renderer::new(scene(), Arc::new(Shake), opts).unwrap());
+        let mut k = 0u64;
+        g.bench_function(name, |b| {
+            b.iter(|| {
+                k += 1;
+                let f = Frame::new(r.clone(), k);
+                let w = windows(&r, k);
+                // The trackers read the windows in parallel, as the pipeline does.
+                use rayon::prelude::*;
+                let s: f32 = w.par_iter().map(|&(x, y, ww, hh)| f.crop(x, y, ww, hh).get(24, 24)).sum();
+                (s, f.tiles_rendered())
+            })
+        });
+    }
+    g.finish();
+}
+
+criterion_group!(benches, bench);
+criterion_main!(benches);
