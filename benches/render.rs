@@ -18,14 +18,27 @@ use shaketrack::render::{
 fn scene() -> RenderScene {
     let mut s = RenderScene::cd_phase2_empty(1);
     let cb = |n, dark| -> Arc<dyn TargetPattern> {
-        Arc::new(Checker { n, side: 0.2, dark, light: WHITE, dark_parity: 0 })
+        Arc::new(Checker {
+            n,
+            side: 0.2,
+            dark,
+            light: WHITE,
+            dark_parity: 0,
+        })
     };
     let ring: Arc<dyn TargetPattern> = Arc::new(Rings {
         side: 0.2,
         square: WHITE,
         discs: vec![(0.1, BLACK), (0.2 / 3.0, WHITE), (0.1 / 3.0, BLACK)],
     });
-    let pats = [cb(2, BLACK), cb(4, BLACK), cb(5, BLACK), cb(2, RED), cb(4, RED), ring];
+    let pats = [
+        cb(2, BLACK),
+        cb(4, BLACK),
+        cb(5, BLACK),
+        cb(2, RED),
+        cb(4, RED),
+        ring,
+    ];
     for i in 0..28 {
         let (x, y) = ((i % 7) as f64 * 1.4 - 4.2, (i / 7) as f64 * 2.4 - 3.6);
         s.targets.push(PlacedTarget {
@@ -36,8 +49,13 @@ fn scene() -> RenderScene {
             yaw: 0.1 * i as f64,
         });
     }
-    let g: Arc<dyn TargetPattern> =
-        Arc::new(Checker { n: 4, side: 0.457, dark: BLACK, light: WHITE, dark_parity: 0 });
+    let g: Arc<dyn TargetPattern> = Arc::new(Checker {
+        n: 4,
+        side: 0.457,
+        dark: BLACK,
+        light: WHITE,
+        dark_parity: 0,
+    });
     for i in 0..8 {
         let a = i as f64 * std::f64::consts::TAU / 8.0;
         s.targets.push(PlacedTarget {
@@ -120,7 +138,8 @@ fn bench(c: &mut Criterion) {
     {
         // All effects: one row of 64-px tiles across the frame (60 of the 2040 tiles, through
         // the roof); a full frame is 34 such rows.
-        let r = Arc::new(Renderer::new(scene(), Arc::new(Shake), RenderOptions::default()).unwrap());
+        let r =
+            Arc::new(Renderer::new(scene(), Arc::new(Shake), RenderOptions::default()).unwrap());
         let mut k = 0u64;
         g.bench_function("tile_row_of_4k_all_effects", |b| {
             b.iter(|| {
@@ -138,7 +157,10 @@ fn bench(c: &mut Criterion) {
         ("lazy_38_targets_all_effects", RenderOptions::default()),
         (
             "lazy_38_targets_all_effects_tile32",
-            RenderOptions { tile_size: 32, ..RenderOptions::default() },
+            RenderOptions {
+                tile_size: 32,
+                ..RenderOptions::default()
+            },
         ),
         ("lazy_38_targets_ideal_box", RenderOptions::ideal()),
     ] {
@@ -151,7 +173,10 @@ fn bench(c: &mut Criterion) {
                 let w = windows(&r, k);
                 // The trackers read the windows in parallel, as the pipeline does.
                 use rayon::prelude::*;
-                let s: f32 = w.par_iter().map(|&(x, y, ww, hh)| f.crop(x, y, ww, hh).get(24, 24)).sum();
+                let s: f32 = w
+                    .par_iter()
+                    .map(|&(x, y, ww, hh)| f.crop(x, y, ww, hh).get(24, 24))
+                    .sum();
                 (s, f.tiles_rendered())
             })
         });

@@ -4,5 +4,5 @@
 pub mod geometry;
 pub mod imgproc;
 pub mod random;
-pub mod track;
 pub mod render;
+pub mod track;

@@ -31,7 +31,10 @@ fn small_camera(size: u32) -> Camera {
 fn scene_with(target: Arc<dyn TargetPattern>, centre: [f64; 2], yaw: f64) -> RenderScene {
     RenderScene {
         camera: small_camera(128),
-        ground: Ground { z_m: 0.0, texture: SurfaceTexture::flat(BLACK) },
+        ground: Ground {
+            z_m: 0.0,
+            texture: SurfaceTexture::flat(BLACK),
+        },
         roof: None,
         towers: vec![],
         targets: vec![PlacedTarget {
@@ -47,12 +50,24 @@ fn scene_with(target: Arc<dyn TargetPattern>, centre: [f64; 2], yaw: f64) -> Ren
 }
 
 /// Max |Δcentroid - Δshift| over a sweep of shifts across one pixel, in pixels.
-fn centroid_residual(target: Arc<dyn TargetPattern>, yaw: f64, dir: [f64; 2], opts: RenderOptions) -> f64 {
-    let motion = Arc::new(StaticMotion { camera_from_world: nadir_pose(), world_from_roof: Pose::identity() });
+fn centroid_residual(
+    target: Arc<dyn TargetPattern>,
+    yaw: f64,
+    dir: [f64; 2],
+    opts: RenderOptions,
+) -> f64 {
+    let motion = Arc::new(StaticMotion {
+        camera_from_world: nadir_pose(),
+        world_from_roof: Pose::identity(),
+    });
     let (x0, y0, w) = (44i64, 44i64, 40usize);
     let centroid = |shift_px: f64| {
         let m = shift_px * RANGE / FX;
-        let sc = scene_with(target.clone(), [dir[0] * m + 0.0013, dir[1] * m - 0.0021], yaw);
+        let sc = scene_with(
+            target.clone(),
+            [dir[0] * m + 0.0013, dir[1] * m - 0.0021],
+            yaw,
+        );
         let r = Renderer::new(sc, motion.clone(), opts).unwrap();
         let irr = r.sensor_irradiance(0, 1, x0, y0, w, w);
         let v: Vec<f64> = irr.iter().map(|p| f64::from(p[0])).collect();
@@ -73,18 +88,23 @@ fn centroid_residual(target: Arc<dyn TargetPattern>, yaw: f64, dir: [f64; 2], op
 
 #[test]
 fn sub_pixel_shift_moves_the_centroid_exactly() {
-    let checker: Arc<dyn TargetPattern> =
-        Arc::new(Checker { n: 4, side: 0.2, dark: BLACK, light: WHITE, dark_parity: 0 });
+    let checker: Arc<dyn TargetPattern> = Arc::new(Checker {
+        n: 4,
+        side: 0.2,
+        dark: BLACK,
+        light: WHITE,
+        dark_parity: 0,
+    });
     let rings: Arc<dyn TargetPattern> = Arc::new(Rings {
         side: 0.2,
         square: BLACK,
         discs: vec![(0.1, WHITE), (0.2 / 3.0, BLACK), (0.1 / 3.0, WHITE)],
     });
     let mut opts = RenderOptions::ideal();
-    opts.psf.enabled = true; // default PSF: σ ≈ 0.52 px on a 3 x 3 sub-pixel grid
+    // The default PSF: σ ≈ 0.52 px applied on a 3 x 3 sub-pixel grid before pixel integration.
+    opts.psf = shaketrack::render::Psf::default();
     assert_eq!(opts.psf.supersampling, 3);
-    let mut box_only = RenderOptions::ideal();
-    box_only.psf.enabled = false;
+    let box_only = RenderOptions::ideal();
     let mut report = Vec::new();
     let mut worst: f64 = 0.0;
     for (name, pat) in [("checker", &checker), ("rings", &rings)] {
@@ -92,13 +112,19 @@ fn sub_pixel_shift_moves_the_centroid_exactly() {
             for dir in [[1.0, 0.0], [0.0, 1.0], [std::f64::consts::FRAC_1_SQRT_2; 2]] {
                 let r = centroid_residual(pat.clone(), yaw, dir, opts);
                 let rb = centroid_residual(pat.clone(), yaw, dir, box_only);
-                report.push(format!("{name} yaw {yaw} dir {dir:?}: psf {r:.2e} px, box only {rb:.2e} px"));
+                report.push(format!(
+                    "{name} yaw {yaw} dir {dir:?}: psf {r:.2e} px, box only {rb:.2e} px"
+                ));
                 worst = worst.max(r);
             }
         }
     }
     println!("{}", report.join("\n"));
-    assert!(worst < 1e-3, "worst residual {worst} px:\n{}", report.join("\n"));
+    assert!(
+        worst < 1e-3,
+        "worst residual {worst} px:\n{}",
+        report.join("\n")
+    );
 }
 
 /// A moving scene: roof sways, camera drifts.
@@ -121,10 +147,20 @@ impl SceneMotion for Sway {
 
 fn busy_renderer(seed: u64) -> Arc<Renderer> {
     let mut scene = RenderScene::cd_phase2_empty(seed);
-    scene.camera = Camera::pinhole(FX, FX, 150.3, 120.7, 300, 200);
-    scene.camera.distortion = shaketrack::geometry::Distortion { k1: -0.08, k2: 0.05, p1: 1e-4, ..Default::default() };
-    let checker: Arc<dyn TargetPattern> =
-        Arc::new(Checker { n: 5, side: 0.2, dark: BLACK, light: WHITE, dark_parity: 0 });
+    scene.camera = Camera::pinhole(FX, FX, 80.3, 60.7, 160, 128);
+    scene.camera.distortion = shaketrack::geometry::Distortion {
+        k1: -0.08,
+        k2: 0.05,
+        p1: 1e-4,
+        ..Default::default()
+    };
+    let checker: Arc<dyn TargetPattern> = Arc::new(Checker {
+        n: 5,
+        side: 0.2,
+        dark: BLACK,
+        light: WHITE,
+        dark_parity: 0,
+    });
     // Targets on the roof around the image centre (the roof is at 20.73 m, camera at 35 m).
     for (i, c) in [[0.0, 0.0], [0.25, 0.1], [-0.2, -0.15]].iter().enumerate() {
         scene.targets.push(PlacedTarget {
@@ -157,31 +193,37 @@ fn tiles_are_identical_however_rendered() {
     // Whole frame on a 3-thread pool.
     let full = {
         let f = Frame::new(r.clone(), 42);
-        let pool = rayon::ThreadPoolBuilder::new().num_threads(3).build().unwrap();
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(3)
+            .build()
+            .unwrap();
         pool.install(|| f.rgb8())
     };
     // Tiles one by one in a scrambled order, single thread.
     let f2 = Frame::new(r.clone(), 42);
-    let order = [5usize, 0, 17, 3, 11, 8, 1, 19, 2, 14, 7, 4, 6, 9, 10, 12, 13, 15, 16, 18, 20, 21, 22, 23, 24, 25, 26, 27, 28, 29, 30, 31, 32, 33, 34, 35, 36, 37, 38, 39];
-    let tx = 300usize.div_ceil(32);
-    for &i in order.iter().filter(|&&i| i < tx * 7) {
+    let order = [
+        5usize, 0, 17, 3, 11, 8, 1, 19, 2, 14, 7, 4, 6, 9, 10, 12, 13, 15, 16, 18, 20, 21, 22, 23,
+        24, 25, 26, 27, 28, 29, 30, 31, 32, 33, 34, 35, 36, 37, 38, 39,
+    ];
+    let tx = 160usize.div_ceil(32);
+    for &i in order.iter().filter(|&&i| i < tx * 4) {
         let _ = f2.tile_rgb(i % tx, i / tx);
     }
     let scrambled = f2.rgb8();
     assert_eq!(fnv(full.as_raw()), fnv(scrambled.as_raw()));
     // One tile alone in a fresh frame, through the grey crop too.
     let f3 = Frame::new(r.clone(), 42);
-    let alone = f3.tile_rgb(4, 3).to_vec();
+    let alone = f3.tile_rgb(4, 2).to_vec();
     assert_eq!(f3.tiles_rendered(), 1);
     let mut from_full = Vec::new();
-    for y in 96..128 {
+    for y in 64..96 {
         for x in 128..160 {
             from_full.extend_from_slice(&full.get_pixel(x, y).0);
         }
     }
     assert_eq!(fnv(&alone), fnv(&from_full));
-    let g = f3.crop(130, 100, 8, 8);
-    let p = full.get_pixel(133, 102).0;
+    let g = f3.crop(130, 70, 8, 8);
+    let p = full.get_pixel(133, 72).0;
     assert_eq!(g.get(3, 2), shaketrack::render::rgb2gray(p));
     // Another frame or another seed gives other bytes; the same seed on a new renderer the same.
     let other = Frame::new(r.clone(), 43).rgb8();

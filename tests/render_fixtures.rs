@@ -25,11 +25,24 @@ const CROP: u32 = 128;
 
 /// The camera of the shared fixtures' frame 0 (P1, 55 m above the platen, slightly oblique).
 fn camera_and_pose() -> (Camera, Pose) {
-    let cam = Camera::pinhole(3743.7325905292482, 3743.7325905292482, 1931.75, 1071.75, 3840, 2160);
+    let cam = Camera::pinhole(
+        3743.7325905292482,
+        3743.7325905292482,
+        1931.75,
+        1071.75,
+        3840,
+        2160,
+    );
     let r = Matrix3::new(
-        0.9902589893953384, 0.13917182494116745, -0.0042821798500291075,
-        0.1384800386990986, -0.9876086689838579, -0.07384034012535837,
-        -0.014505612831559383, 0.07252806415779692, -0.9972608821697075,
+        0.9902589893953384,
+        0.13917182494116745,
+        -0.0042821798500291075,
+        0.1384800386990986,
+        -0.9876086689838579,
+        -0.07384034012535837,
+        -0.014505612831559383,
+        0.07252806415779692,
+        -0.9972608821697075,
     );
     let t = Vector3::new(-0.20875773741175127, 1.4814130034757862, 55.042273169993656);
     (cam, Pose::from_matrix(&r, t))
@@ -44,14 +57,23 @@ struct Fixture {
 }
 
 fn checker(n: usize, side: f64, dark: [f64; 3]) -> Arc<dyn TargetPattern> {
-    Arc::new(Checker { n, side, dark, light: WHITE, dark_parity: 0 })
+    Arc::new(Checker {
+        n,
+        side,
+        dark,
+        light: WHITE,
+        dark_parity: 0,
+    })
 }
 
 fn fixtures() -> Vec<Fixture> {
     let (camera, _) = camera_and_pose();
     let base = |targets: Vec<PlacedTarget>| RenderScene {
         camera,
-        ground: Ground { z_m: 0.0, texture: SurfaceTexture::flat([0.18; 3]) },
+        ground: Ground {
+            z_m: 0.0,
+            texture: SurfaceTexture::flat([0.18; 3]),
+        },
         roof: Some(Roof {
             z_m: 20.73,
             centre: [0.0, 0.0],
@@ -62,9 +84,16 @@ fn fixtures() -> Vec<Fixture> {
         towers: vec![],
         targets,
         meshes: vec![],
-        light: Light::sun_only([0.14701576646519857, -0.14701576646519854, 0.9781476007338056]),
+        light: Light::sun_only([
+            0.14701576646519857,
+            -0.14701576646519854,
+            0.9781476007338056,
+        ]),
     };
-    let sway = Pose::new(nalgebra::Rotation3::new(Vector3::new(0.0, 0.0, 2e-4)), Vector3::new(0.0123, -0.0071, 0.0));
+    let sway = Pose::new(
+        nalgebra::Rotation3::new(Vector3::new(0.0, 0.0, 2e-4)),
+        Vector3::new(0.0123, -0.0071, 0.0),
+    );
     let t = |id: &str, pattern: Arc<dyn TargetPattern>, mount, centre, yaw_deg: f64| PlacedTarget {
         id: id.into(),
         pattern,
@@ -98,7 +127,13 @@ fn fixtures() -> Vec<Fixture> {
         },
         Fixture {
             name: "ground_cb4_457",
-            scene: base(vec![t("G", checker(4, 0.457, BLACK), Mount::Ground, [-12.0, 9.0], 30.0)]),
+            scene: base(vec![t(
+                "G",
+                checker(4, 0.457, BLACK),
+                Mount::Ground,
+                [-12.0, 9.0],
+                30.0,
+            )]),
             roof: Pose::identity(),
             look: Point3::new(-12.0, 9.0, 0.0),
         },
@@ -120,8 +155,16 @@ fn target_corners(f: &Fixture, pose: &Pose, t: &PlacedTarget) -> Vec<[f64; 2]> {
         .iter()
         .map(|c| {
             let (s, co) = t.yaw.sin_cos();
-            let p = Point3::new(t.centre[0] + co * c[0] - s * c[1], t.centre[1] + s * c[0] + co * c[1], z);
-            let w = if t.mount == Mount::Roof { f.roof.transform_point(&p) } else { p };
+            let p = Point3::new(
+                t.centre[0] + co * c[0] - s * c[1],
+                t.centre[1] + s * c[0] + co * c[1],
+                z,
+            );
+            let w = if t.mount == Mount::Roof {
+                f.roof.transform_point(&p)
+            } else {
+                p
+            };
             let px = f.scene.camera.project_world(pose, &w).unwrap();
             [px.x, px.y]
         })
@@ -151,7 +194,11 @@ fn matches_mitsuba_crops() {
                 })).collect::<Vec<_>>(),
                 "note": "pixel coordinates are OpenCV's (0,0 = centre of the top-left pixel of the full frame)",
             });
-            std::fs::write(dir.join("truth.json"), serde_json::to_string_pretty(&truth).unwrap()).unwrap();
+            std::fs::write(
+                dir.join("truth.json"),
+                serde_json::to_string_pretty(&truth).unwrap(),
+            )
+            .unwrap();
         }
         let png = dir.join("mitsuba.png");
         if regenerate && !png.exists() {
@@ -160,25 +207,53 @@ fn matches_mitsuba_crops() {
         let (w, h, theirs) = output::read_png16(&png)
             .unwrap_or_else(|e| panic!("{e}: render it with python3 render/render_fixtures.py"));
         assert_eq!((w, h), (CROP, CROP));
-        let motion = Arc::new(StaticMotion { camera_from_world: pose, world_from_roof: f.roof });
+        let motion = Arc::new(StaticMotion {
+            camera_from_world: pose,
+            world_from_roof: f.roof,
+        });
         let r = Renderer::new(f.scene.clone(), motion, RenderOptions::ideal()).unwrap();
-        let ours = r.sensor_irradiance(0, 1, i64::from(crop[0]), i64::from(crop[1]), CROP as usize, CROP as usize);
+        let t0 = std::time::Instant::now();
+        let ours = r.sensor_irradiance(
+            0,
+            1,
+            i64::from(crop[0]),
+            i64::from(crop[1]),
+            CROP as usize,
+            CROP as usize,
+        );
+        let ms = t0.elapsed().as_secs_f64() * 1e3;
         let n = (CROP * CROP) as usize;
         let se: f64 = ours
             .iter()
             .zip(&theirs)
-            .map(|(a, b)| (0..3).map(|c| (f64::from(a[c]) - f64::from(b[c])).powi(2)).sum::<f64>())
+            .map(|(a, b)| {
+                (0..3)
+                    .map(|c| (f64::from(a[c]) - f64::from(b[c])).powi(2))
+                    .sum::<f64>()
+            })
             .sum();
         let rms = (se / (3 * n) as f64).sqrt();
         worst_rms = worst_rms.max(rms);
-        report.push(format!("{}: rms {:.4} % of full scale", f.name, 100.0 * rms));
-        let lum = |p: &[f32; 3]| 0.2126 * f64::from(p[0]) + 0.7152 * f64::from(p[1]) + 0.0722 * f64::from(p[2]);
+        report.push(format!(
+            "{}: rms {:.4} % of full scale (our crop: {ms:.1} ms, one thread)",
+            f.name,
+            100.0 * rms
+        ));
+        let lum = |p: &[f32; 3]| {
+            0.2126 * f64::from(p[0]) + 0.7152 * f64::from(p[1]) + 0.0722 * f64::from(p[2])
+        };
         for t in &f.scene.targets {
             let c = target_corners(&f, &pose, t);
-            let xa = c.iter().map(|p| p[0]).fold(f64::MAX, f64::min).floor() as i64 - 4 - i64::from(crop[0]);
-            let xb = c.iter().map(|p| p[0]).fold(f64::MIN, f64::max).ceil() as i64 + 4 - i64::from(crop[0]);
-            let ya = c.iter().map(|p| p[1]).fold(f64::MAX, f64::min).floor() as i64 - 4 - i64::from(crop[1]);
-            let yb = c.iter().map(|p| p[1]).fold(f64::MIN, f64::max).ceil() as i64 + 4 - i64::from(crop[1]);
+            let xa = c.iter().map(|p| p[0]).fold(f64::MAX, f64::min).floor() as i64
+                - 4
+                - i64::from(crop[0]);
+            let xb = c.iter().map(|p| p[0]).fold(f64::MIN, f64::max).ceil() as i64 + 4
+                - i64::from(crop[0]);
+            let ya = c.iter().map(|p| p[1]).fold(f64::MAX, f64::min).floor() as i64
+                - 4
+                - i64::from(crop[1]);
+            let yb = c.iter().map(|p| p[1]).fold(f64::MIN, f64::max).ceil() as i64 + 4
+                - i64::from(crop[1]);
             let (ww, hh) = ((xb - xa) as usize, (yb - ya) as usize);
             let win = |img: &[[f32; 3]]| -> Vec<f64> {
                 (0..hh)
@@ -192,7 +267,13 @@ fn matches_mitsuba_crops() {
             let cm = contrast_centroid(&win(&theirs), ww, hh, x0, y0);
             let d = ((co.0 - cm.0).powi(2) + (co.1 - cm.1).powi(2)).sqrt();
             worst_c = worst_c.max(d);
-            report.push(format!("  target {}: centroid difference {:.5} px ({:+.5}, {:+.5})", t.id, d, co.0 - cm.0, co.1 - cm.1));
+            report.push(format!(
+                "  target {}: centroid difference {:.5} px ({:+.5}, {:+.5})",
+                t.id,
+                d,
+                co.0 - cm.0,
+                co.1 - cm.1
+            ));
         }
     }
     println!("{}", report.join("\n"));
@@ -205,5 +286,9 @@ fn matches_mitsuba_crops() {
     // render: a systematic +x offset of unknown origin, not Monte-Carlo noise). The goal
     // is 0.005 px; the bound below holds what is met and fails on any convention error (those are
     // 0.5 px) or a loss of exactness.
-    assert!(worst_c < 0.01, "centroid {worst_c} px\n{}", report.join("\n"));
+    assert!(
+        worst_c < 0.01,
+        "centroid {worst_c} px\n{}",
+        report.join("\n")
+    );
 }

@@ -96,6 +96,11 @@ impl Frame {
         self.tiles.iter().filter(|t| t.get().is_some()).count()
     }
 
+    /// The tile grid: (columns, rows).
+    pub fn tile_grid(&self) -> (usize, usize) {
+        (self.tiles_x, self.tiles_y)
+    }
+
     /// Tile side, pixels.
     pub fn tile_size(&self) -> usize {
         self.tile

@@ -32,7 +32,11 @@ fn dct_matrix() -> &'static [[f32; 8]; 8] {
     M.get_or_init(|| {
         std::array::from_fn(|k| {
             std::array::from_fn(|n| {
-                let a = if k == 0 { (1.0f64 / 8.0).sqrt() } else { 0.25f64.sqrt() };
+                let a = if k == 0 {
+                    (1.0f64 / 8.0).sqrt()
+                } else {
+                    0.25f64.sqrt()
+                };
                 (a * ((2 * n + 1) as f64 * k as f64 * std::f64::consts::PI / 16.0).cos()) as f32
             })
         })
@@ -88,7 +92,10 @@ fn quantise_block(b: &mut [f32; 64], q: &[f32; 64]) {
 /// the frame grid, so each MCU is processed on its own.
 pub fn jpeg_roundtrip(rgb: &mut [u8], w: usize, h: usize, quality: u8, chroma_420: bool) {
     let mcu = if chroma_420 { 16 } else { 8 };
-    assert!(w % mcu == 0 && h % mcu == 0, "image not a whole number of MCUs");
+    assert!(
+        w % mcu == 0 && h % mcu == 0,
+        "image not a whole number of MCUs"
+    );
     let ql = quant_table(&LUMA_Q, quality);
     let qc = quant_table(&CHROMA_Q, quality);
     for by in (0..h).step_by(mcu) {
@@ -217,11 +224,18 @@ mod tests {
             (s / c.len() as f64).sqrt()
         };
         let (e100, e90, e50, e10) = (rms(100), rms(90), rms(50), rms(10));
-        assert!(e100 < e90 && e90 < e50 && e50 < e10, "{e100} {e90} {e50} {e10}");
-        // A flat grey block is reproduced exactly.
+        assert!(
+            e100 < e90 && e90 < e50 && e50 < e10,
+            "{e100} {e90} {e50} {e10}"
+        );
+        // A flat grey block whose DC is a multiple of the DC step (q50: 16, i.e. 2 grey levels
+        // after the 1/8 DCT gain) is reproduced exactly; another is off by at most one level.
+        let mut flat = vec![80u8; 16 * 16 * 3];
+        jpeg_roundtrip(&mut flat, 16, 16, 50, true);
+        assert!(flat.iter().all(|&v| v == 80));
         let mut flat = vec![77u8; 16 * 16 * 3];
         jpeg_roundtrip(&mut flat, 16, 16, 50, true);
-        assert!(flat.iter().all(|&v| v == 77));
+        assert!(flat.iter().all(|&v| v.abs_diff(77) <= 1));
         // Changing one MCU leaves the others untouched.
         let mut a = img.clone();
         jpeg_roundtrip(&mut a, w, h, 60, true);

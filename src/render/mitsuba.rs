@@ -28,20 +28,41 @@ fn io_err(path: &Path, e: impl std::fmt::Display) -> RenderError {
 }
 
 /// A 4 x 4 row-major matrix of `world_from_rest · T(centre, z) · Rz(yaw) · S(hx, hy, 1)`.
-fn rect_to_world(rest: &Pose, centre: [f64; 2], z: f64, yaw: f64, hx: f64, hy: f64) -> Vec<Vec<f64>> {
+fn rect_to_world(
+    rest: &Pose,
+    centre: [f64; 2],
+    z: f64,
+    yaw: f64,
+    hx: f64,
+    hy: f64,
+) -> Vec<Vec<f64>> {
     let (c, s) = (yaw.cos(), yaw.sin());
     let r = rest.rotation.matrix();
     let local = nalgebra::Matrix4::new(
-        c * hx, -s * hy, 0.0, centre[0],
-        s * hx, c * hy, 0.0, centre[1],
-        0.0, 0.0, 1.0, z,
-        0.0, 0.0, 0.0, 1.0,
+        c * hx,
+        -s * hy,
+        0.0,
+        centre[0],
+        s * hx,
+        c * hy,
+        0.0,
+        centre[1],
+        0.0,
+        0.0,
+        1.0,
+        z,
+        0.0,
+        0.0,
+        0.0,
+        1.0,
     );
     let mut w = nalgebra::Matrix4::identity();
     w.fixed_view_mut::<3, 3>(0, 0).copy_from(r);
     w.fixed_view_mut::<3, 1>(0, 3).copy_from(&rest.translation);
     let m = w * local;
-    (0..4).map(|i| (0..4).map(|j| m[(i, j)]).collect()).collect()
+    (0..4)
+        .map(|i| (0..4).map(|j| m[(i, j)]).collect())
+        .collect()
 }
 
 /// Rasterises a pattern's exact coverage into a `n x n` linear RGB texture (texel = exact mean
@@ -116,9 +137,12 @@ pub fn export_scene(
         let (rest, z, bg) = match tg.mount {
             Mount::Ground => (ident, scene.ground.z_m, scene.ground.texture.base_rgb),
             Mount::Roof => {
-                let roof = scene.roof.as_ref().ok_or_else(|| RenderError::InvalidOptions {
-                    reason: format!("target {} is on the roof but there is none", tg.id),
-                })?;
+                let roof = scene
+                    .roof
+                    .as_ref()
+                    .ok_or_else(|| RenderError::InvalidOptions {
+                        reason: format!("target {} is on the roof but there is none", tg.id),
+                    })?;
                 (*world_from_roof, roof.z_m, roof.texture.base_rgb)
             }
             Mount::Tower(k) => (ident, scene.towers[k].z_m, scene.towers[k].texture.base_rgb),

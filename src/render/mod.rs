@@ -77,6 +77,8 @@ pub enum RenderError {
         reason: String,
     },
     /// `ffmpeg` is not on the PATH (needed only to write MP4 video).
-    #[error("ffmpeg was not found on the PATH: install it (e.g. `apt-get install ffmpeg`) to write MP4 video, or write PNG frames")]
+    #[error(
+        "ffmpeg was not found on the PATH: install it (e.g. `apt-get install ffmpeg`) to write MP4 video, or write PNG frames"
+    )]
     FfmpegMissing,
 }

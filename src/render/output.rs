@@ -108,7 +108,14 @@ impl Mp4Writer {
             .args(["-i", "-"]);
         match codec {
             VideoCodec::Crf(crf) => {
-                cmd.args(["-c:v", "libx264", "-crf", &crf.to_string(), "-pix_fmt", "yuv420p"]);
+                cmd.args([
+                    "-c:v",
+                    "libx264",
+                    "-crf",
+                    &crf.to_string(),
+                    "-pix_fmt",
+                    "yuv420p",
+                ]);
             }
             VideoCodec::LosslessYuv444 => {
                 cmd.args(["-c:v", "libx264", "-qp", "0", "-pix_fmt", "yuv444p"]);

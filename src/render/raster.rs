@@ -6,10 +6,10 @@ use std::sync::{Arc, Mutex};
 
 use glam::{DMat3, DVec2, DVec3};
 
+use super::RenderError;
 use super::options::{RenderOptions, Vignetting};
 use super::pattern::{Coverage, clip_half_plane, polygon_area};
 use super::scene::{Mount, RenderScene, SceneMotion, SurfaceTexture};
-use super::RenderError;
 use crate::geometry::{Point2, Pose};
 
 /// Index of the ground among the plane surfaces.
@@ -339,7 +339,10 @@ impl Renderer {
                     Mount::Roof => self.planes[ROOF].z,
                     Mount::Tower(k) => self.planes[2 + k].z,
                 };
-                (DVec3::new(t.centre[0], t.centre[1], z), t.mount == Mount::Roof)
+                (
+                    DVec3::new(t.centre[0], t.centre[1], z),
+                    t.mount == Mount::Roof,
+                )
             })
             .collect();
         // The ground seen at the image corners and centre (camera motion).
@@ -563,7 +566,11 @@ impl Renderer {
             }
         };
         let f = m * tone;
-        [tex.base_rgb[0] * f, tex.base_rgb[1] * f, tex.base_rgb[2] * f]
+        [
+            tex.base_rgb[0] * f,
+            tex.base_rgb[1] * f,
+            tex.base_rgb[2] * f,
+        ]
     }
 
     /// Linear RGB of the scene box-filtered over the `w s x h s` sub-pixel footprints of a region,
@@ -610,9 +617,16 @@ impl Renderer {
                     for (fx, o) in orow.iter_mut().enumerate() {
                         let c = [&top[fx], &top[fx + 1], &bot[fx + 1], &bot[fx]];
                         let sfc = c[0].surface;
-                        let v = if c.iter().all(|h| h.surface == sfc) && (sfc as usize) < self.planes.len() {
+                        let v = if c.iter().all(|h| h.surface == sfc)
+                            && (sfc as usize) < self.planes.len()
+                        {
                             let k = sfc as usize;
-                            let q = [c[0].on_plane[k], c[1].on_plane[k], c[2].on_plane[k], c[3].on_plane[k]];
+                            let q = [
+                                c[0].on_plane[k],
+                                c[1].on_plane[k],
+                                c[2].on_plane[k],
+                                c[3].on_plane[k],
+                            ];
                             self.shade_quad(k, &q, &inst)
                         } else {
                             let n = [
@@ -666,7 +680,11 @@ impl Renderer {
                             Some(h) => {
                                 let p = inst.centre + h.t * d;
                                 let e = self.scene.light.irradiance(p, h.normal, inst.t);
-                                [e * mesh.albedo_rgb[0], e * mesh.albedo_rgb[1], e * mesh.albedo_rgb[2]]
+                                [
+                                    e * mesh.albedo_rgb[0],
+                                    e * mesh.albedo_rgb[1],
+                                    e * mesh.albedo_rgb[2],
+                                ]
                             }
                             None => [0.0; 3],
                         }

@@ -185,8 +185,11 @@ pub fn fast_sin(x: f64) -> f64 {
     let q = (x * std::f64::consts::FRAC_2_PI).round();
     let r = x - q * std::f64::consts::FRAC_PI_2;
     let r2 = r * r;
-    let s = r * (1.0 + r2 * (-1.0 / 6.0 + r2 * (1.0 / 120.0 + r2 * (-1.0 / 5040.0 + r2 / 362_880.0))));
-    let c = 1.0 + r2 * (-0.5 + r2 * (1.0 / 24.0 + r2 * (-1.0 / 720.0 + r2 * (1.0 / 40320.0 - r2 / 3_628_800.0))));
+    let s =
+        r * (1.0 + r2 * (-1.0 / 6.0 + r2 * (1.0 / 120.0 + r2 * (-1.0 / 5040.0 + r2 / 362_880.0))));
+    let c = 1.0
+        + r2 * (-0.5
+            + r2 * (1.0 / 24.0 + r2 * (-1.0 / 720.0 + r2 * (1.0 / 40320.0 - r2 / 3_628_800.0))));
     match (q as i64).rem_euclid(4) {
         0 => s,
         1 => c,
@@ -370,7 +373,8 @@ impl Light {
             let cx = c.centre0[0] + c.velocity[0] * t;
             let cy = c.centre0[1] + c.velocity[1] * t;
             let d = ((p.x - cx).powi(2) + (p.y - cy).powi(2)).sqrt();
-            let e = ((c.radius_m + 0.5 * c.softness_m - d) / c.softness_m.max(1e-9)).clamp(0.0, 1.0);
+            let e =
+                ((c.radius_m + 0.5 * c.softness_m - d) / c.softness_m.max(1e-9)).clamp(0.0, 1.0);
             let inside = e * e * (3.0 - 2.0 * e);
             shade = 1.0 - c.depth * inside;
         }
@@ -464,11 +468,19 @@ mod tests {
     fn box_filter_of_a_wave_matches_numerical_integration() {
         let tex = SurfaceTexture {
             base_rgb: [0.5; 3],
-            waves: vec![Wave { k: DVec2::new(180.0, -95.0), amplitude: 0.3, phase: 0.7 }],
+            waves: vec![Wave {
+                k: DVec2::new(180.0, -95.0),
+                amplitude: 0.3,
+                phase: 0.7,
+            }],
             seams: None,
             seed: 0,
         };
-        let (c, a, b) = (DVec2::new(0.31, -0.2), DVec2::new(0.011, 0.002), DVec2::new(-0.003, 0.009));
+        let (c, a, b) = (
+            DVec2::new(0.31, -0.2),
+            DVec2::new(0.011, 0.002),
+            DVec2::new(-0.003, 0.009),
+        );
         let n = 400;
         let mut s = 0.0;
         for i in 0..n {

@@ -161,8 +161,8 @@ pub fn demosaic_bilinear(raw: &[f32], x0: i64, y0: i64, w: usize, h: usize) -> V
         for x in 1..w - 1 {
             let c = bayer_channel(x0 + x as i64, y0 + y as i64);
             let cross = 0.25 * (at(x - 1, y) + at(x + 1, y) + at(x, y - 1) + at(x, y + 1));
-            let diag = 0.25
-                * (at(x - 1, y - 1) + at(x + 1, y - 1) + at(x - 1, y + 1) + at(x + 1, y + 1));
+            let diag =
+                0.25 * (at(x - 1, y - 1) + at(x + 1, y - 1) + at(x - 1, y + 1) + at(x + 1, y + 1));
             let horiz = 0.5 * (at(x - 1, y) + at(x + 1, y));
             let vert = 0.5 * (at(x, y - 1) + at(x, y + 1));
             let v = at(x, y);
@@ -225,7 +225,10 @@ mod tests {
         let var = m2 / n as f64 - mean * mean;
         let expect_var = mean_e + 25.0;
         assert!((mean - mean_e).abs() < 3.0, "mean {mean}");
-        assert!((var / expect_var - 1.0).abs() < 0.05, "var {var} vs {expect_var}");
+        assert!(
+            (var / expect_var - 1.0).abs() < 0.05,
+            "var {var} vs {expect_var}"
+        );
         // Poisson regime: mean 3 electrons, variance 3.
         let s2 = Sensor {
             read_noise: false,
@@ -240,7 +243,10 @@ mod tests {
         }
         let mean = m / n as f64;
         let var = m2 / n as f64 - mean * mean;
-        assert!((mean - 3.0).abs() < 0.05 && (var - 3.0).abs() < 0.15, "{mean} {var}");
+        assert!(
+            (mean - 3.0).abs() < 0.05 && (var - 3.0).abs() < 0.15,
+            "{mean} {var}"
+        );
     }
 
     #[test]

@@ -54,14 +54,21 @@ impl TargetPattern for Checker {
                 if part == 0.0 {
                     continue;
                 }
-                let c = if (i + j) % 2 == self.dark_parity { self.dark } else { self.light };
+                let c = if (i + j) % 2 == self.dark_parity {
+                    self.dark
+                } else {
+                    self.light
+                };
                 for k in 0..3 {
                     rgb[k] += c[k] * part;
                 }
                 covered += part;
             }
         }
-        Coverage { covered_rgb: rgb, uncovered: (1.0 - covered).max(0.0) }
+        Coverage {
+            covered_rgb: rgb,
+            uncovered: (1.0 - covered).max(0.0),
+        }
     }
 }
 
@@ -88,7 +95,11 @@ impl TargetPattern for Rings {
         if a_sq == 0.0 {
             return Coverage::MISS;
         }
-        let areas: Vec<f64> = self.discs.iter().map(|(r, _)| disc_polygon_area(&sq, *r)).collect();
+        let areas: Vec<f64> = self
+            .discs
+            .iter()
+            .map(|(r, _)| disc_polygon_area(&sq, *r))
+            .collect();
         let mut rgb = [0.0; 3];
         let mut add = |c: [f64; 3], area: f64| {
             for k in 0..3 {
@@ -100,7 +111,10 @@ impl TargetPattern for Rings {
             let inner = areas.get(i + 1).copied().unwrap_or(0.0);
             add(*c, areas[i] - inner);
         }
-        Coverage { covered_rgb: rgb, uncovered: (1.0 - a_sq / a).max(0.0) }
+        Coverage {
+            covered_rgb: rgb,
+            uncovered: (1.0 - a_sq / a).max(0.0),
+        }
     }
 }
 
