@@ -171,10 +171,15 @@ fn busy_renderer(seed: u64) -> Arc<Renderer> {
             yaw: 0.3 * i as f64,
         });
     }
-    let mut opts = RenderOptions::default();
-    opts.seed = seed;
-    opts.sensor.bayer = true;
-    opts.tile_size = 32;
+    let opts = RenderOptions {
+        seed,
+        sensor: shaketrack::render::Sensor {
+            bayer: true,
+            ..Default::default()
+        },
+        tile_size: 32,
+        ..RenderOptions::default()
+    };
     Arc::new(Renderer::new(scene, Arc::new(Sway), opts).unwrap())
 }
 

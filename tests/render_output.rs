@@ -9,7 +9,11 @@ fn frames() -> Vec<image::RgbImage> {
     (0..3u32)
         .map(|k| {
             image::RgbImage::from_fn(64, 48, |x, y| {
-                image::Rgb([((x * 4 + k * 20) % 256) as u8, ((y * 5) % 256) as u8, ((x ^ y) * 3 % 256) as u8])
+                image::Rgb([
+                    ((x * 4 + k * 20) % 256) as u8,
+                    ((y * 5) % 256) as u8,
+                    ((x ^ y) * 3 % 256) as u8,
+                ])
             })
         })
         .collect()
@@ -24,7 +28,10 @@ fn png_round_trip_is_exact_and_atomic() {
     let back = image::open(&p).unwrap().to_rgb8();
     assert_eq!(&back, f);
     // No partial file is left behind.
-    let names: Vec<_> = std::fs::read_dir(dir.path()).unwrap().map(|e| e.unwrap().file_name()).collect();
+    let names: Vec<_> = std::fs::read_dir(dir.path())
+        .unwrap()
+        .map(|e| e.unwrap().file_name())
+        .collect();
     assert_eq!(names.len(), 1);
 }
 
@@ -35,7 +42,11 @@ fn decode(path: &std::path::Path) -> Vec<u8> {
         .args(["-f", "rawvideo", "-pix_fmt", "rgb24", "-"])
         .output()
         .unwrap();
-    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
     out.stdout
 }
 
@@ -55,7 +66,12 @@ fn mp4_through_ffmpeg() {
     write_mp4(&p, 59.94, VideoCodec::LosslessYuv444, &fr).unwrap();
     let d = decode(&p);
     assert_eq!(d.len(), raw.len());
-    let worst = d.iter().zip(&raw).map(|(a, b)| (i16::from(*a) - i16::from(*b)).abs()).max().unwrap();
+    let worst = d
+        .iter()
+        .zip(&raw)
+        .map(|(a, b)| (i16::from(*a) - i16::from(*b)).abs())
+        .max()
+        .unwrap();
     assert!(worst <= 3, "yuv444p -qp 0 differs by {worst} DN");
     let p = dir.path().join("crf.mp4");
     write_mp4(&p, 59.94, VideoCodec::Crf(18), &fr).unwrap();

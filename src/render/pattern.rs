@@ -199,7 +199,7 @@ mod tests {
             Point2::new(3.0, 3.0),
             Point2::new(d, 3.0),
         ];
-        let expect = (d as f64).acos() - d * (1.0 - d * d).sqrt();
+        let expect = d.acos() - d * (1.0 - d * d).sqrt();
         assert!((disc_polygon_area(&seg, 1.0) - expect).abs() < 1e-12);
         // A square straddling the circle, against a fine numerical integral.
         let q = square([0.8, 0.5], 0.3);

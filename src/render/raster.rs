@@ -138,6 +138,9 @@ struct CornerHit {
     on_plane: [DVec2; MAX_PLANES],
 }
 
+/// Undistorted corner grids keyed by region `(x0, y0, w, h, s)`.
+type CornerCache = HashMap<(i64, i64, usize, usize, u32), Arc<Vec<DVec2>>>;
+
 /// Ground, roof and up to six tower tops.
 const MAX_PLANES: usize = 8;
 
@@ -149,7 +152,7 @@ pub struct Renderer {
     planes: Vec<PlaneSurface>,
     targets: Vec<PreparedTarget>,
     /// Exact undistorted normalised corner coordinates per region (only with lens distortion).
-    corner_cache: Mutex<HashMap<(i64, i64, usize, usize, u32), Arc<Vec<DVec2>>>>,
+    corner_cache: Mutex<CornerCache>,
 }
 
 impl std::fmt::Debug for Renderer {
@@ -181,7 +184,11 @@ impl Renderer {
         if options.psf.supersampling == 0 || options.psf.supersampling > 8 {
             return bad("psf.supersampling must be 1..=8".into());
         }
-        if !(options.frame_rate_hz > 0.0) || !(options.exposure_time_s >= 0.0) {
+        let positive = |v: f64| v.partial_cmp(&0.0) == Some(std::cmp::Ordering::Greater);
+        if !positive(options.frame_rate_hz)
+            || options.exposure_time_s.is_nan()
+            || options.exposure_time_s < 0.0
+        {
             return bad("frame rate must be positive and exposure non-negative".into());
         }
         if scene.towers.len() + 2 > MAX_PLANES {
@@ -438,7 +445,7 @@ impl Renderer {
             let s = (p.z - po.z) / pd.z;
             let q = DVec2::new(po.x + s * pd.x, po.y + s * pd.y);
             on_plane[k] = q;
-            if !(s > 0.0) || s >= best_t {
+            if s.is_nan() || s <= 0.0 || s >= best_t {
                 continue;
             }
             if p.bounded {
@@ -576,6 +583,7 @@ impl Renderer {
     /// Linear RGB of the scene box-filtered over the `w s x h s` sub-pixel footprints of a region,
     /// averaged over `n_time` instants per row (row-wise rolling shutter). Sub-pixel `(i, j)`
     /// covers pixel coordinates `[x0 - ½ + i/s, x0 - ½ + (i+1)/s] x [...]`.
+    #[allow(clippy::too_many_arguments)]
     pub(crate) fn radiance_region(
         &self,
         frame: u64,

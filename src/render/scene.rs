@@ -109,7 +109,7 @@ impl SurfaceTexture {
     /// random directions and phases drawn from `crate::random` keyed by `(seed, stream)`.
     pub fn procedural(kind: TextureKind, base_rgb: [f64; 3], seed: u64) -> SurfaceTexture {
         // (count, shortest wavelength, longest wavelength, rms relative amplitude, anisotropy)
-        let (count, lmin, lmax, rms, stream, aniso) = match kind {
+        let (count, lmin, lmax, rms, stream, aniso): (u32, f64, f64, f64, &str, f64) = match kind {
             TextureKind::Flat => return SurfaceTexture::flat(base_rgb),
             TextureKind::Concrete => (10, 0.02, 3.0, 0.08, "texture-concrete", 1.0),
             TextureKind::Asphalt => (10, 0.02, 1.5, 0.12, "texture-asphalt", 1.0),
@@ -123,7 +123,7 @@ impl SurfaceTexture {
                 let i = i as u64;
                 // Log-uniform wavelength; grain (timber) mostly varies across the panel length.
                 let u = random::uniform(key, 4 * i);
-                let lambda = lmin * (lmax / lmin as f64).powf(u);
+                let lambda = lmin * (lmax / lmin).powf(u);
                 let theta = if aniso < 1.0 {
                     (random::uniform(key, 4 * i + 1) - 0.5) * aniso * std::f64::consts::PI
                 } else {

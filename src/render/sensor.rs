@@ -268,8 +268,8 @@ mod tests {
             for x in 1..w - 1 {
                 let (ax, ay) = (x0 + x as i64, y0 + y as i64);
                 let p = out[(y - 1) * (w - 2) + (x - 1)];
-                for c in 0..3 {
-                    assert!((p[c] - f(ax, ay, c)).abs() < 1e-5);
+                for (c, v) in p.iter().enumerate() {
+                    assert!((v - f(ax, ay, c)).abs() < 1e-5);
                 }
             }
         }
