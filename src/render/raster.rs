@@ -470,6 +470,21 @@ impl Renderer {
         CornerHit { surface, on_plane }
     }
 
+    /// Whether the footprint quad `q` on plane `k` may overlap a target (bounding circles).
+    fn touches_target(&self, k: usize, q: &[DVec2; 4]) -> bool {
+        let p = &self.planes[k];
+        let c = (q[0] + q[1] + q[2] + q[3]) * 0.25;
+        let ids = p.grid.lookup(c);
+        if ids.is_empty() {
+            return false;
+        }
+        let reach = q.iter().map(|v| (*v - c).length()).fold(0.0, f64::max);
+        ids.iter().any(|&i| {
+            let t = &self.targets[i as usize];
+            (c - t.centre).length() <= t.radius + reach
+        })
+    }
+
     /// Linear RGB of the footprint quad `q` (pixel corners TL, TR, BR, BL) on plane `k`.
     fn shade_quad(&self, k: usize, q: &[DVec2; 4], inst: &Instant) -> [f64; 3] {
         let p = &self.planes[k];
@@ -613,6 +628,51 @@ impl Renderer {
             let wt = 1.0 / times.len() as f64;
             for &t in &times {
                 let inst = self.instant(t);
+                // Pixel-level pass (sub-pixel grids only): a pixel whose corners all see one
+                // plane and whose footprint meets no target is integrated once over the whole
+                // pixel and that value spread over its sub-pixels; only pixels at target edges
+                // and silhouettes need the sub-pixel footprints.
+                let mut coarse_done = vec![false; w];
+                if su > 1 {
+                    for px in 0..w {
+                        let ids = [
+                            py * su * nw + px * su,
+                            py * su * nw + (px + 1) * su,
+                            (py + 1) * su * nw + (px + 1) * su,
+                            (py + 1) * su * nw + px * su,
+                        ];
+                        let c = ids.map(|i| self.hit(&inst, normals[i]));
+                        let sfc = c[0].surface;
+                        if !(c.iter().all(|h| h.surface == sfc)
+                            && (sfc as usize) < self.planes.len())
+                        {
+                            continue;
+                        }
+                        let k = sfc as usize;
+                        let q = [
+                            c[0].on_plane[k],
+                            c[1].on_plane[k],
+                            c[2].on_plane[k],
+                            c[3].on_plane[k],
+                        ];
+                        if self.touches_target(k, &q) {
+                            continue;
+                        }
+                        let v = self.shade_quad(k, &q, &inst);
+                        for fy in 0..su {
+                            let row = py * su + fy;
+                            for o in &mut out[row * fw + px * su..row * fw + (px + 1) * su] {
+                                o[0] += (wt * v[0]) as f32;
+                                o[1] += (wt * v[1]) as f32;
+                                o[2] += (wt * v[2]) as f32;
+                            }
+                        }
+                        coarse_done[px] = true;
+                    }
+                    if coarse_done.iter().all(|&d| d) {
+                        continue;
+                    }
+                }
                 for (i, c) in top.iter_mut().enumerate() {
                     *c = self.hit(&inst, normals[py * su * nw + i]);
                 }
@@ -623,6 +683,9 @@ impl Renderer {
                     }
                     let orow = &mut out[row * fw..(row + 1) * fw];
                     for (fx, o) in orow.iter_mut().enumerate() {
+                        if coarse_done[fx / su] {
+                            continue;
+                        }
                         let c = [&top[fx], &top[fx + 1], &bot[fx + 1], &bot[fx]];
                         let sfc = c[0].surface;
                         let v = if c.iter().all(|h| h.surface == sfc)
