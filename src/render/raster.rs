@@ -141,8 +141,8 @@ struct CornerHit {
 /// Undistorted corner grids keyed by region `(x0, y0, w, h, s)`.
 type CornerCache = HashMap<(i64, i64, usize, usize, u32), Arc<Vec<DVec2>>>;
 
-/// Ground, roof and up to six tower tops.
-const MAX_PLANES: usize = 8;
+/// Ground, roof and up to four tower tops.
+const MAX_PLANES: usize = 6;
 
 /// The renderer: a scene, its motion and the options, prepared for fast repeated evaluation.
 pub struct Renderer {

@@ -182,7 +182,9 @@ impl SurfaceTexture {
 /// band-limited textures, where libm's exactness costs half the render time).
 #[inline]
 pub fn fast_sin(x: f64) -> f64 {
-    let q = (x * std::f64::consts::FRAC_2_PI).round();
+    // Nearest quadrant without a libm call (x86-64 baseline has no SSE4.1 `roundsd`).
+    let y = x * std::f64::consts::FRAC_2_PI;
+    let q = (y + if y >= 0.0 { 0.5 } else { -0.5 }) as i64 as f64;
     let r = x - q * std::f64::consts::FRAC_PI_2;
     let r2 = r * r;
     let s =
