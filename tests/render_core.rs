@@ -238,3 +238,74 @@ fn tiles_are_identical_however_rendered() {
     let reseeded = Frame::new(busy_renderer(6), 42).rgb8();
     assert_ne!(fnv(reseeded.as_raw()), fnv(full.as_raw()));
 }
+
+/// The roof moving at constant velocity along X.
+struct Glide {
+    v: f64,
+    camera: Pose,
+}
+impl SceneMotion for Glide {
+    fn camera_from_world(&self, _t: f64) -> Pose {
+        self.camera
+    }
+    fn world_from_roof(&self, t: f64) -> Pose {
+        Pose::new(
+            nalgebra::Rotation3::identity(),
+            Vector3::new(self.v * t, 0.0, 0.0),
+        )
+    }
+}
+
+#[test]
+fn rolling_shutter_and_motion_blur_put_the_target_where_its_row_saw_it() {
+    // A ring on a roof 25 m below a nadir camera, gliding at 1 m/s: with a rolling shutter the
+    // rows the target covers are read `row · readout / H` late, so its image is sheared and its
+    // centroid sits where the target was at the exposure midpoint of the centroid's row.
+    let rings: Arc<dyn TargetPattern> = Arc::new(Rings {
+        side: 0.2,
+        square: BLACK,
+        discs: vec![(0.1, WHITE), (0.2 / 3.0, BLACK), (0.1 / 3.0, WHITE)],
+    });
+    let z_roof = RANGE - 25.0;
+    let mut scene = scene_with(rings, [0.0, 0.0], 0.0);
+    scene.targets[0].mount = Mount::Roof;
+    scene.roof = Some(shaketrack::render::Roof {
+        z_m: z_roof,
+        centre: [0.0, 0.0],
+        size_m: [4.0, 4.0],
+        yaw: 0.0,
+        texture: SurfaceTexture::flat(BLACK),
+    });
+    let v = 1.0;
+    let frame = 3u64;
+    for rolling in [false, true] {
+        let mut opts = RenderOptions::ideal();
+        opts.psf = shaketrack::render::Psf::default();
+        opts.motion_blur = true;
+        opts.rolling_shutter = rolling;
+        opts.time_samples = 16;
+        let r = Renderer::new(
+            scene.clone(),
+            Arc::new(Glide {
+                v,
+                camera: nadir_pose(),
+            }),
+            opts,
+        )
+        .unwrap();
+        let n = r.time_samples_for_frame(frame);
+        assert!(n > 1, "the glide must need several instants");
+        let (x0, y0, w) = (30i64, 44i64, 70usize);
+        let irr = r.sensor_irradiance(frame, n, x0, y0, w, 40);
+        let vals: Vec<f64> = irr.iter().map(|p| f64::from(p[0])).collect();
+        let (cx, cy) = signed_centroid(&vals, w, 40, x0 as f64, y0 as f64, BLACK[0]);
+        // Truth: the centre at the exposure midpoint of row cy (pinhole, fronto-parallel roof).
+        let t = opts.row_start_time(frame, cy, 128) + 0.5 * opts.exposure_time_s;
+        let cam = small_camera(128);
+        let expect_x = cam.cx + FX * v * t / 25.0;
+        assert!(
+            (cx - expect_x).abs() < 2e-3,
+            "rolling {rolling}: centroid x {cx}, expected {expect_x}"
+        );
+    }
+}
