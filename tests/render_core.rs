@@ -309,3 +309,62 @@ fn rolling_shutter_and_motion_blur_put_the_target_where_its_row_saw_it() {
         );
     }
 }
+
+#[test]
+fn a_mesh_in_front_of_the_ground_wins() {
+    use glam::DVec3;
+    // A horizontal two-triangle quad 5 m above the ground covering world X < 0 (image left).
+    let quad = vec![
+        [
+            DVec3::new(-5.0, -5.0, 5.0),
+            DVec3::new(0.0, -5.0, 5.0),
+            DVec3::new(0.0, 5.0, 5.0),
+        ],
+        [
+            DVec3::new(-5.0, -5.0, 5.0),
+            DVec3::new(0.0, 5.0, 5.0),
+            DVec3::new(-5.0, 5.0, 5.0),
+        ],
+    ];
+    let mut scene = scene_with(
+        Arc::new(Checker {
+            n: 2,
+            side: 0.01,
+            dark: BLACK,
+            light: WHITE,
+            dark_parity: 0,
+        }),
+        [3.0, 3.0],
+        0.0,
+    );
+    scene.meshes.push(shaketrack::render::Mesh::new(
+        "slab",
+        quad,
+        [0.5, 0.25, 0.125],
+    ));
+    let motion = Arc::new(StaticMotion {
+        camera_from_world: nadir_pose(),
+        world_from_roof: Pose::identity(),
+    });
+    let r = Renderer::new(scene, motion, RenderOptions::ideal()).unwrap();
+    let img = r.sensor_irradiance(0, 1, 0, 60, 128, 8);
+    // The slab's edge X = 0 projects to x = cx = 63.5, the boundary between pixels 63 and 64.
+    for y in 0..8 {
+        for x in 0..128 {
+            let p = img[y * 128 + x];
+            let expect = if x <= 63 {
+                [0.5f32, 0.25, 0.125]
+            } else {
+                [BLACK[0] as f32; 3]
+            };
+            for c in 0..3 {
+                assert!(
+                    (p[c] - expect[c]).abs() < 1e-6,
+                    "pixel ({x}, {y}) channel {c}: {} vs {}",
+                    p[c],
+                    expect[c]
+                );
+            }
+        }
+    }
+}
