@@ -860,7 +860,6 @@ impl Renderer {
                 out[y * w + x] = [a[0] * inv * vg, a[1] * inv * vg, a[2] * inv * vg];
             }
         }
-        let _ = fh;
         out
     }
 }
