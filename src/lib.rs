@@ -8,6 +8,7 @@ pub mod pipeline;
 pub mod pose;
 pub mod random;
 pub mod reconstruct;
+pub mod render;
 pub mod report;
 pub mod scene;
 pub mod signal;
