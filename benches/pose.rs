@@ -63,8 +63,8 @@ fn sequence() -> Sequence {
             px.y + 0.1 * random::normal(key, c + 1),
         )
     };
-    let mut stationary_px = Vec::new();
-    let mut roof_px = Vec::new();
+    let mut stationary_px: Vec<Vec<Point2>> = Vec::new();
+    let mut roof_px: Vec<Vec<Point2>> = Vec::new();
     let mut poses = Vec::new();
     for f in 0..FRAMES {
         let t = f as f64;
@@ -128,8 +128,14 @@ fn bench(c: &mut Criterion) {
         b.iter(|| {
             f = (f + 1) % FRAMES;
             black_box(
-                estimate_pose(&s.camera, &s.stationary, &s.stationary_px[f], None, &pose_opts)
-                    .unwrap(),
+                estimate_pose(
+                    &s.camera,
+                    &s.stationary,
+                    &s.stationary_px[f],
+                    None,
+                    &pose_opts,
+                )
+                .unwrap(),
             )
         })
     });
@@ -182,8 +188,15 @@ fn bench(c: &mut Criterion) {
             .unwrap();
             prev = e.camera_from_world.unwrap();
             black_box(
-                reconstruct_frame(&s.camera, &s.reference, Some(&prev), &s.roof_px[f], None, &fixed)
-                    .unwrap(),
+                reconstruct_frame(
+                    &s.camera,
+                    &s.reference,
+                    Some(&prev),
+                    &s.roof_px[f],
+                    None,
+                    &fixed,
+                )
+                .unwrap(),
             )
         })
     });
@@ -219,6 +232,7 @@ fn bench(c: &mut Criterion) {
     #[cfg(feature = "opencv")]
     {
         use opencv::core::{Mat, Point2d, Point3d, TermCriteria, TermCriteria_Type, Vector};
+        use opencv::prelude::*;
         let obj: Vector<Point3d> = s
             .stationary
             .iter()

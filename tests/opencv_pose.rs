@@ -98,7 +98,9 @@ fn opencv_pose(cam: &Camera, pts: &[Point3], ideal: &[Point2]) -> Pose {
 fn sqpnp_and_refine_lm_agree_with_opencv() {
     let cam = camera();
     let pts = targets();
-    println!("noise_px | max rotation diff rad | max translation diff m | max centre err vs truth m");
+    println!(
+        "noise_px | max rotation diff rad | max translation diff m | max centre err vs truth m"
+    );
     for (level, &sigma) in [0.0, 0.05, 0.1, 0.2, 0.5].iter().enumerate() {
         let (mut dr, mut dt, mut err) = (0.0f64, 0.0f64, 0.0f64);
         for trial in 0..20 {

@@ -141,10 +141,20 @@ fn accuracy_over_pixel_noise_matches_the_cramer_rao_bound() {
         let mut rms_px = 0.0;
         for trial in 0..TRIALS {
             let truth = true_pose(trial);
-            let px = observe(&cam, &truth, &pts, sigma, random::key(11, "pose-noise", &[level as u64, trial]));
+            let px = observe(
+                &cam,
+                &truth,
+                &pts,
+                sigma,
+                random::key(11, "pose-noise", &[level as u64, trial]),
+            );
             let est = estimate_pose(&cam, &pts, &px, None, &opts).unwrap();
             assert_eq!(est.status, PoseStatus::Ok, "noise {sigma} trial {trial}");
-            assert!(est.inliers.iter().all(|&b| b), "noise {sigma} trial {trial}: {:?}", est.residuals_px);
+            assert!(
+                est.inliers.iter().all(|&b| b),
+                "noise {sigma} trial {trial}: {:?}",
+                est.residuals_px
+            );
             let pose = est.camera_from_world.unwrap();
             rot.push(angle(&pose, &truth).to_degrees());
             cen.push(centre_error(&pose, &truth));
@@ -192,7 +202,13 @@ fn one_gross_outlier_is_rejected_and_leaves_the_pose_unchanged() {
     let opts = PoseOptions::default();
     for bad in 0..pts.len() {
         let truth = true_pose(100 + bad as u64);
-        let mut px = observe(&cam, &truth, &pts, 0.1, random::key(3, "outlier", &[bad as u64]));
+        let mut px = observe(
+            &cam,
+            &truth,
+            &pts,
+            0.1,
+            random::key(3, "outlier", &[bad as u64]),
+        );
         // Reference: the same frame without the bad target.
         let keep: Vec<usize> = (0..pts.len()).filter(|&i| i != bad).collect();
         let pts9: Vec<Point3> = keep.iter().map(|&i| pts[i]).collect();
@@ -234,9 +250,18 @@ fn an_outlier_also_rejected_from_a_warm_start() {
     let cam = camera();
     let pts = stationary_targets();
     let truth = true_pose(5);
-    let mut px = observe(&cam, &truth, &pts, 0.05, random::key(4, "outlier-warm", &[]));
+    let mut px = observe(
+        &cam,
+        &truth,
+        &pts,
+        0.05,
+        random::key(4, "outlier-warm", &[]),
+    );
     px[8].x += 20.0; // a tower top
-    let previous = Pose::new(truth.rotation, truth.translation + Vector3::new(0.02, -0.01, 0.03));
+    let previous = Pose::new(
+        truth.rotation,
+        truth.translation + Vector3::new(0.02, -0.01, 0.03),
+    );
     let est = estimate_pose(&cam, &pts, &px, Some(&previous), &PoseOptions::default()).unwrap();
     assert_eq!(est.status, PoseStatus::Ok);
     assert!(!est.inliers[8] && est.inliers.iter().filter(|&&b| b).count() == 9);
@@ -250,7 +275,14 @@ fn three_usable_targets_give_no_pose() {
     let truth = true_pose(1);
     let px = observe(&cam, &truth, &pts, 0.0, 0);
     // Only three targets given.
-    let est = estimate_pose(&cam, &pts[..3], &px[..3], Some(&truth), &PoseOptions::default()).unwrap();
+    let est = estimate_pose(
+        &cam,
+        &pts[..3],
+        &px[..3],
+        Some(&truth),
+        &PoseOptions::default(),
+    )
+    .unwrap();
     assert_eq!(
         est.status,
         PoseStatus::NoPose {
@@ -318,7 +350,10 @@ fn warm_start_equals_cold_start() {
         let warm = estimate_pose(&cam, &pts, &px, Some(&near), &PoseOptions::default()).unwrap();
         assert_eq!(warm.source, PoseSource::WarmStart);
         // A wrong warm start (a camera with every target behind it) falls back to PnP.
-        let far = Pose::new(truth.rotation, truth.translation - Vector3::new(0.0, 0.0, 110.0));
+        let far = Pose::new(
+            truth.rotation,
+            truth.translation - Vector3::new(0.0, 0.0, 110.0),
+        );
         let fallback = estimate_pose(&cam, &pts, &px, Some(&far), &PoseOptions::default()).unwrap();
         assert_eq!(fallback.source, PoseSource::Pnp);
         let c = cold.camera_from_world.unwrap();
@@ -326,7 +361,10 @@ fn warm_start_equals_cold_start() {
             let p = other.camera_from_world.unwrap();
             assert!(angle(&p, &c) < 1e-10, "trial {trial}");
             assert!(centre_error(&p, &c) < 1e-8, "trial {trial}");
-            assert!((other.final_cost_px2 - cold.final_cost_px2).abs() < 1e-9 * (1.0 + cold.final_cost_px2));
+            assert!(
+                (other.final_cost_px2 - cold.final_cost_px2).abs()
+                    < 1e-9 * (1.0 + cold.final_cost_px2)
+            );
         }
     }
 }
@@ -349,7 +387,9 @@ fn planar_targets_alone_give_the_exact_pose() {
             let truth = true_pose(300 + trial);
             let px = observe(&cam, &truth, &pts, 0.0, 0);
             let est = estimate_pose(&cam, &pts, &px, None, &PoseOptions::default()).unwrap();
-            let pose = est.camera_from_world.expect(&format!("{tower_z:?} {trial}: {est:?}"));
+            let pose = est
+                .camera_from_world
+                .unwrap_or_else(|| panic!("{tower_z:?} {trial}: {est:?}"));
             assert!(angle(&pose, &truth) < 1e-11, "{tower_z:?} {trial}");
             assert!(centre_error(&pose, &truth) < 1e-9, "{tower_z:?} {trial}");
         }
@@ -368,7 +408,11 @@ fn fixture() -> serde_json::Value {
 }
 
 fn p3(v: &serde_json::Value) -> Point3 {
-    Point3::new(v[0].as_f64().unwrap(), v[1].as_f64().unwrap(), v[2].as_f64().unwrap())
+    Point3::new(
+        v[0].as_f64().unwrap(),
+        v[1].as_f64().unwrap(),
+        v[2].as_f64().unwrap(),
+    )
 }
 
 fn p2(v: &serde_json::Value) -> Point2 {
@@ -403,7 +447,9 @@ fn mitsuba_fixture_poses_from_exact_ground_target_projections() {
     let cam = fixture_camera(&f);
     let ground: Vec<String> = (0..8).map(|i| format!("G{i:02}")).collect();
     let mut previous: Option<Pose> = None;
-    println!("frame | centres only: rot err rad, centre err m | centres+corners: rot err rad, centre err m");
+    println!(
+        "frame | centres only: rot err rad, centre err m | centres+corners: rot err rad, centre err m"
+    );
     for frame in f["frames"].as_array().unwrap() {
         let truth = fixture_pose(frame);
         let mut pts = Vec::new();
@@ -435,7 +481,8 @@ fn mitsuba_fixture_poses_from_exact_ground_target_projections() {
             }
         }
         assert_eq!(pts.len(), 8 * 14);
-        let est_all = estimate_pose(&cam, &pts, &px, previous.as_ref(), &PoseOptions::default()).unwrap();
+        let est_all =
+            estimate_pose(&cam, &pts, &px, previous.as_ref(), &PoseOptions::default()).unwrap();
         let b = est_all.camera_from_world.unwrap();
         println!(
             "{:5} | {:.2e}, {:.2e} | {:.2e}, {:.2e}",

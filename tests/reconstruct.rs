@@ -18,7 +18,11 @@ fn fixture() -> serde_json::Value {
 }
 
 fn p3(v: &serde_json::Value) -> Point3 {
-    Point3::new(v[0].as_f64().unwrap(), v[1].as_f64().unwrap(), v[2].as_f64().unwrap())
+    Point3::new(
+        v[0].as_f64().unwrap(),
+        v[1].as_f64().unwrap(),
+        v[2].as_f64().unwrap(),
+    )
 }
 
 fn p2(v: &serde_json::Value) -> Point2 {
@@ -29,30 +33,16 @@ fn rms(v: &[f64]) -> f64 {
     (v.iter().map(|x| x * x).sum::<f64>() / v.len() as f64).sqrt()
 }
 
-const FIXED: ReconstructOptions = ReconstructOptions {
-    mode: PlaneMode::Fixed,
-    inlier_threshold_px: 2.0,
-    lm: shaketrack::pose::LmOptions {
-        max_iterations: 50,
-        step_tolerance: 1e-13,
-        cost_tolerance: 1e-13,
-        zero_cost: 1e-22,
-        initial_damping: 1e-4,
-    },
-};
+/// The article's fixed plane, with the default options.
+fn fixed_plane() -> ReconstructOptions {
+    ReconstructOptions::default()
+}
 
 fn rigid() -> ReconstructOptions {
     ReconstructOptions {
         mode: PlaneMode::Rigid,
         ..ReconstructOptions::default()
     }
-}
-
-#[test]
-fn fixed_defaults_are_the_documented_ones() {
-    // FIXED above copies the defaults; this keeps the copy honest.
-    let d = ReconstructOptions::default();
-    assert_eq!(d, FIXED);
 }
 
 #[test]
@@ -75,21 +65,42 @@ fn mitsuba_fixture_roof_displacements_from_recovered_poses() {
     let mut reference: Option<RoofReference> = None;
     let mut warm_pose = None;
     let mut warm_roof = None;
-    println!("frame | truth dx dy dz (mm) | fixed: RMS XY error (mm) | rigid: RMS XYZ error (mm), roof dz (mm)");
+    println!(
+        "frame | truth dx dy dz (mm) | fixed: RMS XY error (mm) | rigid: RMS XYZ error (mm), roof dz (mm)"
+    );
     for frame in f["frames"].as_array().unwrap() {
-        let pts: Vec<Point3> = ground.iter().map(|id| p3(&frame["targets"][id]["centre"])).collect();
-        let px: Vec<Point2> = ground.iter().map(|id| p2(&frame["targets"][id]["centre_px"])).collect();
-        let est = estimate_pose(&cam, &pts, &px, warm_pose.as_ref(), &PoseOptions::default()).unwrap();
+        let pts: Vec<Point3> = ground
+            .iter()
+            .map(|id| p3(&frame["targets"][id]["centre"]))
+            .collect();
+        let px: Vec<Point2> = ground
+            .iter()
+            .map(|id| p2(&frame["targets"][id]["centre_px"]))
+            .collect();
+        let est =
+            estimate_pose(&cam, &pts, &px, warm_pose.as_ref(), &PoseOptions::default()).unwrap();
         assert_eq!(est.status, PoseStatus::Ok);
         let pose = est.camera_from_world.unwrap();
         warm_pose = Some(pose);
-        let roof_px: Vec<Point2> = roof.iter().map(|id| p2(&frame["targets"][id]["centre_px"])).collect();
+        let roof_px: Vec<Point2> = roof
+            .iter()
+            .map(|id| p2(&frame["targets"][id]["centre_px"]))
+            .collect();
         let reference = reference
             .get_or_insert_with(|| RoofReference::from_frame(&cam, &pose, &roof_px, &z0s).unwrap());
         let truth = p3(&frame["roof_displacement_m"]).coords;
 
-        let fixed = reconstruct_frame(&cam, reference, Some(&pose), &roof_px, None, &FIXED).unwrap();
-        let rigid = reconstruct_frame(&cam, reference, Some(&pose), &roof_px, warm_roof.as_ref(), &rigid()).unwrap();
+        let fixed = reconstruct_frame(&cam, reference, Some(&pose), &roof_px, None, &fixed_plane())
+            .unwrap();
+        let rigid = reconstruct_frame(
+            &cam,
+            reference,
+            Some(&pose),
+            &roof_px,
+            warm_roof.as_ref(),
+            &rigid(),
+        )
+        .unwrap();
         assert_eq!(fixed.status, FrameStatus::Ok);
         assert_eq!(rigid.status, FrameStatus::Ok);
         warm_roof = rigid.world_from_roof_ref;
@@ -131,9 +142,15 @@ fn mitsuba_fixture_roof_displacements_from_recovered_poses() {
                 })
                 .collect();
             for (e, p) in fixed_err.iter().zip(&predicted) {
-                assert!((e - p).abs() < 0.02 * p + 1e-6, "fixed-plane error {e} vs predicted {p}");
+                assert!(
+                    (e - p).abs() < 0.02 * p + 1e-6,
+                    "fixed-plane error {e} vs predicted {p}"
+                );
             }
-            assert!(rms(&fixed_err) > 1e-3, "the fixed plane error is about 1 mm here");
+            assert!(
+                rms(&fixed_err) > 1e-3,
+                "the fixed plane error is about 1 mm here"
+            );
             assert!(rms(&rigid_err) < 1e-3 * rms(&fixed_err));
         }
     }
@@ -153,12 +170,16 @@ fn roof_targets() -> Vec<Point3> {
     v
 }
 
-/// The roof's motion in frame k: horizontal sway of ±60 / ±40 mm, vertical motion between about
-/// −13 and +18 mm, tilt up to 0.5 mrad about the roof centre; identity in frame 0.
+/// The roof's motion in frame k: horizontal sway of ±60 / ±40 mm, vertical motion of the centre between
+/// −14.5 and +16.9 mm, tilt up to 0.25 mrad about the roof centre; identity in frame 0.
 fn roof_motion(k: usize) -> Pose {
     let t = k as f64;
-    let dz = 0.0155 * (0.41 * t).sin() + 0.0025 * (1.0 - (0.23 * t).cos());
-    let tilt = Vector3::new(5e-4 * (0.31 * t).sin(), -4e-4 * (0.27 * t).sin(), 2e-4 * (0.19 * t).sin());
+    let dz = 0.0145 * (0.41 * t).sin() + 0.0018 * (1.0 - (0.23 * t).cos());
+    let tilt = Vector3::new(
+        2.5e-4 * (0.31 * t).sin(),
+        -2e-4 * (0.27 * t).sin(),
+        2e-4 * (0.19 * t).sin(),
+    );
     let shift = Vector3::new(0.06 * (0.35 * t).sin(), 0.04 * (0.29 * t).sin(), dz);
     let centre = Vector3::new(0.0, 0.0, 20.73);
     let rot = nalgebra::Rotation3::new(tilt);
@@ -168,9 +189,17 @@ fn roof_motion(k: usize) -> Pose {
 
 fn camera_pose(k: usize) -> Pose {
     let t = k as f64;
-    let centre = Point3::new(1.0 + 0.03 * (0.5 * t).sin(), -2.0 + 0.02 * (0.7 * t).cos(), 55.0 + 0.01 * t.sin());
+    let centre = Point3::new(
+        1.0 + 0.03 * (0.5 * t).sin(),
+        -2.0 + 0.02 * (0.7 * t).cos(),
+        55.0 + 0.01 * t.sin(),
+    );
     let base = Pose::look_at(&centre, &Point3::new(0.5, -1.0, 0.0), &Vector3::y());
-    let wobble = nalgebra::Rotation3::new(Vector3::new(2.5e-4 * (0.9 * t).sin(), 2e-4 * (1.1 * t).cos(), 1e-4 * t.sin()));
+    let wobble = nalgebra::Rotation3::new(Vector3::new(
+        2.5e-4 * (0.9 * t).sin(),
+        2e-4 * (1.1 * t).cos(),
+        1e-4 * t.sin(),
+    ));
     Pose::new(wobble * base.rotation, wobble * base.translation)
 }
 
@@ -204,15 +233,22 @@ fn synthetic_sequence(sigma: f64) -> (f64, f64, f64, (f64, f64)) {
             .iter()
             .enumerate()
             .map(|(i, p)| {
-                let q = cam.project_world(&pose, &motion.transform_point(p)).unwrap();
+                let q = cam
+                    .project_world(&pose, &motion.transform_point(p))
+                    .unwrap();
                 let c = if k == 0 { 0.0 } else { sigma };
-                Point2::new(q.x + c * random::normal(key, 2 * i as u64), q.y + c * random::normal(key, 2 * i as u64 + 1))
+                Point2::new(
+                    q.x + c * random::normal(key, 2 * i as u64),
+                    q.y + c * random::normal(key, 2 * i as u64 + 1),
+                )
             })
             .collect();
-        let reference: &RoofReference =
-            reference.get_or_insert_with(|| RoofReference::from_frame(&cam, &pose, &px, &z0).unwrap());
-        let fixed = reconstruct_frame(&cam, reference, Some(&pose), &px, None, &FIXED).unwrap();
-        let rigid = reconstruct_frame(&cam, reference, Some(&pose), &px, warm.as_ref(), &rigid()).unwrap();
+        let reference: &RoofReference = reference
+            .get_or_insert_with(|| RoofReference::from_frame(&cam, &pose, &px, &z0).unwrap());
+        let fixed =
+            reconstruct_frame(&cam, reference, Some(&pose), &px, None, &fixed_plane()).unwrap();
+        let rigid =
+            reconstruct_frame(&cam, reference, Some(&pose), &px, warm.as_ref(), &rigid()).unwrap();
         warm = rigid.world_from_roof_ref;
         for (i, p) in targets.iter().enumerate() {
             let truth = motion.transform_point(p) - p;
@@ -223,7 +259,12 @@ fn synthetic_sequence(sigma: f64) -> (f64, f64, f64, (f64, f64)) {
             rigid_xyz.push((rigid.targets[i].displacement - truth).norm());
         }
     }
-    (rms(&fixed_xy), rms(&rigid_xy), rms(&rigid_xyz), (zmin, zmax))
+    (
+        rms(&fixed_xy),
+        rms(&rigid_xy),
+        rms(&rigid_xyz),
+        (zmin, zmax),
+    )
 }
 
 #[test]
@@ -237,9 +278,18 @@ fn rigid_roof_breaks_the_fixed_plane_floor() {
         rigid_xy * 1e3,
         rigid_xyz * 1e3
     );
-    assert!(zmin < -0.012 && zmax > 0.017, "the sequence covers the issue's -13..+18 mm");
-    assert!(fixed > 5e-4, "the fixed plane has a floor of about a millimetre: {fixed}");
-    assert!(rigid_xyz < 1e-6, "rigid mode is exact on exact data: {rigid_xyz}");
+    assert!(
+        zmin < -0.013 && zmax > 0.017,
+        "the sequence covers the issue's -13..+18 mm"
+    );
+    assert!(
+        fixed > 5e-4,
+        "the fixed plane has a floor of about a millimetre: {fixed}"
+    );
+    assert!(
+        rigid_xyz < 1e-6,
+        "rigid mode is exact on exact data: {rigid_xyz}"
+    );
     for sigma in [0.05, 0.1] {
         let (fixed, rigid_xy, rigid_xyz, _) = synthetic_sequence(sigma);
         println!(
@@ -248,7 +298,10 @@ fn rigid_roof_breaks_the_fixed_plane_floor() {
             rigid_xy * 1e3,
             rigid_xyz * 1e3
         );
-        assert!(rigid_xy < fixed, "noise {sigma}: rigid {rigid_xy} vs fixed {fixed}");
+        assert!(
+            rigid_xy < fixed,
+            "noise {sigma}: rigid {rigid_xy} vs fixed {fixed}"
+        );
     }
 }
 
@@ -258,14 +311,21 @@ fn missing_pose_track_and_outliers() {
     let targets = roof_targets();
     let z0 = vec![20.73; targets.len()];
     let pose = camera_pose(0);
-    let px0: Vec<Point2> = targets.iter().map(|p| cam.project_world(&pose, p).unwrap()).collect();
+    let px0: Vec<Point2> = targets
+        .iter()
+        .map(|p| cam.project_world(&pose, p).unwrap())
+        .collect();
     let reference = RoofReference::from_frame(&cam, &pose, &px0, &z0).unwrap();
 
     // No pose: everything NaN, in both modes.
-    for opts in [FIXED, rigid()] {
+    for opts in [fixed_plane(), rigid()] {
         let r = reconstruct_frame(&cam, &reference, None, &px0, None, &opts).unwrap();
         assert_eq!(r.status, FrameStatus::NoPose);
-        assert!(r.targets.iter().all(|t| t.displacement.x.is_nan() && t.status == TargetStatus::NoFrame));
+        assert!(
+            r.targets
+                .iter()
+                .all(|t| t.displacement.x.is_nan() && t.status == TargetStatus::NoFrame)
+        );
     }
 
     // A lost track: NaN in fixed mode, inferred from the roof's motion in rigid mode.
@@ -273,11 +333,15 @@ fn missing_pose_track_and_outliers() {
     let pose7 = camera_pose(7);
     let mut px: Vec<Point2> = targets
         .iter()
-        .map(|p| cam.project_world(&pose7, &motion.transform_point(p)).unwrap())
+        .map(|p| {
+            cam.project_world(&pose7, &motion.transform_point(p))
+                .unwrap()
+        })
         .collect();
     px[4] = Point2::new(f64::NAN, f64::NAN);
     px[9].x += 15.0; // a mis-tracked target
-    let fixed = reconstruct_frame(&cam, &reference, Some(&pose7), &px, None, &FIXED).unwrap();
+    let fixed =
+        reconstruct_frame(&cam, &reference, Some(&pose7), &px, None, &fixed_plane()).unwrap();
     assert_eq!(fixed.targets[4].status, TargetStatus::Missing);
     assert!(fixed.targets[4].displacement.x.is_nan());
     let r = reconstruct_frame(&cam, &reference, Some(&pose7), &px, None, &rigid()).unwrap();
@@ -287,7 +351,10 @@ fn missing_pose_track_and_outliers() {
     assert!(r.targets[9].residual_px > 10.0);
     for (i, p) in targets.iter().enumerate() {
         let truth = motion.transform_point(p) - p;
-        assert!((r.targets[i].displacement - truth).norm() < 1e-6, "target {i}");
+        assert!(
+            (r.targets[i].displacement - truth).norm() < 1e-6,
+            "target {i}"
+        );
     }
 
     // Rigid mode needs three tracked targets.
@@ -295,6 +362,12 @@ fn missing_pose_track_and_outliers() {
     few[0] = px[0];
     few[1] = px[1];
     let r = reconstruct_frame(&cam, &reference, Some(&pose7), &few, None, &rigid()).unwrap();
-    assert_eq!(r.status, FrameStatus::TooFewTargets { usable: 2, required: 3 });
+    assert_eq!(
+        r.status,
+        FrameStatus::TooFewTargets {
+            usable: 2,
+            required: 3
+        }
+    );
     assert!(reconstruct_frame(&cam, &reference, Some(&pose7), &few[..5], None, &rigid()).is_err());
 }
