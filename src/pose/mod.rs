@@ -338,7 +338,7 @@ pub fn estimate_pose(
         }
         let mut best: Option<(usize, Fit)> = None;
         for j in 0..n {
-            if !(weights[j] > 0.0) {
+            if weights[j] <= 0.0 {
                 continue;
             }
             weights[j] = 0.0;

@@ -97,7 +97,7 @@ impl RigidProblem<'_> {
         let xc = self
             .outer
             .transform_point(&transform.transform_point(&self.points[i]));
-        if !(xc.z > 0.0) {
+        if xc.z.is_nan() || xc.z <= 0.0 {
             return None;
         }
         let n = self.normalized[i];
@@ -158,7 +158,7 @@ pub fn refine_rigid(problem: &RigidProblem<'_>, initial: &Pose, options: &LmOpti
         let mut jtr = SVector::<f64, 6>::zeros();
         for (i, p) in problem.points.iter().enumerate() {
             let w = problem.weights[i];
-            if !(w > 0.0) {
+            if w.is_nan() || w <= 0.0 {
                 continue;
             }
             let q = f.transform_point(p);

@@ -106,7 +106,7 @@ pub fn sqpnp(
     let mut omega = Matrix9::zeros();
     for (i, (p, n)) in points_in_world.iter().zip(normalized).enumerate() {
         let wi = w(i);
-        if !(wi > 0.0) {
+        if wi.is_nan() || wi <= 0.0 {
             continue;
         }
         let m = p.coords - centroid;
@@ -197,7 +197,7 @@ pub fn sqpnp(
     }
     // More eigenvectors while one of them could still hold a lower error (paper, §4.3).
     for &idx in &order[null_dim..] {
-        if !(min_cost > 3.0 * eigen.eigenvalues[idx]) {
+        if min_cost.is_nan() || min_cost <= 3.0 * eigen.eigenvalues[idx] {
             break;
         }
         try_start(
@@ -342,7 +342,7 @@ fn sqp_step(r: &Vector9, omega: &Matrix9) -> Option<Vector9> {
             }
         }
         let norm = v.norm();
-        if !(norm > 1e-12) {
+        if norm.is_nan() || norm <= 1e-12 {
             return None;
         }
         n.set_column(k, &(v / norm));
@@ -399,7 +399,10 @@ mod tests {
             .collect();
         let sols = sqpnp(&pts, &obs, None, &SqpnpOptions::default()).unwrap();
         let best = sols[0].camera_from_world;
-        assert!(best.rotation_angle_to(&truth) < 1e-10, "{:?}", sols);
+        assert!(
+            (best.rotation.matrix() - truth.rotation.matrix()).norm() < 1e-10,
+            "{sols:?}"
+        );
         assert!((best.centre() - truth.centre()).norm() < 1e-8);
     }
 }
