@@ -50,7 +50,8 @@ pub enum Termination {
     ZeroCost,
     /// The step fell below [`LmOptions::step_tolerance`].
     StepTolerance,
-    /// The relative cost decrease fell below [`LmOptions::cost_tolerance`].
+    /// The relative cost decrease (achieved, or predicted by the Gauss-Newton model) fell below
+    /// [`LmOptions::cost_tolerance`].
     CostTolerance,
     /// No step lowered the cost even with very strong damping (a minimum to machine precision).
     DampingExhausted,
@@ -202,6 +203,12 @@ pub fn refine_rigid(problem: &RigidProblem<'_>, initial: &Pose, options: &LmOpti
                 continue;
             };
             let step = -chol.solve(&jtr);
+            // The Gauss-Newton model's predicted decrease, −(2 δ·Jᵀr + δᵀ JᵀJ δ): when even the
+            // model gains nothing measurable the minimum is reached (saves the damping climb).
+            let predicted = -(2.0 * step.dot(&jtr) + (step.transpose() * jtj * step)[0]);
+            if predicted <= options.cost_tolerance * cost {
+                return outcome(f, iteration, Termination::CostTolerance, cost);
+            }
             let omega = Vector3::new(step[0], step[1], step[2]);
             let delta = Vector3::new(step[3], step[4], step[5]);
             let rot = Rotation3::new(omega);
