@@ -27,7 +27,7 @@ pub struct LmOptions {
     pub cost_tolerance: f64,
     /// Stop when the cost (px²) falls below this: the data are fitted exactly.
     pub zero_cost: f64,
-    /// Initial damping relative to the largest diagonal entry of JᵀJ.
+    /// Initial damping λ (Marquardt: `JᵀJ + λ diag(JᵀJ)`, dimensionless).
     pub initial_damping: f64,
 }
 
@@ -141,7 +141,7 @@ pub fn refine_rigid(problem: &RigidProblem<'_>, initial: &Pose, options: &LmOpti
         return outcome(f, 0, Termination::ZeroCost, cost);
     }
     let g_rot = *problem.outer.rotation.matrix();
-    let mut lambda = -1.0;
+    let mut lambda = options.initial_damping;
     for iteration in 1..=options.max_iterations {
         // Centroid of the moved points.
         let mut centroid = Vector3::zeros();
@@ -184,10 +184,6 @@ pub fn refine_rigid(problem: &RigidProblem<'_>, initial: &Pose, options: &LmOpti
             j.fixed_view_mut::<2, 3>(0, 3).copy_from(&a);
             jtj += j.transpose() * j * w;
             jtr += j.transpose() * r * w;
-        }
-        if lambda < 0.0 {
-            let max_diag = (0..6).map(|k| jtj[(k, k)]).fold(0.0, f64::max);
-            lambda = options.initial_damping * max_diag;
         }
         // Inner loop: raise damping until a step lowers the cost.
         loop {
@@ -237,7 +233,7 @@ pub fn refine_rigid(problem: &RigidProblem<'_>, initial: &Pose, options: &LmOpti
                 break;
             }
             lambda *= 10.0;
-            if lambda > 1e16 * (1.0 + (0..6).map(|k| jtj[(k, k)]).fold(0.0, f64::max)) {
+            if lambda > 1e16 {
                 return outcome(f, iteration, Termination::DampingExhausted, cost);
             }
         }
