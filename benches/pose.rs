@@ -63,8 +63,8 @@ fn sequence() -> Sequence {
             px.y + 0.1 * random::normal(key, c + 1),
         )
     };
-    let mut stationary_px = Vec::new();
-    let mut roof_px = Vec::new();
+    let mut stationary_px: Vec<Vec<Point2>> = Vec::new();
+    let mut roof_px: Vec<Vec<Point2>> = Vec::new();
     let mut poses = Vec::new();
     for f in 0..FRAMES {
         let t = f as f64;
@@ -232,6 +232,7 @@ fn bench(c: &mut Criterion) {
     #[cfg(feature = "opencv")]
     {
         use opencv::core::{Mat, Point2d, Point3d, TermCriteria, TermCriteria_Type, Vector};
+        use opencv::prelude::*;
         let obj: Vector<Point3d> = s
             .stationary
             .iter()

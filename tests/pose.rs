@@ -389,7 +389,7 @@ fn planar_targets_alone_give_the_exact_pose() {
             let est = estimate_pose(&cam, &pts, &px, None, &PoseOptions::default()).unwrap();
             let pose = est
                 .camera_from_world
-                .expect(&format!("{tower_z:?} {trial}: {est:?}"));
+                .unwrap_or_else(|| panic!("{tower_z:?} {trial}: {est:?}"));
             assert!(angle(&pose, &truth) < 1e-11, "{tower_z:?} {trial}");
             assert!(centre_error(&pose, &truth) < 1e-9, "{tower_z:?} {trial}");
         }

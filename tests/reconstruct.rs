@@ -33,30 +33,16 @@ fn rms(v: &[f64]) -> f64 {
     (v.iter().map(|x| x * x).sum::<f64>() / v.len() as f64).sqrt()
 }
 
-const FIXED: ReconstructOptions = ReconstructOptions {
-    mode: PlaneMode::Fixed,
-    inlier_threshold_px: 2.0,
-    lm: shaketrack::pose::LmOptions {
-        max_iterations: 50,
-        step_tolerance: 1e-13,
-        cost_tolerance: 1e-13,
-        zero_cost: 1e-22,
-        initial_damping: 1e-4,
-    },
-};
+/// The article's fixed plane, with the default options.
+fn fixed_plane() -> ReconstructOptions {
+    ReconstructOptions::default()
+}
 
 fn rigid() -> ReconstructOptions {
     ReconstructOptions {
         mode: PlaneMode::Rigid,
         ..ReconstructOptions::default()
     }
-}
-
-#[test]
-fn fixed_defaults_are_the_documented_ones() {
-    // FIXED above copies the defaults; this keeps the copy honest.
-    let d = ReconstructOptions::default();
-    assert_eq!(d, FIXED);
 }
 
 #[test]
@@ -104,8 +90,8 @@ fn mitsuba_fixture_roof_displacements_from_recovered_poses() {
             .get_or_insert_with(|| RoofReference::from_frame(&cam, &pose, &roof_px, &z0s).unwrap());
         let truth = p3(&frame["roof_displacement_m"]).coords;
 
-        let fixed =
-            reconstruct_frame(&cam, reference, Some(&pose), &roof_px, None, &FIXED).unwrap();
+        let fixed = reconstruct_frame(&cam, reference, Some(&pose), &roof_px, None, &fixed_plane())
+            .unwrap();
         let rigid = reconstruct_frame(
             &cam,
             reference,
@@ -184,14 +170,14 @@ fn roof_targets() -> Vec<Point3> {
     v
 }
 
-/// The roof's motion in frame k: horizontal sway of ±60 / ±40 mm, vertical motion between about
-/// −13 and +18 mm, tilt up to 0.5 mrad about the roof centre; identity in frame 0.
+/// The roof's motion in frame k: horizontal sway of ±60 / ±40 mm, vertical motion of the centre between
+/// −14.5 and +16.9 mm, tilt up to 0.25 mrad about the roof centre; identity in frame 0.
 fn roof_motion(k: usize) -> Pose {
     let t = k as f64;
-    let dz = 0.0155 * (0.41 * t).sin() + 0.0025 * (1.0 - (0.23 * t).cos());
+    let dz = 0.0145 * (0.41 * t).sin() + 0.0018 * (1.0 - (0.23 * t).cos());
     let tilt = Vector3::new(
-        5e-4 * (0.31 * t).sin(),
-        -4e-4 * (0.27 * t).sin(),
+        2.5e-4 * (0.31 * t).sin(),
+        -2e-4 * (0.27 * t).sin(),
         2e-4 * (0.19 * t).sin(),
     );
     let shift = Vector3::new(0.06 * (0.35 * t).sin(), 0.04 * (0.29 * t).sin(), dz);
@@ -259,7 +245,8 @@ fn synthetic_sequence(sigma: f64) -> (f64, f64, f64, (f64, f64)) {
             .collect();
         let reference: &RoofReference = reference
             .get_or_insert_with(|| RoofReference::from_frame(&cam, &pose, &px, &z0).unwrap());
-        let fixed = reconstruct_frame(&cam, reference, Some(&pose), &px, None, &FIXED).unwrap();
+        let fixed =
+            reconstruct_frame(&cam, reference, Some(&pose), &px, None, &fixed_plane()).unwrap();
         let rigid =
             reconstruct_frame(&cam, reference, Some(&pose), &px, warm.as_ref(), &rigid()).unwrap();
         warm = rigid.world_from_roof_ref;
@@ -292,7 +279,7 @@ fn rigid_roof_breaks_the_fixed_plane_floor() {
         rigid_xyz * 1e3
     );
     assert!(
-        zmin < -0.012 && zmax > 0.017,
+        zmin < -0.013 && zmax > 0.017,
         "the sequence covers the issue's -13..+18 mm"
     );
     assert!(
@@ -331,7 +318,7 @@ fn missing_pose_track_and_outliers() {
     let reference = RoofReference::from_frame(&cam, &pose, &px0, &z0).unwrap();
 
     // No pose: everything NaN, in both modes.
-    for opts in [FIXED, rigid()] {
+    for opts in [fixed_plane(), rigid()] {
         let r = reconstruct_frame(&cam, &reference, None, &px0, None, &opts).unwrap();
         assert_eq!(r.status, FrameStatus::NoPose);
         assert!(
@@ -353,7 +340,8 @@ fn missing_pose_track_and_outliers() {
         .collect();
     px[4] = Point2::new(f64::NAN, f64::NAN);
     px[9].x += 15.0; // a mis-tracked target
-    let fixed = reconstruct_frame(&cam, &reference, Some(&pose7), &px, None, &FIXED).unwrap();
+    let fixed =
+        reconstruct_frame(&cam, &reference, Some(&pose7), &px, None, &fixed_plane()).unwrap();
     assert_eq!(fixed.targets[4].status, TargetStatus::Missing);
     assert!(fixed.targets[4].displacement.x.is_nan());
     let r = reconstruct_frame(&cam, &reference, Some(&pose7), &px, None, &rigid()).unwrap();

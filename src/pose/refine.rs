@@ -27,7 +27,7 @@ pub struct LmOptions {
     pub cost_tolerance: f64,
     /// Stop when the cost (px²) falls below this: the data are fitted exactly.
     pub zero_cost: f64,
-    /// Initial damping relative to the largest diagonal entry of JᵀJ.
+    /// Initial damping λ (Marquardt: `JᵀJ + λ diag(JᵀJ)`, dimensionless).
     pub initial_damping: f64,
 }
 
@@ -50,7 +50,8 @@ pub enum Termination {
     ZeroCost,
     /// The step fell below [`LmOptions::step_tolerance`].
     StepTolerance,
-    /// The relative cost decrease fell below [`LmOptions::cost_tolerance`].
+    /// The relative cost decrease (achieved, or predicted by the Gauss-Newton model) fell below
+    /// [`LmOptions::cost_tolerance`].
     CostTolerance,
     /// No step lowered the cost even with very strong damping (a minimum to machine precision).
     DampingExhausted,
@@ -97,7 +98,7 @@ impl RigidProblem<'_> {
         let xc = self
             .outer
             .transform_point(&transform.transform_point(&self.points[i]));
-        if !(xc.z > 0.0) {
+        if xc.z.is_nan() || xc.z <= 0.0 {
             return None;
         }
         let n = self.normalized[i];
@@ -140,7 +141,7 @@ pub fn refine_rigid(problem: &RigidProblem<'_>, initial: &Pose, options: &LmOpti
         return outcome(f, 0, Termination::ZeroCost, cost);
     }
     let g_rot = *problem.outer.rotation.matrix();
-    let mut lambda = -1.0;
+    let mut lambda = options.initial_damping;
     for iteration in 1..=options.max_iterations {
         // Centroid of the moved points.
         let mut centroid = Vector3::zeros();
@@ -158,7 +159,7 @@ pub fn refine_rigid(problem: &RigidProblem<'_>, initial: &Pose, options: &LmOpti
         let mut jtr = SVector::<f64, 6>::zeros();
         for (i, p) in problem.points.iter().enumerate() {
             let w = problem.weights[i];
-            if !(w > 0.0) {
+            if w.is_nan() || w <= 0.0 {
                 continue;
             }
             let q = f.transform_point(p);
@@ -184,10 +185,6 @@ pub fn refine_rigid(problem: &RigidProblem<'_>, initial: &Pose, options: &LmOpti
             jtj += j.transpose() * j * w;
             jtr += j.transpose() * r * w;
         }
-        if lambda < 0.0 {
-            let max_diag = (0..6).map(|k| jtj[(k, k)]).fold(0.0, f64::max);
-            lambda = options.initial_damping * max_diag;
-        }
         // Inner loop: raise damping until a step lowers the cost.
         loop {
             let mut a = jtj;
@@ -202,6 +199,12 @@ pub fn refine_rigid(problem: &RigidProblem<'_>, initial: &Pose, options: &LmOpti
                 continue;
             };
             let step = -chol.solve(&jtr);
+            // The Gauss-Newton model's predicted decrease, −(2 δ·Jᵀr + δᵀ JᵀJ δ): when even the
+            // model gains nothing measurable the minimum is reached (saves the damping climb).
+            let predicted = -(2.0 * step.dot(&jtr) + (step.transpose() * jtj * step)[0]);
+            if predicted <= options.cost_tolerance * cost {
+                return outcome(f, iteration, Termination::CostTolerance, cost);
+            }
             let omega = Vector3::new(step[0], step[1], step[2]);
             let delta = Vector3::new(step[3], step[4], step[5]);
             let rot = Rotation3::new(omega);
@@ -230,7 +233,7 @@ pub fn refine_rigid(problem: &RigidProblem<'_>, initial: &Pose, options: &LmOpti
                 break;
             }
             lambda *= 10.0;
-            if lambda > 1e16 * (1.0 + (0..6).map(|k| jtj[(k, k)]).fold(0.0, f64::max)) {
+            if lambda > 1e16 {
                 return outcome(f, iteration, Termination::DampingExhausted, cost);
             }
         }
