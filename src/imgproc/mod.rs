@@ -1,10 +1,26 @@
 //! Image primitives for the analysis: the `f32` grayscale image type and the operations the
 //! trackers are built from.
 
+mod components;
 mod filter;
+mod gray;
+mod harris;
 mod image;
+mod pyramid;
+mod threshold;
+mod view;
 
+pub use components::{connected_components, remove_small_components};
 pub use filter::{
     gaussian_blur, gaussian_kernel, gaussian_radius, reflect101, separable_filter, sobel,
 };
+pub use gray::{
+    GrayConversion, ImageLoadError, gray_from_rgb8, load_gray, rgb_to_gray, srgb_to_linear,
+};
+pub use harris::{
+    ResponsePeak, harris_response, local_maxima_3x3, newton_offset, quadratic_peak_offset,
+};
 pub use image::ImageF32;
+pub use pyramid::{build_pyramid, pyr_down};
+pub use threshold::{binarize, otsu_from_histogram, otsu_threshold};
+pub use view::FrameView;
