@@ -1,6 +1,9 @@
 //! Target detectors and trackers. Every tracker reports, per target and frame, an image position
 //! (distorted pixels, OpenCV convention) and a [`TrackStatus`] that explains itself.
 
+pub mod checkerboard;
+pub mod klt;
+
 use serde::{Deserialize, Serialize};
 
 /// Which family of algorithms produced a track: the article's exactly, or the project's refined

@@ -1,0 +1,1062 @@
+//! Checkerboard targets: the article's detector and tracker (§3.1, [`Method::Article`]) and the
+//! project's refined one ([`Method::Refined`]).
+//!
+//! **Article** (§3.1, as written). In a coarse `51 × 51` ROI around the user's initial centre:
+//! 1. Otsu threshold of the gray ROI; pixels brighter than it ("white") are foreground;
+//!    8-connected foreground components under 10 px are removed.
+//! 2. Sobel edges of the binary image (pixels with a non-zero Sobel gradient).
+//! 3. The bounding box of the edge points, expanded by 1.1 about the mean of the edge points
+//!    (each side `s ↦ m + 1.1 (s − m)`), is the refined ROI.
+//! 4. Harris-Stephens response (Eq. 1-2, Sobel gradients, `3 × 3` box window, `k = 0.04`) on
+//!    the gray ROI; `3 × 3` non-maximum suppression; the `N` strongest maxima inside the
+//!    refined ROI; each moved by the quadratic step of Eq. (3).
+//!
+//! *Reading of Eq. (3).* The article writes `(u, v) = (u0, v0) − [Ixx Ixy; Ixy Iyy]⁻¹ [Ix Iy]ᵀ`
+//! with "`Ix`, `Iy` the spatial gradients at `(u0, v0)`, and `Ixx`, `Iyy`, `Ixy` the
+//! derivatives of the spatial gradients": literally a Newton step to the stationary point of the
+//! *intensity* surface, which at an X-junction is its saddle point. [`SubpixelSurface::Intensity`]
+//! implements that reading (Sobel/8 gradients, Sobel/8 of those for the second derivatives); its
+//! reference [39] (quadratic interpolation of the Harris detector) can also be read as the same
+//! step on the *response* `Γ`, which [`SubpixelSurface::Response`] implements with central
+//! differences. The default is the literal reading. A step longer than one pixel on an axis (a
+//! non-saddle neighbourhood, e.g. a corner against the background) keeps the integer position.
+//!
+//! The centre is the mean of the corners. Tracking: pyramidal KLT ([`super::klt`]) of the corners
+//! frame to frame; the centre of a frame is the mean of the corners tracked in it.
+//!
+//! **Refined** (the project's own). The article's steps 1-4 give the starting corners; then
+//! - each corner is moved to the centre of *point symmetry* of the image around it: a checkerboard
+//!   is symmetric under `d ↦ −d` about each of its X-junctions (opposite tiles have the same
+//!   colour, and the symmetric lattice maps onto itself), under any affine view, any symmetric
+//!   blur (lens, pixel box) and any monotone tone curve (gamma). The corner `c` minimises
+//!   `Σ w(d) (I(c + d) − I(c − d))²` over integer offsets `d` in a disk of 0.8 tile (Gauss-Newton,
+//!   bilinear samples whose interpolation errors at `c ± d` share the same phase and cancel to
+//!   second order);
+//! - the `k × k` interior corners (`N = k²`) are put on their lattice (orientation from the
+//!   fourth-harmonic gradient direction, rows and columns by rank) and a homography from lattice
+//!   indices to pixels is fitted to all of them (normalised DLT); corners are reported on the
+//!   fitted lattice and the centre is the lattice centre `H((k − 1)/2, (k − 1)/2)`;
+//! - in every later frame KLT only predicts (the median displacement of the tracked corners), and
+//!   the corners are measured again by symmetry and the lattice refitted: each frame is an
+//!   absolute measurement, so error does not accumulate along the sequence.
+//!
+//! **Lost targets.** A target whose window leaves the frame, whose contrast falls below
+//! [`CheckerboardOptions::min_contrast`], whose tracked corners fall under
+//! [`CheckerboardOptions::min_tracked_fraction`] or whose lattice fit fails is `Lost` from that
+//! frame on: NaN positions and a warning, never a frozen or extrapolated value.
+
+use nalgebra::{DMatrix, Matrix3, Vector3};
+
+use super::klt::{KltOptions, KltPyramid, PointStatus, track_points};
+use super::{LostReason, Method, TrackStatus};
+use crate::geometry::Point2;
+use crate::imgproc::{
+    FrameView, ImageF32, binarize, gaussian_blur, harris_response, local_maxima_3x3, newton_offset,
+    otsu_threshold, quadratic_peak_offset, remove_small_components, sobel,
+};
+
+/// Which surface the quadratic sub-pixel step of Eq. (3) is taken on (see the module docs).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum SubpixelSurface {
+    /// The gray intensity (the article's symbols read literally): its saddle point.
+    #[default]
+    Intensity,
+    /// The Harris response `Γ`: its maximum.
+    Response,
+}
+
+/// Options of the checkerboard detector and tracker. The defaults are the article's values.
+#[derive(Debug, Clone, PartialEq)]
+pub struct CheckerboardOptions {
+    /// Which method.
+    pub method: Method,
+    /// Side of the coarse ROI around the initial centre, pixels (odd; article: 51).
+    pub roi_size: usize,
+    /// Foreground components smaller than this are removed (article: 10 px).
+    pub min_component_px: usize,
+    /// Expansion of the edge bounding box about the edge points' mean (article: 1.1).
+    pub roi_expansion: f64,
+    /// Harris `k` (article: 0.04).
+    pub harris_k: f32,
+    /// Harris window side (article: 3).
+    pub harris_block: usize,
+    /// Surface of the Eq. (3) step.
+    pub subpixel: SubpixelSurface,
+    /// KLT options (OpenCV's defaults).
+    pub klt: KltOptions,
+    /// Pixels read around the corners' bounding box in every frame (the KLT window pyramid
+    /// needs `(window / 2 + motion) · 2^levels`-ish at the coarsest level).
+    pub crop_margin: usize,
+    /// Fewer tracked corners than this fraction of `N` loses the target.
+    pub min_tracked_fraction: f64,
+    /// Smallest contrast (95th minus 5th percentile of the target window, 8-bit units) at
+    /// which a target is measured.
+    pub min_contrast: f32,
+    /// Refined: Gaussian smoothing (σ, pixels) before the symmetry fit; symmetric, so it keeps
+    /// the centre of symmetry and only reduces noise and aliasing.
+    pub symmetry_sigma: f64,
+    /// Refined: symmetry disk radius as a fraction of the tile side.
+    pub symmetry_radius_tiles: f64,
+    /// Refined: largest RMS residual of the lattice fit (pixels) before the target is lost.
+    pub max_lattice_residual_px: f64,
+    /// Refined: the reference template is searched this far (pixels, each axis) around the
+    /// previous frame's position.
+    pub search_radius_px: usize,
+    /// Refined: largest RMS difference between the reference template and the best match, as a
+    /// fraction of the template's contrast, before the target is lost (occlusion, damage).
+    pub max_template_residual: f32,
+}
+
+impl Default for CheckerboardOptions {
+    fn default() -> Self {
+        CheckerboardOptions {
+            method: Method::Article,
+            roi_size: 51,
+            min_component_px: 10,
+            roi_expansion: 1.1,
+            harris_k: 0.04,
+            harris_block: 3,
+            subpixel: SubpixelSurface::default(),
+            klt: KltOptions::default(),
+            crop_margin: 40,
+            min_tracked_fraction: 0.5,
+            min_contrast: 20.0,
+            symmetry_sigma: 0.7,
+            symmetry_radius_tiles: 0.8,
+            max_lattice_residual_px: 0.3,
+            search_radius_px: 12,
+            max_template_residual: 0.25,
+        }
+    }
+}
+
+/// Errors of the detector (the first frame).
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum CheckerboardError {
+    /// The coarse ROI is not inside the frame.
+    #[error("ROI centred at ({x:.1}, {y:.1}) is not inside the {width} x {height} frame")]
+    RoiOutOfFrame {
+        /// Centre column.
+        x: f64,
+        /// Centre row.
+        y: f64,
+        /// Frame width.
+        width: usize,
+        /// Frame height.
+        height: usize,
+    },
+    /// The ROI has too little contrast.
+    #[error("ROI contrast {contrast:.1} is below the minimum {minimum:.1}")]
+    LowContrast {
+        /// Measured (8-bit units).
+        contrast: f32,
+        /// Required.
+        minimum: f32,
+    },
+    /// Fewer corners than asked for.
+    #[error("{found} corners found, {required} required")]
+    TooFewCorners {
+        /// Asked for.
+        required: usize,
+        /// Found.
+        found: usize,
+    },
+    /// The refined method needs a square `k × k` lattice of interior corners.
+    #[error("the refined method needs N = k^2 interior corners, got N = {n_corners}")]
+    NotASquareLattice {
+        /// The N given.
+        n_corners: usize,
+    },
+    /// The lattice fit failed or its residual is too large.
+    #[error("lattice fit residual {residual_px:.3} px exceeds {limit_px:.3} px")]
+    LatticeFit {
+        /// RMS residual (NaN when the fit failed).
+        residual_px: f64,
+        /// Limit.
+        limit_px: f64,
+    },
+}
+
+/// An axis-aligned rectangle in frame pixels (`x0 ≤ x ≤ x1`, `y0 ≤ y ≤ y1`).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Rect {
+    /// Left.
+    pub x0: f64,
+    /// Top.
+    pub y0: f64,
+    /// Right.
+    pub x1: f64,
+    /// Bottom.
+    pub y1: f64,
+}
+
+/// The corner lattice of a refined detection.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Lattice {
+    /// Interior corners per side.
+    pub k: usize,
+    /// Lattice indices `(column, row)` of each reported corner.
+    pub indices: Vec<(usize, usize)>,
+    /// Homography from lattice indices to frame pixels (identity-free for `k = 1`: a pure
+    /// translation to the single corner).
+    pub homography: Matrix3<f64>,
+    /// RMS distance of the measured corners from the fitted lattice, pixels.
+    pub residual_px: f64,
+}
+
+/// A detection in one frame.
+#[derive(Debug, Clone, PartialEq)]
+pub struct CheckerboardDetection {
+    /// The corners, frame pixels (article: strongest first; refined: lattice order).
+    pub corners: Vec<Point2>,
+    /// Harris response of each corner's integer maximum (article order; refined: of the
+    /// starting corner).
+    pub responses: Vec<f32>,
+    /// The target centre.
+    pub centre: Point2,
+    /// The coarse ROI.
+    pub roi: Rect,
+    /// The refined ROI of step 3.
+    pub refined_roi: Rect,
+    /// Otsu level of step 1.
+    pub otsu_threshold: u8,
+    /// Refined method only.
+    pub lattice: Option<Lattice>,
+    /// Tile side in pixels estimated from the corners (refined method; NaN for the article's).
+    pub tile_px: f64,
+}
+
+/// Contrast of a window: the range (max − min) of its 3 x 3 box means, 8-bit units (the box
+/// mean keeps single noisy pixels from counting as contrast).
+pub fn contrast(img: &ImageF32) -> f32 {
+    let (w, h) = (img.width(), img.height());
+    if w < 3 || h < 3 {
+        return 0.0;
+    }
+    let (mut lo, mut hi) = (f32::MAX, f32::MIN);
+    for y in 1..h - 1 {
+        for x in 1..w - 1 {
+            let mut s = 0.0;
+            for dy in 0..3 {
+                for dx in 0..3 {
+                    s += img.get(x + dx - 1, y + dy - 1);
+                }
+            }
+            lo = lo.min(s / 9.0);
+            hi = hi.max(s / 9.0);
+        }
+    }
+    hi - lo
+}
+
+/// The article's steps 1-4 on a frame: corners and centre. `n` is the number of corners to
+/// keep (16, 9 or 7 for the article's types; any number for a generic board).
+pub fn detect_article(
+    frame: &dyn FrameView,
+    roi_centre: Point2,
+    n: usize,
+    o: &CheckerboardOptions,
+) -> Result<CheckerboardDetection, CheckerboardError> {
+    let s = o.roi_size;
+    let half = (s / 2) as isize;
+    let cx = roi_centre.x.round() as isize;
+    let cy = roi_centre.y.round() as isize;
+    let (x0, y0) = (cx - half, cy - half);
+    if x0 < 0
+        || y0 < 0
+        || x0 + s as isize > frame.width() as isize
+        || y0 + s as isize > frame.height() as isize
+    {
+        return Err(CheckerboardError::RoiOutOfFrame {
+            x: roi_centre.x,
+            y: roi_centre.y,
+            width: frame.width(),
+            height: frame.height(),
+        });
+    }
+    let roi = frame.crop(x0, y0, s, s);
+    let c = contrast(&roi);
+    if c < o.min_contrast {
+        return Err(CheckerboardError::LowContrast {
+            contrast: c,
+            minimum: o.min_contrast,
+        });
+    }
+    // Step 1.
+    let t = otsu_threshold(&roi);
+    let mask = remove_small_components(&binarize(&roi, t as f32), s, s, o.min_component_px);
+    // Step 2: Sobel of the binary image; edge points have a non-zero gradient.
+    let bin =
+        ImageF32::from_vec(s, s, mask.iter().map(|&b| b as u8 as f32).collect()).expect("s*s mask");
+    let (bx, by) = sobel(&bin);
+    // Step 3.
+    let (mut mx, mut my, mut count) = (0.0f64, 0.0f64, 0usize);
+    let (mut ex0, mut ey0, mut ex1, mut ey1) = (f64::MAX, f64::MAX, f64::MIN, f64::MIN);
+    for yy in 0..s {
+        for xx in 0..s {
+            if bx.get(xx, yy) != 0.0 || by.get(xx, yy) != 0.0 {
+                let (fx, fy) = (xx as f64, yy as f64);
+                mx += fx;
+                my += fy;
+                count += 1;
+                ex0 = ex0.min(fx);
+                ey0 = ey0.min(fy);
+                ex1 = ex1.max(fx);
+                ey1 = ey1.max(fy);
+            }
+        }
+    }
+    if count == 0 {
+        return Err(CheckerboardError::TooFewCorners {
+            required: n,
+            found: 0,
+        });
+    }
+    let (mx, my) = (mx / count as f64, my / count as f64);
+    let e = o.roi_expansion;
+    let (rx0, ry0) = (mx + e * (ex0 - mx), my + e * (ey0 - my));
+    let (rx1, ry1) = (mx + e * (ex1 - mx), my + e * (ey1 - my));
+    // Step 4.
+    let resp = harris_response(&roi, o.harris_block, o.harris_k);
+    let peaks = local_maxima_3x3(
+        &resp,
+        rx0.ceil().max(0.0) as usize,
+        ry0.ceil().max(0.0) as usize,
+        (rx1.floor() as usize + 1).min(s),
+        (ry1.floor() as usize + 1).min(s),
+    );
+    if peaks.len() < n {
+        return Err(CheckerboardError::TooFewCorners {
+            required: n,
+            found: peaks.len(),
+        });
+    }
+    let derivs = match o.subpixel {
+        SubpixelSurface::Intensity => {
+            let (gx, gy) = sobel(&roi);
+            let (gx, gy) = (scaled(&gx, 0.125), scaled(&gy, 0.125));
+            let (gxx, gxy) = sobel(&gx);
+            let (_, gyy) = sobel(&gy);
+            Some((
+                gx,
+                gy,
+                scaled(&gxx, 0.125),
+                scaled(&gxy, 0.125),
+                scaled(&gyy, 0.125),
+            ))
+        }
+        SubpixelSurface::Response => None,
+    };
+    let mut corners = Vec::with_capacity(n);
+    let mut responses = Vec::with_capacity(n);
+    for p in peaks.iter().take(n) {
+        let off = match &derivs {
+            Some((gx, gy, gxx, gxy, gyy)) => newton_offset(
+                [gx.get(p.x, p.y), gy.get(p.x, p.y)],
+                gxx.get(p.x, p.y),
+                gxy.get(p.x, p.y),
+                gyy.get(p.x, p.y),
+            ),
+            None => quadratic_peak_offset(&resp, p.x, p.y),
+        }
+        .unwrap_or([0.0, 0.0]);
+        corners.push(Point2::new(
+            (x0 + p.x as isize) as f64 + off[0] as f64,
+            (y0 + p.y as isize) as f64 + off[1] as f64,
+        ));
+        responses.push(p.response);
+    }
+    let centre = mean(&corners);
+    let (fx0, fy0) = (x0 as f64, y0 as f64);
+    Ok(CheckerboardDetection {
+        corners,
+        responses,
+        centre,
+        roi: Rect {
+            x0: fx0,
+            y0: fy0,
+            x1: fx0 + s as f64 - 1.0,
+            y1: fy0 + s as f64 - 1.0,
+        },
+        refined_roi: Rect {
+            x0: fx0 + rx0,
+            y0: fy0 + ry0,
+            x1: fx0 + rx1,
+            y1: fy0 + ry1,
+        },
+        otsu_threshold: t,
+        lattice: None,
+        tile_px: f64::NAN,
+    })
+}
+
+fn scaled(img: &ImageF32, s: f32) -> ImageF32 {
+    let mut o = img.clone();
+    o.data_mut().iter_mut().for_each(|v| *v *= s);
+    o
+}
+
+fn mean(p: &[Point2]) -> Point2 {
+    let n = p.len() as f64;
+    let (sx, sy) = p.iter().fold((0.0, 0.0), |(a, b), q| (a + q.x, b + q.y));
+    Point2::new(sx / n, sy / n)
+}
+
+/// A smoothed window of a frame with its gradients, for the symmetry fit.
+struct SymmetryWindow {
+    origin: (isize, isize),
+    img: ImageF32,
+    gx: ImageF32,
+    gy: ImageF32,
+}
+
+impl SymmetryWindow {
+    fn new(frame: &dyn FrameView, origin: (isize, isize), w: usize, h: usize, sigma: f64) -> Self {
+        let img = gaussian_blur(&frame.crop(origin.0, origin.1, w, h), sigma);
+        let (gx, gy) = sobel(&img);
+        SymmetryWindow {
+            origin,
+            gx: scaled(&gx, 0.125),
+            gy: scaled(&gy, 0.125),
+            img,
+        }
+    }
+
+    /// The centre of point symmetry near `start` (frame pixels) over a disk of `radius` pixels;
+    /// `None` when the fit is degenerate or wanders more than `radius / 2` away.
+    fn centre(&self, start: Point2, radius: f64) -> Option<Point2> {
+        let r = radius.max(1.5);
+        let ri = r.ceil() as isize;
+        let mut offsets = Vec::new();
+        for dy in 0..=ri {
+            for dx in -ri..=ri {
+                if dy == 0 && dx <= 0 {
+                    continue;
+                }
+                let d2 = (dx * dx + dy * dy) as f64;
+                if d2 <= r * r {
+                    let w = (1.0 - d2 / (r * r)).powi(2);
+                    offsets.push((dx as f32, dy as f32, w as f32));
+                }
+            }
+        }
+        let (ox, oy) = (self.origin.0 as f64, self.origin.1 as f64);
+        let mut c = (start.x - ox, start.y - oy);
+        for _ in 0..30 {
+            let (cx, cy) = (c.0 as f32, c.1 as f32);
+            if cx - r as f32 - 1.0 < 0.0
+                || cy - r as f32 - 1.0 < 0.0
+                || cx + r as f32 + 1.0 > self.img.width() as f32 - 1.0
+                || cy + r as f32 + 1.0 > self.img.height() as f32 - 1.0
+            {
+                return None;
+            }
+            let (mut a11, mut a12, mut a22, mut b1, mut b2) = (0.0f64, 0.0, 0.0, 0.0, 0.0);
+            for &(dx, dy, w) in &offsets {
+                let (px, py, mx, my) = (cx + dx, cy + dy, cx - dx, cy - dy);
+                let res = self.img.sample_bilinear(px, py) - self.img.sample_bilinear(mx, my);
+                let jx = self.gx.sample_bilinear(px, py) - self.gx.sample_bilinear(mx, my);
+                let jy = self.gy.sample_bilinear(px, py) - self.gy.sample_bilinear(mx, my);
+                let (w, res, jx, jy) = (w as f64, res as f64, jx as f64, jy as f64);
+                a11 += w * jx * jx;
+                a12 += w * jx * jy;
+                a22 += w * jy * jy;
+                b1 += w * jx * res;
+                b2 += w * jy * res;
+            }
+            let det = a11 * a22 - a12 * a12;
+            if det <= 1e-12 * (a11 + a22).powi(2) || det == 0.0 {
+                return None;
+            }
+            let step = (-(a22 * b1 - a12 * b2) / det, -(a11 * b2 - a12 * b1) / det);
+            let step = (step.0.clamp(-1.0, 1.0), step.1.clamp(-1.0, 1.0));
+            c = (c.0 + step.0, c.1 + step.1);
+            if step.0 * step.0 + step.1 * step.1 < 1e-10 {
+                break;
+            }
+        }
+        let p = Point2::new(c.0 + ox, c.1 + oy);
+        ((p - start).norm() <= r * 0.5).then_some(p)
+    }
+}
+
+/// Dominant edge orientation mod 90° (radians) of a window, from the fourth harmonic of the
+/// gradient direction weighted by the squared gradient magnitude.
+fn grid_orientation(win: &SymmetryWindow, around: Point2, half: f64) -> f64 {
+    let (mut c, mut s) = (0.0f64, 0.0f64);
+    let (ox, oy) = win.origin;
+    let x0 = ((around.x - half).floor() as isize - ox).max(0) as usize;
+    let y0 = ((around.y - half).floor() as isize - oy).max(0) as usize;
+    let x1 = (((around.x + half).ceil() as isize - ox) as usize).min(win.img.width() - 1);
+    let y1 = (((around.y + half).ceil() as isize - oy) as usize).min(win.img.height() - 1);
+    for y in y0..=y1 {
+        for x in x0..=x1 {
+            let (gx, gy) = (win.gx.get(x, y) as f64, win.gy.get(x, y) as f64);
+            let m2 = gx * gx + gy * gy;
+            let phi = gy.atan2(gx);
+            c += m2 * (4.0 * phi).cos();
+            s += m2 * (4.0 * phi).sin();
+        }
+    }
+    s.atan2(c) / 4.0
+}
+
+/// Lattice indices of `k × k` points from their projections on the grid axes at angle `theta`.
+fn assign_lattice(points: &[Point2], k: usize, theta: f64) -> Vec<(usize, usize)> {
+    let (ca, sa) = (theta.cos(), theta.sin());
+    let mut order: Vec<usize> = (0..points.len()).collect();
+    let v = |p: &Point2| -sa * p.x + ca * p.y;
+    let u = |p: &Point2| ca * p.x + sa * p.y;
+    order.sort_by(|&a, &b| v(&points[a]).total_cmp(&v(&points[b])));
+    let mut idx = vec![(0, 0); points.len()];
+    for (row, chunk) in order.chunks(k).enumerate() {
+        let mut c = chunk.to_vec();
+        c.sort_by(|&a, &b| u(&points[a]).total_cmp(&u(&points[b])));
+        for (col, &i) in c.iter().enumerate() {
+            idx[i] = (col, row);
+        }
+    }
+    idx
+}
+
+/// Normalised DLT homography from `src` to `dst` (at least 4 pairs, not collinear).
+pub fn fit_homography(src: &[Point2], dst: &[Point2]) -> Option<Matrix3<f64>> {
+    let n = src.len();
+    if n < 4 || dst.len() != n {
+        return None;
+    }
+    let norm = |p: &[Point2]| {
+        let m = mean(p);
+        let d = p.iter().map(|q| (q - m).norm()).sum::<f64>() / n as f64;
+        let s = if d > 0.0 {
+            std::f64::consts::SQRT_2 / d
+        } else {
+            1.0
+        };
+        Matrix3::new(s, 0.0, -s * m.x, 0.0, s, -s * m.y, 0.0, 0.0, 1.0)
+    };
+    let (ts, td) = (norm(src), norm(dst));
+    let mut a = DMatrix::<f64>::zeros(2 * n, 9);
+    for i in 0..n {
+        let p = ts * Vector3::new(src[i].x, src[i].y, 1.0);
+        let q = td * Vector3::new(dst[i].x, dst[i].y, 1.0);
+        let (x, y, u, v) = (p.x, p.y, q.x, q.y);
+        let r1 = [-x, -y, -1.0, 0.0, 0.0, 0.0, u * x, u * y, u];
+        let r2 = [0.0, 0.0, 0.0, -x, -y, -1.0, v * x, v * y, v];
+        for j in 0..9 {
+            a[(2 * i, j)] = r1[j];
+            a[(2 * i + 1, j)] = r2[j];
+        }
+    }
+    // The null vector of A: the eigenvector of AᵀA with the smallest eigenvalue.
+    let ata = a.transpose() * &a;
+    let eig = nalgebra::SymmetricEigen::new(ata);
+    let (imin, _) = eig
+        .eigenvalues
+        .iter()
+        .enumerate()
+        .min_by(|a, b| a.1.total_cmp(b.1))?;
+    let h = eig.eigenvectors.column(imin);
+    let hn = Matrix3::new(h[0], h[1], h[2], h[3], h[4], h[5], h[6], h[7], h[8]);
+    let hm = td.try_inverse()? * hn * ts;
+    (hm[(2, 2)].abs() > 0.0).then(|| hm / hm[(2, 2)])
+}
+
+/// Applies a homography to a point.
+pub fn apply_homography(h: &Matrix3<f64>, p: Point2) -> Point2 {
+    let q = h * Vector3::new(p.x, p.y, 1.0);
+    Point2::new(q.x / q.z, q.y / q.z)
+}
+
+/// Symmetry refinement of `start` corners and the lattice fit. `indices` are the lattice
+/// indices of the starting corners (computed when `None`).
+fn refine_on_lattice(
+    frame: &dyn FrameView,
+    start: &[Point2],
+    k: usize,
+    tile_px: f64,
+    indices: Option<&[(usize, usize)]>,
+    o: &CheckerboardOptions,
+) -> Result<(Vec<Point2>, Lattice), CheckerboardError> {
+    let pad = (tile_px * 2.0 + 6.0).ceil() as isize;
+    let (mut x0, mut y0, mut x1, mut y1) = (f64::MAX, f64::MAX, f64::MIN, f64::MIN);
+    for p in start {
+        x0 = x0.min(p.x);
+        y0 = y0.min(p.y);
+        x1 = x1.max(p.x);
+        y1 = y1.max(p.y);
+    }
+    let ox = x0.floor() as isize - pad;
+    let oy = y0.floor() as isize - pad;
+    let w = (x1.ceil() as isize + pad - ox + 1) as usize;
+    let h = (y1.ceil() as isize + pad - oy + 1) as usize;
+    let win = SymmetryWindow::new(frame, (ox, oy), w, h, o.symmetry_sigma);
+    // A single corner (2 x 2 tiles): the whole target is symmetric about it, outline included.
+    let radius = if k == 1 {
+        1.5 * tile_px
+    } else {
+        o.symmetry_radius_tiles * tile_px
+    };
+    let fail = |r: f64| CheckerboardError::LatticeFit {
+        residual_px: r,
+        limit_px: o.max_lattice_residual_px,
+    };
+    let mut measured = Vec::with_capacity(start.len());
+    for &p in start {
+        measured.push(win.centre(p, radius).ok_or_else(|| fail(f64::NAN))?);
+    }
+    if k == 1 {
+        let c = measured[0];
+        let h = Matrix3::new(1.0, 0.0, c.x, 0.0, 1.0, c.y, 0.0, 0.0, 1.0);
+        return Ok((
+            measured,
+            Lattice {
+                k,
+                indices: vec![(0, 0)],
+                homography: h,
+                residual_px: 0.0,
+            },
+        ));
+    }
+    let idx: Vec<(usize, usize)> = match indices {
+        Some(i) => i.to_vec(),
+        None => {
+            let m = mean(&measured);
+            let theta = grid_orientation(&win, m, tile_px * (k as f64 + 1.0) / 2.0);
+            assign_lattice(&measured, k, theta)
+        }
+    };
+    let grid: Vec<Point2> = idx
+        .iter()
+        .map(|&(i, j)| Point2::new(i as f64, j as f64))
+        .collect();
+    let hmat = fit_homography(&grid, &measured).ok_or_else(|| fail(f64::NAN))?;
+    let fitted: Vec<Point2> = grid.iter().map(|&g| apply_homography(&hmat, g)).collect();
+    let rms = (fitted
+        .iter()
+        .zip(&measured)
+        .map(|(a, b)| (a - b).norm_squared())
+        .sum::<f64>()
+        / fitted.len() as f64)
+        .sqrt();
+    if !(rms <= o.max_lattice_residual_px) {
+        return Err(fail(rms));
+    }
+    Ok((
+        fitted,
+        Lattice {
+            k,
+            indices: idx,
+            homography: hmat,
+            residual_px: rms,
+        },
+    ))
+}
+
+fn lattice_centre(l: &Lattice) -> Point2 {
+    let c = (l.k as f64 - 1.0) / 2.0;
+    apply_homography(&l.homography, Point2::new(c, c))
+}
+
+/// The refined detector: the article's steps 1-4 for the starting corners, then symmetry
+/// refinement and the lattice fit. `n` = `k²` interior corners.
+pub fn detect_refined(
+    frame: &dyn FrameView,
+    roi_centre: Point2,
+    n: usize,
+    o: &CheckerboardOptions,
+) -> Result<CheckerboardDetection, CheckerboardError> {
+    let k = (n as f64).sqrt().round() as usize;
+    if k == 0 || k * k != n {
+        return Err(CheckerboardError::NotASquareLattice { n_corners: n });
+    }
+    let mut det = detect_article(frame, roi_centre, n, o)?;
+    // Tile side: the median nearest-neighbour distance of the corners, or for one corner the
+    // refined ROI (side ≈ its size / 1.1, tile = side / 2).
+    let tile_px = if n >= 2 {
+        let mut d: Vec<f64> = det
+            .corners
+            .iter()
+            .map(|p| {
+                det.corners
+                    .iter()
+                    .filter(|q| *q != p)
+                    .map(|q| (q - p).norm())
+                    .fold(f64::MAX, f64::min)
+            })
+            .collect();
+        d.sort_by(f64::total_cmp);
+        d[d.len() / 2]
+    } else {
+        let r = &det.refined_roi;
+        ((r.x1 - r.x0).min(r.y1 - r.y0) / o.roi_expansion) / 2.0
+    };
+    let (corners, lattice) = refine_on_lattice(frame, &det.corners, k, tile_px, None, o)?;
+    det.centre = lattice_centre(&lattice);
+    det.corners = corners;
+    det.lattice = Some(lattice);
+    det.tile_px = tile_px;
+    Ok(det)
+}
+
+/// What a tracker reports for one frame.
+#[derive(Debug, Clone, PartialEq)]
+pub struct CheckerboardFrame {
+    /// Frame index (0 = the reference frame of `init`).
+    pub frame: usize,
+    /// The target centre; NaN when lost.
+    pub centre: Point2,
+    /// The corners; NaN where a corner is not tracked, all NaN when the target is lost.
+    pub corners: Vec<Point2>,
+    /// KLT status per corner (`None` in the reference frame and once lost).
+    pub point_status: Vec<Option<PointStatus>>,
+    /// Target status.
+    pub status: TrackStatus,
+    /// A warning for the log, in the frame the target is lost in (the pipeline prints it).
+    pub warning: Option<String>,
+}
+
+/// One checkerboard target followed through a sequence.
+#[derive(Debug, Clone)]
+pub struct CheckerboardTracker {
+    options: CheckerboardOptions,
+    reference: CheckerboardDetection,
+    frame: usize,
+    prev: KltPyramid,
+    points: Vec<Point2>,
+    valid: Vec<bool>,
+    lost: Option<TrackStatus>,
+    template: Option<Template>,
+}
+
+/// The reference frame's window around a refined target, searched for in later frames.
+#[derive(Debug, Clone)]
+struct Template {
+    origin: (isize, isize),
+    img: ImageF32,
+    contrast: f32,
+    /// Displacement of the target from the reference frame in the last tracked frame.
+    displacement: (f64, f64),
+}
+
+impl Template {
+    /// The best integer shift (around the last displacement) by the sum of squared differences,
+    /// refined by a parabola per axis; returns the displacement from the reference frame and the
+    /// RMS difference at the best integer shift.
+    fn search(&self, frame: &dyn FrameView, radius: usize) -> (f64, f64, f32) {
+        let r = radius as isize;
+        let (dx0, dy0) = (
+            self.displacement.0.round() as isize,
+            self.displacement.1.round() as isize,
+        );
+        let (tw, th) = (self.img.width(), self.img.height());
+        let wx = self.origin.0 + dx0 - r;
+        let wy = self.origin.1 + dy0 - r;
+        let win = frame.crop(wx, wy, tw + 2 * radius, th + 2 * radius);
+        let n = 2 * radius + 1;
+        let mut ssd = vec![0.0f64; n * n];
+        for sy in 0..n {
+            for sx in 0..n {
+                let mut acc = 0.0f64;
+                for y in 0..th {
+                    let a = self.img.row(y);
+                    let b = &win.row(y + sy)[sx..sx + tw];
+                    let mut row = 0.0f32;
+                    for (p, q) in a.iter().zip(b) {
+                        let d = p - q;
+                        row += d * d;
+                    }
+                    acc += row as f64;
+                }
+                ssd[sy * n + sx] = acc;
+            }
+        }
+        let (best, _) = ssd
+            .iter()
+            .enumerate()
+            .min_by(|a, b| a.1.total_cmp(b.1))
+            .expect("non-empty search");
+        let (bx, by) = (best % n, best / n);
+        let parabola = |m: f64, c: f64, p: f64| {
+            let den = m - 2.0 * c + p;
+            if den > 0.0 {
+                (0.5 * (m - p) / den).clamp(-0.5, 0.5)
+            } else {
+                0.0
+            }
+        };
+        let fx = if bx > 0 && bx + 1 < n {
+            parabola(ssd[by * n + bx - 1], ssd[best], ssd[by * n + bx + 1])
+        } else {
+            0.0
+        };
+        let fy = if by > 0 && by + 1 < n {
+            parabola(ssd[(by - 1) * n + bx], ssd[best], ssd[(by + 1) * n + bx])
+        } else {
+            0.0
+        };
+        let rms = (ssd[best] / (tw * th) as f64).sqrt() as f32;
+        (
+            (dx0 - r + bx as isize) as f64 + fx,
+            (dy0 - r + by as isize) as f64 + fy,
+            rms,
+        )
+    }
+}
+
+impl CheckerboardTracker {
+    /// Detects the target in the reference frame (frame 0) from the user's ROI centre.
+    /// `n_corners`: for the article's method the number of strongest corners kept; for the
+    /// refined method the number `k²` of interior corners.
+    pub fn init(
+        frame: &dyn FrameView,
+        roi_centre: Point2,
+        n_corners: usize,
+        options: CheckerboardOptions,
+    ) -> Result<CheckerboardTracker, CheckerboardError> {
+        let det = match options.method {
+            Method::Article => detect_article(frame, roi_centre, n_corners, &options)?,
+            Method::Refined => detect_refined(frame, roi_centre, n_corners, &options)?,
+        };
+        let (origin, w, h) = window_around(&det.corners, options.crop_margin);
+        let prev = KltPyramid::from_frame(frame, origin, w, h, options.klt.levels);
+        let template = (options.method == Method::Refined).then(|| {
+            // The target with a tile of margin around its corners (the whole board for k = 1).
+            let (to, tw, th) = window_around(&det.corners, (1.5 * det.tile_px).ceil() as usize + 1);
+            let img = frame.crop(to.0, to.1, tw, th);
+            Template {
+                origin: to,
+                contrast: contrast(&img),
+                img,
+                displacement: (0.0, 0.0),
+            }
+        });
+        Ok(CheckerboardTracker {
+            template,
+            points: det.corners.clone(),
+            valid: vec![true; det.corners.len()],
+            reference: det,
+            frame: 0,
+            prev,
+            options,
+            lost: None,
+        })
+    }
+
+    /// The reference-frame detection.
+    pub fn reference(&self) -> &CheckerboardDetection {
+        &self.reference
+    }
+
+    /// The reference frame as a report (frame 0).
+    pub fn reference_frame(&self) -> CheckerboardFrame {
+        CheckerboardFrame {
+            frame: 0,
+            centre: self.reference.centre,
+            corners: self.reference.corners.clone(),
+            point_status: vec![None; self.reference.corners.len()],
+            status: TrackStatus::Tracked,
+            warning: None,
+        }
+    }
+
+    fn lose(&mut self, reason: LostReason) -> CheckerboardFrame {
+        let status = TrackStatus::Lost {
+            reason: reason.clone(),
+            frame: self.frame,
+        };
+        self.lost = Some(status.clone());
+        let nan = Point2::new(f64::NAN, f64::NAN);
+        CheckerboardFrame {
+            frame: self.frame,
+            centre: nan,
+            corners: vec![nan; self.points.len()],
+            point_status: vec![None; self.points.len()],
+            status,
+            warning: Some(format!(
+                "checkerboard target (reference centre {:.2}, {:.2}) lost in frame {}: {:?}",
+                self.reference.centre.x, self.reference.centre.y, self.frame, reason
+            )),
+        }
+    }
+
+    /// Tracks the target into the next frame.
+    pub fn track(&mut self, frame: &dyn FrameView) -> CheckerboardFrame {
+        self.frame += 1;
+        let nan = Point2::new(f64::NAN, f64::NAN);
+        if let Some(status) = &self.lost {
+            return CheckerboardFrame {
+                frame: self.frame,
+                centre: nan,
+                corners: vec![nan; self.points.len()],
+                point_status: vec![None; self.points.len()],
+                status: status.clone(),
+                warning: None,
+            };
+        }
+        let valid_pts: Vec<Point2> = self
+            .points
+            .iter()
+            .zip(&self.valid)
+            .filter(|(_, v)| **v)
+            .map(|(p, _)| *p)
+            .collect();
+        // The target must stay inside the frame with room for the KLT window.
+        let guard = (self.options.klt.window / 2 + 2) as f64;
+        let (w, h) = (frame.width() as f64, frame.height() as f64);
+        if valid_pts
+            .iter()
+            .any(|p| p.x < guard || p.y < guard || p.x > w - 1.0 - guard || p.y > h - 1.0 - guard)
+        {
+            return self.lose(LostReason::OutOfFrame);
+        }
+        if self.options.method == Method::Refined {
+            return self.track_refined(frame);
+        }
+        let (origin, cw, ch) = window_around(&self.points_or_reference(), self.options.crop_margin);
+        let next = KltPyramid::from_frame(frame, origin, cw, ch, self.options.klt.levels);
+        // Contrast where the target was (the KLT windows around its corners).
+        let (to, tw, th) = window_around(&valid_pts, self.options.klt.window / 2);
+        let c = contrast(&next.base().crop(to.0 - origin.0, to.1 - origin.1, tw, th));
+        if c < self.options.min_contrast {
+            return self.lose(LostReason::LowContrast { contrast: c });
+        }
+        let tracked = track_points(&self.prev, &next, &self.points, None, &self.options.klt);
+        let n = self.points.len();
+        let required = (self.options.min_tracked_fraction * n as f64)
+            .ceil()
+            .max(1.0) as usize;
+        let mut status = Vec::with_capacity(n);
+        let mut new_points = Vec::with_capacity(n);
+        for (i, (q, s)) in tracked.into_iter().enumerate() {
+            let ok = self.valid[i] && s.is_tracked();
+            self.valid[i] = ok;
+            new_points.push(if ok { q } else { nan });
+            status.push(Some(s));
+        }
+        let found = self.valid.iter().filter(|v| **v).count();
+        if found < required {
+            return self.lose(LostReason::TooFewFeatures { required, found });
+        }
+        let centre = match self.options.method {
+            Method::Article => {
+                let v: Vec<Point2> = new_points
+                    .iter()
+                    .copied()
+                    .filter(|p| p.x.is_finite())
+                    .collect();
+                mean(&v)
+            }
+            Method::Refined => unreachable!("refined frames are measured by track_refined"),
+        };
+        self.points = new_points.clone();
+        self.prev = next;
+        CheckerboardFrame {
+            frame: self.frame,
+            centre,
+            corners: new_points,
+            point_status: status,
+            status: TrackStatus::Tracked,
+            warning: None,
+        }
+    }
+
+    /// Refined: the reference template predicts, symmetry and the lattice measure.
+    fn track_refined(&mut self, frame: &dyn FrameView) -> CheckerboardFrame {
+        let t = self
+            .template
+            .as_ref()
+            .expect("refined tracker has a template");
+        let (dx, dy, rms) = t.search(frame, self.options.search_radius_px);
+        let here = frame.crop(
+            t.origin.0 + dx.round() as isize,
+            t.origin.1 + dy.round() as isize,
+            t.img.width(),
+            t.img.height(),
+        );
+        let c = contrast(&here);
+        if c < self.options.min_contrast {
+            return self.lose(LostReason::LowContrast { contrast: c });
+        }
+        if rms > self.options.max_template_residual * t.contrast {
+            let detail = format!(
+                "template residual {rms:.1} exceeds {:.2} of its contrast {:.1}",
+                self.options.max_template_residual, t.contrast
+            );
+            return self.lose(LostReason::TrackingFailure { detail });
+        }
+        let lattice = self
+            .reference
+            .lattice
+            .as_ref()
+            .expect("refined has a lattice");
+        let predicted: Vec<Point2> = self
+            .reference
+            .corners
+            .iter()
+            .map(|p| Point2::new(p.x + dx, p.y + dy))
+            .collect();
+        let (k, indices) = (lattice.k, lattice.indices.clone());
+        match refine_on_lattice(
+            frame,
+            &predicted,
+            k,
+            self.reference.tile_px,
+            Some(&indices),
+            &self.options,
+        ) {
+            Ok((corners, l)) => {
+                let centre = lattice_centre(&l);
+                let t = self.template.as_mut().expect("template");
+                t.displacement = (
+                    centre.x - self.reference.centre.x,
+                    centre.y - self.reference.centre.y,
+                );
+                self.points = corners.clone();
+                CheckerboardFrame {
+                    frame: self.frame,
+                    centre,
+                    point_status: vec![None; corners.len()],
+                    corners,
+                    status: TrackStatus::Tracked,
+                    warning: None,
+                }
+            }
+            Err(e) => self.lose(LostReason::TrackingFailure {
+                detail: e.to_string(),
+            }),
+        }
+    }
+
+    fn points_or_reference(&self) -> Vec<Point2> {
+        let v: Vec<Point2> = self
+            .points
+            .iter()
+            .zip(&self.valid)
+            .filter(|(_, v)| **v)
+            .map(|(p, _)| *p)
+            .collect();
+        if v.is_empty() {
+            self.reference.corners.clone()
+        } else {
+            v
+        }
+    }
+}
+
+/// The window (origin, width, height) covering `points` with `margin` pixels around.
+fn window_around(points: &[Point2], margin: usize) -> ((isize, isize), usize, usize) {
+    let (mut x0, mut y0, mut x1, mut y1) = (f64::MAX, f64::MAX, f64::MIN, f64::MIN);
+    for p in points.iter().filter(|p| p.x.is_finite()) {
+        x0 = x0.min(p.x);
+        y0 = y0.min(p.y);
+        x1 = x1.max(p.x);
+        y1 = y1.max(p.y);
+    }
+    let m = margin as isize;
+    let ox = x0.floor() as isize - m;
+    let oy = y0.floor() as isize - m;
+    let w = (x1.ceil() as isize + m - ox + 1) as usize;
+    let h = (y1.ceil() as isize + m - oy + 1) as usize;
+    ((ox, oy), w, h)
+}

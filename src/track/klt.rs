@@ -1,0 +1,376 @@
+//! Pyramidal Kanade-Lucas-Tomasi point tracking (Bouguet's formulation, as OpenCV's
+//! `calcOpticalFlowPyrLK`), with a per-point status and an optional forward-backward check.
+//!
+//! Each image is a window of the frame ([`KltPyramid`] keeps where it lies), so a tracker reads
+//! only the pixels near its target. Derivatives are the 3 x 3 Scharr operator divided by 32
+//! (intensity per pixel); intensities are sampled bilinearly with pixel centres at integers.
+
+use crate::geometry::Point2;
+use crate::imgproc::{FrameView, ImageF32, build_pyramid, reflect101};
+
+/// Options of [`track_points`]; the defaults are OpenCV's (`winSize` 21 x 21, `maxLevel` 3,
+/// 30 iterations or a step under 0.01 px, `minEigThreshold` 1e-4).
+#[derive(Debug, Clone, PartialEq)]
+pub struct KltOptions {
+    /// Side of the square integration window, pixels (odd).
+    pub window: usize,
+    /// Pyramid levels above the full-resolution image.
+    pub levels: usize,
+    /// Most Gauss-Newton iterations per level.
+    pub max_iterations: usize,
+    /// Stop when the update is shorter than this, pixels of the level.
+    pub epsilon: f32,
+    /// Smallest eigenvalue of the gradient matrix divided by the window's pixel count (for
+    /// intensities in 8-bit units scaled by 1/255 as OpenCV does); below it a point is refused.
+    pub min_eigen: f32,
+    /// Forward-backward check: a point whose backward track misses its start by more than this
+    /// (pixels) is refused. `None` skips the check.
+    pub forward_backward_px: Option<f32>,
+}
+
+impl Default for KltOptions {
+    fn default() -> Self {
+        KltOptions {
+            window: 21,
+            levels: 3,
+            max_iterations: 30,
+            epsilon: 0.01,
+            min_eigen: 1e-4,
+            forward_backward_px: Some(0.5),
+        }
+    }
+}
+
+/// The outcome of tracking one point.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum PointStatus {
+    /// Tracked; the forward-backward error (pixels; 0 when the check is off).
+    Tracked {
+        /// Distance between the start and the backward track of the result, pixels.
+        forward_backward_error: f32,
+    },
+    /// The point's window left the image window at some level.
+    OutOfImage,
+    /// The gradient matrix is too weak (flat or edge-only window).
+    SmallEigenvalue {
+        /// Its normalised smallest eigenvalue.
+        eigenvalue: f32,
+    },
+    /// The forward-backward check failed.
+    ForwardBackward {
+        /// The forward-backward error, pixels.
+        error: f32,
+    },
+}
+
+impl PointStatus {
+    /// True when tracked.
+    pub fn is_tracked(&self) -> bool {
+        matches!(self, PointStatus::Tracked { .. })
+    }
+}
+
+/// An image pyramid of a window of a frame, with its Scharr derivatives.
+#[derive(Debug, Clone)]
+pub struct KltPyramid {
+    /// Frame coordinates of the window's top-left pixel.
+    pub origin: (isize, isize),
+    levels: Vec<ImageF32>,
+    grads: Vec<(ImageF32, ImageF32)>,
+}
+
+fn scharr(img: &ImageF32) -> (ImageF32, ImageF32) {
+    let (w, h) = (img.width(), img.height());
+    let mut gx = ImageF32::new(w, h, 0.0);
+    let mut gy = ImageF32::new(w, h, 0.0);
+    for y in 0..h {
+        let ym = reflect101(y as isize - 1, h);
+        let yp = reflect101(y as isize + 1, h);
+        for x in 0..w {
+            let xm = reflect101(x as isize - 1, w);
+            let xp = reflect101(x as isize + 1, w);
+            let p = |xx: usize, yy: usize| img.get(xx, yy);
+            let dx = 3.0 * (p(xp, ym) - p(xm, ym))
+                + 10.0 * (p(xp, y) - p(xm, y))
+                + 3.0 * (p(xp, yp) - p(xm, yp));
+            let dy = 3.0 * (p(xm, yp) - p(xm, ym))
+                + 10.0 * (p(x, yp) - p(x, ym))
+                + 3.0 * (p(xp, yp) - p(xp, ym));
+            gx.set(x, y, dx / 32.0);
+            gy.set(x, y, dy / 32.0);
+        }
+    }
+    (gx, gy)
+}
+
+impl KltPyramid {
+    /// The pyramid of `window`, whose top-left pixel is `origin` in the frame.
+    pub fn new(window: ImageF32, origin: (isize, isize), levels: usize) -> KltPyramid {
+        let levels = build_pyramid(&window, levels);
+        let grads = levels.iter().map(scharr).collect();
+        KltPyramid {
+            origin,
+            levels,
+            grads,
+        }
+    }
+
+    /// The pyramid of the `w × h` window of `frame` at `origin`.
+    pub fn from_frame(
+        frame: &dyn FrameView,
+        origin: (isize, isize),
+        w: usize,
+        h: usize,
+        levels: usize,
+    ) -> KltPyramid {
+        KltPyramid::new(frame.crop(origin.0, origin.1, w, h), origin, levels)
+    }
+
+    /// Number of images (levels + 1, or fewer for a small window).
+    pub fn len(&self) -> usize {
+        self.levels.len()
+    }
+
+    /// Always false (a pyramid has its base image).
+    pub fn is_empty(&self) -> bool {
+        self.levels.is_empty()
+    }
+
+    /// The full-resolution window.
+    pub fn base(&self) -> &ImageF32 {
+        &self.levels[0]
+    }
+}
+
+fn inside(img: &ImageF32, x: f32, y: f32, half: f32) -> bool {
+    x - half >= 0.0
+        && y - half >= 0.0
+        && x + half <= img.width() as f32 - 1.0
+        && y + half <= img.height() as f32 - 1.0
+}
+
+/// Tracks one point from `prev` to `next`, starting from the guess `guess` (frame coordinates).
+fn track_one(
+    prev: &KltPyramid,
+    next: &KltPyramid,
+    p: Point2,
+    guess: Point2,
+    o: &KltOptions,
+) -> Result<Point2, PointStatus> {
+    let half = (o.window / 2) as isize;
+    let n = ((2 * half + 1) * (2 * half + 1)) as f32;
+    let top = prev.len().min(next.len()) - 1;
+    // Displacement carried between levels, in pixels of the current level.
+    let d0 = ((guess.x - p.x) as f32, (guess.y - p.y) as f32);
+    let mut g = (d0.0 / (1 << top) as f32, d0.1 / (1 << top) as f32);
+    let mut iwin = vec![0.0f32; n as usize];
+    let mut gxw = vec![0.0f32; n as usize];
+    let mut gyw = vec![0.0f32; n as usize];
+    for level in (0..=top).rev() {
+        let s = 1.0 / (1 << level) as f32;
+        let (ip, (gx, gy)) = (&prev.levels[level], &prev.grads[level]);
+        let jn = &next.levels[level];
+        let px = (p.x as f32 - prev.origin.0 as f32) * s;
+        let py = (p.y as f32 - prev.origin.1 as f32) * s;
+        // Offset between the two windows' origins at this level.
+        let ox = (prev.origin.0 - next.origin.0) as f32 * s;
+        let oy = (prev.origin.1 - next.origin.1) as f32 * s;
+        // At level 0 the whole window must lie in the image; at coarser levels the point must,
+        // and samples outside replicate the border (OpenCV pads its pyramids).
+        let need = if level == 0 { half as f32 } else { 0.0 };
+        if !inside(ip, px, py, need) {
+            if level == 0 {
+                return Err(PointStatus::OutOfImage);
+            }
+            g = (2.0 * g.0, 2.0 * g.1);
+            continue;
+        }
+        let (mut a11, mut a12, mut a22) = (0.0f32, 0.0f32, 0.0f32);
+        let mut k = 0;
+        for dy in -half..=half {
+            for dx in -half..=half {
+                let (x, y) = (px + dx as f32, py + dy as f32);
+                let ix = gx.sample_bilinear(x, y);
+                let iy = gy.sample_bilinear(x, y);
+                iwin[k] = ip.sample_bilinear(x, y);
+                gxw[k] = ix;
+                gyw[k] = iy;
+                a11 += ix * ix;
+                a12 += ix * iy;
+                a22 += iy * iy;
+                k += 1;
+            }
+        }
+        let det = a11 * a22 - a12 * a12;
+        // OpenCV normalises intensities to 1/255 units... its derivatives are in 8-bit units
+        // scaled by 1/32 and its threshold divides by the window area: use 8-bit units / 255.
+        let scale = 1.0 / (255.0 * 255.0);
+        let min_eig =
+            (a11 + a22 - ((a11 - a22) * (a11 - a22) + 4.0 * a12 * a12).sqrt()) / (2.0 * n) * scale;
+        if min_eig < o.min_eigen || det.abs() < 1e-12 {
+            if level == 0 {
+                return Err(PointStatus::SmallEigenvalue {
+                    eigenvalue: min_eig,
+                });
+            }
+            // As OpenCV: a coarse level without texture keeps the guess and passes it down.
+            g = (2.0 * g.0, 2.0 * g.1);
+            continue;
+        }
+        let mut v = (0.0f32, 0.0f32);
+        let mut prev_delta = (0.0f32, 0.0f32);
+        for it in 0..o.max_iterations {
+            let qx = px + ox + g.0 + v.0;
+            let qy = py + oy + g.1 + v.1;
+            if !inside(jn, qx, qy, need) {
+                return Err(PointStatus::OutOfImage);
+            }
+            let (mut b1, mut b2) = (0.0f32, 0.0f32);
+            let mut k = 0;
+            for dy in -half..=half {
+                for dx in -half..=half {
+                    let diff = iwin[k] - jn.sample_bilinear(qx + dx as f32, qy + dy as f32);
+                    b1 += diff * gxw[k];
+                    b2 += diff * gyw[k];
+                    k += 1;
+                }
+            }
+            let delta = ((a22 * b1 - a12 * b2) / det, (a11 * b2 - a12 * b1) / det);
+            v.0 += delta.0;
+            v.1 += delta.1;
+            if delta.0 * delta.0 + delta.1 * delta.1 <= o.epsilon * o.epsilon {
+                break;
+            }
+            // OpenCV: an oscillation between two positions is resolved by taking the middle.
+            if it > 0
+                && (delta.0 + prev_delta.0).abs() < 0.01
+                && (delta.1 + prev_delta.1).abs() < 0.01
+            {
+                v.0 -= 0.5 * delta.0;
+                v.1 -= 0.5 * delta.1;
+                break;
+            }
+            prev_delta = delta;
+        }
+        if level > 0 {
+            g = (2.0 * (g.0 + v.0), 2.0 * (g.1 + v.1));
+        } else {
+            g = (g.0 + v.0, g.1 + v.1);
+        }
+    }
+    Ok(Point2::new(p.x + g.0 as f64, p.y + g.1 as f64))
+}
+
+/// Tracks `points` (frame coordinates) from the window pyramid `prev` to `next`, each starting
+/// from its own position (zero-motion guess) or from `guesses` when given. Returns the tracked
+/// positions (NaN where refused) and a status per point.
+pub fn track_points(
+    prev: &KltPyramid,
+    next: &KltPyramid,
+    points: &[Point2],
+    guesses: Option<&[Point2]>,
+    options: &KltOptions,
+) -> Vec<(Point2, PointStatus)> {
+    let nan = Point2::new(f64::NAN, f64::NAN);
+    points
+        .iter()
+        .enumerate()
+        .map(|(i, &p)| {
+            let guess = guesses.map_or(p, |g| g[i]);
+            match track_one(prev, next, p, guess, options) {
+                Err(s) => (nan, s),
+                Ok(q) => match options.forward_backward_px {
+                    None => (
+                        q,
+                        PointStatus::Tracked {
+                            forward_backward_error: 0.0,
+                        },
+                    ),
+                    Some(limit) => match track_one(next, prev, q, p, options) {
+                        Err(s) => (nan, s),
+                        Ok(back) => {
+                            let e = ((back - p).norm()) as f32;
+                            if e > limit {
+                                (nan, PointStatus::ForwardBackward { error: e })
+                            } else {
+                                (
+                                    q,
+                                    PointStatus::Tracked {
+                                        forward_backward_error: e,
+                                    },
+                                )
+                            }
+                        }
+                    },
+                },
+            }
+        })
+        .collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn blob(cx: f64, cy: f64) -> ImageF32 {
+        // A smooth, well-textured pattern: two crossed Gaussian-modulated ramps.
+        ImageF32::from_fn(96, 96, |x, y| {
+            let (dx, dy) = (x as f64 - cx, y as f64 - cy);
+            let r2 = (dx * dx + dy * dy) / (2.0 * 12.0 * 12.0);
+            (40.0 + 150.0 * (-r2).exp() * (0.5 + 0.5 * (0.3 * dx).sin() * (0.25 * dy).cos())) as f32
+        })
+    }
+
+    #[test]
+    fn recovers_a_smooth_subpixel_translation() {
+        let a = blob(48.0, 48.0);
+        let b = blob(48.0 + 3.37, 48.0 - 2.21);
+        let pa = KltPyramid::new(a, (0, 0), 3);
+        let pb = KltPyramid::new(b, (0, 0), 3);
+        let pts = [Point2::new(48.0, 48.0), Point2::new(44.0, 52.0)];
+        let out = track_points(&pa, &pb, &pts, None, &KltOptions::default());
+        for ((q, s), p) in out.iter().zip(&pts) {
+            assert!(s.is_tracked(), "{s:?}");
+            assert!(
+                (q.x - p.x - 3.37).abs() < 0.02 && (q.y - p.y + 2.21).abs() < 0.02,
+                "{q:?}"
+            );
+        }
+    }
+
+    #[test]
+    fn windows_at_different_origins_agree_with_the_frame() {
+        let a = blob(48.0, 48.0);
+        let b = blob(50.5, 47.25);
+        let pa = KltPyramid::new(a.crop(10, 12, 70, 72), (10, 12), 2);
+        let pb = KltPyramid::new(b.crop(14, 8, 70, 72), (14, 8), 2);
+        let out = track_points(
+            &pa,
+            &pb,
+            &[Point2::new(48.0, 48.0)],
+            None,
+            &KltOptions::default(),
+        );
+        let (q, s) = out[0];
+        assert!(s.is_tracked());
+        assert!(
+            (q.x - 50.5).abs() < 0.03 && (q.y - 47.25).abs() < 0.03,
+            "{q:?}"
+        );
+    }
+
+    #[test]
+    fn a_flat_window_is_refused() {
+        let f = ImageF32::new(64, 64, 100.0);
+        let p = KltPyramid::new(f.clone(), (0, 0), 2);
+        let out = track_points(
+            &p,
+            &p,
+            &[Point2::new(32.0, 32.0)],
+            None,
+            &KltOptions::default(),
+        );
+        assert!(matches!(out[0].1, PointStatus::SmallEigenvalue { .. }));
+        assert!(out[0].0.x.is_nan());
+    }
+}

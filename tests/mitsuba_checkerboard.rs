@@ -1,0 +1,232 @@
+//! The checkerboard detectors and trackers against the exact truth of the independent Mitsuba 3
+//! frames (`../shared/fixtures/mitsuba-roof-7/`): per pattern kind and method, the RMS error of
+//! the corners and centres detected in frame 0 and of the centres tracked over frames 1-6.
+//! Run with `cargo test --release --test mitsuba_checkerboard -- --nocapture` for the table.
+
+mod common;
+
+use std::collections::BTreeMap;
+
+use common::mitsuba::{Fixture, click_offset, fixture, nearest_errors, rms};
+use shaketrack::geometry::Point2;
+use shaketrack::track::Method;
+use shaketrack::track::checkerboard::{CheckerboardOptions, CheckerboardTracker, SubpixelSurface};
+
+/// Errors of one configuration, pooled per pattern kind.
+#[derive(Default, Debug)]
+struct Pool {
+    corners0: Vec<f64>,
+    centre0: Vec<f64>,
+    centre_track: Vec<f64>,
+    displacement: Vec<f64>,
+    lost: usize,
+    failed_init: usize,
+}
+
+/// Runs every checkerboard target through `options`; `n_of` picks N from the tiles per side.
+fn run(
+    fx: &Fixture,
+    options: &CheckerboardOptions,
+    n_of: impl Fn(usize) -> usize,
+) -> BTreeMap<String, Pool> {
+    let mut pools: BTreeMap<String, Pool> = BTreeMap::new();
+    for (i, t) in fx.targets.iter().enumerate() {
+        let pool = pools.entry(t.kind.clone()).or_default();
+        let (ox, oy) = click_offset(i);
+        let click = Point2::new(t.centre[0].x + ox, t.centre[0].y + oy);
+        let n = n_of(t.tiles);
+        let mut tr = match CheckerboardTracker::init(&fx.frames[0], click, n, options.clone()) {
+            Ok(tr) => tr,
+            Err(e) => {
+                eprintln!("{} {}: init failed: {e}", t.id, t.kind);
+                pool.failed_init += 1;
+                continue;
+            }
+        };
+        let det = tr.reference().clone();
+        // Truth corners: interior ones, plus (for N beyond them: the article's 2-tile convention)
+        // the outer corners and the edge midpoints.
+        let mut truth0 = t.interior[0].clone();
+        if n > truth0.len() {
+            let oc = &t.outer[0];
+            for k in 0..4 {
+                truth0.push(oc[k]);
+                truth0.push(Point2::from((oc[k].coords + oc[(k + 1) % 4].coords) / 2.0));
+            }
+        }
+        pool.corners0.extend(nearest_errors(&det.corners, &truth0));
+        pool.centre0.push((det.centre - t.centre[0]).norm());
+        for k in 1..fx.frames.len() {
+            let r = tr.track(&fx.frames[k]);
+            if !r.status.is_tracked() {
+                pool.lost += 1;
+                eprintln!("{} {}: {:?}", t.id, t.kind, r.warning);
+                break;
+            }
+            pool.centre_track.push((r.centre - t.centre[k]).norm());
+            let d = (r.centre - det.centre) - (t.centre[k] - t.centre[0]);
+            pool.displacement.push(d.norm());
+        }
+    }
+    pools
+}
+
+fn print(name: &str, pools: &BTreeMap<String, Pool>) {
+    println!("\n{name}");
+    println!(
+        "{:<12} {:>10} {:>10} {:>12} {:>12} {:>5} {:>5}",
+        "kind", "corners0", "centre0", "centre1-6", "displ1-6", "lost", "fail"
+    );
+    for (k, p) in pools {
+        println!(
+            "{:<12} {:>10.4} {:>10.4} {:>12.4} {:>12.4} {:>5} {:>5}",
+            k,
+            rms(&p.corners0),
+            rms(&p.centre0),
+            rms(&p.centre_track),
+            rms(&p.displacement),
+            p.lost,
+            p.failed_init
+        );
+    }
+    let all = |f: fn(&Pool) -> &Vec<f64>| {
+        rms(&pools
+            .values()
+            .flat_map(|p| f(p).clone())
+            .collect::<Vec<_>>())
+    };
+    println!(
+        "{:<12} {:>10.4} {:>10.4} {:>12.4} {:>12.4}",
+        "all",
+        all(|p| &p.corners0),
+        all(|p| &p.centre0),
+        all(|p| &p.centre_track),
+        all(|p| &p.displacement)
+    );
+}
+
+fn interior(tiles: usize) -> usize {
+    (tiles - 1) * (tiles - 1)
+}
+
+#[test]
+fn article_method_on_mitsuba_frames() {
+    let fx = fixture();
+    let o = CheckerboardOptions::default();
+    let pools = run(fx, &o, interior);
+    print("article (Eq. 3 on intensity), N = interior corners", &pools);
+    let pools_r = run(
+        fx,
+        &CheckerboardOptions {
+            subpixel: SubpixelSurface::Response,
+            ..o.clone()
+        },
+        interior,
+    );
+    print(
+        "article (Eq. 3 on the Harris response), N = interior corners",
+        &pools_r,
+    );
+    let pools9 = run(fx, &o, |t| if t == 2 { 9 } else { interior(t) });
+    print(
+        "article, 2-tile boards with N = 9 (outer corners and edge midpoints too)",
+        &pools9,
+    );
+    for (k, p) in &pools {
+        assert_eq!(p.failed_init, 0, "{k}");
+        assert_eq!(p.lost, 0, "{k}");
+        // Pixel-level Harris plus one quadratic step: within half a pixel.
+        assert!(rms(&p.centre0) < 0.5, "{k}: {}", rms(&p.centre0));
+        assert!(rms(&p.centre_track) < 0.5, "{k}: {}", rms(&p.centre_track));
+    }
+}
+
+#[test]
+fn refined_method_on_mitsuba_frames() {
+    let fx = fixture();
+    let o = CheckerboardOptions {
+        method: Method::Refined,
+        ..Default::default()
+    };
+    let pools = run(fx, &o, interior);
+    print(
+        "refined (symmetry corners, lattice homography, per-frame measurement)",
+        &pools,
+    );
+    for (k, p) in &pools {
+        assert_eq!(p.failed_init, 0, "{k}");
+        assert_eq!(p.lost, 0, "{k}");
+    }
+    let all: Vec<f64> = pools
+        .values()
+        .flat_map(|p| p.centre_track.clone())
+        .collect();
+    println!(
+        "refined centres, all targets, frames 1-6: {:.4} px RMS",
+        rms(&all)
+    );
+}
+
+#[test]
+#[ignore]
+fn debug_one() {
+    let fx = fixture();
+    for id in ["R00", "R04", "G02"] {
+        let t = fx.targets.iter().find(|t| t.id == id).unwrap();
+        let o = CheckerboardOptions::default();
+        let n = interior(t.tiles);
+        let d = shaketrack::track::checkerboard::detect_article(&fx.frames[0], t.centre[0], n, &o)
+            .unwrap();
+        println!(
+            "{id} centre {:?} truth {:?} roi {:?} otsu {}",
+            d.centre, t.centre[0], d.refined_roi, d.otsu_threshold
+        );
+        for c in &d.corners {
+            println!("  {:.3} {:.3}", c.x, c.y);
+        }
+        for c in &t.interior[0] {
+            println!("  truth {:.3} {:.3}", c.x, c.y);
+        }
+        let c = t.centre[0];
+        for y in -6..=6 {
+            let row: Vec<String> = (-6..=6)
+                .map(|x| {
+                    format!(
+                        "{:3.0}",
+                        fx.frames[0].get(
+                            (c.x.round() as i64 + x) as usize,
+                            (c.y.round() as i64 + y) as usize
+                        )
+                    )
+                })
+                .collect();
+            println!("{}", row.join(" "));
+        }
+    }
+}
+
+#[test]
+#[ignore]
+fn debug_track() {
+    let fx = fixture();
+    let t = fx.targets.iter().find(|t| t.id == "R04").unwrap();
+    let mut tr = CheckerboardTracker::init(
+        &fx.frames[0],
+        t.centre[0],
+        9,
+        CheckerboardOptions::default(),
+    )
+    .unwrap();
+    let c0 = tr.reference().corners.clone();
+    for k in 1..7 {
+        let r = tr.track(&fx.frames[k]);
+        println!(
+            "frame {k} truth disp {:?} centre err {:?}",
+            t.centre[k] - t.centre[0],
+            r.centre - t.centre[k]
+        );
+        for (i, p) in r.corners.iter().enumerate() {
+            println!("{:?} {:?}", p - c0[i], r.point_status[i]);
+        }
+    }
+}
