@@ -230,3 +230,38 @@ fn debug_track() {
         }
     }
 }
+
+#[test]
+#[ignore]
+fn sweep_refined() {
+    let fx = fixture();
+    for sigma in [0.0, 0.5, 0.7, 1.0, 1.4] {
+        for rad in [0.6, 0.8, 0.95] {
+            let o = CheckerboardOptions { method: Method::Refined, symmetry_sigma: sigma, symmetry_radius_tiles: rad, ..Default::default() };
+            let pools = run(fx, &o, interior);
+            let all: Vec<f64> = pools.values().flat_map(|p| p.centre_track.clone()).collect();
+            let c2: Vec<f64> = pools.iter().filter(|(k, _)| k.starts_with("cb2")).flat_map(|(_, p)| p.centre_track.clone()).collect();
+            let c45: Vec<f64> = pools.iter().filter(|(k, _)| !k.starts_with("cb2")).flat_map(|(_, p)| p.centre_track.clone()).collect();
+            let fails: usize = pools.values().map(|p| p.failed_init + p.lost).sum();
+            println!("sigma {sigma} rad {rad}: all {:.4} cb2 {:.4} cb4/5 {:.4} fails {fails}", rms(&all), rms(&c2), rms(&c45));
+        }
+    }
+}
+
+#[test]
+#[ignore]
+fn bias_refined() {
+    let fx = fixture();
+    let o = CheckerboardOptions { method: Method::Refined, symmetry_sigma: 1.0, ..Default::default() };
+    let (mut sx, mut sy, mut n) = (0.0, 0.0, 0.0);
+    for (i, t) in fx.targets.iter().enumerate() {
+        let (ox, oy) = click_offset(i);
+        let mut tr = CheckerboardTracker::init(&fx.frames[0], Point2::new(t.centre[0].x + ox, t.centre[0].y + oy), interior(t.tiles), o.clone()).unwrap();
+        let mut line = format!("{} {:<10}", t.id, t.kind);
+        let e = tr.reference().centre - t.centre[0];
+        line += &format!(" ({:+.3},{:+.3})", e.x, e.y);
+        for k in 1..7 { let r = tr.track(&fx.frames[k]); let e = r.centre - t.centre[k]; sx += e.x; sy += e.y; n += 1.0; line += &format!(" ({:+.3},{:+.3})", e.x, e.y); }
+        println!("{line}");
+    }
+    println!("mean error ({:.4}, {:.4})", sx / n, sy / n);
+}

@@ -121,7 +121,7 @@ impl Default for CheckerboardOptions {
             crop_margin: 40,
             min_tracked_fraction: 0.5,
             min_contrast: 20.0,
-            symmetry_sigma: 0.7,
+            symmetry_sigma: 1.0,
             symmetry_radius_tiles: 0.8,
             max_lattice_residual_px: 0.3,
             search_radius_px: 12,
@@ -425,6 +425,12 @@ impl SymmetryWindow {
     /// The centre of point symmetry near `start` (frame pixels) over a disk of `radius` pixels;
     /// `None` when the fit is degenerate or wanders more than `radius / 2` away.
     fn centre(&self, start: Point2, radius: f64) -> Option<Point2> {
+        self.centre_with_quality(start, radius).map(|(p, _)| p)
+    }
+
+    /// [`Self::centre`] and its asymmetry: `Σ w r² / Σ w (I − Ī)²` at the solution (0 for a
+    /// perfectly point-symmetric neighbourhood, about 2 for an unrelated one).
+    fn centre_with_quality(&self, start: Point2, radius: f64) -> Option<(Point2, f64)> {
         let r = radius.max(1.5);
         let ri = r.ceil() as isize;
         let mut offsets = Vec::new();
@@ -476,7 +482,22 @@ impl SymmetryWindow {
             }
         }
         let p = Point2::new(c.0 + ox, c.1 + oy);
-        ((p - start).norm() <= r * 0.5).then_some(p)
+        if (p - start).norm() > r * 0.5 {
+            return None;
+        }
+        let (cx, cy) = (c.0 as f32, c.1 as f32);
+        let (mut sr, mut sw, mut s1, mut s2) = (0.0f64, 0.0f64, 0.0f64, 0.0f64);
+        for &(dx, dy, w) in &offsets {
+            let a = self.img.sample_bilinear(cx + dx, cy + dy) as f64;
+            let b = self.img.sample_bilinear(cx - dx, cy - dy) as f64;
+            let w = w as f64;
+            sr += w * (a - b) * (a - b);
+            sw += 2.0 * w;
+            s1 += w * (a + b);
+            s2 += w * (a * a + b * b);
+        }
+        let var = s2 - s1 * s1 / sw;
+        (var > 0.0).then(|| (p, sr / var))
     }
 }
 
@@ -658,8 +679,12 @@ fn lattice_centre(l: &Lattice) -> Point2 {
     apply_homography(&l.homography, Point2::new(c, c))
 }
 
-/// The refined detector: the article's steps 1-4 for the starting corners, then symmetry
-/// refinement and the lattice fit. `n` = `k²` interior corners.
+/// The refined detector. The article's steps 1-3 give the refined ROI; the tile side comes from
+/// its size and the grid orientation (`side = min(w, h) / 1.1 / (|cos θ| + |sin θ|)`,
+/// `tile = side / (k + 1)`); the strongest `4N + 8` Harris maxima in it are each moved to their
+/// centre of point symmetry, duplicates merged, and the `N` most symmetric (X-junctions, unlike
+/// the corners and T-junctions of the outline) are put on the lattice. `n` = `k²` interior
+/// corners.
 pub fn detect_refined(
     frame: &dyn FrameView,
     roi_centre: Point2,
@@ -670,28 +695,99 @@ pub fn detect_refined(
     if k == 0 || k * k != n {
         return Err(CheckerboardError::NotASquareLattice { n_corners: n });
     }
-    let mut det = detect_article(frame, roi_centre, n, o)?;
-    // Tile side: the median nearest-neighbour distance of the corners, or for one corner the
-    // refined ROI (side ≈ its size / 1.1, tile = side / 2).
-    let tile_px = if n >= 2 {
-        let mut d: Vec<f64> = det
-            .corners
-            .iter()
-            .map(|p| {
-                det.corners
-                    .iter()
-                    .filter(|q| *q != p)
-                    .map(|q| (q - p).norm())
-                    .fold(f64::MAX, f64::min)
-            })
-            .collect();
-        d.sort_by(f64::total_cmp);
-        d[d.len() / 2]
-    } else {
-        let r = &det.refined_roi;
-        ((r.x1 - r.x0).min(r.y1 - r.y0) / o.roi_expansion) / 2.0
+    let candidates = (4 * n + 8).max(n);
+    let mut det = match detect_article(frame, roi_centre, candidates, o) {
+        Ok(d) => d,
+        Err(CheckerboardError::TooFewCorners { found, .. }) if found >= n => {
+            detect_article(frame, roi_centre, found, o)?
+        }
+        Err(e) => return Err(e),
     };
-    let (corners, lattice) = refine_on_lattice(frame, &det.corners, k, tile_px, None, o)?;
+    let r = det.refined_roi;
+    let m = Point2::new(0.5 * (r.x0 + r.x1), 0.5 * (r.y0 + r.y1));
+    let half = 0.5 * (r.x1 - r.x0).max(r.y1 - r.y0);
+    let pad = (half + 8.0).ceil() as isize;
+    let origin = (m.x.floor() as isize - pad, m.y.floor() as isize - pad);
+    let side_w = (2 * pad + 2) as usize;
+    let win = SymmetryWindow::new(frame, origin, side_w, side_w, o.symmetry_sigma);
+    let theta = grid_orientation(&win, m, half / o.roi_expansion);
+    let side = (r.x1 - r.x0).min(r.y1 - r.y0) / o.roi_expansion / (theta.cos().abs() + theta.sin().abs());
+    let tile_px = side / (k as f64 + 1.0);
+    let radius = if k == 1 { 1.5 * tile_px } else { o.symmetry_radius_tiles * tile_px };
+    // Symmetry centres of the candidates, merged within a third of a tile.
+    let mut found: Vec<(Point2, f64, f32)> = Vec::new();
+    for (p, &resp) in det.corners.iter().zip(&det.responses) {
+        if let Some((q, asym)) = win.centre_with_quality(*p, radius) {
+            if let Some(f) = found.iter_mut().find(|f| (f.0 - q).norm() < tile_px / 3.0) {
+                if asym < f.1 {
+                    *f = (q, asym, resp);
+                }
+            } else {
+                found.push((q, asym, resp));
+            }
+        }
+    }
+    found.sort_by(|a, b| a.1.total_cmp(&b.1));
+    // Lattice cells from the ROI centre, the orientation and the tile: each cell takes its most
+    // symmetric candidate within 0.3 tile of the cell's predicted position.
+    let (ca, sa) = (theta.cos(), theta.sin());
+    let c0 = (k as f64 - 1.0) / 2.0;
+    let mut cells: Vec<Option<usize>> = vec![None; n];
+    for (i, f) in found.iter().enumerate() {
+        let d = f.0 - m;
+        let gu = (ca * d.x + sa * d.y) / tile_px + c0;
+        let gv = (-sa * d.x + ca * d.y) / tile_px + c0;
+        let (iu, iv) = (gu.round(), gv.round());
+        if iu < 0.0 || iv < 0.0 || iu >= k as f64 || iv >= k as f64 {
+            continue;
+        }
+        if (gu - iu).hypot(gv - iv) > 0.3 {
+            continue;
+        }
+        let cell = iv as usize * k + iu as usize;
+        if cells[cell].is_none() {
+            cells[cell] = Some(i);
+        }
+    }
+    let filled: Vec<(usize, usize)> = cells
+        .iter()
+        .enumerate()
+        .filter_map(|(c, f)| f.map(|i| (c, i)))
+        .collect();
+    let enough = if k == 1 { 1 } else { 4.max(n / 2) };
+    if filled.len() < enough {
+        return Err(CheckerboardError::TooFewCorners { required: enough, found: filled.len() });
+    }
+    // Missing cells are predicted from the lattice of the filled ones.
+    let idx_all: Vec<(usize, usize)> = (0..n).map(|c| (c % k, c / k)).collect();
+    let start: Vec<Point2> = if filled.len() == n {
+        cells.iter().map(|c| found[c.expect("filled")].0).collect()
+    } else {
+        let g: Vec<Point2> = filled
+            .iter()
+            .map(|&(c, _)| Point2::new((c % k) as f64, (c / k) as f64))
+            .collect();
+        let q: Vec<Point2> = filled.iter().map(|&(_, i)| found[i].0).collect();
+        let h = fit_homography(&g, &q).ok_or(CheckerboardError::LatticeFit {
+            residual_px: f64::NAN,
+            limit_px: o.max_lattice_residual_px,
+        })?;
+        idx_all
+            .iter()
+            .map(|&(u, v)| apply_homography(&h, Point2::new(u as f64, v as f64)))
+            .collect()
+    };
+    let (mut corners, mut lattice) = refine_on_lattice(frame, &start, k, tile_px, Some(&idx_all), o)?;
+    // The fitted lattice gives the tile side better than the ROI: measure again with it.
+    let mut tile_px = tile_px;
+    if k >= 2 {
+        let h = &lattice.homography;
+        let c = (k as f64 - 1.0) / 2.0;
+        let p = |u: f64, v: f64| apply_homography(h, Point2::new(u, v));
+        tile_px = 0.5 * ((p(c + 0.5, c) - p(c - 0.5, c)).norm() + (p(c, c + 0.5) - p(c, c - 0.5)).norm());
+        (corners, lattice) = refine_on_lattice(frame, &corners, k, tile_px, Some(&idx_all), o)?;
+    }
+    det.responses = cells.iter().map(|c| c.map_or(f32::NAN, |i| found[i].2)).collect();
     det.centre = lattice_centre(&lattice);
     det.corners = corners;
     det.lattice = Some(lattice);
