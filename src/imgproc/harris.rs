@@ -35,6 +35,57 @@ pub fn harris_response(img: &ImageF32, block: usize, k: f32) -> ImageF32 {
     out
 }
 
+/// The Harris response with MATLAB's conventions (`detectHarrisFeatures` / `cornermetric`):
+/// central-difference gradients `[-1 0 1] / 2` (borders replicated), the products summed
+/// under a `size × size` Gaussian window of σ = `size / 3` (borders replicated),
+/// `Γ = det M − k (tr M)²`.
+pub fn harris_response_gaussian(img: &ImageF32, size: usize, k: f32) -> ImageF32 {
+    let (w, h) = (img.width(), img.height());
+    let mut gx = ImageF32::new(w, h, 0.0);
+    let mut gy = ImageF32::new(w, h, 0.0);
+    for y in 0..h {
+        for x in 0..w {
+            let (xi, yi) = (x as isize, y as isize);
+            gx.set(
+                x,
+                y,
+                0.5 * (img.get_clamped(xi + 1, yi) - img.get_clamped(xi - 1, yi)),
+            );
+            gy.set(
+                x,
+                y,
+                0.5 * (img.get_clamped(xi, yi + 1) - img.get_clamped(xi, yi - 1)),
+            );
+        }
+    }
+    let r = (size / 2) as isize;
+    let sigma = size as f32 / 3.0;
+    let mut wts: Vec<f32> = (-r..=r)
+        .map(|d| (-(d * d) as f32 / (2.0 * sigma * sigma)).exp())
+        .collect();
+    let s: f32 = wts.iter().sum();
+    wts.iter_mut().for_each(|v| *v /= s);
+    let mut out = ImageF32::new(w, h, 0.0);
+    for y in 0..h {
+        for x in 0..w {
+            let (mut a, mut b, mut c) = (0.0f32, 0.0f32, 0.0f32);
+            for dy in -r..=r {
+                for dx in -r..=r {
+                    let wgt = wts[(dy + r) as usize] * wts[(dx + r) as usize];
+                    let xx = (x as isize + dx).clamp(0, w as isize - 1) as usize;
+                    let yy = (y as isize + dy).clamp(0, h as isize - 1) as usize;
+                    let (ix, iy) = (gx.get(xx, yy), gy.get(xx, yy));
+                    a += wgt * ix * ix;
+                    b += wgt * ix * iy;
+                    c += wgt * iy * iy;
+                }
+            }
+            out.set(x, y, a * c - b * b - k * (a + c) * (a + c));
+        }
+    }
+    out
+}
+
 /// A local maximum of a response surface at an integer pixel.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct ResponsePeak {

@@ -18,7 +18,8 @@ pub use gray::{
     GrayConversion, ImageLoadError, gray_from_rgb8, load_gray, rgb_to_gray, srgb_to_linear,
 };
 pub use harris::{
-    ResponsePeak, harris_response, local_maxima_3x3, newton_offset, quadratic_peak_offset,
+    ResponsePeak, harris_response, harris_response_gaussian, local_maxima_3x3, newton_offset,
+    quadratic_peak_offset,
 };
 pub use image::ImageF32;
 pub use pyramid::{build_pyramid, pyr_down};

@@ -30,8 +30,8 @@
 //!   colour, and the symmetric lattice maps onto itself), under any affine view, any symmetric
 //!   blur (lens, pixel box) and any monotone tone curve (gamma). The corner `c` minimises
 //!   `Σ w(d) (I(c + d) − I(c − d))²` over integer offsets `d` in a disk of 0.8 tile (Gauss-Newton,
-//!   bilinear samples whose interpolation errors at `c ± d` share the same phase and cancel to
-//!   second order);
+//!   bicubic samples: `c + d` and `c − d` fall at mirrored phases between pixels, where
+//!   bilinear interpolation errors cancel only to second order and leave ~0.01 px);
 //! - the `k × k` interior corners (`N = k²`) are put on their lattice (orientation from the
 //!   fourth-harmonic gradient direction, rows and columns by rank) and a homography from lattice
 //!   indices to pixels is fitted to all of them (normalised DLT); corners are reported on the
@@ -51,8 +51,9 @@ use super::klt::{KltOptions, KltPyramid, PointStatus, track_points};
 use super::{LostReason, Method, TrackStatus};
 use crate::geometry::Point2;
 use crate::imgproc::{
-    FrameView, ImageF32, binarize, gaussian_blur, harris_response, local_maxima_3x3, newton_offset,
-    otsu_threshold, quadratic_peak_offset, remove_small_components, sobel,
+    FrameView, ImageF32, binarize, gaussian_blur, harris_response, harris_response_gaussian,
+    local_maxima_3x3, newton_offset, otsu_threshold, quadratic_peak_offset,
+    remove_small_components, sobel,
 };
 
 /// Which surface the quadratic sub-pixel step of Eq. (3) is taken on (see the module docs).
@@ -63,6 +64,21 @@ pub enum SubpixelSurface {
     Intensity,
     /// The Harris response `Γ`: its maximum.
     Response,
+}
+
+/// How the Harris response of step 4 is computed. The article gives "a 3 x 3 window" and
+/// `k = 0.04`; its steps map one to one onto MATLAB's functions (`rgb2gray`, Otsu's
+/// `graythresh`, `bwareaopen`, Sobel `edge`, `detectHarrisFeatures`, `vision.PointTracker`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum HarrisStyle {
+    /// MATLAB's `detectHarrisFeatures` with `FilterSize = 3`: central-difference gradients and
+    /// a 3 x 3 Gaussian window of σ = 1.
+    #[default]
+    Matlab,
+    /// OpenCV's `cornerHarris(blockSize = 3, ksize = 3)`: Sobel gradients, 3 x 3 box window.
+    /// On sharp (box-filtered) X-junctions the Sobel smoothing cancels the gradients at the
+    /// junction itself, and the response peaks about a pixel away from it.
+    OpenCv,
 }
 
 /// Options of the checkerboard detector and tracker. The defaults are the article's values.
@@ -80,6 +96,8 @@ pub struct CheckerboardOptions {
     pub harris_k: f32,
     /// Harris window side (article: 3).
     pub harris_block: usize,
+    /// Gradient and window conventions of the Harris response.
+    pub harris_style: HarrisStyle,
     /// Surface of the Eq. (3) step.
     pub subpixel: SubpixelSurface,
     /// KLT options (OpenCV's defaults).
@@ -116,6 +134,7 @@ impl Default for CheckerboardOptions {
             roi_expansion: 1.1,
             harris_k: 0.04,
             harris_block: 3,
+            harris_style: HarrisStyle::default(),
             subpixel: SubpixelSurface::default(),
             klt: KltOptions::default(),
             crop_margin: 40,
@@ -317,7 +336,10 @@ pub fn detect_article(
     let (rx0, ry0) = (mx + e * (ex0 - mx), my + e * (ey0 - my));
     let (rx1, ry1) = (mx + e * (ex1 - mx), my + e * (ey1 - my));
     // Step 4.
-    let resp = harris_response(&roi, o.harris_block, o.harris_k);
+    let resp = match o.harris_style {
+        HarrisStyle::Matlab => harris_response_gaussian(&roi, o.harris_block, o.harris_k),
+        HarrisStyle::OpenCv => harris_response(&roi, o.harris_block, o.harris_k),
+    };
     let peaks = local_maxima_3x3(
         &resp,
         rx0.ceil().max(0.0) as usize,
@@ -402,6 +424,36 @@ fn mean(p: &[Point2]) -> Point2 {
     Point2::new(sx / n, sy / n)
 }
 
+/// Catmull-Rom (Keys, a = −½) bicubic interpolation at `(x, y)`, pixel centres at integers,
+/// borders replicated. Its error is third order in the sample spacing, against second order for
+/// bilinear interpolation, which matters at c ± d where the two samples sit at different phases.
+#[inline]
+fn sample_cubic(img: &ImageF32, x: f32, y: f32) -> f32 {
+    let (x0, y0) = (x.floor(), y.floor());
+    let (tx, ty) = (x - x0, y - y0);
+    let w = |t: f32| {
+        let t2 = t * t;
+        let t3 = t2 * t;
+        [
+            -0.5 * t3 + t2 - 0.5 * t,
+            1.5 * t3 - 2.5 * t2 + 1.0,
+            -1.5 * t3 + 2.0 * t2 + 0.5 * t,
+            0.5 * t3 - 0.5 * t2,
+        ]
+    };
+    let (wx, wy) = (w(tx), w(ty));
+    let (xi, yi) = (x0 as isize, y0 as isize);
+    let mut acc = 0.0;
+    for (j, wyj) in wy.iter().enumerate() {
+        let mut row = 0.0;
+        for (i, wxi) in wx.iter().enumerate() {
+            row += wxi * img.get_clamped(xi + i as isize - 1, yi + j as isize - 1);
+        }
+        acc += wyj * row;
+    }
+    acc
+}
+
 /// A smoothed window of a frame with its gradients, for the symmetry fit.
 struct SymmetryWindow {
     origin: (isize, isize),
@@ -450,19 +502,19 @@ impl SymmetryWindow {
         let mut c = (start.x - ox, start.y - oy);
         for _ in 0..30 {
             let (cx, cy) = (c.0 as f32, c.1 as f32);
-            if cx - r as f32 - 1.0 < 0.0
-                || cy - r as f32 - 1.0 < 0.0
-                || cx + r as f32 + 1.0 > self.img.width() as f32 - 1.0
-                || cy + r as f32 + 1.0 > self.img.height() as f32 - 1.0
+            if cx - r as f32 - 2.0 < 0.0
+                || cy - r as f32 - 2.0 < 0.0
+                || cx + r as f32 + 2.0 > self.img.width() as f32 - 1.0
+                || cy + r as f32 + 2.0 > self.img.height() as f32 - 1.0
             {
                 return None;
             }
             let (mut a11, mut a12, mut a22, mut b1, mut b2) = (0.0f64, 0.0, 0.0, 0.0, 0.0);
             for &(dx, dy, w) in &offsets {
                 let (px, py, mx, my) = (cx + dx, cy + dy, cx - dx, cy - dy);
-                let res = self.img.sample_bilinear(px, py) - self.img.sample_bilinear(mx, my);
-                let jx = self.gx.sample_bilinear(px, py) - self.gx.sample_bilinear(mx, my);
-                let jy = self.gy.sample_bilinear(px, py) - self.gy.sample_bilinear(mx, my);
+                let res = sample_cubic(&self.img, px, py) - sample_cubic(&self.img, mx, my);
+                let jx = sample_cubic(&self.gx, px, py) - sample_cubic(&self.gx, mx, my);
+                let jy = sample_cubic(&self.gy, px, py) - sample_cubic(&self.gy, mx, my);
                 let (w, res, jx, jy) = (w as f64, res as f64, jx as f64, jy as f64);
                 a11 += w * jx * jx;
                 a12 += w * jx * jy;
@@ -488,8 +540,8 @@ impl SymmetryWindow {
         let (cx, cy) = (c.0 as f32, c.1 as f32);
         let (mut sr, mut sw, mut s1, mut s2) = (0.0f64, 0.0f64, 0.0f64, 0.0f64);
         for &(dx, dy, w) in &offsets {
-            let a = self.img.sample_bilinear(cx + dx, cy + dy) as f64;
-            let b = self.img.sample_bilinear(cx - dx, cy - dy) as f64;
+            let a = sample_cubic(&self.img, cx + dx, cy + dy) as f64;
+            let b = sample_cubic(&self.img, cx - dx, cy - dy) as f64;
             let w = w as f64;
             sr += w * (a - b) * (a - b);
             sw += 2.0 * w;
@@ -711,9 +763,14 @@ pub fn detect_refined(
     let side_w = (2 * pad + 2) as usize;
     let win = SymmetryWindow::new(frame, origin, side_w, side_w, o.symmetry_sigma);
     let theta = grid_orientation(&win, m, half / o.roi_expansion);
-    let side = (r.x1 - r.x0).min(r.y1 - r.y0) / o.roi_expansion / (theta.cos().abs() + theta.sin().abs());
+    let side =
+        (r.x1 - r.x0).min(r.y1 - r.y0) / o.roi_expansion / (theta.cos().abs() + theta.sin().abs());
     let tile_px = side / (k as f64 + 1.0);
-    let radius = if k == 1 { 1.5 * tile_px } else { o.symmetry_radius_tiles * tile_px };
+    let radius = if k == 1 {
+        1.5 * tile_px
+    } else {
+        o.symmetry_radius_tiles * tile_px
+    };
     // Symmetry centres of the candidates, merged within a third of a tile.
     let mut found: Vec<(Point2, f64, f32)> = Vec::new();
     for (p, &resp) in det.corners.iter().zip(&det.responses) {
@@ -756,7 +813,10 @@ pub fn detect_refined(
         .collect();
     let enough = if k == 1 { 1 } else { 4.max(n / 2) };
     if filled.len() < enough {
-        return Err(CheckerboardError::TooFewCorners { required: enough, found: filled.len() });
+        return Err(CheckerboardError::TooFewCorners {
+            required: enough,
+            found: filled.len(),
+        });
     }
     // Missing cells are predicted from the lattice of the filled ones.
     let idx_all: Vec<(usize, usize)> = (0..n).map(|c| (c % k, c / k)).collect();
@@ -777,17 +837,22 @@ pub fn detect_refined(
             .map(|&(u, v)| apply_homography(&h, Point2::new(u as f64, v as f64)))
             .collect()
     };
-    let (mut corners, mut lattice) = refine_on_lattice(frame, &start, k, tile_px, Some(&idx_all), o)?;
+    let (mut corners, mut lattice) =
+        refine_on_lattice(frame, &start, k, tile_px, Some(&idx_all), o)?;
     // The fitted lattice gives the tile side better than the ROI: measure again with it.
     let mut tile_px = tile_px;
     if k >= 2 {
         let h = &lattice.homography;
         let c = (k as f64 - 1.0) / 2.0;
         let p = |u: f64, v: f64| apply_homography(h, Point2::new(u, v));
-        tile_px = 0.5 * ((p(c + 0.5, c) - p(c - 0.5, c)).norm() + (p(c, c + 0.5) - p(c, c - 0.5)).norm());
+        tile_px =
+            0.5 * ((p(c + 0.5, c) - p(c - 0.5, c)).norm() + (p(c, c + 0.5) - p(c, c - 0.5)).norm());
         (corners, lattice) = refine_on_lattice(frame, &corners, k, tile_px, Some(&idx_all), o)?;
     }
-    det.responses = cells.iter().map(|c| c.map_or(f32::NAN, |i| found[i].2)).collect();
+    det.responses = cells
+        .iter()
+        .map(|c| c.map_or(f32::NAN, |i| found[i].2))
+        .collect();
     det.centre = lattice_centre(&lattice);
     det.corners = corners;
     det.lattice = Some(lattice);

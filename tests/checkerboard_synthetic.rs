@@ -1,0 +1,255 @@
+//! Checkerboards rendered in the test by exact area integration (each pixel is the exact mean of
+//! the ideal pattern over its square; code independent of the crate's renderer): the bias curve of
+//! both methods over sub-pixel shifts, and lost-target handling (leaving the frame, blanked).
+
+use shaketrack::geometry::Point2;
+use shaketrack::imgproc::ImageF32;
+use shaketrack::track::checkerboard::{CheckerboardOptions, CheckerboardTracker};
+use shaketrack::track::{LostReason, Method, TrackStatus};
+
+const WHITE: f64 = 231.0;
+const BLACK: f64 = 56.0;
+const BACKGROUND: f64 = 160.0;
+
+/// Length of `[a0, a1] ∩ [b0, b1]`.
+fn overlap(a0: f64, a1: f64, b0: f64, b1: f64) -> f64 {
+    (a1.min(b1) - a0.max(b0)).max(0.0)
+}
+
+/// A `tiles × tiles` axis-aligned board of `tile`-pixel squares centred at `c`; tile (i, j) is
+/// dark when i + j is even. Pixel (x, y) covers [x − ½, x + ½] × [y − ½, y + ½].
+fn render(w: usize, h: usize, c: (f64, f64), tile: f64, tiles: usize) -> ImageF32 {
+    let half = tile * tiles as f64 / 2.0;
+    let (bx, by) = (c.0 - half, c.1 - half);
+    ImageF32::from_fn(w, h, |x, y| {
+        let (px0, px1, py0, py1) = (
+            x as f64 - 0.5,
+            x as f64 + 0.5,
+            y as f64 - 0.5,
+            y as f64 + 0.5,
+        );
+        let mut v = 0.0;
+        let mut covered = 0.0;
+        for j in 0..tiles {
+            let oy = overlap(py0, py1, by + j as f64 * tile, by + (j + 1) as f64 * tile);
+            if oy == 0.0 {
+                continue;
+            }
+            for i in 0..tiles {
+                let ox = overlap(px0, px1, bx + i as f64 * tile, bx + (i + 1) as f64 * tile);
+                let a = ox * oy;
+                covered += a;
+                v += a * if (i + j) % 2 == 0 { BLACK } else { WHITE };
+            }
+        }
+        (v + (1.0 - covered) * BACKGROUND) as f32
+    })
+}
+
+fn options(method: Method) -> CheckerboardOptions {
+    CheckerboardOptions {
+        method,
+        ..Default::default()
+    }
+}
+
+/// Centre error of detection and of tracking for shifts δ ∈ [0, 1) along a skew direction.
+fn bias_curve(method: Method, tiles: usize, tile: f64) -> (Vec<f64>, Vec<f64>) {
+    let n = (tiles - 1) * (tiles - 1);
+    let c0 = (60.2, 59.7);
+    let shift = |d: f64| (c0.0 + d, c0.1 + 0.6 * d);
+    let f0 = render(120, 120, c0, tile, tiles);
+    let mut tr =
+        CheckerboardTracker::init(&f0, Point2::new(61.0, 58.0), n, options(method)).unwrap();
+    let (mut det, mut trk) = (Vec::new(), Vec::new());
+    for s in 0..10 {
+        let d = s as f64 / 10.0;
+        let c = shift(d);
+        let f = render(120, 120, c, tile, tiles);
+        let once =
+            CheckerboardTracker::init(&f, Point2::new(61.0, 58.0), n, options(method)).unwrap();
+        det.push((once.reference().centre - Point2::new(c.0, c.1)).norm());
+        let r = tr.track(&f);
+        assert!(
+            r.status.is_tracked(),
+            "{method:?} shift {d}: {:?}",
+            r.status
+        );
+        trk.push((r.centre - Point2::new(c.0, c.1)).norm());
+    }
+    (det, trk)
+}
+
+#[test]
+fn bias_over_a_pixel_of_sub_pixel_shifts() {
+    for (tiles, tile) in [(2usize, 9.0), (4, 6.0), (5, 4.5)] {
+        let (ad, at) = bias_curve(Method::Article, tiles, tile);
+        let (rd, rt) = bias_curve(Method::Refined, tiles, tile);
+        let max = |v: &[f64]| v.iter().cloned().fold(0.0, f64::max);
+        println!(
+            "{tiles} x {tiles} tiles of {tile} px: max |error| article detect {:.4} track {:.4}; refined detect {:.4} track {:.4}",
+            max(&ad),
+            max(&at),
+            max(&rd),
+            max(&rt)
+        );
+        println!(
+            "  article detect {:?}",
+            ad.iter().map(|v| format!("{v:.3}")).collect::<Vec<_>>()
+        );
+        println!(
+            "  refined detect {:?}",
+            rd.iter().map(|v| format!("{v:.4}")).collect::<Vec<_>>()
+        );
+        // Pixel-level Harris + one quadratic step. On a sharp X-junction the 3 x 3 Harris
+        // response splits into peaks about a pixel from the junction (the gradients cancel at
+        // the junction itself), so a single-corner board is off by up to ~1 px.
+        assert!(max(&ad) < 1.5 && max(&at) < 1.5, "{ad:?} {at:?}");
+        // Point symmetry is exact for the area-integrated board; what is left comes from
+        // interpolating the sampled image at c ± d, whose phases mirror each other (measured:
+        // up to 0.017 px with σ = 1 smoothing, falling with σ). Tracking is measurement in every
+        // frame: no drift beyond the detection bias.
+        assert!(max(&rd) < 0.025 && max(&rt) < 0.025, "{rd:?} {rt:?}");
+    }
+}
+
+#[test]
+fn a_target_leaving_the_frame_is_lost_with_nan() {
+    for method in [Method::Article, Method::Refined] {
+        let f0 = render(160, 120, (80.0, 60.0), 6.0, 4);
+        let mut tr =
+            CheckerboardTracker::init(&f0, Point2::new(80.0, 60.0), 9, options(method)).unwrap();
+        let mut lost_at = None;
+        for k in 1..=30 {
+            let f = render(160, 120, (80.0 + 3.0 * k as f64, 60.0), 6.0, 4);
+            let r = tr.track(&f);
+            match (&r.status, lost_at) {
+                (TrackStatus::Tracked, None) => {
+                    assert!(r.centre.x.is_finite());
+                    assert!(
+                        (r.centre.x - 80.0 - 3.0 * k as f64).abs() < 1.0,
+                        "{method:?} {k}: {:?}",
+                        r.centre
+                    );
+                }
+                (TrackStatus::Lost { reason, frame }, None) => {
+                    assert_eq!(*reason, LostReason::OutOfFrame, "{method:?}");
+                    assert_eq!(*frame, k);
+                    assert!(r.warning.is_some());
+                    lost_at = Some(k);
+                }
+                (TrackStatus::Lost { frame, .. }, Some(first)) => {
+                    assert_eq!(*frame, first);
+                    assert!(r.warning.is_none(), "the warning is given once");
+                }
+                (TrackStatus::Tracked, Some(_)) => panic!("{method:?}: tracked again after lost"),
+            }
+            if lost_at.is_some() {
+                assert!(r.centre.x.is_nan() && r.centre.y.is_nan());
+                assert!(r.corners.iter().all(|p| p.x.is_nan()));
+            }
+        }
+        // Lost in the first frame whose search starts from a corner within 12 px (KLT half
+        // window + 2) of the last column, 159: the previous frame's outermost interior corner
+        // (centre + 1 tile) 80 + 3(k − 1) + 6 > 147 gives k = 22; a detector bias of up to a
+        // pixel (the article's Harris) may make it k = 21.
+        let k = lost_at.expect("lost");
+        assert!((21..=22).contains(&k), "{method:?}: lost at {k}");
+    }
+}
+
+#[test]
+fn a_blanked_target_is_lost_for_low_contrast() {
+    for method in [Method::Article, Method::Refined] {
+        let f0 = render(120, 120, (60.0, 60.0), 6.0, 4);
+        let mut tr =
+            CheckerboardTracker::init(&f0, Point2::new(60.0, 60.0), 9, options(method)).unwrap();
+        assert!(
+            tr.track(&render(120, 120, (60.5, 60.2), 6.0, 4))
+                .status
+                .is_tracked()
+        );
+        let blank = ImageF32::new(120, 120, BACKGROUND as f32);
+        let r = tr.track(&blank);
+        match &r.status {
+            TrackStatus::Lost {
+                reason: LostReason::LowContrast { contrast },
+                frame: 2,
+            } => {
+                assert!(*contrast < 1.0)
+            }
+            s => panic!("{method:?}: {s:?}"),
+        }
+        assert!(r.centre.x.is_nan() && r.warning.is_some());
+        // Coming back does not revive a lost target: no frozen or re-guessed value.
+        let r = tr.track(&f0);
+        assert!(!r.status.is_tracked() && r.centre.x.is_nan());
+    }
+}
+
+#[test]
+fn an_occluded_target_is_lost_by_the_refined_method() {
+    let f0 = render(120, 120, (60.0, 60.0), 6.0, 4);
+    let mut tr =
+        CheckerboardTracker::init(&f0, Point2::new(60.0, 60.0), 9, options(Method::Refined))
+            .unwrap();
+    // Half the board hidden behind a uniform bright object.
+    let mut f1 = render(120, 120, (60.0, 60.0), 6.0, 4);
+    for y in 0..120 {
+        for x in 60..120 {
+            f1.set(x, y, 250.0);
+        }
+    }
+    let r = tr.track(&f1);
+    assert!(
+        matches!(r.status, TrackStatus::Lost { frame: 1, .. }),
+        "{:?}",
+        r.status
+    );
+    assert!(r.centre.x.is_nan());
+}
+
+#[test]
+fn the_first_frame_reports_why_it_cannot_start() {
+    let blank = ImageF32::new(120, 120, BACKGROUND as f32);
+    let e = CheckerboardTracker::init(&blank, Point2::new(60.0, 60.0), 9, options(Method::Article))
+        .unwrap_err();
+    assert!(e.to_string().contains("contrast"), "{e}");
+    let f0 = render(120, 120, (60.0, 60.0), 6.0, 4);
+    let e = CheckerboardTracker::init(&f0, Point2::new(5.0, 60.0), 9, options(Method::Article))
+        .unwrap_err();
+    assert!(e.to_string().contains("not inside"), "{e}");
+    let e = CheckerboardTracker::init(&f0, Point2::new(60.0, 60.0), 8, options(Method::Refined))
+        .unwrap_err();
+    assert!(e.to_string().contains("N = 8"), "{e}");
+}
+
+#[test]
+#[ignore]
+fn debug_symmetry() {
+    for sigma in [0.0, 1.0, 2.0] {
+        for rt in [0.5, 0.8, 1.5] {
+            let c = (60.2, 59.7);
+            let f = render(120, 120, c, 6.0, 4);
+            let o = CheckerboardOptions {
+                method: Method::Refined,
+                symmetry_sigma: sigma,
+                symmetry_radius_tiles: rt,
+                ..Default::default()
+            };
+            let d =
+                shaketrack::track::checkerboard::detect_refined(&f, Point2::new(61.0, 58.0), 9, &o)
+                    .unwrap();
+            let e = d.centre - Point2::new(c.0, c.1);
+            let ec: Vec<String> = d
+                .corners
+                .iter()
+                .map(|p| format!("({:+.4},{:+.4})", p.x - c.0, p.y - c.1))
+                .collect();
+            println!(
+                "sigma {sigma} rt {rt}: centre err ({:+.5}, {:+.5}) tile {:.3} {:?}",
+                e.x, e.y, d.tile_px, ec
+            );
+        }
+    }
+}
