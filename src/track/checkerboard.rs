@@ -216,7 +216,7 @@ pub struct Lattice {
     pub k: usize,
     /// Lattice indices `(column, row)` of each reported corner.
     pub indices: Vec<(usize, usize)>,
-    /// Homography from lattice indices to frame pixels (identity-free for `k = 1`: a pure
+    /// Homography from lattice indices `(column, row)` to frame pixels (for `k = 1` the
     /// translation to the single corner).
     pub homography: Matrix3<f64>,
     /// RMS distance of the measured corners from the fitted lattice, pixels.
@@ -228,8 +228,8 @@ pub struct Lattice {
 pub struct CheckerboardDetection {
     /// The corners, frame pixels (article: strongest first; refined: lattice order).
     pub corners: Vec<Point2>,
-    /// Harris response of each corner's integer maximum (article order; refined: of the
-    /// starting corner).
+    /// Harris response of each corner's integer maximum (article: strongest first; refined:
+    /// of the candidate chosen for each lattice cell, NaN for a cell predicted by the lattice).
     pub responses: Vec<f32>,
     /// The target centre.
     pub centre: Point2,
@@ -979,7 +979,7 @@ impl CheckerboardTracker {
             Method::Article => detect_article(frame, roi_centre, n_corners, &options)?,
             Method::Refined => detect_refined(frame, roi_centre, n_corners, &options)?,
         };
-        let (origin, w, h) = window_around(&det.corners, options.crop_margin);
+        let (origin, w, h) = pyramid_window(&det.corners, options.crop_margin, options.klt.levels);
         let prev = KltPyramid::from_frame(frame, origin, w, h, options.klt.levels);
         let template = (options.method == Method::Refined).then(|| {
             // The target with a tile of margin around its corners (the whole board for k = 1).
@@ -1074,7 +1074,11 @@ impl CheckerboardTracker {
         if self.options.method == Method::Refined {
             return self.track_refined(frame);
         }
-        let (origin, cw, ch) = window_around(&self.points_or_reference(), self.options.crop_margin);
+        let (origin, cw, ch) = pyramid_window(
+            &self.points_or_reference(),
+            self.options.crop_margin,
+            self.options.klt.levels,
+        );
         let next = KltPyramid::from_frame(frame, origin, cw, ch, self.options.klt.levels);
         // Contrast where the target was (the KLT windows around its corners).
         let (to, tw, th) = window_around(&valid_pts, self.options.klt.window / 2);
@@ -1203,6 +1207,21 @@ impl CheckerboardTracker {
             v
         }
     }
+}
+
+/// [`window_around`] with the origin moved down to a multiple of `2^levels` (and the size grown
+/// to match), so that every pyramid level of the window samples the frame on the same grid in
+/// every frame, as a pyramid of the whole frame would: pyramids of windows at different phases
+/// alias differently and the coarse levels of KLT then disagree.
+fn pyramid_window(
+    points: &[Point2],
+    margin: usize,
+    levels: usize,
+) -> ((isize, isize), usize, usize) {
+    let ((ox, oy), w, h) = window_around(points, margin);
+    let step = 1isize << levels;
+    let (ax, ay) = (ox.div_euclid(step) * step, oy.div_euclid(step) * step);
+    ((ax, ay), w + (ox - ax) as usize, h + (oy - ay) as usize)
 }
 
 /// The window (origin, width, height) covering `points` with `margin` pixels around.

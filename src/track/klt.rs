@@ -20,8 +20,9 @@ pub struct KltOptions {
     pub max_iterations: usize,
     /// Stop when the update is shorter than this, pixels of the level.
     pub epsilon: f32,
-    /// Smallest eigenvalue of the gradient matrix divided by the window's pixel count (for
-    /// intensities in 8-bit units scaled by 1/255 as OpenCV does); below it a point is refused.
+    /// Smallest eigenvalue of the gradient matrix divided by the window's pixel count, in
+    /// OpenCV's units (gradients of 8-bit intensities, `Σ g² / 1024`); below it a level is
+    /// skipped, and at full resolution the point is refused.
     pub min_eigen: f32,
     /// Forward-backward check: a point whose backward track misses its start by more than this
     /// (pixels) is refused. `None` skips the check.
@@ -202,9 +203,10 @@ fn track_one(
             }
         }
         let det = a11 * a22 - a12 * a12;
-        // OpenCV normalises intensities to 1/255 units... its derivatives are in 8-bit units
-        // scaled by 1/32 and its threshold divides by the window area: use 8-bit units / 255.
-        let scale = 1.0 / (255.0 * 255.0);
+        // OpenCV's units: raw Scharr (32 x the derivative of 8-bit intensities) products
+        // scaled by 2^-20, i.e. Σ g² / 1024 for our derivatives g; then divided by the
+        // window's pixel count.
+        let scale = 1.0 / 1024.0;
         let min_eig =
             (a11 + a22 - ((a11 - a22) * (a11 - a22) + 4.0 * a12 * a12).sqrt()) / (2.0 * n) * scale;
         if min_eig < o.min_eigen || det.abs() < 1e-12 {
