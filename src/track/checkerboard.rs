@@ -915,21 +915,36 @@ impl Template {
         let wy = self.origin.1 + dy0 - r;
         let win = frame.crop(wx, wy, tw + 2 * radius, th + 2 * radius);
         let n = 2 * radius + 1;
-        let mut ssd = vec![0.0f64; n * n];
+        // SSD over every `step`-th row and column of the template at shift (sx, sy).
+        let ssd_at = |sx: usize, sy: usize, step: usize| {
+            let mut acc = 0.0f64;
+            for y in (0..th).step_by(step) {
+                let a = self.img.row(y);
+                let b = &win.row(y + sy)[sx..sx + tw];
+                let mut row = 0.0f32;
+                for (p, q) in a.iter().zip(b).step_by(step) {
+                    let d = p - q;
+                    row += d * d;
+                }
+                acc += row as f64;
+            }
+            acc
+        };
+        // Coarse pass on a quarter of the pixels, then every pixel around its best shift.
+        let mut coarse = (f64::MAX, 0usize);
         for sy in 0..n {
             for sx in 0..n {
-                let mut acc = 0.0f64;
-                for y in 0..th {
-                    let a = self.img.row(y);
-                    let b = &win.row(y + sy)[sx..sx + tw];
-                    let mut row = 0.0f32;
-                    for (p, q) in a.iter().zip(b) {
-                        let d = p - q;
-                        row += d * d;
-                    }
-                    acc += row as f64;
+                let v = ssd_at(sx, sy, 2);
+                if v < coarse.0 {
+                    coarse = (v, sy * n + sx);
                 }
-                ssd[sy * n + sx] = acc;
+            }
+        }
+        let mut ssd = vec![f64::MAX; n * n];
+        let (cx, cy) = ((coarse.1 % n) as isize, (coarse.1 / n) as isize);
+        for sy in (cy - 2).max(0)..=(cy + 2).min(n as isize - 1) {
+            for sx in (cx - 2).max(0)..=(cx + 2).min(n as isize - 1) {
+                ssd[sy as usize * n + sx as usize] = ssd_at(sx as usize, sy as usize, 1);
             }
         }
         let (best, _) = ssd

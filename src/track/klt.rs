@@ -143,6 +143,45 @@ impl KltPyramid {
     }
 }
 
+/// Bilinear samples of the `(2 half + 1)²` window centred at `(x, y)` (row-major into `out`).
+/// The interpolation weights are the same for every pixel of the window, so they are computed
+/// once; a window inside the image reads rows directly, otherwise borders are replicated.
+fn sample_window(img: &ImageF32, x: f32, y: f32, half: isize, out: &mut [f32]) {
+    let (x0, y0) = (x.floor(), y.floor());
+    let (ax, ay) = (x - x0, y - y0);
+    let (w00, w10, w01, w11) = (
+        (1.0 - ax) * (1.0 - ay),
+        ax * (1.0 - ay),
+        (1.0 - ax) * ay,
+        ax * ay,
+    );
+    let (xi, yi) = (x0 as isize - half, y0 as isize - half);
+    let side = (2 * half + 1) as usize;
+    let (w, h) = (img.width() as isize, img.height() as isize);
+    if xi >= 0 && yi >= 0 && xi + side as isize + 1 <= w && yi + side as isize + 1 <= h {
+        let data = img.data();
+        let stride = img.width();
+        for r in 0..side {
+            let base = (yi as usize + r) * stride + xi as usize;
+            let row0 = &data[base..base + side + 1];
+            let row1 = &data[base + stride..base + stride + side + 1];
+            let o = &mut out[r * side..(r + 1) * side];
+            for c in 0..side {
+                o[c] = w00 * row0[c] + w10 * row0[c + 1] + w01 * row1[c] + w11 * row1[c + 1];
+            }
+        }
+    } else {
+        for r in 0..side {
+            for c in 0..side {
+                out[r * side + c] = img.sample_bilinear(
+                    x + (c as isize - half) as f32,
+                    y + (r as isize - half) as f32,
+                );
+            }
+        }
+    }
+}
+
 fn inside(img: &ImageF32, x: f32, y: f32, half: f32) -> bool {
     x - half >= 0.0
         && y - half >= 0.0
@@ -167,6 +206,7 @@ fn track_one(
     let mut iwin = vec![0.0f32; n as usize];
     let mut gxw = vec![0.0f32; n as usize];
     let mut gyw = vec![0.0f32; n as usize];
+    let mut jwin = vec![0.0f32; n as usize];
     for level in (0..=top).rev() {
         let s = 1.0 / (1 << level) as f32;
         let (ip, (gx, gy)) = (&prev.levels[level], &prev.grads[level]);
@@ -186,21 +226,14 @@ fn track_one(
             g = (2.0 * g.0, 2.0 * g.1);
             continue;
         }
+        sample_window(ip, px, py, half, &mut iwin);
+        sample_window(gx, px, py, half, &mut gxw);
+        sample_window(gy, px, py, half, &mut gyw);
         let (mut a11, mut a12, mut a22) = (0.0f32, 0.0f32, 0.0f32);
-        let mut k = 0;
-        for dy in -half..=half {
-            for dx in -half..=half {
-                let (x, y) = (px + dx as f32, py + dy as f32);
-                let ix = gx.sample_bilinear(x, y);
-                let iy = gy.sample_bilinear(x, y);
-                iwin[k] = ip.sample_bilinear(x, y);
-                gxw[k] = ix;
-                gyw[k] = iy;
-                a11 += ix * ix;
-                a12 += ix * iy;
-                a22 += iy * iy;
-                k += 1;
-            }
+        for (ix, iy) in gxw.iter().zip(&gyw) {
+            a11 += ix * ix;
+            a12 += ix * iy;
+            a22 += iy * iy;
         }
         let det = a11 * a22 - a12 * a12;
         // OpenCV's units: raw Scharr (32 x the derivative of 8-bit intensities) products
@@ -227,15 +260,12 @@ fn track_one(
             if !inside(jn, qx, qy, need) {
                 return Err(PointStatus::OutOfImage);
             }
+            sample_window(jn, qx, qy, half, &mut jwin);
             let (mut b1, mut b2) = (0.0f32, 0.0f32);
-            let mut k = 0;
-            for dy in -half..=half {
-                for dx in -half..=half {
-                    let diff = iwin[k] - jn.sample_bilinear(qx + dx as f32, qy + dy as f32);
-                    b1 += diff * gxw[k];
-                    b2 += diff * gyw[k];
-                    k += 1;
-                }
+            for k in 0..iwin.len() {
+                let diff = iwin[k] - jwin[k];
+                b1 += diff * gxw[k];
+                b2 += diff * gyw[k];
             }
             let delta = ((a22 * b1 - a12 * b2) / det, (a11 * b2 - a12 * b1) / det);
             v.0 += delta.0;
