@@ -513,8 +513,10 @@ impl SymmetryWindow {
             for &(dx, dy, w) in &offsets {
                 let (px, py, mx, my) = (cx + dx, cy + dy, cx - dx, cy - dy);
                 let res = sample_cubic(&self.img, px, py) - sample_cubic(&self.img, mx, my);
-                let jx = sample_cubic(&self.gx, px, py) - sample_cubic(&self.gx, mx, my);
-                let jy = sample_cubic(&self.gy, px, py) - sample_cubic(&self.gy, mx, my);
+                // The Jacobian only steers Gauss-Newton (the fixed point is where the bicubic
+                // residuals balance), so bilinear gradients serve.
+                let jx = self.gx.sample_bilinear(px, py) - self.gx.sample_bilinear(mx, my);
+                let jy = self.gy.sample_bilinear(px, py) - self.gy.sample_bilinear(mx, my);
                 let (w, res, jx, jy) = (w as f64, res as f64, jx as f64, jy as f64);
                 a11 += w * jx * jx;
                 a12 += w * jx * jy;
@@ -529,7 +531,7 @@ impl SymmetryWindow {
             let step = (-(a22 * b1 - a12 * b2) / det, -(a11 * b2 - a12 * b1) / det);
             let step = (step.0.clamp(-1.0, 1.0), step.1.clamp(-1.0, 1.0));
             c = (c.0 + step.0, c.1 + step.1);
-            if step.0 * step.0 + step.1 * step.1 < 1e-10 {
+            if step.0 * step.0 + step.1 * step.1 < 1e-8 {
                 break;
             }
         }
@@ -712,7 +714,7 @@ fn refine_on_lattice(
         .sum::<f64>()
         / fitted.len() as f64)
         .sqrt();
-    if !(rms <= o.max_lattice_residual_px) {
+    if rms.is_nan() || rms > o.max_lattice_residual_px {
         return Err(fail(rms));
     }
     Ok((

@@ -158,7 +158,7 @@ fn sample_window(img: &ImageF32, x: f32, y: f32, half: isize, out: &mut [f32]) {
     let (xi, yi) = (x0 as isize - half, y0 as isize - half);
     let side = (2 * half + 1) as usize;
     let (w, h) = (img.width() as isize, img.height() as isize);
-    if xi >= 0 && yi >= 0 && xi + side as isize + 1 <= w && yi + side as isize + 1 <= h {
+    if xi >= 0 && yi >= 0 && xi + (side as isize) < w && yi + (side as isize) < h {
         let data = img.data();
         let stride = img.width();
         for r in 0..side {
