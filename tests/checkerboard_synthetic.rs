@@ -224,9 +224,11 @@ fn the_first_frame_reports_why_it_cannot_start() {
     assert!(e.to_string().contains("N = 8"), "{e}");
 }
 
+/// Diagnostic (`--ignored`): the symmetry fit's bias on an even board against smoothing and
+/// radius; every corner carries the same phase-dependent offset.
 #[test]
 #[ignore]
-fn debug_symmetry() {
+fn symmetry_bias_against_smoothing() {
     for sigma in [0.0, 1.0, 2.0] {
         for rt in [0.5, 0.8, 1.5] {
             let c = (60.2, 59.7);

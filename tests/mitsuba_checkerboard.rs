@@ -206,70 +206,8 @@ fn refined_method_on_mitsuba_frames() {
     assert!(rms(&all) < 0.025, "{}", rms(&all));
 }
 
-#[test]
-#[ignore]
-fn debug_one() {
-    let fx = fixture();
-    for id in ["R00", "R04", "G02"] {
-        let t = fx.targets.iter().find(|t| t.id == id).unwrap();
-        let o = CheckerboardOptions::default();
-        let n = interior(t.tiles);
-        let d = shaketrack::track::checkerboard::detect_article(&fx.frames[0], t.centre[0], n, &o)
-            .unwrap();
-        println!(
-            "{id} centre {:?} truth {:?} roi {:?} otsu {}",
-            d.centre, t.centre[0], d.refined_roi, d.otsu_threshold
-        );
-        for c in &d.corners {
-            println!("  {:.3} {:.3}", c.x, c.y);
-        }
-        for c in &t.interior[0] {
-            println!("  truth {:.3} {:.3}", c.x, c.y);
-        }
-        let c = t.centre[0];
-        for y in -6..=6 {
-            let row: Vec<String> = (-6..=6)
-                .map(|x| {
-                    format!(
-                        "{:3.0}",
-                        fx.frames[0].get(
-                            (c.x.round() as i64 + x) as usize,
-                            (c.y.round() as i64 + y) as usize
-                        )
-                    )
-                })
-                .collect();
-            println!("{}", row.join(" "));
-        }
-    }
-}
-
-#[test]
-#[ignore]
-fn debug_track() {
-    let fx = fixture();
-    let t = fx.targets.iter().find(|t| t.id == "R04").unwrap();
-    let mut tr = CheckerboardTracker::init(
-        &fx.frames[0],
-        t.centre[0],
-        9,
-        CheckerboardOptions::default(),
-    )
-    .unwrap();
-    let c0 = tr.reference().corners.clone();
-    for k in 1..7 {
-        let r = tr.track(&fx.frames[k]);
-        println!(
-            "frame {k} truth disp {:?} centre err {:?}",
-            t.centre[k] - t.centre[0],
-            r.centre - t.centre[k]
-        );
-        for (i, p) in r.corners.iter().enumerate() {
-            println!("{:?} {:?}", p - c0[i], r.point_status[i]);
-        }
-    }
-}
-
+/// Diagnostic (`--ignored`): the refined method's error against its smoothing and symmetry
+/// radius.
 #[test]
 #[ignore]
 fn sweep_refined() {
@@ -308,6 +246,8 @@ fn sweep_refined() {
     }
 }
 
+/// Diagnostic (`--ignored`): signed centre errors per target and frame, and their mean (a
+/// convention error would show as a common bias).
 #[test]
 #[ignore]
 fn bias_refined() {

@@ -1257,3 +1257,42 @@ fn window_around(points: &[Point2], margin: usize) -> ((isize, isize), usize, us
     let h = (y1.ceil() as isize + m - oy + 1) as usize;
     ((ox, oy), w, h)
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn homography_is_recovered_from_a_lattice() {
+        let h = Matrix3::new(5.2, -0.7, 100.3, 0.9, 4.8, 50.1, 1e-3, -2e-3, 1.0);
+        let grid: Vec<Point2> = (0..16)
+            .map(|i| Point2::new((i % 4) as f64, (i / 4) as f64))
+            .collect();
+        let img: Vec<Point2> = grid.iter().map(|&g| apply_homography(&h, g)).collect();
+        let fit = fit_homography(&grid, &img).unwrap();
+        for (g, p) in grid.iter().zip(&img) {
+            assert!((apply_homography(&fit, *g) - p).norm() < 1e-9);
+        }
+    }
+
+    #[test]
+    fn lattice_indices_follow_the_grid_axes() {
+        // A 3 x 3 lattice rotated by 20°, listed in scrambled order.
+        let th = 20f64.to_radians();
+        let order = [4usize, 0, 8, 2, 6, 1, 7, 3, 5];
+        let pts: Vec<Point2> = order
+            .iter()
+            .map(|&c| {
+                let (u, v) = ((c % 3) as f64 * 6.0, (c / 3) as f64 * 6.0);
+                Point2::new(
+                    50.0 + u * th.cos() - v * th.sin(),
+                    40.0 + u * th.sin() + v * th.cos(),
+                )
+            })
+            .collect();
+        let idx = assign_lattice(&pts, 3, th);
+        for (i, &c) in order.iter().enumerate() {
+            assert_eq!(idx[i], (c % 3, c / 3));
+        }
+    }
+}
