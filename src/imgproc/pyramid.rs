@@ -15,12 +15,20 @@ pub fn pyr_down(img: &ImageF32) -> ImageF32 {
     for y in 0..h {
         let row = img.row(y);
         for x in 0..dw {
-            let cx = 2 * x as isize;
-            let mut acc = 0.0;
-            for (i, &k) in K.iter().enumerate() {
-                acc += k * row[reflect101(cx + i as isize - 2, w)];
-            }
-            tmp[y * dw + x] = acc;
+            let cx = 2 * x;
+            tmp[y * dw + x] = if cx >= 2 && cx + 2 < w {
+                K[0] * row[cx - 2]
+                    + K[1] * row[cx - 1]
+                    + K[2] * row[cx]
+                    + K[3] * row[cx + 1]
+                    + K[4] * row[cx + 2]
+            } else {
+                let mut acc = 0.0;
+                for (i, &k) in K.iter().enumerate() {
+                    acc += k * row[reflect101(cx as isize + i as isize - 2, w)];
+                }
+                acc
+            };
         }
     }
     let mut out = ImageF32::new(dw, dh, 0.0);

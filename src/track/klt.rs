@@ -171,12 +171,23 @@ fn sample_window(img: &ImageF32, x: f32, y: f32, half: isize, out: &mut [f32]) {
             }
         }
     } else {
+        // Border replication = clamped indices, the same as `sample_bilinear` at each pixel.
+        let xs: Vec<usize> = (0..=side as isize)
+            .map(|c| (xi + c).clamp(0, w - 1) as usize)
+            .collect();
+        let ys: Vec<usize> = (0..=side as isize)
+            .map(|r| (yi + r).clamp(0, h - 1) as usize)
+            .collect();
+        let data = img.data();
+        let stride = img.width();
         for r in 0..side {
+            let (b0, b1) = (ys[r] * stride, ys[r + 1] * stride);
             for c in 0..side {
-                out[r * side + c] = img.sample_bilinear(
-                    x + (c as isize - half) as f32,
-                    y + (r as isize - half) as f32,
-                );
+                let (c0, c1) = (xs[c], xs[c + 1]);
+                out[r * side + c] = w00 * data[b0 + c0]
+                    + w10 * data[b0 + c1]
+                    + w01 * data[b1 + c0]
+                    + w11 * data[b1 + c1];
             }
         }
     }
@@ -404,5 +415,33 @@ mod tests {
         );
         assert!(matches!(out[0].1, PointStatus::SmallEigenvalue { .. }));
         assert!(out[0].0.x.is_nan());
+    }
+}
+
+#[cfg(test)]
+mod window_tests {
+    use super::*;
+
+    #[test]
+    fn window_sampling_matches_bilinear_everywhere() {
+        let img = ImageF32::from_fn(17, 13, |x, y| {
+            ((x * 7 + y * 13) % 11) as f32 + 0.1 * x as f32
+        });
+        let mut out = vec![0.0; 49];
+        for &(x, y) in &[
+            (8.3f32, 6.7f32),
+            (1.2, 1.9),
+            (-2.5, 3.25),
+            (15.9, 12.4),
+            (3.0, 3.0),
+        ] {
+            sample_window(&img, x, y, 3, &mut out);
+            for r in 0..7 {
+                for c in 0..7 {
+                    let want = img.sample_bilinear(x + c as f32 - 3.0, y + r as f32 - 3.0);
+                    assert!((out[r * 7 + c] - want).abs() < 1e-4, "({x}, {y}) {r} {c}");
+                }
+            }
+        }
     }
 }
