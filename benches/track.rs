@@ -133,7 +133,7 @@ fn opencv_lk(g: &mut criterion::BenchmarkGroup<'_, criterion::measurement::WallT
     // The same windows our article tracker reads: corners' box + 40 px.
     let o = CheckerboardOptions::default();
     let mut jobs = Vec::new();
-    for t in trackers(&s, &o) {
+    for t in trackers(s, &o) {
         let pts = &t.reference().corners;
         let (x0, y0) = pts
             .iter()
