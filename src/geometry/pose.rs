@@ -62,8 +62,8 @@ impl Pose {
         if x.norm() < 1e-12 {
             x = z.cross(&Vector3::x()).cross(&z);
         }
-        let x = x.normalize();
-        // Image x = z × up (right when up is image-up); image y (down) = z × x.
+        let x = -x.normalize();
+        // Image y (down) completes a right-handed frame: y = z × x.
         let y = z.cross(&x);
         let r = Matrix3::from_rows(&[x.transpose(), y.transpose(), z.transpose()]);
         let rotation = Rotation3::from_matrix_unchecked(r);
@@ -108,19 +108,9 @@ impl Pose {
         m
     }
 
-    /// Rotation angle between two poses, radians, accurate near 0 and π (atan2 of the skew and
-    /// symmetric parts rather than an arc-cosine of the trace).
+    /// Rotation angle between two poses, radians.
     pub fn rotation_angle_to(&self, other: &Pose) -> f64 {
-        let m = (self.rotation.inverse() * other.rotation).into_inner();
-        let sin = 0.5
-            * Vector3::new(
-                m[(2, 1)] - m[(1, 2)],
-                m[(0, 2)] - m[(2, 0)],
-                m[(1, 0)] - m[(0, 1)],
-            )
-            .norm();
-        let cos = 0.5 * (m.trace() - 1.0);
-        sin.atan2(cos)
+        (self.rotation.inverse() * other.rotation).angle()
     }
 
     /// A small rotation about a unit axis, as a pose without translation.
