@@ -53,9 +53,17 @@ pub fn separable_filter(img: &ImageF32, kx: &[f32], ky: &[f32]) -> ImageF32 {
         let out = &mut tmp.data_mut()[y * w..(y + 1) * w];
         for (x, o) in out.iter_mut().enumerate() {
             let mut acc = 0.0f32;
-            for (i, &k) in kx.iter().enumerate() {
-                let xx = reflect101(x as isize + i as isize - rx, w);
-                acc += k * row[xx];
+            let start = x as isize - rx;
+            if start >= 0 && start as usize + kx.len() <= w {
+                // Interior: no reflection (same sums in the same order).
+                for (&k, &v) in kx.iter().zip(&row[start as usize..]) {
+                    acc += k * v;
+                }
+            } else {
+                for (i, &k) in kx.iter().enumerate() {
+                    let xx = reflect101(x as isize + i as isize - rx, w);
+                    acc += k * row[xx];
+                }
             }
             *o = acc;
         }

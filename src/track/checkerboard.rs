@@ -932,11 +932,11 @@ impl Template {
             }
             acc
         };
-        // Coarse pass on a quarter of the pixels, then every pixel around its best shift.
+        // Coarse pass on a ninth of the pixels, then every pixel around its best shift.
         let mut coarse = (f64::MAX, 0usize);
         for sy in 0..n {
             for sx in 0..n {
-                let v = ssd_at(sx, sy, 2);
+                let v = ssd_at(sx, sy, 3);
                 if v < coarse.0 {
                     coarse = (v, sy * n + sx);
                 }
