@@ -88,8 +88,11 @@ fn scharr(img: &ImageF32) -> (ImageF32, ImageF32) {
         let ym = reflect101(y as isize - 1, h);
         let yp = reflect101(y as isize + 1, h);
         for x in 0..w {
-            let xm = reflect101(x as isize - 1, w);
-            let xp = reflect101(x as isize + 1, w);
+            let (xm, xp) = if x > 0 && x + 1 < w {
+                (x - 1, x + 1)
+            } else {
+                (reflect101(x as isize - 1, w), reflect101(x as isize + 1, w))
+            };
             let p = |xx: usize, yy: usize| img.get(xx, yy);
             let dx = 3.0 * (p(xp, ym) - p(xm, ym))
                 + 10.0 * (p(xp, y) - p(xm, y))
