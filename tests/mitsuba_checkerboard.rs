@@ -1,0 +1,285 @@
+//! The checkerboard detectors and trackers against the exact truth of the independent Mitsuba 3
+//! frames (`../shared/fixtures/mitsuba-roof-7/`): per pattern kind and method, the RMS error of
+//! the corners and centres detected in frame 0 and of the centres tracked over frames 1-6.
+//! Run with `cargo test --release --test mitsuba_checkerboard -- --nocapture` for the table.
+
+#[path = "checker_support/mod.rs"]
+mod common;
+
+use std::collections::BTreeMap;
+
+use common::mitsuba::{Fixture, click_offset, fixture, nearest_errors, rms};
+use shaketrack::geometry::Point2;
+use shaketrack::track::Method;
+use shaketrack::track::checkerboard::{
+    CheckerboardOptions, CheckerboardTracker, HarrisStyle, SubpixelSurface,
+};
+
+/// Errors of one configuration, pooled per pattern kind.
+#[derive(Default, Debug)]
+struct Pool {
+    corners0: Vec<f64>,
+    centre0: Vec<f64>,
+    centre_track: Vec<f64>,
+    displacement: Vec<f64>,
+    /// Displacement errors in frames 1-3 (inter-frame motion under 2.6 px).
+    displacement_early: Vec<f64>,
+    lost: usize,
+    failed_init: usize,
+}
+
+/// Runs every checkerboard target through `options`; `n_of` picks N from the tiles per side.
+fn run(
+    fx: &Fixture,
+    options: &CheckerboardOptions,
+    n_of: impl Fn(usize) -> usize,
+) -> BTreeMap<String, Pool> {
+    let mut pools: BTreeMap<String, Pool> = BTreeMap::new();
+    for (i, t) in fx.targets.iter().enumerate() {
+        let pool = pools.entry(t.kind.clone()).or_default();
+        let (ox, oy) = click_offset(i);
+        let click = Point2::new(t.centre[0].x + ox, t.centre[0].y + oy);
+        let n = n_of(t.tiles);
+        let mut tr = match CheckerboardTracker::init(&fx.frames[0], click, n, options.clone()) {
+            Ok(tr) => tr,
+            Err(e) => {
+                eprintln!("{} {}: init failed: {e}", t.id, t.kind);
+                pool.failed_init += 1;
+                continue;
+            }
+        };
+        let det = tr.reference().clone();
+        // Truth corners: interior ones, plus (for N beyond them: the article's 2-tile convention)
+        // the outer corners and the edge midpoints.
+        let mut truth0 = t.interior[0].clone();
+        if n > truth0.len() {
+            let oc = &t.outer[0];
+            for k in 0..4 {
+                truth0.push(oc[k]);
+                truth0.push(Point2::from((oc[k].coords + oc[(k + 1) % 4].coords) / 2.0));
+            }
+        }
+        pool.corners0.extend(nearest_errors(&det.corners, &truth0));
+        pool.centre0.push((det.centre - t.centre[0]).norm());
+        for k in 1..fx.frames.len() {
+            let r = tr.track(&fx.frames[k]);
+            if !r.status.is_tracked() {
+                assert!(r.centre.x.is_nan() && r.warning.is_some());
+                pool.lost += 1;
+                eprintln!("{} {}: {:?}", t.id, t.kind, r.warning);
+                break;
+            }
+            pool.centre_track.push((r.centre - t.centre[k]).norm());
+            let d = (r.centre - det.centre) - (t.centre[k] - t.centre[0]);
+            pool.displacement.push(d.norm());
+            if k <= 3 {
+                pool.displacement_early.push(d.norm());
+            }
+        }
+    }
+    pools
+}
+
+fn print(name: &str, pools: &BTreeMap<String, Pool>) {
+    println!("\n{name}");
+    println!(
+        "{:<12} {:>10} {:>10} {:>12} {:>12} {:>5} {:>5}",
+        "kind", "corners0", "centre0", "centre1-6", "displ1-6", "lost", "fail"
+    );
+    for (k, p) in pools {
+        println!(
+            "{:<12} {:>10.4} {:>10.4} {:>12.4} {:>12.4} {:>5} {:>5}",
+            k,
+            rms(&p.corners0),
+            rms(&p.centre0),
+            rms(&p.centre_track),
+            rms(&p.displacement),
+            p.lost,
+            p.failed_init
+        );
+    }
+    let all = |f: fn(&Pool) -> &Vec<f64>| {
+        rms(&pools
+            .values()
+            .flat_map(|p| f(p).clone())
+            .collect::<Vec<_>>())
+    };
+    println!(
+        "{:<12} {:>10.4} {:>10.4} {:>12.4} {:>12.4}",
+        "all",
+        all(|p| &p.corners0),
+        all(|p| &p.centre0),
+        all(|p| &p.centre_track),
+        all(|p| &p.displacement)
+    );
+}
+
+fn interior(tiles: usize) -> usize {
+    (tiles - 1) * (tiles - 1)
+}
+
+#[test]
+fn article_method_on_mitsuba_frames() {
+    let fx = fixture();
+    let o = CheckerboardOptions::default();
+    let pools = run(fx, &o, interior);
+    print("article (Eq. 3 on intensity), N = interior corners", &pools);
+    for (k, p) in &pools {
+        assert_eq!(p.failed_init, 0, "{k}");
+        // Pixel-level Harris plus one quadratic step: within two pixels (measured 0.2-1.0).
+        assert!(rms(&p.centre0) < 2.0, "{k}: {}", rms(&p.centre0));
+        // Frame-to-frame KLT: a few hundredths of a pixel in displacement for most targets
+        // (OpenCV's LK measured 0.026-0.037 px on these frames). The article's corners include
+        // whatever Harris ranks highest, outline corners too, and one sliding along an edge
+        // moves the mean of a board by tenths of a pixel: the median per kind is asserted.
+        let mut d = p.displacement_early.clone();
+        d.sort_by(f64::total_cmp);
+        let median = d[d.len() / 2];
+        assert!(median < 0.1, "{k}: median {median}");
+    }
+}
+
+/// The article's method with the other readings of its text (run with `--ignored`).
+#[test]
+#[ignore]
+fn article_method_variants_on_mitsuba_frames() {
+    let fx = fixture();
+    let o = CheckerboardOptions::default();
+    let pools_r = run(
+        fx,
+        &CheckerboardOptions {
+            subpixel: SubpixelSurface::Response,
+            ..o.clone()
+        },
+        interior,
+    );
+    print(
+        "article (Eq. 3 on the Harris response), N = interior corners",
+        &pools_r,
+    );
+    let pools9 = run(fx, &o, |t| if t == 2 { 9 } else { interior(t) });
+    print(
+        "article, 2-tile boards with N = 9 (outer corners and edge midpoints too)",
+        &pools9,
+    );
+    let opencv_style = CheckerboardOptions {
+        harris_style: HarrisStyle::OpenCv,
+        ..o.clone()
+    };
+    print(
+        "article with OpenCV's Harris (Sobel, box window)",
+        &run(fx, &opencv_style, interior),
+    );
+}
+
+#[test]
+fn refined_method_on_mitsuba_frames() {
+    let fx = fixture();
+    let o = CheckerboardOptions {
+        method: Method::Refined,
+        ..Default::default()
+    };
+    let pools = run(fx, &o, interior);
+    print(
+        "refined (symmetry corners, lattice homography, per-frame measurement)",
+        &pools,
+    );
+    for (k, p) in &pools {
+        assert_eq!(p.failed_init, 0, "{k}");
+        assert_eq!(p.lost, 0, "{k}");
+    }
+    let all: Vec<f64> = pools
+        .values()
+        .flat_map(|p| p.centre_track.clone())
+        .collect();
+    println!(
+        "refined centres, all targets, frames 1-6: {:.4} px RMS",
+        rms(&all)
+    );
+    let article = run(fx, &CheckerboardOptions::default(), interior);
+    for (k, p) in &pools {
+        // Measured 0.008-0.018 px (frame 0) and 0.014-0.024 px (frames 1-6) per kind; the goal
+        // of 0.01 px is not reached on these frames.
+        assert!(rms(&p.centre0) < 0.03, "{k}: {}", rms(&p.centre0));
+        assert!(rms(&p.centre_track) < 0.03, "{k}: {}", rms(&p.centre_track));
+        assert!(rms(&p.centre_track) < rms(&article[k].centre_track), "{k}");
+    }
+    assert!(rms(&all) < 0.025, "{}", rms(&all));
+}
+
+/// Diagnostic (`--ignored`): the refined method's error against its smoothing and symmetry
+/// radius.
+#[test]
+#[ignore]
+fn sweep_refined() {
+    let fx = fixture();
+    for sigma in [0.0, 0.5, 0.7, 1.0, 1.4] {
+        for rad in [0.6, 0.8, 0.95] {
+            let o = CheckerboardOptions {
+                method: Method::Refined,
+                symmetry_sigma: sigma,
+                symmetry_radius_tiles: rad,
+                ..Default::default()
+            };
+            let pools = run(fx, &o, interior);
+            let all: Vec<f64> = pools
+                .values()
+                .flat_map(|p| p.centre_track.clone())
+                .collect();
+            let c2: Vec<f64> = pools
+                .iter()
+                .filter(|(k, _)| k.starts_with("cb2"))
+                .flat_map(|(_, p)| p.centre_track.clone())
+                .collect();
+            let c45: Vec<f64> = pools
+                .iter()
+                .filter(|(k, _)| !k.starts_with("cb2"))
+                .flat_map(|(_, p)| p.centre_track.clone())
+                .collect();
+            let fails: usize = pools.values().map(|p| p.failed_init + p.lost).sum();
+            println!(
+                "sigma {sigma} rad {rad}: all {:.4} cb2 {:.4} cb4/5 {:.4} fails {fails}",
+                rms(&all),
+                rms(&c2),
+                rms(&c45)
+            );
+        }
+    }
+}
+
+/// Diagnostic (`--ignored`): signed centre errors per target and frame, and their mean (a
+/// convention error would show as a common bias).
+#[test]
+#[ignore]
+fn bias_refined() {
+    let fx = fixture();
+    let o = CheckerboardOptions {
+        method: Method::Refined,
+        symmetry_sigma: 1.0,
+        ..Default::default()
+    };
+    let (mut sx, mut sy, mut n) = (0.0, 0.0, 0.0);
+    for (i, t) in fx.targets.iter().enumerate() {
+        let (ox, oy) = click_offset(i);
+        let mut tr = CheckerboardTracker::init(
+            &fx.frames[0],
+            Point2::new(t.centre[0].x + ox, t.centre[0].y + oy),
+            interior(t.tiles),
+            o.clone(),
+        )
+        .unwrap();
+        let mut line = format!("{} {:<10}", t.id, t.kind);
+        let e = tr.reference().centre - t.centre[0];
+        line += &format!(" ({:+.3},{:+.3})", e.x, e.y);
+        for k in 1..7 {
+            let r = tr.track(&fx.frames[k]);
+            let e = r.centre - t.centre[k];
+            sx += e.x;
+            sy += e.y;
+            n += 1.0;
+            line += &format!(" ({:+.3},{:+.3})", e.x, e.y);
+        }
+        println!("{line}");
+    }
+    println!("mean error ({:.4}, {:.4})", sx / n, sy / n);
+}
