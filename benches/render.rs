@@ -1,7 +1,7 @@
 //! Renderer speed: a full 3840 x 2160 frame, and lazy rendering of only the tiles around the 38
 //! targets that the analysis reads. `cargo bench --bench render -- --quick`.
 
-#[path = "../tests/common/mod.rs"]
+#[path = "../tests/render_support/mod.rs"]
 mod common;
 
 use std::sync::Arc;

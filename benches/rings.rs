@@ -3,7 +3,7 @@
 //! `--features opencv`. Each figure includes reading the ROI from the 8-bit sRGB frame and its
 //! gray conversion. Run: `cargo bench --bench rings -- --quick` (add `--features opencv`).
 
-#[path = "../tests/common/mod.rs"]
+#[path = "../tests/rings_support/mod.rs"]
 mod common;
 
 use common::{coarse_click, frames, ring_radii_px, vanishing_line};

@@ -1,6 +1,7 @@
 //! Ring-target centres on the independent Mitsuba 3 frames (`../shared/fixtures/mitsuba-roof-7`),
 //! against the exact projected centres of the fixture, for both methods.
 
+#[path = "rings_support/mod.rs"]
 mod common;
 
 use common::{

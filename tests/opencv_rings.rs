@@ -4,6 +4,7 @@
 //! frames (anchor: 0.40 px RMS for HOUGH_GRADIENT, 0.71 px for HOUGH_GRADIENT_ALT).
 #![cfg(feature = "opencv")]
 
+#[path = "rings_support/mod.rs"]
 mod common;
 
 use common::{RING_TARGETS, coarse_click, frames, ring_radii_px, truth_centre, vanishing_line};
