@@ -9,9 +9,9 @@ use std::sync::Arc;
 use common::{BLACK, Checker, RED, Rings, WHITE};
 use criterion::{Criterion, criterion_group, criterion_main};
 use shaketrack::geometry::{Point3, Pose, Vector3};
+use shaketrack::imgproc::FrameView;
 use shaketrack::render::{
-    Frame, FrameView, Mount, PlacedTarget, RenderOptions, RenderScene, Renderer, SceneMotion,
-    TargetPattern,
+    Frame, Mount, PlacedTarget, RenderOptions, RenderScene, Renderer, SceneMotion, TargetPattern,
 };
 
 /// The CD Phase II layout in miniature: 28 roof targets, 8 ground, 2 tower tops.

@@ -52,7 +52,7 @@ fn bench(c: &mut Criterion) {
         use opencv::core::{CV_8UC1, Mat, Scalar, Vec3f, Vector};
         use opencv::imgproc;
         use opencv::prelude::*;
-        use shaketrack::track::rings::FrameView;
+        use shaketrack::imgproc::FrameView;
         let centre = coarse_click(id);
         let (x0, y0) = (
             centre[0].round() as isize - 25,

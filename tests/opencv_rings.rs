@@ -11,9 +11,10 @@ use common::{RING_TARGETS, coarse_click, frames, ring_radii_px, truth_centre, va
 use opencv::core::{CV_8UC1, Mat, Scalar, Vec3f, Vector};
 use opencv::imgproc;
 use opencv::prelude::*;
+use shaketrack::imgproc::FrameView;
 use shaketrack::imgproc::ImageF32;
 use shaketrack::track::Method;
-use shaketrack::track::rings::{FrameView, RingOptions, RingTracker};
+use shaketrack::track::rings::{RingOptions, RingTracker};
 
 /// The 8-bit gray Mat of an f32 gray crop in [0, 1].
 fn to_mat(img: &ImageF32) -> Mat {

@@ -8,9 +8,10 @@ use std::sync::Arc;
 
 use common::{BLACK, Checker, Rings, WHITE, signed_centroid};
 use shaketrack::geometry::{Camera, Pose, Vector3};
+use shaketrack::imgproc::FrameView;
 use shaketrack::render::{
-    Frame, FrameView, Ground, Light, Mount, PlacedTarget, RenderOptions, RenderScene, Renderer,
-    SceneMotion, StaticMotion, SurfaceTexture, TargetPattern,
+    Frame, Ground, Light, Mount, PlacedTarget, RenderOptions, RenderScene, Renderer, SceneMotion,
+    StaticMotion, SurfaceTexture, TargetPattern,
 };
 
 const FX: f64 = 3743.7326;

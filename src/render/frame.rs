@@ -9,36 +9,13 @@ use super::jpeg::jpeg_roundtrip;
 use super::options::Compression;
 use super::raster::Renderer;
 use super::sensor::{apply_sensor, frame_noise_key, quantize};
-use crate::imgproc::ImageF32;
+use crate::imgproc::{FrameView, ImageF32};
 
 /// Grey level of an 8-bit sRGB pixel as MATLAB's `rgb2gray` weighs it (0.2989 R' + 0.5870 G' +
 /// 0.1140 B' on the encoded values), scaled to [0, 1] and not rounded to 8 bits.
 #[inline]
 pub fn rgb2gray(p: [u8; 3]) -> f32 {
     (0.2989 * f32::from(p[0]) + 0.5870 * f32::from(p[1]) + 0.1140 * f32::from(p[2])) / 255.0
-}
-
-/// What a tracker reads from a frame: grey windows.
-pub trait FrameView: Sync {
-    /// Frame width, pixels.
-    fn width(&self) -> usize;
-    /// Frame height, pixels.
-    fn height(&self) -> usize;
-    /// The grey `w x h` window whose top-left pixel is `(x0, y0)`; pixels outside the frame
-    /// replicate the border (as `ImageF32::crop`).
-    fn crop(&self, x0: isize, y0: isize, w: usize, h: usize) -> ImageF32;
-}
-
-impl FrameView for ImageF32 {
-    fn width(&self) -> usize {
-        ImageF32::width(self)
-    }
-    fn height(&self) -> usize {
-        ImageF32::height(self)
-    }
-    fn crop(&self, x0: isize, y0: isize, w: usize, h: usize) -> ImageF32 {
-        ImageF32::crop(self, x0, y0, w, h)
-    }
 }
 
 /// One frame of the rendered video, rendered tile by tile as it is read.

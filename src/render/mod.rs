@@ -38,7 +38,7 @@ mod raster;
 mod scene;
 pub mod sensor;
 
-pub use frame::{Frame, FrameView, rgb2gray, tiles_for_windows};
+pub use frame::{Frame, rgb2gray, tiles_for_windows};
 pub use mesh::{Mesh, MeshHit};
 pub use options::{Compression, Psf, RenderOptions, Sensor, Vignetting};
 pub use pattern::{

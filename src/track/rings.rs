@@ -56,31 +56,7 @@ use super::ellipse::{
     fit_ellipse,
 };
 use super::{LostReason, Method, TrackStatus};
-use crate::imgproc::{CannyOptions, EdgePoint, ImageF32, canny, gaussian_blur, sobel};
-
-/// A frame the trackers can read pixels from, only near the targets. Implemented for
-/// [`ImageF32`]; a lazily rendered or decoded frame implements it by producing only the window asked.
-pub trait FrameView {
-    /// Width of the frame in pixels.
-    fn width(&self) -> usize;
-    /// Height of the frame in pixels.
-    fn height(&self) -> usize;
-    /// The `w × h` window whose top-left pixel is `(x0, y0)` (it may be asked partly outside the
-    /// frame; such pixels replicate the border).
-    fn crop(&self, x0: isize, y0: isize, w: usize, h: usize) -> ImageF32;
-}
-
-impl FrameView for ImageF32 {
-    fn width(&self) -> usize {
-        ImageF32::width(self)
-    }
-    fn height(&self) -> usize {
-        ImageF32::height(self)
-    }
-    fn crop(&self, x0: isize, y0: isize, w: usize, h: usize) -> ImageF32 {
-        ImageF32::crop(self, x0, y0, w, h)
-    }
-}
+use crate::imgproc::{CannyOptions, EdgePoint, FrameView, ImageF32, canny, gaussian_blur, sobel};
 
 /// Errors of the ring tracker.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]

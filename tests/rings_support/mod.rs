@@ -3,8 +3,8 @@
 
 use image::RgbImage;
 use serde_json::Value;
+use shaketrack::imgproc::FrameView;
 use shaketrack::imgproc::ImageF32;
-use shaketrack::track::rings::FrameView;
 use std::sync::OnceLock;
 
 /// The fixture folder.
