@@ -123,7 +123,7 @@ fn opencv_lk(g: &mut criterion::BenchmarkGroup<'_, criterion::measurement::WallT
         let b: Vec<u8> = img
             .data()
             .iter()
-            .map(|v| v.round().clamp(0.0, 255.0) as u8)
+            .map(|v| (v * 255.0).round().clamp(0.0, 255.0) as u8)
             .collect();
         Mat::new_rows_cols_with_data(img.height() as i32, img.width() as i32, &b)
             .unwrap()

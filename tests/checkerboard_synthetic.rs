@@ -7,9 +7,9 @@ use shaketrack::imgproc::ImageF32;
 use shaketrack::track::checkerboard::{CheckerboardOptions, CheckerboardTracker};
 use shaketrack::track::{LostReason, Method, TrackStatus};
 
-const WHITE: f64 = 231.0;
-const BLACK: f64 = 56.0;
-const BACKGROUND: f64 = 160.0;
+const WHITE: f64 = 231.0 / 255.0;
+const BLACK: f64 = 56.0 / 255.0;
+const BACKGROUND: f64 = 160.0 / 255.0;
 
 /// Length of `[a0, a1] ∩ [b0, b1]`.
 fn overlap(a0: f64, a1: f64, b0: f64, b1: f64) -> f64 {

@@ -23,7 +23,7 @@ fn to_mat(img: &ImageF32) -> Mat {
     let bytes: Vec<u8> = img
         .data()
         .iter()
-        .map(|v| v.round().clamp(0.0, 255.0) as u8)
+        .map(|v| (v * 255.0).round().clamp(0.0, 255.0) as u8)
         .collect();
     Mat::new_rows_cols_with_data(img.height() as i32, img.width() as i32, &bytes)
         .expect("mat")

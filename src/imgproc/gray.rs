@@ -1,15 +1,16 @@
 //! 8-bit sRGB colour to `f32` grayscale at the file boundary, and image loading.
 //!
-//! Gray values are in 8-bit intensity units (0 = black, 255 = white) in both conversions, so
-//! thresholds and eigenvalue limits read like OpenCV's on 8-bit images.
+//! Gray values are in `[0, 1]` (0 = black, 1 = white) in both conversions: the project's one
+//! intensity convention (DESIGN.md), shared by the renderer, the trackers and the file readers.
+//! Thresholds that OpenCV states in 8-bit units are converted where they are defined.
 
 use std::path::{Path, PathBuf};
 use std::sync::OnceLock;
 
 use super::ImageF32;
 
-/// How colour becomes gray. Red-white contrast depends on it: a pure sRGB red (255, 0, 0) is 76 in
-/// [`GrayConversion::Rec601Gamma`] and 54 in [`GrayConversion::LinearLuminance`].
+/// How colour becomes gray. Red-white contrast depends on it: a pure sRGB red (255, 0, 0) is
+/// 0.299 in [`GrayConversion::Rec601Gamma`] and 0.213 in [`GrayConversion::LinearLuminance`].
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 pub enum GrayConversion {
     /// MATLAB's `rgb2gray`, used by the article: `0.2989 R' + 0.5870 G' + 0.1140 B'` on the
@@ -18,7 +19,7 @@ pub enum GrayConversion {
     #[default]
     Rec601Gamma,
     /// Linear luminance: each channel decoded with the sRGB transfer function (IEC 61966-2-1),
-    /// combined with the Rec. 709 / sRGB weights `0.2126 R + 0.7152 G + 0.0722 B`, scaled by 255.
+    /// combined with the Rec. 709 / sRGB weights `0.2126 R + 0.7152 G + 0.0722 B`.
     /// Pixel area integration (the sensor, a box filter) is linear in this quantity, so edge
     /// profiles are not bent by the gamma curve.
     LinearLuminance,
@@ -42,16 +43,15 @@ pub fn srgb_to_linear(v: u8) -> f32 {
     })[v as usize]
 }
 
-/// One sRGB pixel to gray (8-bit units) with the chosen conversion.
+/// One sRGB pixel to gray in `[0, 1]` with the chosen conversion.
 #[inline]
 pub fn rgb_to_gray(r: u8, g: u8, b: u8, conversion: GrayConversion) -> f32 {
     match conversion {
-        GrayConversion::Rec601Gamma => 0.2989 * r as f32 + 0.5870 * g as f32 + 0.1140 * b as f32,
+        GrayConversion::Rec601Gamma => {
+            (0.2989 * r as f32 + 0.5870 * g as f32 + 0.1140 * b as f32) / 255.0
+        }
         GrayConversion::LinearLuminance => {
-            255.0
-                * (0.2126 * srgb_to_linear(r)
-                    + 0.7152 * srgb_to_linear(g)
-                    + 0.0722 * srgb_to_linear(b))
+            0.2126 * srgb_to_linear(r) + 0.7152 * srgb_to_linear(g) + 0.0722 * srgb_to_linear(b)
         }
     }
 }
@@ -87,16 +87,57 @@ pub enum ImageLoadError {
     },
 }
 
-/// Loads a PNG, JPEG or TIFF file and converts it to gray. 8-bit files are converted with
-/// `conversion`; 16-bit files are first reduced to 8 bits by the `image` crate.
+/// Loads a PNG, JPEG or TIFF file and converts it to gray in `[0, 1]`. Gray files are scaled
+/// (8-bit by 1/255, 16-bit by 1/65535); colour files are converted with `conversion`, 16-bit
+/// colour at full precision.
 pub fn load_gray(path: &Path, conversion: GrayConversion) -> Result<ImageF32, ImageLoadError> {
     let img = image::open(path).map_err(|source| ImageLoadError::Decode {
         path: path.to_path_buf(),
         source,
     })?;
-    let rgb = img.to_rgb8();
-    let (w, h) = (rgb.width() as usize, rgb.height() as usize);
-    Ok(gray_from_rgb8(w, h, rgb.as_raw(), conversion).expect("rgb8 buffer has w*h*3 bytes"))
+    let (w, h) = (img.width() as usize, img.height() as usize);
+    let data: Vec<f32> = match img {
+        image::DynamicImage::ImageLuma8(g) => g
+            .into_raw()
+            .into_iter()
+            .map(|v| f32::from(v) / 255.0)
+            .collect(),
+        image::DynamicImage::ImageLuma16(g) => g
+            .into_raw()
+            .into_iter()
+            .map(|v| f32::from(v) / 65535.0)
+            .collect(),
+        image::DynamicImage::ImageRgb16(_) | image::DynamicImage::ImageRgba16(_) => img
+            .to_rgb16()
+            .into_raw()
+            .chunks_exact(3)
+            .map(|p| rgb16_to_gray(p[0], p[1], p[2], conversion))
+            .collect(),
+        other => {
+            return Ok(gray_from_rgb8(w, h, other.to_rgb8().as_raw(), conversion)
+                .expect("rgb8 buffer has w*h*3 bytes"));
+        }
+    };
+    Ok(ImageF32::from_vec(w, h, data).expect("one value per pixel"))
+}
+
+/// One 16-bit sRGB pixel to gray in `[0, 1]`.
+fn rgb16_to_gray(r: u16, g: u16, b: u16, conversion: GrayConversion) -> f32 {
+    let [r, g, b] = [r, g, b].map(|v| f64::from(v) / 65535.0);
+    let v = match conversion {
+        GrayConversion::Rec601Gamma => 0.2989 * r + 0.5870 * g + 0.1140 * b,
+        GrayConversion::LinearLuminance => {
+            let lin = |c: f64| {
+                if c <= 0.04045 {
+                    c / 12.92
+                } else {
+                    ((c + 0.055) / 1.055).powf(2.4)
+                }
+            };
+            0.2126 * lin(r) + 0.7152 * lin(g) + 0.0722 * lin(b)
+        }
+    };
+    v as f32
 }
 
 #[cfg(test)]
@@ -106,13 +147,32 @@ mod tests {
     #[test]
     fn weights_and_transfer_function() {
         // MATLAB rgb2gray weights on encoded values.
-        assert!((rgb_to_gray(255, 0, 0, GrayConversion::Rec601Gamma) - 76.2195).abs() < 1e-3);
-        assert!((rgb_to_gray(255, 255, 255, GrayConversion::Rec601Gamma) - 254.9745).abs() < 1e-3);
+        assert!((rgb_to_gray(255, 0, 0, GrayConversion::Rec601Gamma) - 0.2989).abs() < 1e-6);
+        assert!((rgb_to_gray(255, 255, 255, GrayConversion::Rec601Gamma) - 0.9999).abs() < 1e-6);
         // sRGB: 188/255 decodes to 0.5029 (IEC 61966-2-1); red luminance 0.2126.
         assert!((srgb_to_linear(188) - 0.502886).abs() < 1e-5);
-        assert!((rgb_to_gray(255, 0, 0, GrayConversion::LinearLuminance) - 54.213).abs() < 1e-3);
+        assert!((rgb_to_gray(255, 0, 0, GrayConversion::LinearLuminance) - 0.2126).abs() < 1e-6);
         assert_eq!(srgb_to_linear(0), 0.0);
         assert!((srgb_to_linear(255) - 1.0).abs() < 1e-7);
+    }
+
+    #[test]
+    fn sixteen_bit_and_gray_files_keep_their_scale() {
+        let dir = tempfile::tempdir().unwrap();
+        let p16 = dir.path().join("c16.png");
+        image::ImageBuffer::<image::Rgb<u16>, _>::from_raw(1, 1, vec![65535u16, 0, 0])
+            .unwrap()
+            .save(&p16)
+            .unwrap();
+        let g = load_gray(&p16, GrayConversion::Rec601Gamma).unwrap();
+        assert!((g.get(0, 0) - 0.2989).abs() < 1e-6);
+        let p8 = dir.path().join("g8.png");
+        image::GrayImage::from_raw(2, 1, vec![0u8, 51])
+            .unwrap()
+            .save(&p8)
+            .unwrap();
+        let g = load_gray(&p8, GrayConversion::Rec601Gamma).unwrap();
+        assert_eq!((g.get(0, 0), g.get(1, 0)), (0.0, 0.2));
     }
 
     #[test]

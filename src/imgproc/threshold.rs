@@ -2,16 +2,17 @@
 
 use super::ImageF32;
 
-/// Otsu's threshold of an image in 8-bit units: values are rounded and clamped into 256 bins
-/// `0..=255`, and the returned level `t` maximises the between-class variance of the split
-/// `{v <= t}` / `{v > t}` (OpenCV's `THRESH_OTSU` convention: foreground is `v > t`). A constant
-/// image returns its own level.
-pub fn otsu_threshold(img: &ImageF32) -> u8 {
+/// Otsu's threshold of an image in `[0, 1]`, on OpenCV's 8-bit histogram: values are scaled by
+/// 255, rounded and clamped into 256 bins `0..=255`; the bin `t` that maximises the between-class variance of the split
+/// `{v <= t}` / `{v > t}` (OpenCV's `THRESH_OTSU` convention: foreground is `v > t`) is
+/// returned as the level `t / 255`, so [`binarize`] at it splits 8-bit data exactly as OpenCV
+/// does. A constant image returns its own level.
+pub fn otsu_threshold(img: &ImageF32) -> f32 {
     let mut hist = [0u64; 256];
     for &v in img.data() {
-        hist[v.round().clamp(0.0, 255.0) as usize] += 1;
+        hist[(v * 255.0).round().clamp(0.0, 255.0) as usize] += 1;
     }
-    otsu_from_histogram(&hist)
+    f32::from(otsu_from_histogram(&hist)) / 255.0
 }
 
 /// Otsu's threshold of a 256-bin histogram (see [`otsu_threshold`]).
@@ -59,10 +60,10 @@ mod tests {
     fn two_levels_split_between_them() {
         // Values 40 and 200 with any proportion: every t in 40..200 has the same between-class
         // variance; the first maximum, 40, is kept (as OpenCV).
-        let img = ImageF32::from_fn(10, 10, |x, _| if x < 3 { 40.0 } else { 200.0 });
+        let img = ImageF32::from_fn(10, 10, |x, _| if x < 3 { 40.0 } else { 200.0 } / 255.0);
         let t = otsu_threshold(&img);
-        assert_eq!(t, 40);
-        let b = binarize(&img, t as f32);
+        assert_eq!(t, 40.0 / 255.0);
+        let b = binarize(&img, t);
         assert_eq!(b.iter().filter(|&&v| v).count(), 70);
     }
 

@@ -5,4 +5,4 @@ pub mod output;
 pub mod source;
 
 pub use output::StagedDir;
-pub use source::{FrameSource, ImageFolder, SourceError, Video, load_gray, rgb8_to_gray};
+pub use source::{FrameSource, ImageFolder, SourceError, Video, load_gray};

@@ -4,34 +4,13 @@
 //! length). Real footage comes from an image folder ([`ImageFolder`]) or a video decoded by
 //! `ffmpeg` as a runtime tool ([`Video`]); simulated footage from the renderer's lazy frames.
 //! Colour frames are converted to gray with MATLAB's `rgb2gray` weights on the gamma-encoded
-//! values, as the article did (see [`rgb8_to_gray`]).
+//! values, as the article did ([`GrayConversion::Rec601Gamma`]).
 
 use std::io::Read;
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Stdio};
 
-use crate::imgproc::ImageF32;
-
-/// Weights of `rgb2gray` (MATLAB, ITU-R BT.601 luma) applied to 8-bit gamma-encoded R', G', B'.
-/// Red-white contrast depends on them: a red tile (sRGB ≈ (203, 56, 56)) is gray ≈ 0.51 while
-/// white is 0.91 and black 0.22 for the catalogue's reflectances.
-pub const GRAY_WEIGHTS: [f32; 3] = [0.2989, 0.5870, 0.1140];
-
-/// Converts interleaved 8-bit RGB to gray in `[0, 1]` with [`GRAY_WEIGHTS`].
-pub fn rgb8_to_gray(width: usize, height: usize, rgb: &[u8]) -> ImageF32 {
-    assert_eq!(rgb.len(), width * height * 3, "RGB buffer size");
-    let scale = 1.0 / 255.0;
-    let data = rgb
-        .chunks_exact(3)
-        .map(|p| {
-            (GRAY_WEIGHTS[0] * f32::from(p[0])
-                + GRAY_WEIGHTS[1] * f32::from(p[1])
-                + GRAY_WEIGHTS[2] * f32::from(p[2]))
-                * scale
-        })
-        .collect();
-    ImageF32::from_vec(width, height, data).expect("size checked")
-}
+use crate::imgproc::{self, GrayConversion, ImageF32, ImageLoadError, gray_from_rgb8};
 
 /// Why a frame could not be read.
 #[derive(Debug, thiserror::Error)]
@@ -130,48 +109,15 @@ fn is_image(p: &Path) -> bool {
     )
 }
 
-/// Decodes one image file to gray in `[0, 1]` (8- or 16-bit, gray or colour).
+/// Decodes one image file to gray in `[0, 1]` (8- or 16-bit, gray or colour) with the article's
+/// conversion ([`GrayConversion::Rec601Gamma`]); a failure names the frame and the file.
 pub fn load_gray(path: &Path, frame: usize) -> Result<ImageF32, SourceError> {
-    let img = image::open(path).map_err(|e| SourceError::Corrupt {
+    imgproc::load_gray(path, GrayConversion::Rec601Gamma).map_err(|e| SourceError::Corrupt {
         frame,
         path: path.display().to_string(),
-        message: e.to_string(),
-    })?;
-    let (w, h) = (img.width() as usize, img.height() as usize);
-    Ok(match img {
-        image::DynamicImage::ImageLuma8(g) => ImageF32::from_vec(
-            w,
-            h,
-            g.into_raw()
-                .into_iter()
-                .map(|v| f32::from(v) / 255.0)
-                .collect(),
-        )
-        .expect("size"),
-        image::DynamicImage::ImageLuma16(g) => ImageF32::from_vec(
-            w,
-            h,
-            g.into_raw()
-                .into_iter()
-                .map(|v| f32::from(v) / 65535.0)
-                .collect(),
-        )
-        .expect("size"),
-        image::DynamicImage::ImageRgb16(_) | image::DynamicImage::ImageRgba16(_) => {
-            let rgb = img.to_rgb16();
-            let data = rgb
-                .into_raw()
-                .chunks_exact(3)
-                .map(|p| {
-                    (GRAY_WEIGHTS[0] * f32::from(p[0])
-                        + GRAY_WEIGHTS[1] * f32::from(p[1])
-                        + GRAY_WEIGHTS[2] * f32::from(p[2]))
-                        / 65535.0
-                })
-                .collect();
-            ImageF32::from_vec(w, h, data).expect("size")
-        }
-        other => rgb8_to_gray(w, h, other.to_rgb8().as_raw()),
+        message: match e {
+            ImageLoadError::Decode { source, .. } => source.to_string(),
+        },
     })
 }
 
@@ -422,7 +368,14 @@ impl FrameSource for Video {
         if !self.read_raw()? {
             return Ok(None);
         }
-        Ok(Some((k, rgb8_to_gray(self.size.0, self.size.1, &self.buf))))
+        let img = gray_from_rgb8(
+            self.size.0,
+            self.size.1,
+            &self.buf,
+            GrayConversion::Rec601Gamma,
+        )
+        .expect("buffer holds one frame");
+        Ok(Some((k, img)))
     }
 }
 
@@ -440,14 +393,6 @@ mod tests {
     fn write_png(path: &Path, w: u32, h: u32, f: impl Fn(u32, u32) -> [u8; 3]) {
         let img = image::RgbImage::from_fn(w, h, |x, y| image::Rgb(f(x, y)));
         img.save(path).unwrap();
-    }
-
-    #[test]
-    fn gray_weights_are_matlabs() {
-        let g = rgb8_to_gray(3, 1, &[255, 0, 0, 0, 255, 0, 0, 0, 255]);
-        assert!((g.get(0, 0) - 0.2989).abs() < 1e-6);
-        assert!((g.get(1, 0) - 0.5870).abs() < 1e-6);
-        assert!((g.get(2, 0) - 0.1140).abs() < 1e-6);
     }
 
     #[test]

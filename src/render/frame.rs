@@ -9,13 +9,14 @@ use super::jpeg::jpeg_roundtrip;
 use super::options::Compression;
 use super::raster::Renderer;
 use super::sensor::{apply_sensor, frame_noise_key, quantize};
-use crate::imgproc::{FrameView, ImageF32};
+use crate::imgproc::{FrameView, GrayConversion, ImageF32, rgb_to_gray};
 
 /// Grey level of an 8-bit sRGB pixel as MATLAB's `rgb2gray` weighs it (0.2989 R' + 0.5870 G' +
-/// 0.1140 B' on the encoded values), scaled to [0, 1] and not rounded to 8 bits.
+/// 0.1140 B' on the encoded values), scaled to [0, 1] and not rounded to 8 bits: the same
+/// conversion a real video goes through ([`GrayConversion::Rec601Gamma`]).
 #[inline]
 pub fn rgb2gray(p: [u8; 3]) -> f32 {
-    (0.2989 * f32::from(p[0]) + 0.5870 * f32::from(p[1]) + 0.1140 * f32::from(p[2])) / 255.0
+    rgb_to_gray(p[0], p[1], p[2], GrayConversion::Rec601Gamma)
 }
 
 /// One frame of the rendered video, rendered tile by tile as it is read.

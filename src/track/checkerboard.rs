@@ -107,8 +107,8 @@ pub struct CheckerboardOptions {
     pub crop_margin: usize,
     /// Fewer tracked corners than this fraction of `N` loses the target.
     pub min_tracked_fraction: f64,
-    /// Smallest contrast (95th minus 5th percentile of the target window, 8-bit units) at
-    /// which a target is measured.
+    /// Smallest contrast (95th minus 5th percentile of the target window, gray in `[0, 1]`)
+    /// at which a target is measured (default 20 / 255, i.e. 20 8-bit levels).
     pub min_contrast: f32,
     /// Refined: Gaussian smoothing (σ, pixels) before the symmetry fit; symmetric, so it keeps
     /// the centre of symmetry and only reduces noise and aliasing.
@@ -139,7 +139,7 @@ impl Default for CheckerboardOptions {
             klt: KltOptions::default(),
             crop_margin: 40,
             min_tracked_fraction: 0.5,
-            min_contrast: 20.0,
+            min_contrast: 20.0 / 255.0,
             symmetry_sigma: 1.0,
             symmetry_radius_tiles: 0.8,
             max_lattice_residual_px: 0.3,
@@ -238,7 +238,7 @@ pub struct CheckerboardDetection {
     /// The refined ROI of step 3.
     pub refined_roi: Rect,
     /// Otsu level of step 1.
-    pub otsu_threshold: u8,
+    pub otsu_threshold: f32,
     /// Refined method only.
     pub lattice: Option<Lattice>,
     /// Tile side in pixels estimated from the corners (refined method; NaN for the article's).
@@ -303,7 +303,7 @@ pub fn detect_article(
     }
     // Step 1.
     let t = otsu_threshold(&roi);
-    let mask = remove_small_components(&binarize(&roi, t as f32), s, s, o.min_component_px);
+    let mask = remove_small_components(&binarize(&roi, t), s, s, o.min_component_px);
     // Step 2: Sobel of the binary image; edge points have a non-zero gradient.
     let bin =
         ImageF32::from_vec(s, s, mask.iter().map(|&b| b as u8 as f32).collect()).expect("s*s mask");

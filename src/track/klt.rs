@@ -21,7 +21,8 @@ pub struct KltOptions {
     /// Stop when the update is shorter than this, pixels of the level.
     pub epsilon: f32,
     /// Smallest eigenvalue of the gradient matrix divided by the window's pixel count, in
-    /// OpenCV's units (gradients of 8-bit intensities, `Σ g² / 1024`); below it a level is
+    /// OpenCV's units (gradients of 8-bit intensities, `Σ g² / 1024`, although our gray is in
+    /// `[0, 1]`: the conversion is made inside); below it a level is
     /// skipped, and at full resolution the point is refused.
     pub min_eigen: f32,
     /// Forward-backward check: a point whose backward track misses its start by more than this
@@ -252,11 +253,11 @@ fn track_one(
         let det = a11 * a22 - a12 * a12;
         // OpenCV's units: raw Scharr (32 x the derivative of 8-bit intensities) products
         // scaled by 2^-20, i.e. Σ g² / 1024 for our derivatives g; then divided by the
-        // window's pixel count.
-        let scale = 1.0 / 1024.0;
+        // window's pixel count. Our gray is in [0, 1], so g is 1/255 of the 8-bit derivative.
+        let scale = 255.0 * 255.0 / 1024.0;
         let min_eig =
             (a11 + a22 - ((a11 - a22) * (a11 - a22) + 4.0 * a12 * a12).sqrt()) / (2.0 * n) * scale;
-        if min_eig < o.min_eigen || det.abs() < 1e-12 {
+        if min_eig < o.min_eigen || det.abs() <= 1e-12 * (a11 + a22) * (a11 + a22) {
             if level == 0 {
                 return Err(PointStatus::SmallEigenvalue {
                     eigenvalue: min_eig,
@@ -363,7 +364,8 @@ mod tests {
         ImageF32::from_fn(96, 96, |x, y| {
             let (dx, dy) = (x as f64 - cx, y as f64 - cy);
             let r2 = (dx * dx + dy * dy) / (2.0 * 12.0 * 12.0);
-            (40.0 + 150.0 * (-r2).exp() * (0.5 + 0.5 * (0.3 * dx).sin() * (0.25 * dy).cos())) as f32
+            ((40.0 + 150.0 * (-r2).exp() * (0.5 + 0.5 * (0.3 * dx).sin() * (0.25 * dy).cos()))
+                / 255.0) as f32
         })
     }
 
@@ -407,7 +409,7 @@ mod tests {
 
     #[test]
     fn a_flat_window_is_refused() {
-        let f = ImageF32::new(64, 64, 100.0);
+        let f = ImageF32::new(64, 64, 100.0 / 255.0);
         let p = KltPyramid::new(f.clone(), (0, 0), 2);
         let out = track_points(
             &p,
