@@ -247,8 +247,14 @@ impl Survey {
                 ));
             }
         };
-        if !(crate::geometry::positive(camera.fx) && crate::geometry::positive(camera.fy)) || camera.width == 0 || camera.height == 0 {
-            return Err(invalid(&cam_span, "[camera] focal lengths and size must be positive".into()));
+        if !(crate::geometry::positive(camera.fx) && crate::geometry::positive(camera.fy))
+            || camera.width == 0
+            || camera.height == 0
+        {
+            return Err(invalid(
+                &cam_span,
+                "[camera] focal lengths and size must be positive".into(),
+            ));
         }
         if !crate::geometry::positive(spec.video.frame_rate_hz) {
             return Err(SurveyError::Invalid {
@@ -292,7 +298,10 @@ impl Survey {
             if !camera.contains(roi) {
                 return Err(invalid(
                     &id_span,
-                    format!("target {id:?}: roi_px {:?} is outside the {}x{} frame", t.roi_px, camera.width, camera.height),
+                    format!(
+                        "target {id:?}: roi_px {:?} is outside the {}x{} frame",
+                        t.roi_px, camera.width, camera.height
+                    ),
                 ));
             }
             if stationary {
@@ -300,7 +309,10 @@ impl Survey {
                     invalid(&id_span, format!("stationary target {id:?} needs world_m"))
                 })?;
                 if t.z0_m.is_some() {
-                    return Err(invalid(&id_span, format!("stationary target {id:?}: z0_m is for moving targets")));
+                    return Err(invalid(
+                        &id_span,
+                        format!("stationary target {id:?}: z0_m is for moving targets"),
+                    ));
                 }
                 Ok(SurveyTarget {
                     id,
@@ -316,7 +328,10 @@ impl Survey {
                     .z0_m
                     .ok_or_else(|| invalid(&id_span, format!("moving target {id:?} needs z0_m")))?;
                 if t.world_m.is_some() {
-                    return Err(invalid(&id_span, format!("moving target {id:?}: world_m is for stationary targets")));
+                    return Err(invalid(
+                        &id_span,
+                        format!("moving target {id:?}: world_m is for stationary targets"),
+                    ));
                 }
                 Ok(SurveyTarget {
                     id,
@@ -382,14 +397,18 @@ impl Survey {
         }
         fn target(t: &SurveyTarget) -> OutTarget<'_> {
             OutTarget {
-            id: &t.id,
-            kind: t.preset.map(|p| p.name()),
-            pattern: if t.preset.is_some() { None } else { Some(&t.pattern) },
-            world_m: t.world_m.map(|p| [p.x, p.y, p.z]),
-            z0_m: t.z0_m,
-            roi_px: [t.roi_px.x, t.roi_px.y],
-            region: t.region,
-        }
+                id: &t.id,
+                kind: t.preset.map(|p| p.name()),
+                pattern: if t.preset.is_some() {
+                    None
+                } else {
+                    Some(&t.pattern)
+                },
+                world_m: t.world_m.map(|p| [p.x, p.y, p.z]),
+                z0_m: t.z0_m,
+                roi_px: [t.roi_px.x, t.roi_px.y],
+                region: t.region,
+            }
         }
         let out = Out {
             format: FORMAT,
@@ -411,5 +430,197 @@ impl Survey {
             path: path.display().to_string(),
             source,
         })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    const GOOD: &str = r#"format = "shaketrack-survey-1"
+
+[camera]
+fx = 3743.7
+fy = 3743.9
+cx = 1919.5
+cy = 1079.5
+width = 3840
+height = 2160
+distortion = { k1 = -0.02, k2 = 0.05, p1 = 1e-4, p2 = 0.0, k3 = 0.0 }
+
+[video]
+frame_rate_hz = 59.94
+start_time_s = 0.5
+reference_frame = 3
+
+[[stationary]]
+id = "G1"
+type = "A"
+world_m = [-15.2, 8.1, 0.0]
+roi_px = [812.0, 402.0]
+
+[[moving]]
+id = "R07"
+pattern = { checkerboard = { rows = 3, cols = 4, tile_m = 0.0667, dark = "black", light = "white", first_tile_dark = true } }
+z0_m = 20.73
+roi_px = [1903.0, 1088.0]
+region = 1
+"#;
+
+    fn parse(text: &str) -> Result<Survey, SurveyError> {
+        Survey::parse(text, Path::new("site/survey.toml"))
+    }
+
+    /// `GOOD` with `from` replaced by `to` (which must occur).
+    fn edited(from: &str, to: &str) -> String {
+        assert!(GOOD.contains(from), "{from}");
+        GOOD.replacen(from, to, 1)
+    }
+
+    /// The 1-based line of `text` that contains `needle`.
+    fn line_with(text: &str, needle: &str) -> usize {
+        1 + text.lines().position(|l| l.contains(needle)).expect(needle)
+    }
+
+    fn error_line(text: &str) -> (usize, String) {
+        match parse(text).unwrap_err() {
+            SurveyError::Parse {
+                path,
+                line,
+                message,
+            }
+            | SurveyError::Invalid {
+                path,
+                line,
+                message,
+            } => {
+                assert_eq!(path, "site/survey.toml");
+                (line, message)
+            }
+            e => panic!("{e}"),
+        }
+    }
+
+    #[test]
+    fn documented_example_reads_and_round_trips() {
+        let s = parse(GOOD).unwrap();
+        assert_eq!(s.camera.fy, 3743.9);
+        assert_eq!(s.camera.distortion.p1, 1e-4);
+        assert_eq!(
+            (s.frame_rate_hz, s.start_time_s, s.reference_frame),
+            (59.94, 0.5, 3)
+        );
+        assert_eq!(s.stationary[0].preset, Some(Preset::A));
+        assert_eq!(s.stationary[0].world_m, Some(Point3::new(-15.2, 8.1, 0.0)));
+        let m = &s.moving[0];
+        assert_eq!((m.preset, m.z0_m, m.region), (None, Some(20.73), Some(1)));
+        // A 3 x 4 tile board's corner lattice, outer corners included, is 4 x 5.
+        assert_eq!(m.corners_to_keep(), Some(20));
+        let again = parse(&s.to_toml()).unwrap();
+        assert_eq!(again, s);
+    }
+
+    #[test]
+    fn the_module_example_is_a_valid_file() {
+        let doc: String = include_str!("file.rs")
+            .lines()
+            .skip_while(|l| !l.starts_with("//! ```toml"))
+            .skip(1)
+            .take_while(|l| !l.starts_with("//! ```"))
+            .map(|l| {
+                l.strip_prefix("//! ")
+                    .or(l.strip_prefix("//!"))
+                    .unwrap_or(l)
+            })
+            .collect::<Vec<_>>()
+            .join("\n");
+        let s = parse(&doc).unwrap();
+        assert_eq!((s.stationary.len(), s.moving.len()), (1, 1));
+    }
+
+    #[test]
+    fn errors_name_the_line() {
+        let (line, msg) = error_line(&edited("start_time_s = 0.5", "start_time = 0.5"));
+        assert_eq!(line, line_with(GOOD, "start_time_s"), "{msg}");
+        assert!(msg.contains("start_time"), "{msg}");
+
+        let (line, msg) = error_line(&edited("type = \"A\"", "type = \"Z\""));
+        assert_eq!(line, line_with(GOOD, "type = \"A\""));
+        assert!(msg.contains("unknown type \"Z\""), "{msg}");
+
+        let (line, msg) = error_line(&edited("id = \"R07\"", "id = \"G1\""));
+        assert_eq!(line, line_with(GOOD, "id = \"R07\""));
+        assert!(msg.contains("appears twice"), "{msg}");
+
+        let (line, msg) = error_line(&edited("world_m = [-15.2, 8.1, 0.0]\n", ""));
+        assert_eq!(line, line_with(GOOD, "id = \"G1\""));
+        assert!(msg.contains("needs world_m"), "{msg}");
+
+        let (line, msg) = error_line(&edited(
+            "roi_px = [1903.0, 1088.0]",
+            "roi_px = [3903.0, 1088.0]",
+        ));
+        assert_eq!(line, line_with(GOOD, "id = \"R07\""));
+        assert!(msg.contains("outside the 3840x2160 frame"), "{msg}");
+
+        let (line, msg) = error_line(&edited("tile_m = 0.0667", "tile_m = -0.0667"));
+        assert_eq!(line, line_with(GOOD, "rows = 3"));
+        assert!(msg.contains("R07"), "{msg}");
+
+        let (_, msg) = error_line(&edited("fx = 3743.7\n", ""));
+        assert!(msg.contains("OpenCV form"), "{msg}");
+
+        let (line, msg) = error_line(&edited("shaketrack-survey-1", "survey-0"));
+        assert_eq!(line, 1);
+        assert!(msg.contains("survey-0"), "{msg}");
+    }
+
+    #[test]
+    fn metashape_calibration_is_read_beside_the_survey() {
+        let dir = tempfile::tempdir().unwrap();
+        std::fs::write(
+            dir.path().join("cal.xml"),
+            r#"<?xml version="1.0" encoding="UTF-8"?>
+<calibration>
+  <projection>frame</projection>
+  <width>3840</width>
+  <height>2160</height>
+  <resolution width="3840" height="2160"/>
+  <f>3740.5</f>
+  <cx>4.5</cx>
+  <cy>-2.0</cy>
+  <k1>-0.01</k1>
+</calibration>
+"#,
+        )
+        .unwrap();
+        let text = GOOD
+            .lines()
+            .filter(|l| {
+                !l.starts_with("fx")
+                    && !l.starts_with("fy")
+                    && !l.starts_with("cx")
+                    && !l.starts_with("cy")
+                    && !l.starts_with("width")
+                    && !l.starts_with("height")
+                    && !l.starts_with("distortion")
+            })
+            .map(|l| {
+                if l == "[camera]" {
+                    "[camera]\nmetashape_xml = \"cal.xml\""
+                } else {
+                    l
+                }
+            })
+            .collect::<Vec<_>>()
+            .join("\n");
+        let path = dir.path().join("survey.toml");
+        std::fs::write(&path, text).unwrap();
+        let s = Survey::read(&path).unwrap();
+        assert_eq!(s.camera.fx, 3740.5);
+        assert_eq!(s.camera.distortion.k1, -0.01);
+        std::fs::remove_file(dir.path().join("cal.xml")).unwrap();
+        let e = Survey::read(&path).unwrap_err().to_string();
+        assert!(e.contains("cal.xml"), "{e}");
     }
 }

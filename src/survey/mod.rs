@@ -2,4 +2,7 @@
 //! coordinates of the stationary targets, the moving targets' planes and the initial regions of
 //! interest. The simulator writes the same file for its frames.
 
+pub mod file;
 pub mod metashape;
+
+pub use file::{FORMAT, Survey, SurveyError, SurveyTarget};
