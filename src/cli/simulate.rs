@@ -61,6 +61,7 @@ pub fn simulate(o: &SimulateOptions) -> anyhow::Result<()> {
     let out = staged.commit()?;
     let stroke = truth.table.peak_stroke_m;
     let peak = truth.peak_roof_displacement();
+    let acc = truth.peak_roof_acceleration_g();
     println!(
         "{}: {} frames at {:.2} fps, {} targets, {} accelerometer channels at {} Hz",
         scene.name,
@@ -71,8 +72,9 @@ pub fn simulate(o: &SimulateOptions) -> anyhow::Result<()> {
         truth.accelerometers.sample_rate
     );
     println!(
-        "peak table stroke X {:.3} Y {:.3} Z {:.3} m; peak roof displacement X {:.3} Y {:.3} m",
-        stroke[0], stroke[1], stroke[2], peak[0], peak[1]
+        "peak table stroke X {:.3} Y {:.3} Z {:.3} m; peak roof displacement X {:.3} Y {:.3} m; \
+         peak roof acceleration X {:.2} Y {:.2} g",
+        stroke[0], stroke[1], stroke[2], peak[0], peak[1], acc[0], acc[1]
     );
     println!("truth written to {}", out.join(TRUTH_DIR).display());
     Ok(())

@@ -427,14 +427,35 @@ impl Truth {
         }
     }
 
-    /// Peak absolute roof displacement (world X, Y) at the plan centre over the test, m.
-    pub fn peak_roof_displacement(&self) -> [f64; 2] {
-        let z0 = self.scene.building.roof_z();
-        let c = Point3::new(
+    /// Peak absolute (total, table included) roof acceleration (world X, Y) at the plan centre
+    /// over the test, sampled at 256 Hz as the article's MEMS sensors, in g: Table 2's first
+    /// columns.
+    pub fn peak_roof_acceleration_g(&self) -> [f64; 2] {
+        let c = self.roof_centre();
+        let n = (self.scene.duration_s * 256.0) as usize;
+        let mut peak = [0.0f64; 2];
+        for i in 0..=n {
+            let a = self
+                .response
+                .acceleration(&c, i as f64 / 256.0 + self.time_offset_s);
+            peak[0] = peak[0].max(a.x.abs());
+            peak[1] = peak[1].max(a.y.abs());
+        }
+        peak.map(|a| a / STANDARD_GRAVITY)
+    }
+
+    /// The roof's plan centre at rest, world.
+    fn roof_centre(&self) -> Point3 {
+        Point3::new(
             self.scene.building.centre_m[0],
             self.scene.building.centre_m[1],
-            z0,
-        );
+            self.scene.building.roof_z(),
+        )
+    }
+
+    /// Peak absolute roof displacement (world X, Y) at the plan centre over the test, m.
+    pub fn peak_roof_displacement(&self) -> [f64; 2] {
+        let c = self.roof_centre();
         let n = (self.scene.duration_s * 256.0) as usize;
         let mut peak = [0.0f64; 2];
         for i in 0..=n {
@@ -563,6 +584,7 @@ pub fn write_truth(
         peak_stroke_m: [f64; 3],
         peak_input_acceleration_g: [f64; 3],
         peak_roof_displacement_m: [f64; 2],
+        peak_roof_acceleration_g: [f64; 2],
         drift_max_excursion: [f64; 6],
         periods_s: Vec<f64>,
         channels: Vec<Channel<'a>>,
@@ -582,6 +604,7 @@ pub fn write_truth(
         peak_stroke_m: truth.table.peak_stroke_m,
         peak_input_acceleration_g: truth.table.peak_acc_m_s2.map(|a| a / STANDARD_GRAVITY),
         peak_roof_displacement_m: truth.peak_roof_displacement(),
+        peak_roof_acceleration_g: truth.peak_roof_acceleration_g(),
         drift_max_excursion: truth.drift.max_excursion(),
         periods_s: truth
             .building

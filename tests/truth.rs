@@ -1,0 +1,112 @@
+//! The simulator's truth at scale: the nine CD Phase II scenes beside the article's Table 2, and
+//! byte-identical truth files from the same scene and seed on any thread count.
+
+use std::path::{Path, PathBuf};
+
+use shaketrack::motion::truth::{Truth, write_truth};
+use shaketrack::scene::Scene;
+
+fn scene(rel: &str) -> Scene {
+    let p = Path::new(env!("CARGO_MANIFEST_DIR")).join(rel);
+    Scene::load(&p).unwrap_or_else(|e| panic!("{}: {e}", p.display()))
+}
+
+/// Table 2 of the article: MID, peak roof acceleration X, Y (g), peak roof displacement X, Y (cm),
+/// absolute (table included), from the MEMS accelerometers near the roof's centre of mass.
+const TABLE_2: [(u32, f64, f64, f64, f64); 9] = [
+    (7, 0.64, 0.89, 13.94, 22.36),
+    (8, 0.89, 1.10, 19.72, 33.71),
+    (12, 0.74, 0.83, 20.84, 15.99),
+    (13, 0.58, 0.85, 9.26, 17.14),
+    (14, 0.77, 1.07, 19.05, 15.99),
+    (15, 0.91, 1.11, 29.16, 24.19),
+    (16, 0.72, 1.16, 11.61, 22.64),
+    (17, 1.01, 0.99, 28.16, 24.46),
+    (18, 0.91, 1.32, 24.46, 36.28),
+];
+
+/// The linear building model driven by the scaled (and for four tests substitute) records gives
+/// Table 2's peaks to the same order of magnitude: every ratio within a factor of 4, and the
+/// accelerations, which follow the PIA scaling more closely, within 3. Where they differ and why
+/// is in the README (nonlinear specimen, substitute records).
+#[test]
+fn nine_tests_beside_table_2() {
+    let mut rows = Vec::new();
+    for (mid, ax, ay, dx, dy) in TABLE_2 {
+        let s = scene(&format!("scenes/cd-phase2/mid{mid:02}.toml"));
+        let t = Truth::from_scene(&s).unwrap();
+        let a = t.peak_roof_acceleration_g();
+        let d = t.peak_roof_displacement();
+        let ratios = [a[0] / ax, a[1] / ay, d[0] * 100.0 / dx, d[1] * 100.0 / dy];
+        rows.push(format!(
+            "MID {mid:2}: acc {:.2} {:.2} g (article {ax} {ay}), disp {:.1} {:.1} cm (article {dx} {dy}), ratios {:.2} {:.2} {:.2} {:.2}",
+            a[0], a[1], d[0] * 100.0, d[1] * 100.0, ratios[0], ratios[1], ratios[2], ratios[3]
+        ));
+        for (i, r) in ratios.iter().enumerate() {
+            let limit = if i < 2 { 3.0 } else { 4.0 };
+            assert!(
+                *r > 1.0 / limit && *r < limit,
+                "MID {mid}: ratio {i} = {r:.2}\n{}",
+                rows.join("\n")
+            );
+        }
+    }
+    println!("{}", rows.join("\n"));
+}
+
+fn files(dir: &Path) -> Vec<(PathBuf, Vec<u8>)> {
+    let mut v: Vec<_> = std::fs::read_dir(dir)
+        .unwrap()
+        .map(|e| {
+            let p = e.unwrap().path();
+            let bytes = std::fs::read(&p).unwrap();
+            (PathBuf::from(p.file_name().unwrap()), bytes)
+        })
+        .collect();
+    v.sort();
+    v
+}
+
+/// Same scene and seed: byte-identical truth files, computed on one thread and on four.
+#[test]
+fn truth_files_are_byte_identical_on_any_thread_count() {
+    let s = scene("scenes/default.toml");
+    let frames = 0..s.frame_count().min(900);
+    let run = |threads: usize| {
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .unwrap();
+        let dir = tempfile::tempdir().unwrap();
+        pool.install(|| {
+            let t = Truth::from_scene(&s).unwrap();
+            write_truth(&t, dir.path(), frames.clone(), || {}).unwrap();
+        });
+        (files(dir.path()), dir)
+    };
+    let (a, _da) = run(1);
+    let (b, _db) = run(4);
+    assert_eq!(
+        a.iter().map(|f| f.0.clone()).collect::<Vec<_>>(),
+        [
+            "accelerometers.csv",
+            "camera.csv",
+            "table.csv",
+            "targets.csv",
+            "truth.json"
+        ]
+        .map(PathBuf::from)
+    );
+    for ((name, x), (_, y)) in a.iter().zip(&b) {
+        assert!(x == y, "{} differs between 1 and 4 threads", name.display());
+        assert!(x.len() > 100, "{} is nearly empty", name.display());
+    }
+    // A different seed changes the truth (drift, sensor noise, synthetic motion).
+    let mut s2 = s.clone();
+    s2.seed += 1;
+    let t2 = Truth::from_scene(&s2).unwrap();
+    let d2 = tempfile::tempdir().unwrap();
+    write_truth(&t2, d2.path(), frames.clone(), || {}).unwrap();
+    let c = files(d2.path());
+    assert!(c[3].1 != a[3].1, "targets.csv does not depend on the seed");
+}
