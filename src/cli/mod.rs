@@ -10,6 +10,7 @@ use clap::{Parser, Subcommand};
 
 mod scene;
 mod simulate;
+mod track;
 
 /// UAV vision-based earthquake displacement monitoring of buildings from reference targets,
 /// with a simulator that knows the exact answer.
@@ -45,6 +46,91 @@ pub enum Command {
         #[arg(long)]
         seed: Option<u64>,
     },
+    /// Measure displacements from footage: track the targets, estimate each frame's camera pose
+    /// from the stationary ones and reconstruct the moving ones on the roof.
+    Track {
+        /// A folder of frames (PNG, JPEG or TIFF, in file-name order).
+        #[arg(long, conflicts_with = "video", required_unless_present = "video")]
+        frames: Option<PathBuf>,
+        /// A video file (decoded by ffmpeg, which must be installed).
+        #[arg(long)]
+        video: Option<PathBuf>,
+        /// The survey file (calibration, target coordinates, ROIs; see `shaketrack::survey`).
+        #[arg(long)]
+        survey: PathBuf,
+        /// The output folder (written atomically).
+        #[arg(long)]
+        out: PathBuf,
+        /// Which trackers.
+        #[arg(long, value_enum, default_value_t = MethodArg::Article)]
+        method: MethodArg,
+        /// The roof model of displacements.csv (both are in displacements_all.csv).
+        #[arg(long, value_enum, default_value_t = PlaneArg::Fixed)]
+        plane: PlaneArg,
+        /// Frames START:END of the source (END exclusive); START must be the survey's
+        /// reference frame.
+        #[arg(long, value_parser = parse_range)]
+        range: Option<std::ops::Range<usize>>,
+    },
+}
+
+/// `--method`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum MethodArg {
+    /// The article's algorithms (§3): Otsu, Sobel, Harris + quadratic sub-pixel, KLT; Canny +
+    /// circular Hough.
+    Article,
+    /// The refined trackers (saddle-point corners, template tracking, ellipse fits).
+    Refined,
+}
+
+/// `--plane`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum PlaneArg {
+    /// Each target moves in its plane Z = Z0 (the article, Eq. 8-9).
+    Fixed,
+    /// The roof moves as a rigid body in 6 DoF, solved from all its targets.
+    Rigid,
+}
+
+/// Parses `A:B` (frames A to B-1), `A:` or `:B`.
+fn parse_range(s: &str) -> Result<std::ops::Range<usize>, String> {
+    let (a, b) = s
+        .split_once(':')
+        .ok_or_else(|| format!("{s:?}: expected START:END (END exclusive), START: or :END"))?;
+    let num = |t: &str, default: usize| -> Result<usize, String> {
+        if t.is_empty() {
+            Ok(default)
+        } else {
+            t.parse()
+                .map_err(|_| format!("{t:?} is not a frame number"))
+        }
+    };
+    let (a, b) = (num(a, 0)?, num(b, usize::MAX)?);
+    if b <= a {
+        return Err(format!("{s:?}: the range is empty"));
+    }
+    Ok(a..b)
+}
+
+/// A progress bar (hidden when the environment variable `CI` is set).
+pub fn progress_bar(len: usize, what: &str) -> indicatif::ProgressBar {
+    let pb = if std::env::var_os("CI").is_some() {
+        indicatif::ProgressBar::hidden()
+    } else if len == 0 {
+        indicatif::ProgressBar::new_spinner()
+    } else {
+        indicatif::ProgressBar::new(len as u64)
+    };
+    pb.set_style(
+        indicatif::ProgressStyle::with_template(
+            "{msg:>12} [{bar:40}] {pos}/{len} ({per_sec}, eta {eta})",
+        )
+        .expect("template")
+        .progress_chars("=> "),
+    );
+    pb.set_message(what.to_string());
+    pb
 }
 
 /// `shaketrack scene ...`.
@@ -82,6 +168,30 @@ pub fn run(cli: Cli) -> ExitCode {
             seed,
         })
         .with_context(|| format!("simulate {}", scene.display())),
+        Command::Track {
+            frames,
+            video,
+            survey,
+            out,
+            method,
+            plane,
+            range,
+        } => track::run(&track::TrackArgs {
+            frames: frames.as_deref(),
+            video: video.as_deref(),
+            survey: &survey,
+            out: &out,
+            method: match method {
+                MethodArg::Article => shaketrack::track::Method::Article,
+                MethodArg::Refined => shaketrack::track::Method::Refined,
+            },
+            plane: match plane {
+                PlaneArg::Fixed => shaketrack::reconstruct::PlaneMode::Fixed,
+                PlaneArg::Rigid => shaketrack::reconstruct::PlaneMode::Rigid,
+            },
+            range,
+        })
+        .with_context(|| format!("track with survey {}", survey.display())),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

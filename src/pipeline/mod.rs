@@ -1,8 +1,13 @@
 //! The streaming analysis loop shared by real and simulated footage: a frame source (video,
 //! image folder, or the renderer's lazy frames) → trackers → pose → reconstruction → sinks.
 
+pub mod analysis;
 pub mod output;
+pub mod overlay;
 pub mod source;
+pub mod track;
 
+pub use analysis::{Analysis, AnalysisError, AnalysisOptions, FrameResult, Observation};
 pub use output::StagedDir;
 pub use source::{FrameSource, ImageFolder, SourceError, Video, load_gray};
+pub use track::{TrackError, TrackOptions, TrackSummary, track};

@@ -10,7 +10,7 @@ use std::io::Read;
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Stdio};
 
-use crate::imgproc::{self, GrayConversion, ImageF32, ImageLoadError, gray_from_rgb8};
+use crate::imgproc::{self, FrameView, GrayConversion, ImageF32, ImageLoadError, gray_from_rgb8};
 
 /// Why a frame could not be read.
 #[derive(Debug, thiserror::Error)]
@@ -91,12 +91,15 @@ pub enum SourceError {
 
 /// A sequence of grayscale frames, read one at a time.
 pub trait FrameSource {
+    /// What a frame is: a decoded gray image for real footage, a lazily rendered frame for the
+    /// simulator. The trackers read it only through [`FrameView`] windows.
+    type Frame: FrameView + Sync;
     /// Frame width and height in pixels.
     fn size(&self) -> (usize, usize);
     /// Number of frames, when known in advance.
     fn len_hint(&self) -> Option<usize>;
-    /// The next frame (its index and gray image), or `None` at the end.
-    fn next_frame(&mut self) -> Result<Option<(usize, ImageF32)>, SourceError>;
+    /// The next frame (its index in the video and the frame), or `None` at the end.
+    fn next_frame(&mut self) -> Result<Option<(usize, Self::Frame)>, SourceError>;
 }
 
 fn is_image(p: &Path) -> bool {
@@ -168,6 +171,7 @@ impl ImageFolder {
 }
 
 impl FrameSource for ImageFolder {
+    type Frame = ImageF32;
     fn size(&self) -> (usize, usize) {
         self.size
     }
@@ -351,6 +355,7 @@ impl Video {
 }
 
 impl FrameSource for Video {
+    type Frame = ImageF32;
     fn size(&self) -> (usize, usize) {
         self.size
     }

@@ -53,6 +53,7 @@ pub enum ReconstructError {
 
 /// How the roof is modelled (`--plane fixed|rigid`).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "lowercase")]
 pub enum PlaneMode {
     /// Each target stays on its plane `Z = Z0` (the article, Eq. 8-9).
     #[default]

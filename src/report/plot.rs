@@ -12,7 +12,7 @@ use crate::validate::BoxStats;
 static FONT: &[u8] = include_bytes!("../../assets/fonts/DejaVuSans.ttf");
 static REGISTER: Once = Once::new();
 
-fn register_font() {
+pub(crate) fn register_font() {
     REGISTER.call_once(|| {
         for style in [FontStyle::Normal, FontStyle::Bold, FontStyle::Italic] {
             plotters::style::register_font("sans-serif", style, FONT)

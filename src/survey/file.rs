@@ -32,6 +32,8 @@
 //! z0_m = 20.73                   # the plane Z = Z0 the target moves in
 //! roi_px = [1903.0, 1088.0]
 //! region = 1                     # optional: roof region, for the comparison plan
+//! # corners = 6                  # optional: corners the article's detector keeps (default: the
+//! #                              # preset's rule, else the interior corners, else the whole lattice)
 //! ```
 //!
 //! A pattern is either `type` (a preset name) or `pattern` (any checkerboard or ring target, the
@@ -46,6 +48,7 @@ use toml::Spanned;
 
 use crate::geometry::{Camera, Distortion, Point2, Point3};
 use crate::scene::{Pattern, Preset};
+use crate::track::Method;
 
 use super::metashape::{MetashapeError, read_metashape_calibration};
 
@@ -125,6 +128,7 @@ struct TargetSpec {
     z0_m: Option<f64>,
     roi_px: [f64; 2],
     region: Option<u32>,
+    corners: Option<usize>,
 }
 
 #[derive(Debug, Deserialize)]
@@ -156,19 +160,35 @@ pub struct SurveyTarget {
     pub roi_px: Point2,
     /// Roof region (moving targets), for the comparison plan.
     pub region: Option<u32>,
+    /// Checkerboards: the number of corners the detector keeps, when the file sets it.
+    pub corners: Option<usize>,
 }
 
 impl SurveyTarget {
-    /// The number of corners the article's method keeps for this target: the preset's rule
-    /// (16, 9 or 7), else every lattice corner of a checkerboard; `None` for rings.
-    pub fn corners_to_keep(&self) -> Option<usize> {
+    /// The number of corners the checkerboard detector of `method` keeps for this target;
+    /// `None` for rings. The refined detector works on the board's interior X-junctions
+    /// (`(rows - 1)(cols - 1)`). The article's keeps the file's `corners`, else the preset's rule
+    /// (16, 9 or 7), else the interior corners when there are at least four, else the whole
+    /// lattice (outline corners included, as the article does for its 2 x 2 boards).
+    pub fn corners_to_keep(&self, method: Method) -> Option<usize> {
+        let Pattern::Checkerboard(b) = &self.pattern else {
+            return None;
+        };
+        let interior = (b.rows as usize).saturating_sub(1) * (b.cols as usize).saturating_sub(1);
+        if method == Method::Refined {
+            return Some(interior);
+        }
+        if let Some(n) = self.corners {
+            return Some(n);
+        }
         if let Some(p) = self.preset {
             return p.corners_to_keep();
         }
-        match &self.pattern {
-            Pattern::Checkerboard(_) => Some(self.pattern.corner_lattice().len()),
-            Pattern::Rings(_) => None,
-        }
+        Some(if interior >= 4 {
+            interior
+        } else {
+            (b.rows as usize + 1) * (b.cols as usize + 1)
+        })
     }
 }
 
@@ -322,6 +342,7 @@ impl Survey {
                     z0_m: None,
                     roi_px: roi,
                     region: t.region,
+                    corners: t.corners,
                 })
             } else {
                 let z0 = t
@@ -341,6 +362,7 @@ impl Survey {
                     z0_m: Some(z0),
                     roi_px: roi,
                     region: t.region,
+                    corners: t.corners,
                 })
             }
         };
@@ -380,6 +402,8 @@ impl Survey {
             roi_px: [f64; 2],
             #[serde(skip_serializing_if = "Option::is_none")]
             region: Option<u32>,
+            #[serde(skip_serializing_if = "Option::is_none")]
+            corners: Option<usize>,
         }
         #[derive(Serialize)]
         struct OutVideo {
@@ -408,6 +432,7 @@ impl Survey {
                 z0_m: t.z0_m,
                 roi_px: [t.roi_px.x, t.roi_px.y],
                 region: t.region,
+                corners: t.corners,
             }
         }
         let out = Out {
@@ -514,8 +539,11 @@ region = 1
         assert_eq!(s.stationary[0].world_m, Some(Point3::new(-15.2, 8.1, 0.0)));
         let m = &s.moving[0];
         assert_eq!((m.preset, m.z0_m, m.region), (None, Some(20.73), Some(1)));
-        // A 3 x 4 tile board's corner lattice, outer corners included, is 4 x 5.
-        assert_eq!(m.corners_to_keep(), Some(20));
+        // A 3 x 4 tile board has 2 x 3 interior corners; a preset keeps its own count.
+        assert_eq!(m.corners_to_keep(Method::Article), Some(6));
+        assert_eq!(m.corners_to_keep(Method::Refined), Some(6));
+        assert_eq!(s.stationary[0].corners_to_keep(Method::Article), Some(16));
+        assert_eq!(s.stationary[0].corners_to_keep(Method::Refined), Some(4));
         let again = parse(&s.to_toml()).unwrap();
         assert_eq!(again, s);
     }

@@ -1,0 +1,88 @@
+//! `shaketrack track --frames DIR | --video FILE --survey FILE --out DIR`.
+
+use std::path::Path;
+
+use anyhow::Context;
+use shaketrack::pipeline::{AnalysisOptions, FrameSource, ImageFolder, TrackOptions, Video, track};
+use shaketrack::reconstruct::PlaneMode;
+use shaketrack::survey::Survey;
+use shaketrack::track::Method;
+
+use super::progress_bar;
+
+/// Options of `track`.
+pub struct TrackArgs<'a> {
+    /// An image folder.
+    pub frames: Option<&'a Path>,
+    /// A video file.
+    pub video: Option<&'a Path>,
+    /// The survey file.
+    pub survey: &'a Path,
+    /// The output folder.
+    pub out: &'a Path,
+    /// Article or refined.
+    pub method: Method,
+    /// Fixed plane or rigid roof.
+    pub plane: PlaneMode,
+    /// Frames `start..end` of the source (start defaults to the survey's reference frame).
+    pub range: Option<std::ops::Range<usize>>,
+}
+
+fn run_on<S: FrameSource>(source: S, survey: &Survey, a: &TrackArgs) -> anyhow::Result<()> {
+    let total = source.len_hint().unwrap_or(0);
+    let pb = progress_bar(total, "track");
+    let options = TrackOptions {
+        analysis: AnalysisOptions::new(a.method, a.plane),
+        survey_path: a.survey.to_path_buf(),
+        roi_size_px: 51,
+    };
+    let (dir, summary) = track(source, survey, &options, a.out, |_, warnings| {
+        for w in warnings {
+            pb.println(format!("warning: {w}"));
+        }
+        pb.inc(1);
+    })?;
+    pb.finish_and_clear();
+    println!(
+        "{} frames ({}..{}), {} stationary and {} moving targets, method {:?}, plane {:?}",
+        summary.frames_analysed,
+        summary.frames[0],
+        summary.frames[1],
+        summary.stationary.len(),
+        summary.moving.len(),
+        summary.method,
+        summary.plane
+    );
+    println!(
+        "frames without pose: {}; targets lost: {}; median pose reprojection RMS {:.3} px; {} warnings",
+        summary.no_pose_frames,
+        summary.lost.len(),
+        summary.median_reprojection_rms_px,
+        summary.warnings
+    );
+    println!("written to {}", dir.display());
+    Ok(())
+}
+
+/// Runs `track`.
+pub fn run(a: &TrackArgs) -> anyhow::Result<()> {
+    let survey = Survey::read(a.survey)?;
+    let range = a
+        .range
+        .clone()
+        .map(|r| r.start..r.end)
+        .or(Some(survey.reference_frame..usize::MAX));
+    match (a.frames, a.video) {
+        (Some(dir), None) => {
+            let src = ImageFolder::open(dir, range)
+                .with_context(|| format!("opening the frames in {}", dir.display()))?;
+            run_on(src, &survey, a)
+        }
+        (None, Some(file)) => {
+            let src = Video::open(file, range)
+                .with_context(|| format!("opening the video {}", file.display()))?;
+            run_on(src, &survey, a)
+        }
+        _ => anyhow::bail!("give exactly one of --frames DIR and --video FILE"),
+    }
+}

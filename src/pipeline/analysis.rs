@@ -1,0 +1,630 @@
+//! The analysis of one video, frame by frame: the article's §3-4 chain on whatever the frames
+//! are (decoded real footage or the renderer's lazy frames).
+//!
+//! 1. **Reference frame** ([`Analysis::start`]): every stationary checkerboard is detected in
+//!    its survey ROI; the camera pose of the reference frame follows from them (PnP + LM); with
+//!    that pose the expected ring radii in pixels of every ring target are known (the ROI's ray
+//!    meets the target's plane), so the ring targets, then the moving checkerboards, are detected.
+//!    A target that is not found there is an error naming it: its ROI in the survey is wrong.
+//! 2. **Every later frame** ([`Analysis::step`]): each target is tracked (independently, in
+//!    parallel; the result does not depend on the thread count), the frame's pose is estimated
+//!    from the stationary targets' centres warm-started from the previous frame, with outlier
+//!    rejection; the moving targets' centres are back-projected onto their planes (`fixed`,
+//!    Eq. 8-9) and, beside it, the roof's rigid 6-DoF motion is solved (`rigid`). A frame with
+//!    fewer than four usable stationary targets has no pose: NaN downstream and a warning naming
+//!    the frame, never the previous frame's pose.
+//!
+//! Lost targets stay lost (NaN from the frame they were lost in, with a warning naming the target
+//! and the frame); positions are never frozen or extrapolated.
+
+use rayon::prelude::*;
+
+use crate::geometry::{Camera, Point2, Point3, Pose, Vector3};
+use crate::imgproc::FrameView;
+use crate::pose::{PoseEstimate, PoseOptions, PoseStatus, estimate_pose};
+use crate::reconstruct::{
+    FrameReconstruction, PlaneMode, ReconstructOptions, RoofReference, point_on_plane,
+    reconstruct_frame,
+};
+use crate::scene::Pattern;
+use crate::survey::{Survey, SurveyTarget};
+use crate::track::checkerboard::{CheckerboardOptions, CheckerboardTracker};
+use crate::track::rings::{RingOptions, RingTracker};
+use crate::track::{LostReason, Method, TrackStatus};
+
+/// Every option of the analysis.
+#[derive(Debug, Clone, PartialEq)]
+pub struct AnalysisOptions {
+    /// The article's algorithms or the refined ones (both checkerboards and rings).
+    pub method: Method,
+    /// The roof model of `displacements.csv` (the other is computed beside it).
+    pub plane: PlaneMode,
+    /// Checkerboard detector and tracker.
+    pub checkerboard: CheckerboardOptions,
+    /// Ring detector and tracker.
+    pub rings: RingOptions,
+    /// Camera pose.
+    pub pose: PoseOptions,
+    /// Reconstruction (its `mode` is set per computation).
+    pub reconstruct: ReconstructOptions,
+}
+
+impl AnalysisOptions {
+    /// Defaults for a method and roof model.
+    pub fn new(method: Method, plane: PlaneMode) -> AnalysisOptions {
+        AnalysisOptions {
+            method,
+            plane,
+            checkerboard: CheckerboardOptions {
+                method,
+                ..CheckerboardOptions::default()
+            },
+            rings: RingOptions {
+                method,
+                ..RingOptions::default()
+            },
+            pose: PoseOptions::default(),
+            reconstruct: ReconstructOptions::default(),
+        }
+    }
+}
+
+/// Why an analysis cannot start.
+#[derive(Debug, thiserror::Error)]
+pub enum AnalysisError {
+    /// The survey does not have enough stationary targets for a pose.
+    #[error("the survey has {found} stationary targets; a camera pose needs at least {required}")]
+    TooFewStationaryInSurvey {
+        /// Stationary targets in the survey.
+        found: usize,
+        /// Required.
+        required: usize,
+    },
+    /// The frames are not the survey camera's size.
+    #[error(
+        "frame {frame} is {width}x{height} pixels but the survey's camera is {camera_width}x{camera_height}"
+    )]
+    SizeMismatch {
+        /// Frame index.
+        frame: usize,
+        /// Frame width.
+        width: usize,
+        /// Frame height.
+        height: usize,
+        /// Camera width.
+        camera_width: u32,
+        /// Camera height.
+        camera_height: u32,
+    },
+    /// A target was not found at its ROI in the reference frame.
+    #[error(
+        "target {id}: not found in the reference frame {frame} at its ROI ({x:.1}, {y:.1}): {reason}"
+    )]
+    NotDetected {
+        /// Target id.
+        id: String,
+        /// Reference frame.
+        frame: usize,
+        /// ROI centre column.
+        x: f64,
+        /// ROI centre row.
+        y: f64,
+        /// What the detector said.
+        reason: String,
+    },
+    /// The reference frame has no camera pose.
+    #[error("reference frame {frame}: no camera pose from the stationary targets: {reason}")]
+    NoReferencePose {
+        /// Reference frame.
+        frame: usize,
+        /// Why.
+        reason: String,
+    },
+}
+
+/// One target's measurement in one frame.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Observation {
+    /// The target centre, distorted pixels (NaN when lost).
+    pub pixel: Point2,
+    /// Tracked or lost.
+    pub status: TrackStatus,
+}
+
+/// Everything measured in one frame.
+#[derive(Debug, Clone, PartialEq)]
+pub struct FrameResult {
+    /// Frame index in the video.
+    pub frame: usize,
+    /// Exposure start of the frame, seconds (survey time base).
+    pub time_s: f64,
+    /// Per stationary target (survey order).
+    pub stationary: Vec<Observation>,
+    /// Per moving target (survey order).
+    pub moving: Vec<Observation>,
+    /// The camera pose.
+    pub pose: PoseEstimate,
+    /// Fixed-plane reconstruction (Eq. 8-9).
+    pub fixed: FrameReconstruction,
+    /// Rigid-roof reconstruction.
+    pub rigid: FrameReconstruction,
+    /// What went wrong in this frame, each naming the frame (and target).
+    pub warnings: Vec<String>,
+}
+
+impl FrameResult {
+    /// The reconstruction of the given roof model.
+    pub fn reconstruction(&self, plane: PlaneMode) -> &FrameReconstruction {
+        match plane {
+            PlaneMode::Fixed => &self.fixed,
+            PlaneMode::Rigid => &self.rigid,
+        }
+    }
+}
+
+enum Tracker {
+    Checkerboard(Box<CheckerboardTracker>),
+    Rings(Box<RingTracker>),
+}
+
+struct TargetTrack {
+    id: String,
+    tracker: Tracker,
+    reported_lost: bool,
+}
+
+/// What a target's detection in the reference frame found, for the detection overlay.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ReferenceMarks {
+    /// Target id.
+    pub id: String,
+    /// True for stationary targets.
+    pub stationary: bool,
+    /// The survey's ROI centre.
+    pub roi_centre: Point2,
+    /// The detected centre.
+    pub centre: Point2,
+    /// Checkerboards: the detected corners.
+    pub corners: Vec<Point2>,
+    /// Rings: the expected ring radii, pixels.
+    pub ring_radii_px: Vec<f64>,
+}
+
+impl TargetTrack {
+    fn marks(&self, roi_centre: Point2, stationary: bool) -> ReferenceMarks {
+        let (corners, ring_radii_px) = match &self.tracker {
+            Tracker::Checkerboard(t) => (t.reference().corners.clone(), Vec::new()),
+            Tracker::Rings(t) => (Vec::new(), t.radii().to_vec()),
+        };
+        ReferenceMarks {
+            id: self.id.clone(),
+            stationary,
+            roi_centre,
+            centre: self.reference().pixel,
+            corners,
+            ring_radii_px,
+        }
+    }
+
+    fn reference(&self) -> Observation {
+        match &self.tracker {
+            Tracker::Checkerboard(t) => Observation {
+                pixel: t.reference().centre,
+                status: TrackStatus::Tracked,
+            },
+            Tracker::Rings(t) => {
+                let c = t.reference().centre;
+                Observation {
+                    pixel: Point2::new(c[0], c[1]),
+                    status: TrackStatus::Tracked,
+                }
+            }
+        }
+    }
+
+    fn track(&mut self, frame: &dyn FrameView) -> Observation {
+        match &mut self.tracker {
+            Tracker::Checkerboard(t) => {
+                let r = t.track(frame);
+                Observation {
+                    pixel: r.centre,
+                    status: r.status,
+                }
+            }
+            Tracker::Rings(t) => {
+                let r = t.track(frame);
+                Observation {
+                    pixel: Point2::new(r.centre[0], r.centre[1]),
+                    status: r.status,
+                }
+            }
+        }
+    }
+}
+
+/// The analysis state between frames.
+pub struct Analysis {
+    camera: Camera,
+    frame_rate_hz: f64,
+    start_time_s: f64,
+    options: AnalysisOptions,
+    stationary_world: Vec<Point3>,
+    stationary: Vec<TargetTrack>,
+    moving: Vec<TargetTrack>,
+    roof: RoofReference,
+    previous_pose: Option<Pose>,
+    previous_roof: Option<Pose>,
+    next_frame: usize,
+}
+
+/// A short description of why a target was lost, for statuses and warnings.
+pub fn lost_reason_text(reason: &LostReason) -> String {
+    match reason {
+        LostReason::OutOfFrame => "out_of_frame".into(),
+        LostReason::TooFewFeatures { required, found } => {
+            format!("too_few_features({found}<{required})")
+        }
+        LostReason::LowContrast { contrast } => format!("low_contrast({contrast:.3})"),
+        LostReason::TrackingFailure { .. } => "tracking_failure".into(),
+    }
+}
+
+/// The ring radii in pixels of a ring target centred at the world point `centre` (on a
+/// horizontal plane), seen from `pose`: the mean distance from the centre's image to the images
+/// of four points on each circle.
+fn ring_radii_px(camera: &Camera, pose: &Pose, centre: &Point3, rings: &[f64]) -> Option<Vec<f64>> {
+    let c = camera.project_world(pose, centre).ok()?;
+    rings
+        .iter()
+        .map(|&r| {
+            let mut sum = 0.0;
+            for d in [
+                Vector3::new(r, 0.0, 0.0),
+                Vector3::new(-r, 0.0, 0.0),
+                Vector3::new(0.0, r, 0.0),
+                Vector3::new(0.0, -r, 0.0),
+            ] {
+                sum += (camera.project_world(pose, &(centre + d)).ok()? - c).norm();
+            }
+            Some(sum / 4.0)
+        })
+        .collect()
+}
+
+/// The image vanishing line `K⁻ᵀ R e_z` of horizontal planes seen from `pose` (lens distortion
+/// neglected: it is a correction of the ellipse centres, not a measurement).
+fn vanishing_line(camera: &Camera, pose: &Pose) -> Option<[f64; 3]> {
+    let n = pose.rotation * Vector3::z();
+    let l = camera.k().try_inverse()?.transpose() * n;
+    Some([l.x, l.y, l.z])
+}
+
+impl Analysis {
+    /// Starts the analysis on the reference frame (its index `frame`): detects every target at
+    /// its survey ROI and returns the state and the reference frame's result.
+    pub fn start<F: FrameView + Sync>(
+        survey: &Survey,
+        frame: usize,
+        reference: &F,
+        options: AnalysisOptions,
+    ) -> Result<(Analysis, FrameResult), AnalysisError> {
+        let camera = survey.camera;
+        let required = crate::pose::REQUIRED_TARGETS;
+        if survey.stationary.len() < required {
+            return Err(AnalysisError::TooFewStationaryInSurvey {
+                found: survey.stationary.len(),
+                required,
+            });
+        }
+        if reference.width() != camera.width as usize
+            || reference.height() != camera.height as usize
+        {
+            return Err(AnalysisError::SizeMismatch {
+                frame,
+                width: reference.width(),
+                height: reference.height(),
+                camera_width: camera.width,
+                camera_height: camera.height,
+            });
+        }
+        let not_detected = |t: &SurveyTarget, reason: String| AnalysisError::NotDetected {
+            id: t.id.clone(),
+            frame,
+            x: t.roi_px.x,
+            y: t.roi_px.y,
+            reason,
+        };
+        let checkerboard = |t: &SurveyTarget| -> Result<TargetTrack, AnalysisError> {
+            let n = t
+                .corners_to_keep(options.method)
+                .expect("checkerboards have corners");
+            let view: &dyn FrameView = reference;
+            let tr = CheckerboardTracker::init(view, t.roi_px, n, options.checkerboard.clone())
+                .map_err(|e| not_detected(t, e.to_string()))?;
+            Ok(TargetTrack {
+                id: t.id.clone(),
+                tracker: Tracker::Checkerboard(Box::new(tr)),
+                reported_lost: false,
+            })
+        };
+        let rings = |t: &SurveyTarget, pose: &Pose, centre: &Point3| {
+            let Pattern::Rings(r) = &t.pattern else {
+                unreachable!("called for ring targets")
+            };
+            let radii_m: Vec<f64> = r.edges.iter().map(|e| e.radius_m).collect();
+            let radii = ring_radii_px(&camera, pose, centre, &radii_m).ok_or_else(|| {
+                not_detected(t, "the target's plane is not in front of the camera".into())
+            })?;
+            let mut tr =
+                RingTracker::init(reference, [t.roi_px.x, t.roi_px.y], &radii, options.rings)
+                    .map_err(|e| not_detected(t, e.to_string()))?;
+            tr.set_vanishing_line(vanishing_line(&camera, pose));
+            Ok(TargetTrack {
+                id: t.id.clone(),
+                tracker: Tracker::Rings(Box::new(tr)),
+                reported_lost: false,
+            })
+        };
+        let is_rings = |t: &SurveyTarget| matches!(t.pattern, Pattern::Rings(_));
+        let checkerboard = &checkerboard;
+        let rings = &rings;
+
+        // Stationary checkerboards first, in parallel; rings need the pose.
+        let mut stationary: Vec<Option<TargetTrack>> = survey
+            .stationary
+            .par_iter()
+            .map(|t| (!is_rings(t)).then(|| checkerboard(t)).transpose())
+            .collect::<Result<_, _>>()?;
+        let stationary_world: Vec<Point3> = survey
+            .stationary
+            .iter()
+            .map(|t| {
+                t.world_m
+                    .expect("stationary targets have world coordinates")
+            })
+            .collect();
+        let pixels = |tracks: &[Option<TargetTrack>]| -> Vec<Point2> {
+            tracks
+                .iter()
+                .map(|t| {
+                    t.as_ref()
+                        .map(|t| t.reference().pixel)
+                        .unwrap_or(Point2::new(f64::NAN, f64::NAN))
+                })
+                .collect()
+        };
+        let first = estimate_pose(
+            &camera,
+            &stationary_world,
+            &pixels(&stationary),
+            None,
+            &options.pose,
+        )
+        .expect("one pixel per target");
+        let Some(pose0) = first.camera_from_world else {
+            return Err(AnalysisError::NoReferencePose {
+                frame,
+                reason: format!("{:?}", first.status),
+            });
+        };
+        for (slot, t) in stationary.iter_mut().zip(&survey.stationary) {
+            if slot.is_none() {
+                *slot = Some(rings(t, &pose0, &t.world_m.expect("stationary"))?);
+            }
+        }
+        let stationary: Vec<TargetTrack> =
+            stationary.into_iter().map(|t| t.expect("set")).collect();
+
+        let moving: Vec<TargetTrack> = survey
+            .moving
+            .par_iter()
+            .map(|t| {
+                if is_rings(t) {
+                    let z0 = t.z0_m.expect("moving targets have a plane");
+                    let centre = point_on_plane(&camera, &pose0, t.roi_px, z0).map_err(|_| {
+                        not_detected(t, "its ROI's ray does not meet its plane".into())
+                    })?;
+                    rings(t, &pose0, &centre)
+                } else {
+                    checkerboard(t)
+                }
+            })
+            .collect::<Result<_, _>>()?;
+
+        let mut analysis = Analysis {
+            camera,
+            frame_rate_hz: survey.frame_rate_hz,
+            start_time_s: survey.start_time_s,
+            options,
+            stationary_world,
+            roof: RoofReference {
+                z0: vec![],
+                reference_in_world: vec![],
+            },
+            stationary,
+            moving,
+            previous_pose: None,
+            previous_roof: None,
+            next_frame: frame + 1,
+        };
+        let stationary_obs: Vec<Observation> =
+            analysis.stationary.iter().map(|t| t.reference()).collect();
+        let moving_obs: Vec<Observation> = analysis.moving.iter().map(|t| t.reference()).collect();
+        // The pose with every stationary target (rings included), then the roof reference.
+        let pose = estimate_pose(
+            &camera,
+            &analysis.stationary_world,
+            &stationary_obs.iter().map(|o| o.pixel).collect::<Vec<_>>(),
+            Some(&pose0),
+            &analysis.options.pose,
+        )
+        .expect("one pixel per target");
+        let pose_ref = pose
+            .camera_from_world
+            .ok_or_else(|| AnalysisError::NoReferencePose {
+                frame,
+                reason: format!("{:?}", pose.status),
+            })?;
+        let z0: Vec<f64> = survey
+            .moving
+            .iter()
+            .map(|t| t.z0_m.expect("moving targets have a plane"))
+            .collect();
+        let moving_px: Vec<Point2> = moving_obs.iter().map(|o| o.pixel).collect();
+        analysis.roof =
+            RoofReference::from_frame(&camera, &pose_ref, &moving_px, &z0).expect("lengths match");
+        let result = analysis.finish_frame(frame, stationary_obs, moving_obs, pose, Vec::new());
+        Ok((analysis, result))
+    }
+
+    /// The index of the frame [`Analysis::step`] expects next.
+    pub fn next_frame(&self) -> usize {
+        self.next_frame
+    }
+
+    /// Ids of the stationary targets (survey order).
+    pub fn stationary_ids(&self) -> Vec<&str> {
+        self.stationary.iter().map(|t| t.id.as_str()).collect()
+    }
+
+    /// Ids of the moving targets (survey order).
+    pub fn moving_ids(&self) -> Vec<&str> {
+        self.moving.iter().map(|t| t.id.as_str()).collect()
+    }
+
+    /// What the reference frame's detections found, stationary targets first (for overlays).
+    pub fn reference_marks(&self, survey: &Survey) -> Vec<ReferenceMarks> {
+        let s = self
+            .stationary
+            .iter()
+            .zip(&survey.stationary)
+            .map(|(t, st)| t.marks(st.roi_px, true));
+        let m = self
+            .moving
+            .iter()
+            .zip(&survey.moving)
+            .map(|(t, st)| t.marks(st.roi_px, false));
+        s.chain(m).collect()
+    }
+
+    /// The options in use.
+    pub fn options(&self) -> &AnalysisOptions {
+        &self.options
+    }
+
+    /// Analyses the next frame (index `frame`, which must follow the previous one).
+    pub fn step<F: FrameView + Sync>(&mut self, frame: usize, image: &F) -> FrameResult {
+        assert_eq!(frame, self.next_frame, "frames must be analysed in order");
+        self.next_frame = frame + 1;
+        // Rings correct their ellipse centres with the vanishing line of the latest pose.
+        if let Some(p) = self.previous_pose {
+            let line = vanishing_line(&self.camera, &p);
+            for t in &mut self.stationary {
+                if let Tracker::Rings(r) = &mut t.tracker {
+                    r.set_vanishing_line(line);
+                }
+            }
+            for t in &mut self.moving {
+                if let Tracker::Rings(r) = &mut t.tracker {
+                    r.set_vanishing_line(line);
+                }
+            }
+        }
+        let track_all = |tracks: &mut Vec<TargetTrack>| -> Vec<Observation> {
+            tracks
+                .par_iter_mut()
+                .map(|t| {
+                    let view: &dyn FrameView = image;
+                    t.track(view)
+                })
+                .collect()
+        };
+        let stationary = track_all(&mut self.stationary);
+        let moving = track_all(&mut self.moving);
+        let mut warnings = Vec::new();
+        for (t, o) in self
+            .stationary
+            .iter_mut()
+            .zip(&stationary)
+            .chain(self.moving.iter_mut().zip(&moving))
+        {
+            if let TrackStatus::Lost { reason, frame: k } = &o.status
+                && !t.reported_lost
+            {
+                t.reported_lost = true;
+                warnings.push(format!(
+                    "frame {frame}: target {} lost ({}); NaN from frame {k} on",
+                    t.id,
+                    lost_reason_text(reason)
+                ));
+            }
+        }
+        let pixels: Vec<Point2> = stationary.iter().map(|o| o.pixel).collect();
+        let pose = estimate_pose(
+            &self.camera,
+            &self.stationary_world,
+            &pixels,
+            self.previous_pose.as_ref(),
+            &self.options.pose,
+        )
+        .expect("one pixel per target");
+        if let PoseStatus::NoPose {
+            reason,
+            usable,
+            required,
+        } = pose.status
+        {
+            warnings.push(format!(
+                "frame {frame}: no camera pose ({reason:?}: {usable} usable stationary targets, {required} required); displacements are NaN"
+            ));
+        }
+        self.finish_frame(frame, stationary, moving, pose, warnings)
+    }
+
+    fn finish_frame(
+        &mut self,
+        frame: usize,
+        stationary: Vec<Observation>,
+        moving: Vec<Observation>,
+        pose: PoseEstimate,
+        mut warnings: Vec<String>,
+    ) -> FrameResult {
+        let pixels: Vec<Point2> = moving.iter().map(|o| o.pixel).collect();
+        let cam = pose.camera_from_world.as_ref();
+        let run = |mode: PlaneMode, warm: Option<&Pose>| {
+            let o = ReconstructOptions {
+                mode,
+                ..self.options.reconstruct
+            };
+            reconstruct_frame(&self.camera, &self.roof, cam, &pixels, warm, &o)
+                .expect("one pixel per moving target")
+        };
+        let fixed = run(PlaneMode::Fixed, None);
+        let rigid = run(PlaneMode::Rigid, self.previous_roof.as_ref());
+        if cam.is_some()
+            && let crate::reconstruct::FrameStatus::TooFewTargets { usable, required } =
+                rigid.status
+            && self.options.plane == PlaneMode::Rigid
+        {
+            warnings.push(format!(
+                "frame {frame}: rigid roof needs {required} tracked moving targets, {usable} usable"
+            ));
+        }
+        if pose.camera_from_world.is_some() {
+            self.previous_pose = pose.camera_from_world;
+        }
+        if rigid.world_from_roof_ref.is_some() {
+            self.previous_roof = rigid.world_from_roof_ref;
+        }
+        FrameResult {
+            frame,
+            time_s: self.start_time_s + frame as f64 / self.frame_rate_hz,
+            stationary,
+            moving,
+            pose,
+            fixed,
+            rigid,
+            warnings,
+        }
+    }
+}

@@ -1,0 +1,376 @@
+//! `track`: a frame source and a survey in, the measurement files out. The same function serves
+//! real footage (`shaketrack track`) and the closed loop on rendered frames (`shaketrack run`).
+//!
+//! Files written into the output folder:
+//!
+//! | file | content |
+//! | --- | --- |
+//! | `displacements.csv` | `frame,time_s,target,x_m,y_m,status`: each moving target's displacement in world X and Y from the reference frame, by the chosen roof model (`--plane`); `NaN` when not measured; status `tracked`, `inferred` (rigid roof: from the roof's motion, the target's own track lost), `lost:<reason>`, `nopose` or `no_intersection` |
+//! | `displacements_all.csv` | `frame,time_s,target,plane,x_m,y_m,z_m,status`: both roof models (`fixed` has z = 0 by assumption) |
+//! | `camera.csv` | `frame,time_s,rx,ry,rz,tx_m,ty_m,tz_m,reprojection_rms_px,inliers,status`: `camera_from_world` as axis-angle and translation; status `ok` or `nopose` |
+//! | `pixels.csv` | `frame,target,kind,u_px,v_px,status`: every tracked centre (distorted pixels) |
+//! | `overlay_reference.png` | the reference frame's detections (Figure 7) |
+//! | `warnings.txt` | every warning, each naming the frame and target |
+//! | `summary.json` | tool and version, method, roof model, survey, frame range, counts, lost targets |
+//!
+//! Rows are written as frames are analysed (memory is flat in the video's length) and the folder
+//! appears only when everything succeeded.
+
+use std::io::{BufWriter, Write};
+use std::path::{Path, PathBuf};
+
+use serde::Serialize;
+
+use super::analysis::{Analysis, AnalysisError, AnalysisOptions, FrameResult, lost_reason_text};
+use super::output::StagedDir;
+use super::overlay::write_overlay;
+use super::source::{FrameSource, SourceError};
+use crate::reconstruct::{FrameReconstruction, PlaneMode, TargetStatus};
+use crate::survey::Survey;
+use crate::track::{Method, TrackStatus};
+
+/// Why `track` failed.
+#[derive(Debug, thiserror::Error)]
+pub enum TrackError {
+    /// A frame could not be read.
+    #[error(transparent)]
+    Source(#[from] SourceError),
+    /// The analysis could not start.
+    #[error(transparent)]
+    Analysis(#[from] AnalysisError),
+    /// The source has no frames at all.
+    #[error("the frame source holds no frames")]
+    NoFrames,
+    /// The first frame is not the survey's reference frame.
+    #[error(
+        "the first frame read is {first} but the survey's ROIs are given in its reference frame {reference}: start the frame range at {reference}"
+    )]
+    NotReference {
+        /// First frame read.
+        first: usize,
+        /// The survey's reference frame.
+        reference: usize,
+    },
+    /// An output file could not be written.
+    #[error("{path}: {source}")]
+    Io {
+        /// The file.
+        path: String,
+        /// The error.
+        source: std::io::Error,
+    },
+    /// The overlay could not be drawn.
+    #[error("detection overlay: {0}")]
+    Overlay(String),
+}
+
+/// What a finished `track` reports.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct TrackSummary {
+    /// "shaketrack".
+    pub tool: &'static str,
+    /// The crate version.
+    pub version: &'static str,
+    /// The method.
+    pub method: Method,
+    /// The roof model of `displacements.csv`.
+    pub plane: PlaneMode,
+    /// The survey file.
+    pub survey: String,
+    /// First and one-past-last frame analysed.
+    pub frames: [usize; 2],
+    /// Frames analysed.
+    pub frames_analysed: usize,
+    /// Frames without a camera pose.
+    pub no_pose_frames: usize,
+    /// Stationary target ids.
+    pub stationary: Vec<String>,
+    /// Moving target ids.
+    pub moving: Vec<String>,
+    /// Targets lost during the video: id, first lost frame, reason.
+    pub lost: Vec<LostTarget>,
+    /// Median over frames of the pose's reprojection RMS, pixels.
+    pub median_reprojection_rms_px: f64,
+    /// Number of warnings (all in `warnings.txt`).
+    pub warnings: usize,
+}
+
+/// A target lost during the video.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct LostTarget {
+    /// Target id.
+    pub id: String,
+    /// First frame it was lost in.
+    pub frame: usize,
+    /// Why.
+    pub reason: String,
+}
+
+/// Where each file goes, and the open writers.
+struct Writers {
+    displacements: BufWriter<std::fs::File>,
+    all: BufWriter<std::fs::File>,
+    camera: BufWriter<std::fs::File>,
+    pixels: BufWriter<std::fs::File>,
+    warnings: BufWriter<std::fs::File>,
+    dir: PathBuf,
+}
+
+fn io_err(path: &Path) -> impl FnOnce(std::io::Error) -> TrackError + '_ {
+    move |source| TrackError::Io {
+        path: path.display().to_string(),
+        source,
+    }
+}
+
+impl Writers {
+    fn create(dir: &Path) -> Result<Writers, TrackError> {
+        let open = |name: &str, header: &str| -> Result<BufWriter<std::fs::File>, TrackError> {
+            let p = dir.join(name);
+            let mut w = BufWriter::new(std::fs::File::create(&p).map_err(io_err(&p))?);
+            writeln!(w, "{header}").map_err(io_err(&p))?;
+            Ok(w)
+        };
+        Ok(Writers {
+            displacements: open("displacements.csv", "frame,time_s,target,x_m,y_m,status")?,
+            all: open(
+                "displacements_all.csv",
+                "frame,time_s,target,plane,x_m,y_m,z_m,status",
+            )?,
+            camera: open(
+                "camera.csv",
+                "frame,time_s,rx,ry,rz,tx_m,ty_m,tz_m,reprojection_rms_px,inliers,status",
+            )?,
+            pixels: open("pixels.csv", "frame,target,kind,u_px,v_px,status")?,
+            warnings: {
+                let p = dir.join("warnings.txt");
+                BufWriter::new(std::fs::File::create(&p).map_err(io_err(&p))?)
+            },
+            dir: dir.to_path_buf(),
+        })
+    }
+
+    fn write(
+        &mut self,
+        r: &FrameResult,
+        stationary: &[String],
+        moving: &[String],
+        plane: PlaneMode,
+    ) -> std::io::Result<()> {
+        let k = r.frame;
+        let t = r.time_s;
+        let status = |rec: &FrameReconstruction, i: usize| -> String {
+            match rec.targets[i].status {
+                TargetStatus::Observed => "tracked".into(),
+                TargetStatus::Inferred | TargetStatus::Outlier => "inferred".into(),
+                TargetStatus::NoFrame => "nopose".into(),
+                TargetStatus::NoIntersection => "no_intersection".into(),
+                TargetStatus::Missing | TargetStatus::NoReference => match &r.moving[i].status {
+                    TrackStatus::Lost { reason, .. } => {
+                        format!("lost:{}", lost_reason_text(reason))
+                    }
+                    TrackStatus::Tracked => "missing".into(),
+                },
+            }
+        };
+        let chosen = r.reconstruction(plane);
+        for (i, id) in moving.iter().enumerate() {
+            let d = chosen.targets[i].displacement;
+            writeln!(
+                self.displacements,
+                "{k},{t:.6},{id},{:.9},{:.9},{}",
+                d.x,
+                d.y,
+                status(chosen, i)
+            )?;
+            for (name, rec) in [("fixed", &r.fixed), ("rigid", &r.rigid)] {
+                let d = rec.targets[i].displacement;
+                writeln!(
+                    self.all,
+                    "{k},{t:.6},{id},{name},{:.9},{:.9},{:.9},{}",
+                    d.x,
+                    d.y,
+                    d.z,
+                    status(rec, i)
+                )?;
+            }
+        }
+        let (rv, tv, st) = match &r.pose.camera_from_world {
+            Some(p) => (p.axis_angle(), p.translation, "ok"),
+            None => (
+                crate::geometry::Vector3::repeat(f64::NAN),
+                crate::geometry::Vector3::repeat(f64::NAN),
+                "nopose",
+            ),
+        };
+        writeln!(
+            self.camera,
+            "{k},{t:.6},{:.12},{:.12},{:.12},{:.6},{:.6},{:.6},{:.4},{},{st}",
+            rv.x,
+            rv.y,
+            rv.z,
+            tv.x,
+            tv.y,
+            tv.z,
+            r.pose.reprojection_rms_px,
+            r.pose.inliers.iter().filter(|&&b| b).count()
+        )?;
+        for (ids, obs, kind) in [
+            (stationary, &r.stationary, "stationary"),
+            (moving, &r.moving, "moving"),
+        ] {
+            for (id, o) in ids.iter().zip(obs.iter()) {
+                let s = match &o.status {
+                    TrackStatus::Tracked => "tracked".to_string(),
+                    TrackStatus::Lost { reason, .. } => {
+                        format!("lost:{}", lost_reason_text(reason))
+                    }
+                };
+                writeln!(
+                    self.pixels,
+                    "{k},{id},{kind},{:.4},{:.4},{s}",
+                    o.pixel.x, o.pixel.y
+                )?;
+            }
+        }
+        for w in &r.warnings {
+            writeln!(self.warnings, "{w}")?;
+        }
+        Ok(())
+    }
+
+    fn flush(&mut self) -> std::io::Result<()> {
+        self.displacements.flush()?;
+        self.all.flush()?;
+        self.camera.flush()?;
+        self.pixels.flush()?;
+        self.warnings.flush()
+    }
+}
+
+/// Options of [`track`].
+#[derive(Debug, Clone)]
+pub struct TrackOptions {
+    /// The analysis.
+    pub analysis: AnalysisOptions,
+    /// The survey file's path (recorded in the summary).
+    pub survey_path: PathBuf,
+    /// Side of the survey ROI drawn on the overlay, pixels.
+    pub roi_size_px: usize,
+}
+
+/// Runs the analysis over every frame of `source` and writes the folder `out` atomically.
+/// `progress(frame, warnings)` is called after each frame.
+pub fn track<S: FrameSource>(
+    mut source: S,
+    survey: &Survey,
+    options: &TrackOptions,
+    out: &Path,
+    mut progress: impl FnMut(usize, &[String]),
+) -> Result<(PathBuf, TrackSummary), TrackError> {
+    let staged = StagedDir::new(out).map_err(io_err(out))?;
+    let (first, reference) = source.next_frame()?.ok_or(TrackError::NoFrames)?;
+    if first != survey.reference_frame {
+        return Err(TrackError::NotReference {
+            first,
+            reference: survey.reference_frame,
+        });
+    }
+    let (mut analysis, r0) = Analysis::start(survey, first, &reference, options.analysis.clone())?;
+    let stationary: Vec<String> = analysis
+        .stationary_ids()
+        .iter()
+        .map(|s| s.to_string())
+        .collect();
+    let moving: Vec<String> = analysis
+        .moving_ids()
+        .iter()
+        .map(|s| s.to_string())
+        .collect();
+    let overlay = staged.path().join("overlay_reference.png");
+    write_overlay(
+        &overlay,
+        &reference,
+        first,
+        &analysis.reference_marks(survey),
+        options.roi_size_px,
+    )
+    .map_err(TrackError::Overlay)?;
+    drop(reference);
+    let mut w = Writers::create(staged.path())?;
+    let plane = options.analysis.plane;
+    let mut rms = Vec::new();
+    let mut no_pose = 0;
+    let mut warnings = 0;
+    let mut lost = Vec::new();
+    let mut last = first;
+    let mut record = |r: &FrameResult, w: &mut Writers| -> Result<(), TrackError> {
+        w.write(r, &stationary, &moving, plane)
+            .map_err(io_err(&w.dir.join("*.csv")))?;
+        if r.pose.camera_from_world.is_none() {
+            no_pose += 1;
+        } else {
+            rms.push(r.pose.reprojection_rms_px);
+        }
+        warnings += r.warnings.len();
+        for (ids, obs) in [(&stationary, &r.stationary), (&moving, &r.moving)] {
+            for (id, o) in ids.iter().zip(obs.iter()) {
+                if let TrackStatus::Lost { reason, frame } = &o.status
+                    && *frame == r.frame
+                {
+                    lost.push(LostTarget {
+                        id: id.clone(),
+                        frame: *frame,
+                        reason: lost_reason_text(reason),
+                    });
+                }
+            }
+        }
+        progress(r.frame, &r.warnings);
+        Ok(())
+    };
+    record(&r0, &mut w)?;
+    while let Some((k, frame)) = source.next_frame()? {
+        if k != analysis.next_frame() {
+            return Err(TrackError::Source(SourceError::Io {
+                path: format!("frame {k}"),
+                source: std::io::Error::other(format!(
+                    "frames out of order: expected frame {}",
+                    analysis.next_frame()
+                )),
+            }));
+        }
+        let r = analysis.step(k, &frame);
+        record(&r, &mut w)?;
+        last = k;
+    }
+    w.flush().map_err(io_err(staged.path()))?;
+    rms.sort_by(f64::total_cmp);
+    let summary = TrackSummary {
+        tool: "shaketrack",
+        version: env!("CARGO_PKG_VERSION"),
+        method: options.analysis.method,
+        plane,
+        survey: options.survey_path.display().to_string(),
+        frames: [first, last + 1],
+        frames_analysed: last + 1 - first,
+        no_pose_frames: no_pose,
+        stationary,
+        moving,
+        lost,
+        median_reprojection_rms_px: if rms.is_empty() {
+            f64::NAN
+        } else {
+            rms[rms.len() / 2]
+        },
+        warnings,
+    };
+    let p = staged.path().join("summary.json");
+    std::fs::write(
+        &p,
+        serde_json::to_string_pretty(&summary).expect("serialisable") + "\n",
+    )
+    .map_err(io_err(&p))?;
+    let dir = staged.commit().map_err(io_err(out))?;
+    Ok((dir, summary))
+}

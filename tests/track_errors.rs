@@ -1,0 +1,306 @@
+//! `track` on bad input and bad luck, on copies of the Mitsuba frames: a frame where too few
+//! stationary targets are visible has no pose (NaN, a warning naming the frame, never the previous
+//! pose); a corrupt frame is an error naming it and leaves no output; a wrong ROI names the
+//! target; a survey with three stationary targets is refused; the command line reports all of it.
+
+use std::path::{Path, PathBuf};
+
+use shaketrack::pipeline::{AnalysisOptions, ImageFolder, TrackOptions, track};
+use shaketrack::reconstruct::PlaneMode;
+use shaketrack::survey::Survey;
+use shaketrack::track::Method;
+
+fn fixture_dir() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("../shared/fixtures/mitsuba-roof-7")
+}
+
+fn fixture() -> serde_json::Value {
+    let p = fixture_dir().join("fixture.json");
+    serde_json::from_str(&std::fs::read_to_string(&p).unwrap()).unwrap()
+}
+
+/// A survey of the 8 ground targets and the 20 cm black-white 4 x 4 boards (R04-R07), with the
+/// exact projections as ROIs, except the ids in `roi_offset` moved by the given pixels.
+fn survey(fx: &serde_json::Value, stationary: usize, roi_offset: &[(&str, f64)]) -> String {
+    let k = &fx["K"];
+    let mut s = format!(
+        "format = \"shaketrack-survey-1\"\n[camera]\nfx = {}\nfy = {}\ncx = {}\ncy = {}\nwidth = 3840\nheight = 2160\n[video]\nframe_rate_hz = 59.94\n",
+        k[0][0], k[1][1], k[0][2], k[1][2]
+    );
+    let frame0 = &fx["frames"][0]["targets"];
+    let mut n_stationary = 0;
+    for t in fx["targets"].as_array().unwrap() {
+        let id = t["id"].as_str().unwrap();
+        let kind = t["kind"].as_str().unwrap();
+        let ground = t["on"] == "ground";
+        if !(ground || kind == "cb4_bw_20") || (ground && n_stationary == stationary) {
+            continue;
+        }
+        let c = &frame0[id]["centre_px"];
+        let off = roi_offset
+            .iter()
+            .find(|(i, _)| *i == id)
+            .map_or(0.0, |o| o.1);
+        let size = t["size"].as_f64().unwrap();
+        let pattern = format!(
+            "{{ checkerboard = {{ rows = 4, cols = 4, tile_m = {} }} }}",
+            size / 4.0
+        );
+        let roi = format!("[{}, {}]", c[0].as_f64().unwrap() + off, c[1]);
+        let w = &t["centre"];
+        if ground {
+            n_stationary += 1;
+            s += &format!(
+                "[[stationary]]\nid = \"{id}\"\npattern = {pattern}\nworld_m = [{}, {}, {}]\nroi_px = {roi}\n",
+                w[0], w[1], w[2]
+            );
+        } else {
+            s += &format!(
+                "[[moving]]\nid = \"{id}\"\npattern = {pattern}\nz0_m = {}\nroi_px = {roi}\n",
+                w[2]
+            );
+        }
+    }
+    s
+}
+
+/// Copies the fixture's frames into `dir`, calling `edit(frame, image)` on each.
+fn copy_frames(dir: &Path, edit: impl Fn(usize, &mut image::RgbImage)) {
+    std::fs::create_dir_all(dir).unwrap();
+    for k in 0..7 {
+        let name = format!("frame_{k:02}.png");
+        let src = fixture_dir().join(&name);
+        let mut img = image::open(&src).unwrap().to_rgb8();
+        edit(k, &mut img);
+        img.save(dir.join(&name)).unwrap();
+    }
+}
+
+/// Paints a square of roof-grey over a target's projection.
+fn hide(img: &mut image::RgbImage, centre: &serde_json::Value, half: i64) {
+    let (u, v) = (
+        centre[0].as_f64().unwrap() as i64,
+        centre[1].as_f64().unwrap() as i64,
+    );
+    for y in v - half..=v + half {
+        for x in u - half..=u + half {
+            img.put_pixel(x as u32, y as u32, image::Rgb([118, 118, 118]));
+        }
+    }
+}
+
+fn options(survey_path: &Path) -> TrackOptions {
+    TrackOptions {
+        analysis: AnalysisOptions::new(Method::Article, PlaneMode::Fixed),
+        survey_path: survey_path.to_path_buf(),
+        roi_size_px: 51,
+    }
+}
+
+#[test]
+fn hidden_stationary_targets_give_nopose_frames_never_a_reused_pose() {
+    let fx = fixture();
+    let dir = tempfile::tempdir().unwrap();
+    let frames = dir.path().join("frames");
+    // From frame 3 on, five of the eight ground targets are covered: 3 < 4 usable.
+    copy_frames(&frames, |k, img| {
+        if k >= 3 {
+            for id in ["G00", "G01", "G02", "G03", "G04"] {
+                hide(img, &fx["frames"][k]["targets"][id]["centre_px"], 40);
+            }
+        }
+    });
+    let sp = dir.path().join("survey.toml");
+    std::fs::write(&sp, survey(&fx, 8, &[])).unwrap();
+    let s = Survey::read(&sp).unwrap();
+    let out = dir.path().join("out");
+    let mut seen = Vec::new();
+    let (written, summary) = track(
+        ImageFolder::open(&frames, None).unwrap(),
+        &s,
+        &options(&sp),
+        &out,
+        |k, w| seen.push((k, w.to_vec())),
+    )
+    .unwrap();
+    assert_eq!(summary.no_pose_frames, 4);
+    assert_eq!(summary.lost.iter().filter(|l| l.frame == 3).count(), 5);
+    assert!(
+        seen[3]
+            .1
+            .iter()
+            .any(|w| w.contains("frame 3: no camera pose")),
+        "{:?}",
+        seen[3]
+    );
+    assert!(seen[3].1.iter().any(|w| w.contains("target G02 lost")));
+    let cam = std::fs::read_to_string(written.join("camera.csv")).unwrap();
+    for (k, line) in cam.lines().skip(1).enumerate() {
+        let c: Vec<&str> = line.split(',').collect();
+        if k < 3 {
+            assert_eq!(c[10], "ok", "{line}");
+        } else {
+            assert_eq!(c[10], "nopose", "{line}");
+            assert_eq!(c[2], "NaN", "{line}");
+        }
+    }
+    let disp = std::fs::read_to_string(written.join("displacements.csv")).unwrap();
+    for line in disp.lines().skip(1) {
+        let c: Vec<&str> = line.split(',').collect();
+        let k: usize = c[0].parse().unwrap();
+        if k >= 3 {
+            assert_eq!((c[3], c[4], c[5]), ("NaN", "NaN", "nopose"), "{line}");
+        } else {
+            assert_eq!(c[5], "tracked", "{line}");
+        }
+    }
+    let warnings = std::fs::read_to_string(written.join("warnings.txt")).unwrap();
+    assert!(warnings.contains("frame 6: no camera pose"), "{warnings}");
+}
+
+#[test]
+fn a_corrupt_frame_is_an_error_naming_it_and_leaves_no_output() {
+    let fx = fixture();
+    let dir = tempfile::tempdir().unwrap();
+    let frames = dir.path().join("frames");
+    copy_frames(&frames, |_, _| {});
+    // Frame 4 cut short.
+    let f4 = frames.join("frame_04.png");
+    let bytes = std::fs::read(&f4).unwrap();
+    std::fs::write(&f4, &bytes[..bytes.len() / 3]).unwrap();
+    let sp = dir.path().join("survey.toml");
+    std::fs::write(&sp, survey(&fx, 8, &[])).unwrap();
+    let s = Survey::read(&sp).unwrap();
+    let out = dir.path().join("out");
+    let e = track(
+        ImageFolder::open(&frames, None).unwrap(),
+        &s,
+        &options(&sp),
+        &out,
+        |_, _| {},
+    )
+    .unwrap_err()
+    .to_string();
+    assert!(e.contains("frame 4") && e.contains("frame_04.png"), "{e}");
+    assert!(!out.exists(), "partial output left behind");
+    let leftovers: Vec<_> = std::fs::read_dir(dir.path())
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().to_string())
+        .filter(|n| n.contains("partial"))
+        .collect();
+    assert!(leftovers.is_empty(), "{leftovers:?}");
+}
+
+#[test]
+fn a_wrong_roi_names_the_target_and_too_few_stationary_targets_are_refused() {
+    let fx = fixture();
+    let dir = tempfile::tempdir().unwrap();
+    let sp = dir.path().join("survey.toml");
+    // R05's ROI 60 px off: nothing of the board inside it.
+    std::fs::write(&sp, survey(&fx, 8, &[("R05", 60.0)])).unwrap();
+    let s = Survey::read(&sp).unwrap();
+    let e = track(
+        ImageFolder::open(&fixture_dir(), None).unwrap(),
+        &s,
+        &options(&sp),
+        &dir.path().join("out"),
+        |_, _| {},
+    )
+    .unwrap_err()
+    .to_string();
+    assert!(
+        e.contains("target R05") && e.contains("reference frame 0"),
+        "{e}"
+    );
+    std::fs::write(&sp, survey(&fx, 3, &[])).unwrap();
+    let s = Survey::read(&sp).unwrap();
+    let e = track(
+        ImageFolder::open(&fixture_dir(), None).unwrap(),
+        &s,
+        &options(&sp),
+        &dir.path().join("out"),
+        |_, _| {},
+    )
+    .unwrap_err()
+    .to_string();
+    assert!(
+        e.contains("3 stationary targets") && e.contains("at least 4"),
+        "{e}"
+    );
+    assert!(!dir.path().join("out").exists());
+}
+
+#[test]
+fn the_command_line_tracks_an_image_folder_and_explains_failures() {
+    let fx = fixture();
+    let dir = tempfile::tempdir().unwrap();
+    let sp = dir.path().join("survey.toml");
+    std::fs::write(&sp, survey(&fx, 8, &[])).unwrap();
+    let out = dir.path().join("out");
+    let bin = env!("CARGO_BIN_EXE_shaketrack");
+    let r = std::process::Command::new(bin)
+        .args(["track", "--frames"])
+        .arg(fixture_dir())
+        .arg("--survey")
+        .arg(&sp)
+        .arg("--out")
+        .arg(&out)
+        .args(["--method", "refined", "--plane", "rigid", "--range", "0:4"])
+        .env("CI", "1")
+        .output()
+        .unwrap();
+    let stdout = String::from_utf8_lossy(&r.stdout);
+    assert!(
+        r.status.success(),
+        "{stdout}\n{}",
+        String::from_utf8_lossy(&r.stderr)
+    );
+    assert!(stdout.contains("4 frames (0..4)"), "{stdout}");
+    let disp = std::fs::read_to_string(out.join("displacements.csv")).unwrap();
+    assert_eq!(disp.lines().count(), 1 + 4 * 4);
+    let summary: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
+    assert_eq!(summary["method"], "refined");
+    assert_eq!(summary["plane"], "rigid");
+
+    // A range that does not start at the reference frame, a missing survey, no source.
+    let run = |args: &[&str]| {
+        let r = std::process::Command::new(bin)
+            .args(args)
+            .env("CI", "1")
+            .output()
+            .unwrap();
+        assert!(!r.status.success());
+        String::from_utf8_lossy(&r.stderr).to_string()
+    };
+    let fdir = fixture_dir().display().to_string();
+    let sps = sp.display().to_string();
+    let o = dir.path().join("o2").display().to_string();
+    let e = run(&[
+        "track", "--frames", &fdir, "--survey", &sps, "--out", &o, "--range", "2:5",
+    ]);
+    assert!(e.contains("reference frame 0"), "{e}");
+    let e = run(&[
+        "track",
+        "--frames",
+        &fdir,
+        "--survey",
+        "/no/survey.toml",
+        "--out",
+        &o,
+    ]);
+    assert!(e.contains("/no/survey.toml"), "{e}");
+    let e = run(&["track", "--survey", &sps, "--out", &o]);
+    assert!(e.contains("--frames") || e.contains("--video"), "{e}");
+    let e = run(&[
+        "track",
+        "--video",
+        "/no/video.mp4",
+        "--survey",
+        &sps,
+        "--out",
+        &o,
+    ]);
+    assert!(e.contains("/no/video.mp4") || e.contains("ffmpeg"), "{e}");
+    assert!(!Path::new(&o).exists());
+}
