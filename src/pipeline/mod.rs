@@ -9,5 +9,5 @@ pub mod track;
 
 pub use analysis::{Analysis, AnalysisError, AnalysisOptions, FrameResult, Observation};
 pub use output::StagedDir;
-pub use source::{FrameSource, ImageFolder, SourceError, Video, load_gray};
+pub use source::{FrameSource, ImageFolder, Rendered, SourceError, Video, load_gray};
 pub use track::{TrackError, TrackOptions, TrackSummary, track};

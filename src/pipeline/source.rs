@@ -391,6 +391,53 @@ impl Drop for Video {
     }
 }
 
+/// Frames drawn by the simulator's renderer, lazily: a frame costs only the tiles the trackers
+/// read. It is the only place where the analysis meets the simulator, and it hands over nothing
+/// but pixels.
+pub struct Rendered {
+    renderer: std::sync::Arc<crate::render::Renderer>,
+    next: usize,
+    end: usize,
+}
+
+impl Rendered {
+    /// Frames `range` of the video `renderer` draws.
+    pub fn new(
+        renderer: std::sync::Arc<crate::render::Renderer>,
+        range: std::ops::Range<usize>,
+    ) -> Rendered {
+        Rendered {
+            renderer,
+            next: range.start,
+            end: range.end,
+        }
+    }
+}
+
+impl FrameSource for Rendered {
+    type Frame = crate::render::Frame;
+    fn size(&self) -> (usize, usize) {
+        let c = &self.renderer.scene().camera;
+        (c.width as usize, c.height as usize)
+    }
+
+    fn len_hint(&self) -> Option<usize> {
+        Some(self.end.saturating_sub(self.next))
+    }
+
+    fn next_frame(&mut self) -> Result<Option<(usize, crate::render::Frame)>, SourceError> {
+        if self.next >= self.end {
+            return Ok(None);
+        }
+        let k = self.next;
+        self.next += 1;
+        Ok(Some((
+            k,
+            crate::render::Frame::new(self.renderer.clone(), k as u64),
+        )))
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
