@@ -2,6 +2,7 @@
 //! image folder, or the renderer's lazy frames) → trackers → pose → reconstruction → sinks.
 
 pub mod analysis;
+pub mod budget;
 pub mod output;
 pub mod overlay;
 pub mod source;
