@@ -11,4 +11,4 @@ pub mod track;
 pub use analysis::{Analysis, AnalysisError, AnalysisOptions, FrameResult, Observation};
 pub use output::StagedDir;
 pub use source::{FrameSource, ImageFolder, Rendered, SourceError, Video, load_gray};
-pub use track::{TrackError, TrackOptions, TrackSummary, track};
+pub use track::{TrackError, TrackOptions, TrackOutput, TrackSummary, track, track_many};

@@ -22,6 +22,7 @@ use std::path::{Path, PathBuf};
 use serde::Serialize;
 
 use super::analysis::{Analysis, AnalysisError, AnalysisOptions, FrameResult, lost_reason_text};
+use super::budget::FramePixels;
 use super::output::StagedDir;
 use super::overlay::write_overlay;
 use super::source::{FrameSource, SourceError};
@@ -259,66 +260,40 @@ pub struct TrackOptions {
     pub roi_size_px: usize,
 }
 
-/// Runs the analysis over every frame of `source` and writes the folder `out` atomically.
-/// `progress(frame, warnings)` is called after each frame.
-pub fn track<S: FrameSource>(
-    mut source: S,
-    survey: &Survey,
-    options: &TrackOptions,
-    out: &Path,
-    mut progress: impl FnMut(usize, &[String]),
-) -> Result<(PathBuf, TrackSummary), TrackError> {
-    let staged = StagedDir::new(out).map_err(io_err(out))?;
-    let (first, reference) = source.next_frame()?.ok_or(TrackError::NoFrames)?;
-    if first != survey.reference_frame {
-        return Err(TrackError::NotReference {
-            first,
-            reference: survey.reference_frame,
-        });
-    }
-    let (mut analysis, r0) = Analysis::start(survey, first, &reference, options.analysis.clone())?;
-    let stationary: Vec<String> = analysis
-        .stationary_ids()
-        .iter()
-        .map(|s| s.to_string())
-        .collect();
-    let moving: Vec<String> = analysis
-        .moving_ids()
-        .iter()
-        .map(|s| s.to_string())
-        .collect();
-    let overlay = staged.path().join("overlay_reference.png");
-    write_overlay(
-        &overlay,
-        &reference,
-        first,
-        &analysis.reference_marks(survey),
-        options.roi_size_px,
-    )
-    .map_err(TrackError::Overlay)?;
-    drop(reference);
-    let mut w = Writers::create(staged.path())?;
-    let plane = options.analysis.plane;
-    let mut rms = Vec::new();
-    let mut no_pose = 0;
-    let mut warnings = 0;
-    let mut lost = Vec::new();
-    let mut last = first;
-    let mut record = |r: &FrameResult, w: &mut Writers| -> Result<(), TrackError> {
-        w.write(r, &stationary, &moving, plane)
-            .map_err(io_err(&w.dir.join("*.csv")))?;
+/// One analysis of a [`track_many`] pass: its state, writers and tallies.
+struct Job {
+    staged: StagedDir,
+    analysis: Analysis,
+    writers: Writers,
+    stationary: Vec<String>,
+    moving: Vec<String>,
+    plane: PlaneMode,
+    method: Method,
+    survey_path: String,
+    rms: Vec<f64>,
+    no_pose: usize,
+    warnings: usize,
+    lost: Vec<LostTarget>,
+    pixels: Option<Vec<FramePixels>>,
+}
+
+impl Job {
+    fn record(&mut self, r: &FrameResult) -> Result<(), TrackError> {
+        self.writers
+            .write(r, &self.stationary, &self.moving, self.plane)
+            .map_err(io_err(&self.writers.dir.join("*.csv")))?;
         if r.pose.camera_from_world.is_none() {
-            no_pose += 1;
+            self.no_pose += 1;
         } else {
-            rms.push(r.pose.reprojection_rms_px);
+            self.rms.push(r.pose.reprojection_rms_px);
         }
-        warnings += r.warnings.len();
-        for (ids, obs) in [(&stationary, &r.stationary), (&moving, &r.moving)] {
+        self.warnings += r.warnings.len();
+        for (ids, obs) in [(&self.stationary, &r.stationary), (&self.moving, &r.moving)] {
             for (id, o) in ids.iter().zip(obs.iter()) {
                 if let TrackStatus::Lost { reason, frame } = &o.status
                     && *frame == r.frame
                 {
-                    lost.push(LostTarget {
+                    self.lost.push(LostTarget {
                         id: id.clone(),
                         frame: *frame,
                         reason: lost_reason_text(reason),
@@ -326,51 +301,168 @@ pub fn track<S: FrameSource>(
                 }
             }
         }
-        progress(r.frame, &r.warnings);
+        if let Some(p) = &mut self.pixels {
+            p.push(FramePixels {
+                frame: r.frame,
+                stationary: r.stationary.iter().map(|o| o.pixel).collect(),
+                moving: r.moving.iter().map(|o| o.pixel).collect(),
+            });
+        }
         Ok(())
-    };
-    record(&r0, &mut w)?;
+    }
+
+    fn finish(mut self, frames: [usize; 2]) -> Result<TrackOutput, TrackError> {
+        self.writers.flush().map_err(io_err(self.staged.path()))?;
+        self.rms.sort_by(f64::total_cmp);
+        let summary = TrackSummary {
+            tool: "shaketrack",
+            version: env!("CARGO_PKG_VERSION"),
+            method: self.method,
+            plane: self.plane,
+            survey: self.survey_path,
+            frames,
+            frames_analysed: frames[1] - frames[0],
+            no_pose_frames: self.no_pose,
+            stationary: self.stationary,
+            moving: self.moving,
+            lost: self.lost,
+            median_reprojection_rms_px: if self.rms.is_empty() {
+                f64::NAN
+            } else {
+                self.rms[self.rms.len() / 2]
+            },
+            warnings: self.warnings,
+        };
+        let p = self.staged.path().join("summary.json");
+        std::fs::write(
+            &p,
+            serde_json::to_string_pretty(&summary).expect("serialisable") + "\n",
+        )
+        .map_err(io_err(&p))?;
+        let dir = self.staged.commit().map_err(io_err(&p))?;
+        Ok(TrackOutput {
+            dir,
+            summary,
+            pixels: self.pixels,
+        })
+    }
+}
+
+/// What one analysis of a [`track_many`] pass produced.
+#[derive(Debug, Clone)]
+pub struct TrackOutput {
+    /// The output folder.
+    pub dir: PathBuf,
+    /// Its summary.
+    pub summary: TrackSummary,
+    /// Every frame's tracked centres, when asked for (for the error budget).
+    pub pixels: Option<Vec<FramePixels>>,
+}
+
+/// Runs the analysis over every frame of `source` and writes the folder `out` atomically.
+/// `progress(frame, warnings)` is called after each frame.
+pub fn track<S: FrameSource>(
+    source: S,
+    survey: &Survey,
+    options: &TrackOptions,
+    out: &Path,
+    mut progress: impl FnMut(usize, &[String]),
+) -> Result<(PathBuf, TrackSummary), TrackError> {
+    let mut outs = track_many(
+        source,
+        survey,
+        &[(options.clone(), out.to_path_buf())],
+        false,
+        |k, w| progress(k, w),
+    )?;
+    let o = outs.pop().expect("one job");
+    Ok((o.dir, o.summary))
+}
+
+/// Several analyses of the same frames in one pass (each frame is read, or rendered, once):
+/// `jobs` pairs the options of each with its output folder. With `keep_pixels`, every frame's
+/// tracked centres are also returned. `progress(frame, warnings)` is called once per frame with
+/// the warnings of every job.
+pub fn track_many<S: FrameSource>(
+    mut source: S,
+    survey: &Survey,
+    jobs: &[(TrackOptions, PathBuf)],
+    keep_pixels: bool,
+    mut progress: impl FnMut(usize, &[String]),
+) -> Result<Vec<TrackOutput>, TrackError> {
+    let (first, reference) = source.next_frame()?.ok_or(TrackError::NoFrames)?;
+    if first != survey.reference_frame {
+        return Err(TrackError::NotReference {
+            first,
+            reference: survey.reference_frame,
+        });
+    }
+    let mut running = Vec::with_capacity(jobs.len());
+    let mut warnings0 = Vec::new();
+    for (options, out) in jobs {
+        let staged = StagedDir::new(out).map_err(io_err(out))?;
+        let (analysis, r0) = Analysis::start(survey, first, &reference, options.analysis.clone())?;
+        let overlay = staged.path().join("overlay_reference.png");
+        write_overlay(
+            &overlay,
+            &reference,
+            first,
+            &analysis.reference_marks(survey),
+            options.roi_size_px,
+        )
+        .map_err(TrackError::Overlay)?;
+        let writers = Writers::create(staged.path())?;
+        let mut job = Job {
+            stationary: analysis
+                .stationary_ids()
+                .iter()
+                .map(|s| s.to_string())
+                .collect(),
+            moving: analysis
+                .moving_ids()
+                .iter()
+                .map(|s| s.to_string())
+                .collect(),
+            staged,
+            analysis,
+            writers,
+            plane: options.analysis.plane,
+            method: options.analysis.method,
+            survey_path: options.survey_path.display().to_string(),
+            rms: Vec::new(),
+            no_pose: 0,
+            warnings: 0,
+            lost: Vec::new(),
+            pixels: keep_pixels.then(Vec::new),
+        };
+        job.record(&r0)?;
+        warnings0.extend(r0.warnings);
+        running.push(job);
+    }
+    drop(reference);
+    progress(first, &warnings0);
+    let mut last = first;
     while let Some((k, frame)) = source.next_frame()? {
-        if k != analysis.next_frame() {
+        if k != last + 1 {
             return Err(TrackError::Source(SourceError::Io {
                 path: format!("frame {k}"),
                 source: std::io::Error::other(format!(
                     "frames out of order: expected frame {}",
-                    analysis.next_frame()
+                    last + 1
                 )),
             }));
         }
-        let r = analysis.step(k, &frame);
-        record(&r, &mut w)?;
+        let mut warnings = Vec::new();
+        for job in &mut running {
+            let r = job.analysis.step(k, &frame);
+            job.record(&r)?;
+            warnings.extend(r.warnings);
+        }
+        progress(k, &warnings);
         last = k;
     }
-    w.flush().map_err(io_err(staged.path()))?;
-    rms.sort_by(f64::total_cmp);
-    let summary = TrackSummary {
-        tool: "shaketrack",
-        version: env!("CARGO_PKG_VERSION"),
-        method: options.analysis.method,
-        plane,
-        survey: options.survey_path.display().to_string(),
-        frames: [first, last + 1],
-        frames_analysed: last + 1 - first,
-        no_pose_frames: no_pose,
-        stationary,
-        moving,
-        lost,
-        median_reprojection_rms_px: if rms.is_empty() {
-            f64::NAN
-        } else {
-            rms[rms.len() / 2]
-        },
-        warnings,
-    };
-    let p = staged.path().join("summary.json");
-    std::fs::write(
-        &p,
-        serde_json::to_string_pretty(&summary).expect("serialisable") + "\n",
-    )
-    .map_err(io_err(&p))?;
-    let dir = staged.commit().map_err(io_err(out))?;
-    Ok((dir, summary))
+    running
+        .into_iter()
+        .map(|j| j.finish([first, last + 1]))
+        .collect()
 }
