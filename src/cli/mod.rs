@@ -28,17 +28,18 @@ pub enum Command {
     #[command(subcommand)]
     Scene(SceneCommand),
     /// Simulate a test: the exact truth (target, camera and table trajectories, accelerometer
-    /// records) of a scene.
+    /// records), the survey file a real user would have, and the rendered frames (a PNG folder
+    /// or an MP4, per the scene's `[output]`).
     Simulate {
         /// The scene file (TOML).
         scene: PathBuf,
         /// The output folder (written atomically: nothing appears on error).
         #[arg(long)]
         out: PathBuf,
-        /// Write only the truth, no frames.
+        /// Write only the truth, no survey and no frames.
         #[arg(long)]
         truth_only: bool,
-        /// Simulate only the first N frames.
+        /// Simulate only the first N frames (truth and frames).
         #[arg(long)]
         max_frames: Option<usize>,
         /// Override the scene's seed.

@@ -373,13 +373,22 @@ impl Truth {
         c.start_time_s + k as f64 / c.frame_rate_hz
     }
 
+    /// The rolling-shutter readout in effect, s: `camera.rolling_shutter_readout_s`, or 0 when
+    /// the scene turns the rolling shutter off (`render.rolling_shutter = false`), as the
+    /// renderer does.
+    pub fn readout_s(&self) -> f64 {
+        if self.scene.render.rolling_shutter {
+            self.scene.camera.rolling_shutter_readout_s
+        } else {
+            0.0
+        }
+    }
+
     /// The middle of the exposure of pixel row `row` (pixel-centre coordinate) of frame `k`.
     pub fn row_time(&self, k: usize, row: f64) -> f64 {
         let c = &self.scene.camera;
         let h = f64::from(c.camera.height);
-        self.frame_start(k)
-            + row.clamp(0.0, h - 1.0) * c.rolling_shutter_readout_s / h
-            + 0.5 * c.exposure_s
+        self.frame_start(k) + row.clamp(0.0, h - 1.0) * self.readout_s() / h + 0.5 * c.exposure_s
     }
 
     /// The camera pose at scene time `t`.
@@ -598,7 +607,7 @@ pub fn write_truth(
         frames: [frames.start, frames.end],
         frame_rate_hz: scene.camera.frame_rate_hz,
         exposure_s: scene.camera.exposure_s,
-        rolling_shutter_readout_s: scene.camera.rolling_shutter_readout_s,
+        rolling_shutter_readout_s: truth.readout_s(),
         pre_event_s: scene.pre_event_s,
         accelerometer_rate_hz: acc.sample_rate,
         peak_stroke_m: truth.table.peak_stroke_m,

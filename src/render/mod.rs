@@ -27,6 +27,7 @@
 //! caches them, so the analysis pays for the pixels it reads; a tile's bytes are a pure function
 //! of (seed, frame, tile), whichever thread, order or partition rendered it.
 
+pub mod bridge;
 mod frame;
 pub mod jpeg;
 mod mesh;
@@ -38,6 +39,7 @@ mod raster;
 mod scene;
 pub mod sensor;
 
+pub use bridge::{render_options, render_scene, scene_renderer, video_codec, written_frame_options};
 pub use frame::{Frame, rgb2gray, tiles_for_windows};
 pub use mesh::{Mesh, MeshHit};
 pub use options::{Compression, Psf, RenderOptions, Sensor, Vignetting};

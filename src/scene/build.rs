@@ -389,7 +389,17 @@ impl Scene {
             }
             None => RenderParams::default(),
         };
-        let output = spec.output.map(Spanned::into_inner).unwrap_or_default();
+        let output = match spec.output {
+            Some(o) => {
+                let span = o.span();
+                let o = o.into_inner();
+                if o.frame_stride == 0 {
+                    return Err(cx.err(&span, "output.frame_stride", "must be at least 1"));
+                }
+                o
+            }
+            None => OutputParams::default(),
+        };
 
         let name = spec.name.unwrap_or_else(|| {
             file.file_stem()
@@ -563,26 +573,47 @@ fn check_building(cx: &Ctx, span: &Range<usize>, b: &BuildingParams) -> Result<(
 
 fn check_render(cx: &Ctx, span: &Range<usize>, r: &RenderParams) -> Result<(), SceneError> {
     let bad = |key: &str, msg: &str| Err(cx.err(span, format!("render.{key}"), msg.to_owned()));
-    if r.spatial_samples == 0 {
-        return bad("spatial_samples", "must be at least 1");
+    if r.tile_size_px == 0 || r.tile_size_px % 16 != 0 {
+        return bad("tile_size_px", "must be a positive multiple of 16");
     }
     if r.temporal_samples == 0 {
         return bad("temporal_samples", "must be at least 1");
     }
-    if !non_negative(r.psf_sigma_px) {
-        return bad("psf_sigma_px", "must be >= 0");
+    if !finite_positive(r.time_sample_step_px) {
+        return bad("time_sample_step_px", "must be positive");
     }
-    if !(finite_positive(r.full_well_e) && finite_positive(r.gain_e_per_dn)) {
+    if r.silhouette_subsamples == 0 {
+        return bad("silhouette_subsamples", "must be at least 1");
+    }
+    if !(1..=8).contains(&r.spatial_samples) {
+        return bad("spatial_samples", "must be 1-8");
+    }
+    if !(r.vignetting_a1.is_finite() && r.vignetting_a2.is_finite()) {
+        return bad("vignetting_a1", "vignetting_a1 and vignetting_a2 must be finite");
+    }
+    if !(finite_positive(r.f_number)
+        && finite_positive(r.wavelength_m)
+        && finite_positive(r.pixel_pitch_m))
+    {
         return bad(
-            "full_well_e",
-            "full_well_e and gain_e_per_dn must be positive",
+            "f_number",
+            "f_number, wavelength_m and pixel_pitch_m must be positive",
         );
     }
-    if !non_negative(r.read_noise_e) {
-        return bad("read_noise_e", "must be >= 0");
+    if !non_negative(r.defocus_sigma_px) {
+        return bad("defocus_sigma_px", "must be >= 0");
     }
-    if !(r.white_fill > 0.0 && r.white_fill <= 1.0) {
-        return bad("white_fill", "must be in (0, 1]");
+    if !(finite_positive(r.full_well_e)
+        && finite_positive(r.exposure_scale)
+        && finite_positive(r.gain))
+    {
+        return bad(
+            "full_well_e",
+            "full_well_e, exposure_scale and gain must be positive",
+        );
+    }
+    if !non_negative(r.read_noise_e) || !non_negative(r.poisson_below_e) {
+        return bad("read_noise_e", "read_noise_e and poisson_below_e must be >= 0");
     }
     if !(1..=100).contains(&r.jpeg_quality) {
         return bad("jpeg_quality", "must be 1-100");
@@ -590,8 +621,36 @@ fn check_render(cx: &Ctx, span: &Range<usize>, r: &RenderParams) -> Result<(), S
     if r.h264_crf > 51 {
         return bad("h264_crf", "must be 0-51");
     }
+    if !(r.sun_elevation_deg > 0.0 && r.sun_elevation_deg <= 90.0) {
+        return bad("sun_elevation_deg", "must be in (0, 90]");
+    }
+    if !r.sun_azimuth_deg.is_finite() {
+        return bad("sun_azimuth_deg", "must be finite");
+    }
     if !(0.0..=1.0).contains(&r.sky_fraction) {
         return bad("sky_fraction", "must be in [0, 1]");
+    }
+    if !r.sky_gradient_per_m.iter().all(|g| g.is_finite()) {
+        return bad("sky_gradient_per_m", "must be finite");
+    }
+    if !(finite_positive(r.cloud_radius_m)
+        && finite_positive(r.cloud_softness_m)
+        && (0.0..=1.0).contains(&r.cloud_depth)
+        && r.cloud_centre_m.iter().chain(&r.cloud_velocity_m_s).all(|v| v.is_finite()))
+    {
+        return bad(
+            "cloud_radius_m",
+            "cloud radius and softness must be positive, depth in [0, 1], centre and velocity finite",
+        );
+    }
+    for (key, a) in [
+        ("ground_albedo", r.ground_albedo),
+        ("roof_albedo", r.roof_albedo),
+        ("tower_albedo", r.tower_albedo),
+    ] {
+        if !a.is_physical() {
+            return bad(key, "every channel must be in [0, 1]");
+        }
     }
     Ok(())
 }

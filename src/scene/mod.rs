@@ -34,7 +34,7 @@ pub use build::{
 };
 pub use spec::{
     Axis, BuildingParams, Codec, DampingModel, DriftParams, FramesFormat, OutputParams, Periods,
-    RecordFormat, RenderParams, SurveyParams, SyntheticSpec,
+    RecordFormat, RenderParams, SurveyParams, SyntheticSpec, VignettingModel,
 };
 pub use targets::{
     Checkerboard, Coverage, Mount, Pattern, PatternError, Preset, Reflectance, RingEdge, Rings,

@@ -9,7 +9,7 @@
 use serde::{Deserialize, Serialize};
 use toml::Spanned;
 
-use super::targets::{Mount, Pattern};
+use super::targets::{Mount, Pattern, Reflectance};
 use crate::geometry::{Distortion, PhysicalCamera};
 
 /// The whole file: a scene, or a layout that scenes extend.
@@ -557,103 +557,181 @@ pub struct GroundMotionSpec {
     pub comparison: Vec<Spanned<ComparisonSpec>>,
 }
 
-/// Lossy compression of the written frames.
+/// Compression of the frames.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "lowercase")]
 pub enum Codec {
-    /// None: frames as rendered (8-bit PNG).
+    /// None: frames as rendered (PNG frames exact; an MP4 is lossless RGB).
     None,
-    /// JPEG at `jpeg_quality`.
+    /// Baseline JPEG's pixel path per frame at `jpeg_quality` (PNG frames carry it; an MP4 stores
+    /// those pixels losslessly).
     Jpeg,
-    /// H.264 at `h264_crf` (what the UAV records).
+    /// What the UAV records: an MP4 is real H.264 at `h264_crf` (4:2:0); PNG frames and the
+    /// renderer's lazy frames, which cannot run a video encoder per tile, carry the JPEG
+    /// stand-in at `jpeg_quality` instead.
     H264,
 }
 
-/// `[render]`: the renderer's switches and parameters.
+/// Lens vignetting model.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum VignettingModel {
+    /// No fall-off.
+    None,
+    /// Natural vignetting cos⁴θ of the off-axis angle.
+    Cos4,
+    /// `1 + a1 r² + a2 r⁴`, `r` = distance from the principal point over the half-diagonal
+    /// (a residual after in-camera correction).
+    Polynomial,
+}
+
+/// `[render]`: the renderer's switches and parameters, one for one with
+/// [`crate::render::RenderOptions`] and the scene light and albedos of
+/// [`crate::render::RenderScene`]; the defaults are the renderer's. Frame rate, exposure, start
+/// time and readout come from `[camera]`, the seed from the top level.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct RenderParams {
-    /// Sub-footprints per pixel axis when a pixel footprint is integrated exactly over the
-    /// patterns (1 = one quadrilateral per pixel; more follows lens distortion's curvature).
-    pub spatial_samples: u32,
-    /// Time samples across the exposure (motion blur); 1 = none (default 8).
-    pub temporal_samples: u32,
+    /// Side of the lazily rendered tiles, pixels, a multiple of 16 (default 64).
+    pub tile_size_px: u32,
     /// Integrate motion during the exposure (default true).
     pub motion_blur: bool,
-    /// Expose rows at their own time (`camera.rolling_shutter_readout_s`) (default true).
+    /// Most time samples across one exposure (default 4).
+    pub temporal_samples: u32,
+    /// Fewer time samples when the image moves less than this per sample during a frame's
+    /// exposure, pixels (default 0.02).
+    pub time_sample_step_px: f64,
+    /// Expose rows at their own time, `camera.rolling_shutter_readout_s` apart from top to
+    /// bottom (default true); false exposes every row at the frame's start, in the truth too.
     pub rolling_shutter: bool,
-    /// Natural vignetting cos⁴θ off axis (default true).
-    pub vignetting: bool,
-    /// Gaussian PSF sigma of defocus and diffraction, pixels (default 0.5).
-    pub psf_sigma_px: f64,
-    /// Full-well capacity, electrons (default 40000).
+    /// Sub-pixel samples per side for pixels that straddle a surface silhouette (default 4).
+    pub silhouette_subsamples: u32,
+    /// Procedural textures (concrete, timber panels, tower decks) instead of each surface's mean
+    /// albedo (default true).
+    pub background_textures: bool,
+    /// Vignetting model (default polynomial).
+    pub vignetting: VignettingModel,
+    /// Coefficient of r² of the polynomial vignetting (default -0.12: 12 % in the corners).
+    pub vignetting_a1: f64,
+    /// Coefficient of r⁴ of the polynomial vignetting (default 0).
+    pub vignetting_a2: f64,
+    /// Apply the optics' Gaussian PSF (default true).
+    pub psf: bool,
+    /// Aperture f-number for the diffraction term (default 5.6).
+    pub f_number: f64,
+    /// Wavelength of the diffraction term, metres (default 550e-9).
+    pub wavelength_m: f64,
+    /// Pixel pitch of the recorded frame, metres (default 35.9 mm / 3840, the P1's 4K video).
+    pub pixel_pitch_m: f64,
+    /// Residual defocus, aberrations and down-scaling blur, Gaussian σ in pixels (default 0.5;
+    /// combined with diffraction σ = 0.42 λ N / pitch in quadrature).
+    pub defocus_sigma_px: f64,
+    /// Sub-pixels per pixel axis on which the PSF acts before pixel integration, 1-8
+    /// (default 3; only with `psf`).
+    pub spatial_samples: u32,
+    /// Electrons at the saturation of a recorded pixel (default 20000).
     pub full_well_e: f64,
-    /// Read noise, electrons RMS (default 3).
-    pub read_noise_e: f64,
-    /// Electrons per 8-bit digital number at the sensor (default 150).
-    pub gain_e_per_dn: f64,
-    /// Fraction of full well a sun-lit white (0.8) target reaches (exposure; default 0.7).
-    pub white_fill: f64,
+    /// Linear scene value that fills the well: 1.0 saturates a sun-lit albedo-1 surface, so a
+    /// white (0.8) target reaches 80 % (default 1.0).
+    pub exposure_scale: f64,
     /// Photon shot noise (default true).
     pub shot_noise: bool,
+    /// Below this mean count shot noise is drawn from Poisson, above from its Gaussian
+    /// approximation, electrons (default 64).
+    pub poisson_below_e: f64,
     /// Read noise on (default true).
     pub read_noise: bool,
-    /// Bayer RGGB mosaic and bilinear demosaic (default true).
+    /// Read noise, electrons RMS (default 3).
+    pub read_noise_e: f64,
+    /// Digital gain on the normalised signal before clipping (default 1).
+    pub gain: f64,
+    /// RGGB Bayer mosaic and bilinear demosaic at the recorded resolution (default false: the
+    /// P1's 4K video is down-sampled from the 45 MP sensor, so its mosaic is below a 4K pixel).
     pub bayer: bool,
-    /// Compression of the written frames (default h264).
+    /// sRGB transfer before 8-bit quantisation (default true; false: linear 8-bit).
+    pub srgb: bool,
+    /// Compression of the frames (default h264).
     pub codec: Codec,
-    /// JPEG quality 1-100 (default 90).
+    /// JPEG quality 1-100, also of the H.264 stand-in (default 95).
     pub jpeg_quality: u8,
-    /// H.264 constant rate factor 0-51 (default 18).
+    /// JPEG chroma subsampled 2 x 2 (4:2:0, as the P1's H.264) (default true).
+    pub jpeg_chroma_420: bool,
+    /// H.264 constant rate factor 0-51 of an MP4 (default 18).
     pub h264_crf: u8,
-    /// Sun elevation above the horizon, degrees (default 55).
+    /// Sun elevation above the horizon, degrees (default 50).
     pub sun_elevation_deg: f64,
-    /// Sun azimuth, degrees clockwise from north (default 200).
+    /// Sun azimuth, degrees clockwise from north (default 225: south-west).
     pub sun_azimuth_deg: f64,
-    /// Share of the irradiance that is diffuse sky light (default 0.15).
+    /// Share of a horizontal surface's irradiance that is diffuse sky light (default 0.15).
     pub sky_fraction: f64,
-    /// Relative change of irradiance per metre across the scene along world X (default 0).
-    pub irradiance_gradient_per_m: f64,
-    /// Moving cloud shadows (default false).
+    /// Relative change of the sky irradiance per metre along world X and Y (default
+    /// [0.002, -0.001]).
+    pub sky_gradient_per_m: [f64; 2],
+    /// A moving soft-edged cloud shadow (default false).
     pub cloud_shadows: bool,
-    /// Textured background (gravel, concrete, roof boards) instead of flat albedo (default true).
-    pub background_textures: bool,
-    /// Albedo of the ground around the table (default 0.18).
-    pub ground_albedo: f64,
-    /// Albedo of the roof panel (default 0.35).
-    pub roof_albedo: f64,
-    /// Albedo of the walls (default 0.30).
-    pub wall_albedo: f64,
+    /// Cloud shadow centre at t = 0, world X, Y, metres (default [-40, -10]).
+    pub cloud_centre_m: [f64; 2],
+    /// Cloud drift velocity, world X, Y, m/s (default [4, 1]).
+    pub cloud_velocity_m_s: [f64; 2],
+    /// Cloud shadow radius, metres (default 15).
+    pub cloud_radius_m: f64,
+    /// Width of the penumbra, metres (default 6).
+    pub cloud_softness_m: f64,
+    /// Fraction of the direct sun the cloud blocks, 0-1 (default 0.6).
+    pub cloud_depth: f64,
+    /// Mean albedo of the ground (concrete) around the table (default 0.20).
+    pub ground_albedo: Reflectance,
+    /// Mean albedo of the timber roof (default [0.42, 0.33, 0.22]).
+    pub roof_albedo: Reflectance,
+    /// Mean albedo of the tower tops (default 0.30).
+    pub tower_albedo: Reflectance,
 }
 
 impl Default for RenderParams {
     fn default() -> RenderParams {
         RenderParams {
-            spatial_samples: 1,
-            temporal_samples: 8,
+            tile_size_px: 64,
             motion_blur: true,
+            temporal_samples: 4,
+            time_sample_step_px: 0.02,
             rolling_shutter: true,
-            vignetting: true,
-            psf_sigma_px: 0.5,
-            full_well_e: 40_000.0,
-            read_noise_e: 3.0,
-            gain_e_per_dn: 150.0,
-            white_fill: 0.7,
-            shot_noise: true,
-            read_noise: true,
-            bayer: true,
-            codec: Codec::H264,
-            jpeg_quality: 90,
-            h264_crf: 18,
-            sun_elevation_deg: 55.0,
-            sun_azimuth_deg: 200.0,
-            sky_fraction: 0.15,
-            irradiance_gradient_per_m: 0.0,
-            cloud_shadows: false,
+            silhouette_subsamples: 4,
             background_textures: true,
-            ground_albedo: 0.18,
-            roof_albedo: 0.35,
-            wall_albedo: 0.30,
+            vignetting: VignettingModel::Polynomial,
+            vignetting_a1: -0.12,
+            vignetting_a2: 0.0,
+            psf: true,
+            f_number: 5.6,
+            wavelength_m: 550e-9,
+            pixel_pitch_m: 35.9e-3 / 3840.0,
+            defocus_sigma_px: 0.5,
+            spatial_samples: 3,
+            full_well_e: 20_000.0,
+            exposure_scale: 1.0,
+            shot_noise: true,
+            poisson_below_e: 64.0,
+            read_noise: true,
+            read_noise_e: 3.0,
+            gain: 1.0,
+            bayer: false,
+            srgb: true,
+            codec: Codec::H264,
+            jpeg_quality: 95,
+            jpeg_chroma_420: true,
+            h264_crf: 18,
+            sun_elevation_deg: 50.0,
+            sun_azimuth_deg: 225.0,
+            sky_fraction: 0.15,
+            sky_gradient_per_m: [0.002, -0.001],
+            cloud_shadows: false,
+            cloud_centre_m: [-40.0, -10.0],
+            cloud_velocity_m_s: [4.0, 1.0],
+            cloud_radius_m: 15.0,
+            cloud_softness_m: 6.0,
+            cloud_depth: 0.6,
+            ground_albedo: Reflectance::grey(0.20),
+            roof_albedo: Reflectance([0.42, 0.33, 0.22]),
+            tower_albedo: Reflectance::grey(0.30),
         }
     }
 }

@@ -4,5 +4,7 @@
 
 pub mod file;
 pub mod metashape;
+pub mod simulated;
 
 pub use file::{FORMAT, Survey, SurveyError, SurveyTarget};
+pub use simulated::survey_from_scene;
