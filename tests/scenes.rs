@@ -319,6 +319,17 @@ fn hidden_and_crowded_targets_are_errors() {
         .unwrap_err()
         .to_string();
     assert!(msg.contains("hidden"), "{msg}");
+    // Beyond tower T2 (top 16.5 m at (16.5, 7.5)) as seen from the camera: the tower's box
+    // hides it (the layout's A2 stood here before the check existed).
+    let behind_tower =
+        "\n[[targets]]\nid = \"bt\"\ntype = \"B\"\nmount = \"ground\"\nposition_m = [23.5, 11.0]\n";
+    let text = with_layout_targets(behind_tower);
+    let line = line_of(&text, "[[targets]]\nid = \"bt\"");
+    let msg = expect_invalid(&text, "bad.toml", line, "target bt");
+    assert!(
+        msg.contains("hidden from the nominal camera by tower T2"),
+        "{msg}"
+    );
     // 20 cm from another roof target: inside its ROI.
     let crowded = ROOF_TARGET.replace("[0.0, -1.0]", "[0.0, 0.6]");
     let msg = load_text(&with_layout_targets(&crowded))

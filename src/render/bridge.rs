@@ -13,6 +13,7 @@
 
 use std::sync::Arc;
 
+use super::RenderError;
 use super::options::{Compression, Psf, RenderOptions, Sensor, Vignetting};
 use super::output::VideoCodec;
 use super::pattern::{Coverage, TargetPattern};
@@ -21,7 +22,6 @@ use super::scene::{
     CloudShadow, Ground, Light, Mount, PlacedTarget, RenderScene, Roof, SceneMotion,
     SurfaceTexture, TextureKind, Tower,
 };
-use super::RenderError;
 use crate::geometry::{Point2, Pose};
 use crate::motion::truth::Truth;
 use crate::random;
@@ -317,7 +317,10 @@ mod tests {
         assert!(close(rs.ground.texture.base_rgb, e.ground.texture.base_rgb));
         let (r, er) = (rs.roof.as_ref().unwrap(), e.roof.as_ref().unwrap());
         assert!(close(r.texture.base_rgb, er.texture.base_rgb));
-        assert!(close(rs.towers[0].texture.base_rgb, e.towers[0].texture.base_rgb));
+        assert!(close(
+            rs.towers[0].texture.base_rgb,
+            e.towers[0].texture.base_rgb
+        ));
         assert_eq!(r.texture.waves.len(), er.texture.waves.len());
         assert!(r.texture.seams.is_some());
     }

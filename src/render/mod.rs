@@ -39,7 +39,9 @@ mod raster;
 mod scene;
 pub mod sensor;
 
-pub use bridge::{render_options, render_scene, scene_renderer, video_codec, written_frame_options};
+pub use bridge::{
+    render_options, render_scene, scene_renderer, video_codec, written_frame_options,
+};
 pub use frame::{Frame, rgb2gray, tiles_for_windows};
 pub use mesh::{Mesh, MeshHit};
 pub use options::{Compression, Psf, RenderOptions, Sensor, Vignetting};

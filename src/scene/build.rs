@@ -589,7 +589,10 @@ fn check_render(cx: &Ctx, span: &Range<usize>, r: &RenderParams) -> Result<(), S
         return bad("spatial_samples", "must be 1-8");
     }
     if !(r.vignetting_a1.is_finite() && r.vignetting_a2.is_finite()) {
-        return bad("vignetting_a1", "vignetting_a1 and vignetting_a2 must be finite");
+        return bad(
+            "vignetting_a1",
+            "vignetting_a1 and vignetting_a2 must be finite",
+        );
     }
     if !(finite_positive(r.f_number)
         && finite_positive(r.wavelength_m)
@@ -613,7 +616,10 @@ fn check_render(cx: &Ctx, span: &Range<usize>, r: &RenderParams) -> Result<(), S
         );
     }
     if !non_negative(r.read_noise_e) || !non_negative(r.poisson_below_e) {
-        return bad("read_noise_e", "read_noise_e and poisson_below_e must be >= 0");
+        return bad(
+            "read_noise_e",
+            "read_noise_e and poisson_below_e must be >= 0",
+        );
     }
     if !(1..=100).contains(&r.jpeg_quality) {
         return bad("jpeg_quality", "must be 1-100");
@@ -636,7 +642,10 @@ fn check_render(cx: &Ctx, span: &Range<usize>, r: &RenderParams) -> Result<(), S
     if !(finite_positive(r.cloud_radius_m)
         && finite_positive(r.cloud_softness_m)
         && (0.0..=1.0).contains(&r.cloud_depth)
-        && r.cloud_centre_m.iter().chain(&r.cloud_velocity_m_s).all(|v| v.is_finite()))
+        && r.cloud_centre_m
+            .iter()
+            .chain(&r.cloud_velocity_m_s)
+            .all(|v| v.is_finite()))
     {
         return bad(
             "cloud_radius_m",

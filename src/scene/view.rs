@@ -184,7 +184,8 @@ impl Scene {
     }
 
     /// The build step's view checks: each target fully inside the frame with its ROI, not
-    /// hidden by the building, and no ROI reaching into another target.
+    /// hidden by the building or a tower (a box from the ground to its top), and no ROI
+    /// reaching into another target.
     pub(super) fn check_view(&self) -> Result<(), SceneError> {
         let invalid = |t: &Target, message: String| SceneError::Invalid {
             location: t.location.clone(),
@@ -223,6 +224,27 @@ impl Scene {
                             t,
                             "is hidden from the nominal camera by the building".into(),
                         ));
+                    }
+                    // A tower is a box from the ground to its top (a target on the top is
+                    // not hidden by its own tower: the segment ends on the box's surface).
+                    for w in &self.towers {
+                        let (s, co) = w.yaw_rad.sin_cos();
+                        let local = |p: &Point3| {
+                            let (dx, dy) = (p.x - w.position.x, p.y - w.position.y);
+                            Point3::new(co * dx + s * dy, -s * dx + co * dy, p.z)
+                        };
+                        let (hx, hy) = (0.5 * w.top_size_m[0], 0.5 * w.top_size_m[1]);
+                        if segment_hits_box(
+                            &local(&centre),
+                            &local(&c),
+                            [-hx, -hy, 0.0],
+                            [hx, hy, w.height_m],
+                        ) {
+                            return Err(invalid(
+                                t,
+                                format!("is hidden from the nominal camera by tower {}", w.id),
+                            ));
+                        }
                     }
                 }
             }

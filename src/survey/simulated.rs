@@ -103,8 +103,8 @@ mod tests {
     use super::*;
 
     fn scene() -> Scene {
-        let mut s = Scene::load(concat!(env!("CARGO_MANIFEST_DIR"), "/scenes/default.toml"))
-            .unwrap();
+        let mut s =
+            Scene::load(concat!(env!("CARGO_MANIFEST_DIR"), "/scenes/default.toml")).unwrap();
         // Only frame 0 is needed: a short record keeps the truth quick.
         s.duration_s = 9.0;
         s
@@ -157,7 +157,10 @@ mod tests {
         let e = &exact.camera;
         let rel = c.fx / e.fx - 1.0;
         assert!(rel != 0.0 && rel.abs() < 4.0 * p.fx_rel_sigma);
-        assert!((c.fy / e.fy - 1.0 - rel).abs() < 1e-12, "fx and fy together");
+        assert!(
+            (c.fy / e.fy - 1.0 - rel).abs() < 1e-12,
+            "fx and fy together"
+        );
         assert!(c.cx != e.cx && (c.cx - e.cx).abs() < 4.0 * p.cx_sigma_px);
         assert!(c.cy != e.cy && (c.cy - e.cy).abs() < 4.0 * p.cy_sigma_px);
         assert!(c.distortion.k1 != 0.0 && c.distortion.k1.abs() < 4.0 * p.k1_sigma);
@@ -185,10 +188,17 @@ mod tests {
         // The sample RMS of n normal draws is within ±40 % of sigma for n = 30 (p > 0.99) and
         // ±30 % for n = 76.
         let (rc, rr) = (rms(&coord), rms(&roi));
-        assert!((rc / p.target_sigma_m - 1.0).abs() < 0.4, "coordinates rms {rc}");
+        assert!(
+            (rc / p.target_sigma_m - 1.0).abs() < 0.4,
+            "coordinates rms {rc}"
+        );
         assert!((rr / p.roi_sigma_px - 1.0).abs() < 0.3, "roi rms {rr}");
         // Moving targets carry no coordinates, only the exact plane.
-        assert!(sv.moving.iter().all(|t| t.world_m.is_none() && t.z0_m == Some(20.73)));
+        assert!(
+            sv.moving
+                .iter()
+                .all(|t| t.world_m.is_none() && t.z0_m == Some(20.73))
+        );
         // Same seed, same survey; another seed, other errors.
         assert_eq!(survey_from_scene(&s, &truth), sv);
         let mut s2 = s.clone();
