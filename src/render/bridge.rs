@@ -164,7 +164,7 @@ pub fn render_scene(scene: &Scene) -> RenderScene {
         });
     }
     RenderScene {
-        camera: scene.camera.camera.clone(),
+        camera: scene.camera.camera,
         ground: Ground {
             z_m: 0.0,
             texture: SurfaceTexture::procedural(TextureKind::Concrete, ground_rgb, seed),

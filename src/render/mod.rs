@@ -23,6 +23,9 @@
 //! 7. **Compression**: JPEG's pixel path per 8 x 8 / 16 x 16 block aligned to the frame grid
 //!    ([`jpeg`]), or real H.264 through ffmpeg when writing a video ([`output::Mp4Writer`]).
 //!
+//! [`bridge`] builds the renderer of a checked scene: its geometry ([`render_scene`]), its
+//! `[render]` switches ([`render_options`]) and its exact truth as the [`SceneMotion`].
+//!
 //! [`Frame`] renders fixed tiles on demand (with the margins the PSF and the demosaic need) and
 //! caches them, so the analysis pays for the pixels it reads; a tile's bytes are a pure function
 //! of (seed, frame, tile), whichever thread, order or partition rendered it.

@@ -50,7 +50,7 @@ pub fn survey_from_scene(scene: &Scene, truth: &Truth) -> Survey {
         cx: exact.cx + on * p.cx_sigma_px * random::normal(cal, 1),
         cy: exact.cy + on * p.cy_sigma_px * random::normal(cal, 2),
         distortion,
-        ..exact.clone()
+        ..*exact
     };
     let reference_frame = 0;
     let (w, h) = (f64::from(exact.width), f64::from(exact.height));
