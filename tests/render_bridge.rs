@@ -52,7 +52,10 @@ fn rendered_targets_land_on_the_truth_pixels() {
     r.sky_gradient_per_m = [0.0, 0.0];
     assert!(r.rolling_shutter && r.psf);
     let truth = Arc::new(Truth::from_scene(&scene).unwrap());
-    let renderer = scene_renderer(&scene, truth.clone(), render_options(&scene)).unwrap();
+    let still = scene_renderer(&scene, truth.clone(), render_options(&scene)).unwrap();
+    // With motion blur the exposure's instants average to its middle, the truth's instant.
+    scene.render.motion_blur = true;
+    let blurred = scene_renderer(&scene, truth.clone(), render_options(&scene)).unwrap();
 
     // The reference frame, and the three frames where the first roof target's image moves
     // fastest during the shaking.
@@ -81,33 +84,51 @@ fn rendered_targets_land_on_the_truth_pixels() {
     let n = 64usize;
     let mut worst: f64 = 0.0;
     let mut report = Vec::new();
-    for &(px_per_frame, k) in &frames {
-        for (i, t) in scene.targets.iter().enumerate() {
-            let truth_px = truth.target_in_frame(i, k).pixel;
-            let x0 = truth_px.x.round() as i64 - n as i64 / 2;
-            let y0 = truth_px.y.round() as i64 - n as i64 / 2;
-            let img = renderer.sensor_irradiance(
-                k as u64,
-                renderer.time_samples_for_frame(k as u64),
-                x0,
-                y0,
-                n,
-                n,
-            );
-            let (cx, cy, contrast) = signed_centroid(&img, n, n, x0, y0);
-            assert!(contrast.abs() > 0.1, "{}: too little net contrast", t.id);
-            let e = ((cx - truth_px.x).powi(2) + (cy - truth_px.y).powi(2)).sqrt();
-            worst = worst.max(e);
-            if e > 0.05 {
-                report.push(format!(
-                    "frame {k} ({px_per_frame:.1} px/frame) target {}: centroid ({cx:.3}, {cy:.3}), truth ({:.3}, {:.3}), error {e:.3} px",
+    let mut blur_samples = 1;
+    for (renderer, label) in [(&still, "still"), (&blurred, "motion blur")] {
+        for &(px_per_frame, k) in &frames {
+            let n_time = renderer.time_samples_for_frame(k as u64);
+            if label == "motion blur" {
+                blur_samples = blur_samples.max(n_time);
+            }
+            for (i, t) in scene.targets.iter().enumerate() {
+                let truth_px = truth.target_in_frame(i, k).pixel;
+                let x0 = truth_px.x.round() as i64 - n as i64 / 2;
+                let y0 = truth_px.y.round() as i64 - n as i64 / 2;
+                let img = renderer.sensor_irradiance(k as u64, n_time, x0, y0, n, n);
+                let (cx, cy, contrast) = signed_centroid(&img, n, n, x0, y0);
+                assert!(contrast.abs() > 0.1, "{}: too little net contrast", t.id);
+                let e = ((cx - truth_px.x).powi(2) + (cy - truth_px.y).powi(2)).sqrt();
+                worst = worst.max(e);
+                if e > 0.05 {
+                    report.push(format!(
+                    "{label}: frame {k} ({px_per_frame:.1} px/frame) target {}: centroid ({cx:.3}, {cy:.3}), truth ({:.3}, {:.3}), error {e:.3} px",
                     t.id, truth_px.x, truth_px.y
                 ));
+                }
             }
         }
     }
+    assert!(
+        blur_samples > 1,
+        "the fast frames should need several instants"
+    );
+    // The check can tell: a renderer whose rows all start with the frame (the truth's rows do
+    // not) misses the roof target in the fastest frame by a large fraction of a pixel.
+    let mut global = render_options(&scene);
+    global.motion_blur = false;
+    global.rolling_shutter = false;
+    let wrong = scene_renderer(&scene, truth.clone(), global).unwrap();
+    let k = frames[1].1;
+    let p = truth.target_in_frame(roof, k).pixel;
+    let (x0, y0) = (p.x.round() as i64 - 32, p.y.round() as i64 - 32);
+    let img = wrong.sensor_irradiance(k as u64, 1, x0, y0, n, n);
+    let (cx, cy, _) = signed_centroid(&img, n, n, x0, y0);
+    let miss = ((cx - p.x).powi(2) + (cy - p.y).powi(2)).sqrt();
+    println!("a global-shutter render misses by {miss:.3} px");
+    assert!(miss > 0.2, "a global shutter should miss, by {miss:.3} px");
     println!(
-        "worst centroid error {worst:.4} px over {} targets in frames {:?}",
+        "worst centroid error {worst:.4} px over {} targets in frames {:?}, still and blurred (up to {blur_samples} instants)",
         scene.targets.len(),
         frames
     );

@@ -339,6 +339,30 @@ fn hidden_and_crowded_targets_are_errors() {
 }
 
 #[test]
+fn render_and_output_values_are_checked() {
+    let msg = expect_invalid(
+        "extends = \"layout.toml\"\n[output]\nframe_stride = 0\n",
+        "bad.toml",
+        2,
+        "output.frame_stride",
+    );
+    assert!(msg.contains("at least 1"), "{msg}");
+    let msg = expect_invalid(
+        "extends = \"layout.toml\"\n[render]\ntile_size_px = 40\n",
+        "bad.toml",
+        2,
+        "render.tile_size_px",
+    );
+    assert!(msg.contains("multiple of 16"), "{msg}");
+    let msg = expect_parse(
+        "extends = \"layout.toml\"\n[render]\nvignetting = true\n",
+        3,
+        "render.vignetting",
+    );
+    assert!(msg.contains("string") || msg.contains("variant"), "{msg}");
+}
+
+#[test]
 fn sensor_in_no_region_is_an_error() {
     let text = "extends = \"layout.toml\"\n[[accelerometers]]\nchannel = \"X1\"\naxis = \"x\"\nposition_m = [0.0, 1.8]\n";
     let msg = expect_invalid(text, "bad.toml", 5, "accelerometer X1");
