@@ -319,12 +319,47 @@ fn hidden_and_crowded_targets_are_errors() {
         .unwrap_err()
         .to_string();
     assert!(msg.contains("hidden"), "{msg}");
+    // Beyond tower T2 (top 16.5 m at (16.5, 7.5)) as seen from the camera: the tower's box
+    // hides it (the layout's A2 stood here before the check existed).
+    let behind_tower =
+        "\n[[targets]]\nid = \"bt\"\ntype = \"B\"\nmount = \"ground\"\nposition_m = [23.5, 11.0]\n";
+    let text = with_layout_targets(behind_tower);
+    let line = line_of(&text, "[[targets]]\nid = \"bt\"");
+    let msg = expect_invalid(&text, "bad.toml", line, "target bt");
+    assert!(
+        msg.contains("hidden from the nominal camera by tower T2"),
+        "{msg}"
+    );
     // 20 cm from another roof target: inside its ROI.
     let crowded = ROOF_TARGET.replace("[0.0, -1.0]", "[0.0, 0.6]");
     let msg = load_text(&with_layout_targets(&crowded))
         .unwrap_err()
         .to_string();
     assert!(msg.contains("ROI reaches"), "{msg}");
+}
+
+#[test]
+fn render_and_output_values_are_checked() {
+    let msg = expect_invalid(
+        "extends = \"layout.toml\"\n[output]\nframe_stride = 0\n",
+        "bad.toml",
+        2,
+        "output.frame_stride",
+    );
+    assert!(msg.contains("at least 1"), "{msg}");
+    let msg = expect_invalid(
+        "extends = \"layout.toml\"\n[render]\ntile_size_px = 40\n",
+        "bad.toml",
+        2,
+        "render.tile_size_px",
+    );
+    assert!(msg.contains("multiple of 16"), "{msg}");
+    let msg = expect_parse(
+        "extends = \"layout.toml\"\n[render]\nvignetting = true\n",
+        3,
+        "render.vignetting",
+    );
+    assert!(msg.contains("string") || msg.contains("variant"), "{msg}");
 }
 
 #[test]
