@@ -8,6 +8,7 @@ use std::process::ExitCode;
 use anyhow::Context;
 use clap::{Parser, Subcommand};
 
+mod run;
 mod scene;
 mod simulate;
 mod track;
@@ -41,6 +42,27 @@ pub enum Command {
         #[arg(long)]
         truth_only: bool,
         /// Simulate only the first N frames (truth and frames).
+        #[arg(long)]
+        max_frames: Option<usize>,
+        /// Override the scene's seed.
+        #[arg(long)]
+        seed: Option<u64>,
+    },
+    /// The closed loop: simulate the scene, render its frames lazily, analyse them exactly as real
+    /// footage, and draw up the error budget against the exact truth.
+    Run {
+        /// The scene file (TOML).
+        scene: PathBuf,
+        /// The output folder (default: the scene's `[output] directory`, else `out/<name>`).
+        #[arg(long)]
+        out: Option<PathBuf>,
+        /// Which trackers (`both`: the article's and the refined, on the same frames).
+        #[arg(long, value_enum, default_value_t = MethodsArg::Both)]
+        method: MethodsArg,
+        /// The roof model of displacements.csv (both are in displacements_all.csv).
+        #[arg(long, value_enum, default_value_t = PlaneArg::Fixed)]
+        plane: PlaneArg,
+        /// Only the first N frames.
         #[arg(long)]
         max_frames: Option<usize>,
         /// Override the scene's seed.
@@ -83,6 +105,17 @@ pub enum MethodArg {
     Article,
     /// The refined trackers (saddle-point corners, template tracking, ellipse fits).
     Refined,
+}
+
+/// `run --method`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum MethodsArg {
+    /// The article's algorithms.
+    Article,
+    /// The refined trackers.
+    Refined,
+    /// Both, on the same frames.
+    Both,
 }
 
 /// `--plane`.
@@ -144,6 +177,13 @@ pub enum SceneCommand {
     },
 }
 
+fn plane_mode(p: PlaneArg) -> shaketrack::reconstruct::PlaneMode {
+    match p {
+        PlaneArg::Fixed => shaketrack::reconstruct::PlaneMode::Fixed,
+        PlaneArg::Rigid => shaketrack::reconstruct::PlaneMode::Rigid,
+    }
+}
+
 /// Parses the process arguments (exits with clap's message on bad usage).
 pub fn parse() -> Cli {
     Cli::parse()
@@ -169,6 +209,29 @@ pub fn run(cli: Cli) -> ExitCode {
             seed,
         })
         .with_context(|| format!("simulate {}", scene.display())),
+        Command::Run {
+            scene,
+            out,
+            method,
+            plane,
+            max_frames,
+            seed,
+        } => run::run(&run::RunArgs {
+            scene: &scene,
+            out: out.as_deref(),
+            methods: match method {
+                MethodsArg::Article => vec![shaketrack::track::Method::Article],
+                MethodsArg::Refined => vec![shaketrack::track::Method::Refined],
+                MethodsArg::Both => vec![
+                    shaketrack::track::Method::Article,
+                    shaketrack::track::Method::Refined,
+                ],
+            },
+            plane: plane_mode(plane),
+            max_frames,
+            seed,
+        })
+        .with_context(|| format!("run {}", scene.display())),
         Command::Track {
             frames,
             video,
@@ -186,10 +249,7 @@ pub fn run(cli: Cli) -> ExitCode {
                 MethodArg::Article => shaketrack::track::Method::Article,
                 MethodArg::Refined => shaketrack::track::Method::Refined,
             },
-            plane: match plane {
-                PlaneArg::Fixed => shaketrack::reconstruct::PlaneMode::Fixed,
-                PlaneArg::Rigid => shaketrack::reconstruct::PlaneMode::Rigid,
-            },
+            plane: plane_mode(plane),
             range,
         })
         .with_context(|| format!("track with survey {}", survey.display())),

@@ -72,6 +72,7 @@ pub fn survey_from_scene(scene: &Scene, truth: &Truth) -> Survey {
             z0_m: None,
             roi_px,
             region: None,
+            corners: None,
         };
         if t.mount.is_stationary() {
             let k = key(COORDINATES, i64);

@@ -1,0 +1,84 @@
+//! `shaketrack run SCENE`: simulate, render lazily, track, reconstruct, score.
+
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+use shaketrack::pipeline::closed_loop::method_name;
+use shaketrack::pipeline::{RunOptions, run_scene};
+use shaketrack::reconstruct::PlaneMode;
+use shaketrack::scene::Scene;
+use shaketrack::track::Method;
+
+use super::progress_bar;
+
+/// Options of `run`.
+pub struct RunArgs<'a> {
+    /// The scene file.
+    pub scene: &'a Path,
+    /// The output folder (default: the scene's `[output] directory`).
+    pub out: Option<&'a Path>,
+    /// The methods.
+    pub methods: Vec<Method>,
+    /// The roof model.
+    pub plane: PlaneMode,
+    /// Only the first N frames.
+    pub max_frames: Option<usize>,
+    /// Override the scene's seed.
+    pub seed: Option<u64>,
+}
+
+/// Runs `run`.
+pub fn run(a: &RunArgs) -> anyhow::Result<()> {
+    let mut scene = Scene::load(a.scene)?;
+    if let Some(seed) = a.seed {
+        scene.seed = seed;
+    }
+    let out: PathBuf = match a.out {
+        Some(p) => p.to_path_buf(),
+        None => scene.output.directory_for(&scene.name),
+    };
+    let frames = scene.frame_count().min(a.max_frames.unwrap_or(usize::MAX));
+    let options = RunOptions {
+        methods: a.methods.clone(),
+        plane: a.plane,
+        max_frames: a.max_frames,
+    };
+    let pb = progress_bar(frames, "run");
+    let start = Instant::now();
+    let result = run_scene(&scene, &out, &options, |_, warnings| {
+        for w in warnings {
+            pb.println(format!("warning: {w}"));
+        }
+        pb.inc(1);
+    })?;
+    pb.finish_and_clear();
+    let wall = start.elapsed().as_secs_f64();
+    let test_s = frames as f64 / scene.camera.frame_rate_hz;
+    println!(
+        "{}: {frames} frames ({test_s:.1} s of video) in {wall:.1} s ({:.1} frames/s, {:.2}x real time), seed {}",
+        scene.name,
+        frames as f64 / wall,
+        test_s / wall,
+        scene.seed
+    );
+    for (t, (m, budget)) in result.tracks.iter().zip(&result.budgets) {
+        println!(
+            "{}: {} frames without pose, {} targets lost, median pose reprojection RMS {:.3} px",
+            method_name(*m),
+            t.summary.no_pose_frames,
+            t.summary.lost.len(),
+            t.summary.median_reprojection_rms_px
+        );
+        println!("  error budget (RMS displacement error over all roof targets and frames, mm):");
+        for r in budget {
+            println!(
+                "    {:22} X {:7.3}  Y {:7.3}",
+                r.variant,
+                r.rmse_x_m * 1e3,
+                r.rmse_y_m * 1e3
+            );
+        }
+    }
+    println!("written to {}", result.dir.display());
+    Ok(())
+}

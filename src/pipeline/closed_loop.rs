@@ -1,0 +1,210 @@
+//! `run`: the closed loop. A scene is simulated (exact truth), its frames are rendered lazily
+//! (only the tiles the trackers read), and the analysis runs on them exactly as on real footage,
+//! handed nothing but the frames and the survey a real user would have; then the result is
+//! scored against the truth and the error budget is drawn up.
+//!
+//! The output folder holds `truth/` (as `simulate --truth-only`), `survey.toml` (what the
+//! analysis was given), one `track-<method>/` folder per method (as `track`), and
+//! `budget-<method>.csv` / `budget.json` (the error budget, [`super::budget`]). Everything is
+//! written atomically and is a pure function of the scene and its seed.
+
+use std::io::Write;
+use std::path::{Path, PathBuf};
+use std::sync::Arc;
+
+use serde::Serialize;
+
+use super::analysis::AnalysisOptions;
+use super::budget::{BudgetError, BudgetRow, error_budget};
+use super::output::StagedDir;
+use super::source::Rendered;
+use super::track::{TrackError, TrackOptions, TrackOutput, track_many};
+use crate::motion::truth::{TRUTH_DIR, Truth, TruthError, write_truth};
+use crate::reconstruct::PlaneMode;
+use crate::render::{RenderError, render_options, scene_renderer};
+use crate::scene::Scene;
+use crate::survey::survey_from_scene;
+use crate::track::Method;
+
+/// Options of [`run_scene`].
+#[derive(Debug, Clone, PartialEq)]
+pub struct RunOptions {
+    /// The methods to run (each on the same rendered frames).
+    pub methods: Vec<Method>,
+    /// The roof model of each `displacements.csv`.
+    pub plane: PlaneMode,
+    /// Only the first N frames.
+    pub max_frames: Option<usize>,
+}
+
+impl Default for RunOptions {
+    fn default() -> RunOptions {
+        RunOptions {
+            methods: vec![Method::Article, Method::Refined],
+            plane: PlaneMode::Fixed,
+            max_frames: None,
+        }
+    }
+}
+
+/// Why a run failed.
+#[derive(Debug, thiserror::Error)]
+pub enum RunError {
+    /// The truth could not be computed.
+    #[error(transparent)]
+    Truth(#[from] TruthError),
+    /// The renderer could not be set up.
+    #[error(transparent)]
+    Render(#[from] RenderError),
+    /// The analysis failed.
+    #[error(transparent)]
+    Track(#[from] TrackError),
+    /// The error budget failed.
+    #[error(transparent)]
+    Budget(#[from] BudgetError),
+    /// A file could not be written.
+    #[error("{path}: {source}")]
+    Io {
+        /// The file.
+        path: String,
+        /// The error.
+        source: std::io::Error,
+    },
+}
+
+fn io(path: &Path) -> impl FnOnce(std::io::Error) -> RunError + '_ {
+    move |source| RunError::Io {
+        path: path.display().to_string(),
+        source,
+    }
+}
+
+/// What a run produced.
+#[derive(Clone)]
+pub struct RunOutput {
+    /// The output folder.
+    pub dir: PathBuf,
+    /// The simulated truth (kept for scoring).
+    pub truth: Arc<Truth>,
+    /// Per method, the analysis output (folders relative to `dir` after the commit).
+    pub tracks: Vec<TrackOutput>,
+    /// Per method, the error budget.
+    pub budgets: Vec<(Method, Vec<BudgetRow>)>,
+    /// Frames analysed.
+    pub frames: usize,
+}
+
+/// The folder name of a method's analysis inside a run folder.
+pub fn track_dir_name(method: Method) -> String {
+    format!("track-{}", method_name(method))
+}
+
+/// `article` or `refined`.
+pub fn method_name(method: Method) -> &'static str {
+    match method {
+        Method::Article => "article",
+        Method::Refined => "refined",
+    }
+}
+
+/// Simulates, renders, analyses and budgets `scene` into `out` (atomically).
+/// `progress(frame, warnings)` is called once per analysed frame.
+pub fn run_scene(
+    scene: &Scene,
+    out: &Path,
+    options: &RunOptions,
+    progress: impl FnMut(usize, &[String]),
+) -> Result<RunOutput, RunError> {
+    let staged = StagedDir::new(out).map_err(io(out))?;
+    let truth = Arc::new(Truth::from_scene(scene)?);
+    let frames = scene
+        .frame_count()
+        .min(options.max_frames.unwrap_or(usize::MAX));
+    let truth_dir = staged.path().join(TRUTH_DIR);
+    std::fs::create_dir_all(&truth_dir).map_err(io(&truth_dir))?;
+    write_truth(&truth, &truth_dir, 0..frames, || {}).map_err(io(&truth_dir))?;
+    let survey = survey_from_scene(scene, &truth);
+    let survey_path = staged.path().join("survey.toml");
+    survey.write(&survey_path).map_err(|e| RunError::Io {
+        path: survey_path.display().to_string(),
+        source: std::io::Error::other(e.to_string()),
+    })?;
+    let renderer = Arc::new(scene_renderer(scene, truth.clone(), render_options(scene))?);
+    let jobs: Vec<(TrackOptions, PathBuf)> = options
+        .methods
+        .iter()
+        .map(|&m| {
+            (
+                TrackOptions {
+                    analysis: AnalysisOptions::new(m, options.plane),
+                    survey_path: PathBuf::from("survey.toml"),
+                    roi_size_px: scene.survey.roi_size_px as usize,
+                },
+                staged.path().join(track_dir_name(m)),
+            )
+        })
+        .collect();
+    let source = Rendered::new(renderer, survey.reference_frame..frames);
+    let mut tracks = track_many(source, &survey, &jobs, true, progress)?;
+    // The budget, per method.
+    let mut budgets = Vec::new();
+    for (t, (o, _)) in tracks.iter_mut().zip(&jobs) {
+        let pixels = t.pixels.take().expect("kept");
+        let rows = error_budget(&truth, &survey, &pixels, &o.analysis.pose)?;
+        let name = format!("budget-{}.csv", method_name(o.analysis.method));
+        let p = staged.path().join(&name);
+        let mut f = std::io::BufWriter::new(std::fs::File::create(&p).map_err(io(&p))?);
+        let mut write = || -> std::io::Result<()> {
+            writeln!(f, "variant,target,rmse_x_m,rmse_y_m")?;
+            for r in &rows {
+                writeln!(f, "{},all,{:.9},{:.9}", r.variant, r.rmse_x_m, r.rmse_y_m)?;
+                for (id, x, y) in &r.per_target {
+                    writeln!(f, "{},{id},{x:.9},{y:.9}", r.variant)?;
+                }
+            }
+            f.flush()
+        };
+        write().map_err(io(&p))?;
+        budgets.push((o.analysis.method, rows));
+    }
+    #[derive(Serialize)]
+    struct BudgetJson<'a> {
+        tool: &'static str,
+        version: &'static str,
+        scene: String,
+        seed: u64,
+        frames: usize,
+        budgets: Vec<(&'static str, &'a [BudgetRow])>,
+    }
+    let p = staged.path().join("budget.json");
+    let j = BudgetJson {
+        tool: "shaketrack",
+        version: env!("CARGO_PKG_VERSION"),
+        scene: scene.file.display().to_string(),
+        seed: scene.seed,
+        frames,
+        budgets: budgets
+            .iter()
+            .map(|(m, r)| (method_name(*m), r.as_slice()))
+            .collect(),
+    };
+    std::fs::write(
+        &p,
+        serde_json::to_string_pretty(&j).expect("serialisable") + "\n",
+    )
+    .map_err(io(&p))?;
+    let staging = staged.path().to_path_buf();
+    let dir = staged.commit().map_err(io(out))?;
+    for t in &mut tracks {
+        if let Ok(rel) = t.dir.strip_prefix(&staging) {
+            t.dir = dir.join(rel);
+        }
+    }
+    Ok(RunOutput {
+        dir,
+        truth,
+        tracks,
+        budgets,
+        frames,
+    })
+}
