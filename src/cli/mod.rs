@@ -8,8 +8,10 @@ use std::process::ExitCode;
 use anyhow::Context;
 use clap::{Parser, Subcommand};
 
+mod report;
 mod scene;
 mod simulate;
+mod validate;
 
 /// UAV vision-based earthquake displacement monitoring of buildings from reference targets,
 /// with a simulator that knows the exact answer.
@@ -44,6 +46,48 @@ pub enum Command {
         /// Override the scene's seed.
         #[arg(long)]
         seed: Option<u64>,
+    },
+    /// Score a `track` output against a truth folder (exact and accelerometer-derived as §5.1.1
+    /// of the article) and write metrics (CSV, JSON), series and an HTML report.
+    Validate {
+        /// The `track` output folder (displacements.csv, camera.csv, summary.json).
+        #[arg(long)]
+        track: PathBuf,
+        /// The truth folder (`simulate --truth-only` output, or its `truth/` folder).
+        #[arg(long)]
+        truth: PathBuf,
+        /// The output folder (written atomically).
+        #[arg(long)]
+        out: PathBuf,
+        /// Forward-only (causal) filters instead of zero-phase.
+        #[arg(long)]
+        causal: bool,
+        /// The reference frame of the displacements (default: summary.json's, else the first).
+        #[arg(long)]
+        reference_frame: Option<usize>,
+        /// Seconds added to the vision time stamps before the accelerometer truth is sampled.
+        #[arg(long, default_value_t = 0.0, allow_negative_numbers = true)]
+        time_offset_s: f64,
+        /// Band-passes given to the vision series: 3 matches the truth's three (acceleration,
+        /// velocity, displacement), 1 is the literal reading of §5.2.
+        #[arg(long, default_value_t = 3)]
+        vision_passes: usize,
+        /// The test's intensity in % of MCE_R (default: from the truth's description).
+        #[arg(long)]
+        mce_r_percent: Option<f64>,
+        /// The earthquake event, for Eq. (11)-(12) (default: from the truth's description).
+        #[arg(long)]
+        event: Option<String>,
+    },
+    /// Re-render the report of a scored folder; with several folders and --out, the
+    /// cross-test report (Figures 13-16 over tests).
+    Report {
+        /// Scored folders (written by `validate`).
+        #[arg(required = true)]
+        dirs: Vec<PathBuf>,
+        /// Output folder of the cross-test report (needed with several folders).
+        #[arg(long)]
+        out: Option<PathBuf>,
     },
 }
 
@@ -82,6 +126,29 @@ pub fn run(cli: Cli) -> ExitCode {
             seed,
         })
         .with_context(|| format!("simulate {}", scene.display())),
+        Command::Validate {
+            track,
+            truth,
+            out,
+            causal,
+            reference_frame,
+            time_offset_s,
+            vision_passes,
+            mce_r_percent,
+            event,
+        } => validate::validate(&validate::ValidateArgs {
+            track: &track,
+            truth: &truth,
+            out: &out,
+            causal,
+            reference_frame,
+            time_offset_s,
+            vision_passes,
+            mce_r_percent,
+            event,
+        })
+        .with_context(|| format!("validate {}", track.display())),
+        Command::Report { dirs, out } => report::report(&dirs, out.as_deref()).context("report"),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

@@ -568,13 +568,46 @@ pub fn write_truth(
         gain: f64,
         clipped_samples: usize,
     }
+    /// One target as the validator needs it (per-pattern statistics, Figure 16).
+    #[derive(Serialize)]
+    struct TargetInfo<'a> {
+        id: &'a str,
+        /// The preset name (`1`, `3_R`, ...) or `None` for an inline pattern.
+        #[serde(rename = "type")]
+        preset: Option<&'static str>,
+        /// `Type 3_R`, `checkerboard 2x2`, ...
+        label: String,
+        /// `checkerboard` or `rings`.
+        pattern: &'static str,
+        mount: &'static str,
+        region: Option<u32>,
+        /// Checkerboards: the tile side D, m.
+        tile_m: Option<f64>,
+        /// Checkerboards: true when the dark tiles are black (luminance below 0.1) and the light
+        /// ones white (above 0.5): the article's "black-and-white" boards of Figure 16.
+        black_and_white: bool,
+        /// Rings: the outer circle's diameter, m.
+        ring_outer_diameter_m: Option<f64>,
+        /// Outer size of the whole target, m.
+        outer_size_m: [f64; 2],
+        position_m: [f64; 3],
+    }
+    #[derive(Serialize)]
+    struct ComparisonInfo<'a> {
+        region: u32,
+        x: &'a str,
+        y: &'a str,
+    }
     #[derive(Serialize)]
     struct Summary<'a> {
         tool: &'a str,
         version: &'a str,
         scene: String,
         name: &'a str,
+        description: &'a str,
         seed: u64,
+        duration_s: f64,
+        start_time_s: f64,
         frames: [usize; 2],
         frame_rate_hz: f64,
         exposure_s: f64,
@@ -588,13 +621,56 @@ pub fn write_truth(
         drift_max_excursion: [f64; 6],
         periods_s: Vec<f64>,
         channels: Vec<Channel<'a>>,
+        targets: Vec<TargetInfo<'a>>,
+        comparison: Vec<ComparisonInfo<'a>>,
     }
+    use crate::scene::Pattern;
+    let targets_info = scene
+        .targets
+        .iter()
+        .map(|t| {
+            let (pattern, tile_m, bw, ring) = match &t.pattern {
+                Pattern::Checkerboard(c) => (
+                    "checkerboard",
+                    Some(c.tile_m),
+                    c.dark.luminance() < 0.1 && c.light.luminance() > 0.5,
+                    None,
+                ),
+                Pattern::Rings(r) => (
+                    "rings",
+                    None,
+                    false,
+                    r.edges.first().map(|e| 2.0 * e.radius_m),
+                ),
+            };
+            TargetInfo {
+                id: &t.id,
+                preset: t.preset.map(|p| p.name()),
+                label: t.type_label(),
+                pattern,
+                mount: t.mount.name(),
+                region: t.region,
+                tile_m,
+                black_and_white: bw,
+                ring_outer_diameter_m: ring,
+                outer_size_m: t.pattern.outer_size_m(),
+                position_m: [
+                    t.centre_in_world.x,
+                    t.centre_in_world.y,
+                    t.centre_in_world.z,
+                ],
+            }
+        })
+        .collect();
     let summary = Summary {
         tool: "shaketrack",
         version: env!("CARGO_PKG_VERSION"),
         scene: scene.file.display().to_string(),
         name: &scene.name,
+        description: &scene.ground_motion.description,
         seed: scene.seed,
+        duration_s: scene.duration_s,
+        start_time_s: scene.camera.start_time_s,
         frames: [frames.start, frames.end],
         frame_rate_hz: scene.camera.frame_rate_hz,
         exposure_s: scene.camera.exposure_s,
@@ -634,6 +710,17 @@ pub fn write_truth(
                 bias_m_s2: c.bias,
                 gain: c.gain,
                 clipped_samples: c.clipped,
+            })
+            .collect(),
+        targets: targets_info,
+        comparison: scene
+            .ground_motion
+            .comparison
+            .iter()
+            .map(|c| ComparisonInfo {
+                region: c.region,
+                x: &c.x,
+                y: &c.y,
             })
             .collect(),
     };

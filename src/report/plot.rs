@@ -119,114 +119,156 @@ trait Figure {
 
 /// Renders a figure to `stem.png` and `stem.svg`.
 fn render_both(stem: &Path, figure: &impl Figure) -> Result<(), PlotError> {
+    render_sized(stem, figure, SIZE)
+}
+
+/// Renders a figure of `size` pixels to `stem.png` and `stem.svg`.
+fn render_sized(stem: &Path, figure: &impl Figure, size: (u32, u32)) -> Result<(), PlotError> {
     register_font();
     let png = stem.with_extension("png");
     let svg = stem.with_extension("svg");
-    let mut buf = vec![0u8; (SIZE.0 * SIZE.1 * 3) as usize];
+    let mut buf = vec![0u8; (size.0 * size.1 * 3) as usize];
     {
-        let root = BitMapBackend::with_buffer(&mut buf, SIZE).into_drawing_area();
+        let root = BitMapBackend::with_buffer(&mut buf, size).into_drawing_area();
         root.fill(&WHITE).map_err(|e| draw_err(&png, e))?;
         figure.on(&root).map_err(|e| draw_err(&png, e))?;
         root.present().map_err(|e| draw_err(&png, e))?;
     }
-    image::RgbImage::from_raw(SIZE.0, SIZE.1, buf)
+    image::RgbImage::from_raw(size.0, size.1, buf)
         .expect("buffer size")
         .save(&png)
         .map_err(|e| PlotError::Save {
             path: png.display().to_string(),
             message: e.to_string(),
         })?;
-    let root = SVGBackend::new(&svg, SIZE).into_drawing_area();
+    let root = SVGBackend::new(&svg, size).into_drawing_area();
     root.fill(&WHITE).map_err(|e| draw_err(&svg, e))?;
     figure.on(&root).map_err(|e| draw_err(&svg, e))?;
     root.present().map_err(|e| draw_err(&svg, e))?;
     Ok(())
 }
 
+/// Draws one line / scatter chart of `series` on `area`, with the x range `xr`.
+fn draw_xy<DB: DrawingBackend>(
+    area: &DrawingArea<DB, Shift>,
+    labels: &Labels,
+    series: &[Series],
+    xr: (f64, f64),
+    title_size: u32,
+) -> Result<(), String> {
+    let yr = range_of(series.iter().flat_map(|s| s.y.iter().copied()));
+    let mut chart = ChartBuilder::on(area)
+        .caption(&labels.title, ("sans-serif", title_size))
+        .margin(20)
+        .x_label_area_size(50)
+        .y_label_area_size(90)
+        .build_cartesian_2d(xr.0..xr.1, yr.0..yr.1)
+        .map_err(|e| e.to_string())?;
+    chart
+        .configure_mesh()
+        .x_desc(&labels.x)
+        .y_desc(&labels.y)
+        .label_style(("sans-serif", 18))
+        .draw()
+        .map_err(|e| e.to_string())?;
+    for (i, s) in series.iter().enumerate() {
+        let colour = PALETTE[i % PALETTE.len()];
+        let pts: Vec<(f64, f64)> = s.x.iter().copied().zip(s.y.iter().copied()).collect();
+        match s.mark {
+            Mark::Line => {
+                // Break the line at missing samples.
+                let mut first = true;
+                for run in pts.split(|p| !p.0.is_finite() || !p.1.is_finite()) {
+                    if run.len() < 2 {
+                        continue;
+                    }
+                    let a = chart
+                        .draw_series(LineSeries::new(run.iter().copied(), colour.stroke_width(2)))
+                        .map_err(|e| e.to_string())?;
+                    if first {
+                        a.label(&s.label).legend(move |(x, y)| {
+                            PathElement::new(vec![(x, y), (x + 20, y)], colour.stroke_width(2))
+                        });
+                        first = false;
+                    }
+                }
+            }
+            Mark::Points => {
+                chart
+                    .draw_series(
+                        pts.iter()
+                            .filter(|p| p.0.is_finite() && p.1.is_finite())
+                            .map(|p| Circle::new(*p, 4, colour.filled())),
+                    )
+                    .map_err(|e| e.to_string())?
+                    .label(&s.label)
+                    .legend(move |(x, y)| Circle::new((x + 10, y), 4, colour.filled()));
+            }
+        }
+    }
+    chart
+        .configure_series_labels()
+        .position(SeriesLabelPosition::UpperRight)
+        .background_style(WHITE.mix(0.85))
+        .border_style(BLACK)
+        .label_font(("sans-serif", 18))
+        .draw()
+        .map_err(|e| e.to_string())?;
+    Ok(())
+}
+
 /// A line / scatter plot of several series, written as `stem.png` and `stem.svg`.
 pub fn xy_plot(stem: &Path, labels: &Labels, series: &[Series]) -> Result<(), PlotError> {
-    let (x0, x1) = range_of(series.iter().flat_map(|s| s.x.iter().copied()));
-    let (y0, y1) = range_of(series.iter().flat_map(|s| s.y.iter().copied()));
+    let xr = range_of(series.iter().flat_map(|s| s.x.iter().copied()));
     struct Draw<'a> {
         labels: &'a Labels,
         series: &'a [Series],
         xr: (f64, f64),
-        yr: (f64, f64),
     }
     impl Figure for Draw<'_> {
         fn on<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>) -> Result<(), String> {
-            let mut chart = ChartBuilder::on(root)
-                .caption(&self.labels.title, ("sans-serif", 28))
-                .margin(20)
-                .x_label_area_size(50)
-                .y_label_area_size(80)
-                .build_cartesian_2d(self.xr.0..self.xr.1, self.yr.0..self.yr.1)
+            draw_xy(root, self.labels, self.series, self.xr, 28)
+        }
+    }
+    render_both(stem, &Draw { labels, series, xr })
+}
+
+/// One panel of [`xy_panels`].
+#[derive(Debug, Clone)]
+pub struct Panel {
+    /// Panel title and axis titles.
+    pub labels: Labels,
+    /// Its series.
+    pub series: Vec<Series>,
+}
+
+/// Panels stacked vertically under one title, sharing the x range (each 420 px high), written as
+/// `stem.png` and `stem.svg`.
+pub fn xy_panels(stem: &Path, title: &str, panels: &[Panel]) -> Result<(), PlotError> {
+    let xr = range_of(
+        panels
+            .iter()
+            .flat_map(|p| p.series.iter().flat_map(|s| s.x.iter().copied())),
+    );
+    struct Draw<'a> {
+        title: &'a str,
+        panels: &'a [Panel],
+        xr: (f64, f64),
+    }
+    impl Figure for Draw<'_> {
+        fn on<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>) -> Result<(), String> {
+            let root = root
+                .titled(self.title, ("sans-serif", 28))
                 .map_err(|e| e.to_string())?;
-            chart
-                .configure_mesh()
-                .x_desc(&self.labels.x)
-                .y_desc(&self.labels.y)
-                .label_style(("sans-serif", 18))
-                .draw()
-                .map_err(|e| e.to_string())?;
-            for (i, s) in self.series.iter().enumerate() {
-                let colour = PALETTE[i % PALETTE.len()];
-                let pts: Vec<(f64, f64)> = s.x.iter().copied().zip(s.y.iter().copied()).collect();
-                match s.mark {
-                    Mark::Line => {
-                        // Break the line at missing samples.
-                        let mut first = true;
-                        for run in pts.split(|p| !p.0.is_finite() || !p.1.is_finite()) {
-                            if run.len() < 2 {
-                                continue;
-                            }
-                            let a = chart
-                                .draw_series(LineSeries::new(
-                                    run.iter().copied(),
-                                    colour.stroke_width(2),
-                                ))
-                                .map_err(|e| e.to_string())?;
-                            if first {
-                                a.label(&s.label).legend(move |(x, y)| {
-                                    PathElement::new(
-                                        vec![(x, y), (x + 20, y)],
-                                        colour.stroke_width(2),
-                                    )
-                                });
-                                first = false;
-                            }
-                        }
-                    }
-                    Mark::Points => {
-                        chart
-                            .draw_series(
-                                pts.iter()
-                                    .filter(|p| p.0.is_finite() && p.1.is_finite())
-                                    .map(|p| Circle::new(*p, 4, colour.filled())),
-                            )
-                            .map_err(|e| e.to_string())?
-                            .label(&s.label)
-                            .legend(move |(x, y)| Circle::new((x + 10, y), 4, colour.filled()));
-                    }
-                }
+            let areas = root.split_evenly((self.panels.len().max(1), 1));
+            for (p, a) in self.panels.iter().zip(&areas) {
+                draw_xy(a, &p.labels, &p.series, self.xr, 22)?;
             }
-            chart
-                .configure_series_labels()
-                .background_style(WHITE.mix(0.85))
-                .border_style(BLACK)
-                .label_font(("sans-serif", 18))
-                .draw()
-                .map_err(|e| e.to_string())?;
             Ok(())
         }
     }
-    let d = Draw {
-        labels,
-        series,
-        xr: (x0, x1),
-        yr: (y0, y1),
-    };
-    render_both(stem, &d)
+    let size = (SIZE.0, 60 + 420 * panels.len().max(1) as u32);
+    render_sized(stem, &Draw { title, panels, xr }, size)
 }
 
 /// A box-and-whisker plot, one box per named group, written as `stem.png` and `stem.svg`.

@@ -9,7 +9,9 @@ use serde::{Deserialize, Serialize};
 /// The root-mean-square difference of two series over the samples where both are finite.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct Rmse {
-    /// √(mean of (measured − truth)²), in the series' unit; NaN when no sample is valid.
+    /// √(mean of (measured − truth)²), in the series' unit; NaN when no sample is valid
+    /// (written as `null` in JSON).
+    #[serde(deserialize_with = "super::validation::nan_or_number")]
     pub value: f64,
     /// Samples where both series are finite.
     pub valid: usize,
@@ -49,8 +51,10 @@ pub struct PeakError {
     /// The truth at its peak (signed).
     pub truth_peak: f64,
     /// The measurement at the same sample.
+    #[serde(deserialize_with = "super::validation::nan_or_number")]
     pub measured: f64,
     /// Eq. (10), percent; NaN when the measurement is missing there.
+    #[serde(deserialize_with = "super::validation::nan_or_number")]
     pub percent: f64,
 }
 

@@ -1,8 +1,110 @@
-//! Scoring a measurement against the truth: error metrics per target and direction, per pattern
-//! type, and the studies of §6 of the article.
+//! Scoring a measurement against the truth: the two truths (exact, and accelerometer-derived as
+//! §5.1.1 of the article), error metrics per target and direction, per pattern type, and the
+//! statistics of §6 (Figures 13-16).
+//!
+//! - [`folders`]: reading a `track` output and a simulated truth folder;
+//! - [`truths`]: the accelerometer-derived truth and the band-pass given to the vision series;
+//! - [`metrics`]: RMSE, Eq. (10)-(12), Figure 16's bins, box statistics;
+//! - [`validation`]: [`validate`], which scores one test, and the cross-test normalisation.
 
+pub mod folders;
 pub mod metrics;
+pub mod table;
+pub mod truths;
+pub mod validation;
 
+pub use folders::{TrackOutput, TruthFolder};
 pub use metrics::{
     BoxStats, PeakError, Rmse, bin_index, box_stats, normalised, peak_abs, peak_error, rmse,
 };
+pub use table::CsvTable;
+pub use validation::{
+    MceNormalised, PatternScore, RegionCheck, TargetScore, TestSummary, TileBin, TilePoint,
+    ValidateOptions, Validation, ValidationSeries, normalise_by_mce, parse_event,
+    parse_mce_percent, tile_bins, validate,
+};
+
+/// Why a measurement could not be scored. Input errors name the file and, where there is one,
+/// the line, target or frame.
+#[derive(Debug, thiserror::Error)]
+pub enum ValidateError {
+    /// A file is missing or unreadable.
+    #[error("{path}: {source}")]
+    Io {
+        /// The file.
+        path: String,
+        /// The cause.
+        source: std::io::Error,
+    },
+    /// A CSV file lacks a column.
+    #[error("{path}: no column {column}")]
+    MissingColumn {
+        /// The file.
+        path: String,
+        /// The column.
+        column: String,
+    },
+    /// A CSV row has the wrong number of fields (a truncated or corrupt file).
+    #[error("{path}:{line}: expected {expected} fields, found {found} (truncated file?)")]
+    FieldCount {
+        /// The file.
+        path: String,
+        /// Line, from 1.
+        line: usize,
+        /// Fields in the header.
+        expected: usize,
+        /// Fields in the line.
+        found: usize,
+    },
+    /// A field that does not parse.
+    #[error("{path}:{line}: column {column}: {value:?} is not valid")]
+    BadValue {
+        /// The file.
+        path: String,
+        /// Line, from 1.
+        line: usize,
+        /// The column.
+        column: String,
+        /// The text.
+        value: String,
+    },
+    /// A JSON file that does not parse or lacks a field.
+    #[error("{path}: {message}")]
+    Json {
+        /// The file.
+        path: String,
+        /// The parser's message.
+        message: String,
+    },
+    /// The measurement names a target the truth does not have.
+    #[error("{path}: unknown target {target}: the truth has {known}")]
+    UnknownTarget {
+        /// The measurement file.
+        path: String,
+        /// The target.
+        target: String,
+        /// The truth's target ids.
+        known: String,
+    },
+    /// The measurement has a frame the truth does not.
+    #[error("{path}: target {target} has no truth at frame {frame}")]
+    FrameNotInTruth {
+        /// The truth file.
+        path: String,
+        /// The target.
+        target: String,
+        /// The frame.
+        frame: usize,
+    },
+    /// Consistent files that cannot be scored together.
+    #[error("{path}: {message}")]
+    Invalid {
+        /// The file at fault.
+        path: String,
+        /// What is wrong.
+        message: String,
+    },
+    /// The signal processing rejected its input.
+    #[error("signal processing: {0}")]
+    Signal(#[from] crate::signal::SignalError),
+}

@@ -1,0 +1,33 @@
+//! `shaketrack report DIR [DIR ...] [--out DIR]`.
+
+use std::path::{Path, PathBuf};
+
+use shaketrack::report::{render_comparison, render_validation};
+
+/// Runs `report`: one folder re-renders its own report; several folders give the cross-test
+/// report in `out`.
+pub fn report(dirs: &[PathBuf], out: Option<&Path>) -> anyhow::Result<()> {
+    let pb = super::validate::bar(dirs.len(), "report");
+    let page = match dirs {
+        [] => anyhow::bail!("report: give at least one scored folder"),
+        [one] if out.is_none() => {
+            let p = render_validation(one)?;
+            pb.inc(1);
+            p
+        }
+        many => {
+            let Some(out) = out else {
+                anyhow::bail!("report: several folders need --out DIR for the cross-test report")
+            };
+            for d in many {
+                // Each folder must be a scored folder; re-render its own page too.
+                render_validation(d)?;
+                pb.inc(1);
+            }
+            render_comparison(many, out)?
+        }
+    };
+    pb.finish_and_clear();
+    println!("report: {}", page.display());
+    Ok(())
+}

@@ -1,0 +1,129 @@
+//! `shaketrack validate --track DIR --truth DIR --out DIR`.
+
+use std::path::Path;
+
+use anyhow::Context;
+use indicatif::{ProgressBar, ProgressStyle};
+use shaketrack::pipeline::StagedDir;
+use shaketrack::report::render_validation;
+use shaketrack::signal::{FilterPhase, GroundTruthOptions};
+use shaketrack::validate::{TrackOutput, TruthFolder, ValidateOptions, validate as score};
+
+/// Options of `validate`.
+pub struct ValidateArgs<'a> {
+    /// The `track` output folder.
+    pub track: &'a Path,
+    /// The truth folder (or the `simulate` output holding `truth/`).
+    pub truth: &'a Path,
+    /// The output folder.
+    pub out: &'a Path,
+    /// Forward-only filters instead of zero-phase.
+    pub causal: bool,
+    /// Override the reference frame.
+    pub reference_frame: Option<usize>,
+    /// Added to the vision time stamps, s.
+    pub time_offset_s: f64,
+    /// Band-passes given to the vision series.
+    pub vision_passes: usize,
+    /// Override the intensity, % MCE_R.
+    pub mce_r_percent: Option<f64>,
+    /// Override the event name.
+    pub event: Option<String>,
+}
+
+pub(crate) fn bar(len: usize, what: &str) -> ProgressBar {
+    let pb = if std::env::var_os("CI").is_some() {
+        ProgressBar::hidden()
+    } else {
+        ProgressBar::new(len as u64)
+    };
+    pb.set_style(
+        ProgressStyle::with_template("{msg:>12} [{bar:40}] {pos}/{len} ({elapsed})")
+            .expect("template")
+            .progress_chars("=> "),
+    );
+    pb.set_message(what.to_string());
+    pb
+}
+
+/// Runs `validate`.
+pub fn validate(a: &ValidateArgs) -> anyhow::Result<()> {
+    let spinner = bar(2, "reading");
+    let track = TrackOutput::read(a.track)?;
+    spinner.inc(1);
+    let truth = TruthFolder::read(a.truth)?;
+    spinner.finish_and_clear();
+    let options = ValidateOptions {
+        ground_truth: GroundTruthOptions {
+            phase: if a.causal {
+                FilterPhase::Causal
+            } else {
+                FilterPhase::ZeroPhase
+            },
+            ..GroundTruthOptions::default()
+        },
+        reference_frame: a.reference_frame,
+        time_offset_s: a.time_offset_s,
+        vision_filter_passes: a.vision_passes,
+        mce_r_percent: a.mce_r_percent,
+        event: a.event.clone(),
+        ..ValidateOptions::default()
+    };
+    let pb = bar(track.targets.len(), "scoring");
+    let (v, series) = score(&track, &truth, &options, |done, _| {
+        pb.set_position(done as u64)
+    })?;
+    pb.finish_and_clear();
+    let staged = StagedDir::new(a.out)
+        .with_context(|| format!("cannot create the output folder {}", a.out.display()))?;
+    v.write(&series, staged.path())?;
+    let pb = bar(1, "report");
+    render_validation(staged.path())?;
+    pb.finish_and_clear();
+    let out = staged.commit()?;
+    let s = &v.summary;
+    println!(
+        "{}: {} moving targets, frames {}-{}, {} filter",
+        v.test,
+        v.targets.len() / 2,
+        v.frames[0],
+        v.frames[1],
+        v.filter.phase
+    );
+    println!(
+        "average RMSE against the accelerometer truth X {:.2} Y {:.2} mm, against the exact truth X {:.2} Y {:.2} mm",
+        s.avg_rmse_accel_m[0] * 1e3,
+        s.avg_rmse_accel_m[1] * 1e3,
+        s.avg_rmse_exact_m[0] * 1e3,
+        s.avg_rmse_exact_m[1] * 1e3
+    );
+    for p in &v.patterns {
+        println!(
+            "  {:<10} accel X {:>6.2} Y {:>6.2} mm   exact X {:>6.2} Y {:>6.2} mm",
+            p.pattern,
+            p.mean_accel_m[0] * 1e3,
+            p.mean_accel_m[1] * 1e3,
+            p.mean_exact_m[0] * 1e3,
+            p.mean_exact_m[1] * 1e3
+        );
+    }
+    let lags: Vec<String> = v
+        .regions
+        .iter()
+        .map(|r| {
+            format!(
+                "R{}{} {:+.1} (expected {:+.1})",
+                r.region,
+                r.direction,
+                r.vision_lag_s * 1e3,
+                r.expected_lag_s * 1e3
+            )
+        })
+        .collect();
+    println!(
+        "time-base check, vision lag behind the accelerometer truth [ms]: {}",
+        lags.join(", ")
+    );
+    println!("report: {}", out.join("report.html").display());
+    Ok(())
+}

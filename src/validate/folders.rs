@@ -1,0 +1,459 @@
+//! Reading the two folders the validator compares: a `track` output (`displacements.csv`,
+//! `camera.csv`, `summary.json`) and a simulated truth folder (`targets.csv`, `camera.csv`,
+//! `accelerometers.csv`, `truth.json`, as written by [`crate::motion::truth::write_truth`]).
+
+use std::collections::{BTreeMap, HashMap};
+use std::path::{Path, PathBuf};
+
+use serde::Deserialize;
+
+use super::ValidateError;
+use super::table::CsvTable;
+
+/// One moving target's measured displacement, one sample per frame of [`TrackOutput::frames`].
+#[derive(Debug, Clone)]
+pub struct MeasuredTarget {
+    /// Target id.
+    pub id: String,
+    /// World X displacement from the reference frame, m (`NaN`: not measured).
+    pub x: Vec<f64>,
+    /// World Y displacement, m.
+    pub y: Vec<f64>,
+    /// `tracked`, `lost:<reason>` or `nopose` (`missing` where the file has no row).
+    pub status: Vec<String>,
+}
+
+/// A camera pose per frame, as its centre in the world.
+#[derive(Debug, Clone, Default)]
+pub struct CameraTrack {
+    /// Frame numbers.
+    pub frame: Vec<usize>,
+    /// Time, s.
+    pub time_s: Vec<f64>,
+    /// Camera centre in the world, m (`NaN` where no pose).
+    pub centre: Vec<[f64; 3]>,
+}
+
+/// A `track` output folder.
+#[derive(Debug, Clone)]
+pub struct TrackOutput {
+    /// The folder.
+    pub dir: PathBuf,
+    /// Consecutive frame numbers from the first to the last frame in `displacements.csv`.
+    pub frames: Vec<usize>,
+    /// Exposure start of each frame, s (from the file; filled in from the frame rate for a frame
+    /// without rows).
+    pub time_s: Vec<f64>,
+    /// The moving targets, in order of first appearance.
+    pub targets: Vec<MeasuredTarget>,
+    /// Camera poses (`camera.csv`).
+    pub camera: CameraTrack,
+    /// `summary.json` as it is.
+    pub summary: serde_json::Value,
+}
+
+fn io_err(path: &Path) -> impl FnOnce(std::io::Error) -> ValidateError + '_ {
+    move |source| ValidateError::Io {
+        path: path.display().to_string(),
+        source,
+    }
+}
+
+fn read_json<T: for<'de> Deserialize<'de>>(path: &Path) -> Result<T, ValidateError> {
+    let text = std::fs::read_to_string(path).map_err(io_err(path))?;
+    serde_json::from_str(&text).map_err(|e| ValidateError::Json {
+        path: path.display().to_string(),
+        message: e.to_string(),
+    })
+}
+
+/// Camera centre `C = −Rᵀ t` of a `camera_from_world` pose given as an axis-angle vector and a
+/// translation.
+pub fn camera_centre(r: [f64; 3], t: [f64; 3]) -> [f64; 3] {
+    let rot = nalgebra::Rotation3::new(nalgebra::Vector3::new(r[0], r[1], r[2]));
+    let c = -(rot.transpose() * nalgebra::Vector3::new(t[0], t[1], t[2]));
+    [c.x, c.y, c.z]
+}
+
+fn read_camera(path: &Path, pose_columns: bool) -> Result<CameraTrack, ValidateError> {
+    let t = CsvTable::read(path)?;
+    let (cf, ct) = (t.column("frame")?, t.column("time_s")?);
+    let mut cam = CameraTrack::default();
+    let centre_cols = if !pose_columns && t.has("centre_x_m") {
+        Some([
+            t.column("centre_x_m")?,
+            t.column("centre_y_m")?,
+            t.column("centre_z_m")?,
+        ])
+    } else {
+        None
+    };
+    let pose_cols = [
+        t.column("rx")?,
+        t.column("ry")?,
+        t.column("rz")?,
+        t.column("tx_m")?,
+        t.column("ty_m")?,
+        t.column("tz_m")?,
+    ];
+    for row in 0..t.rows.len() {
+        cam.frame.push(t.index_at(row, cf)?);
+        cam.time_s.push(t.number(row, ct)?);
+        let c = match centre_cols {
+            Some(cc) => [
+                t.number(row, cc[0])?,
+                t.number(row, cc[1])?,
+                t.number(row, cc[2])?,
+            ],
+            None => {
+                let mut v = [0.0; 6];
+                for (k, c) in pose_cols.iter().enumerate() {
+                    v[k] = t.number(row, *c)?;
+                }
+                camera_centre([v[0], v[1], v[2]], [v[3], v[4], v[5]])
+            }
+        };
+        cam.centre.push(c);
+    }
+    Ok(cam)
+}
+
+impl TrackOutput {
+    /// Reads a `track` output folder. Errors name the missing file, or the file and line of a
+    /// malformed row.
+    pub fn read(dir: &Path) -> Result<TrackOutput, ValidateError> {
+        let summary: serde_json::Value = read_json(&dir.join("summary.json"))?;
+        let path = dir.join("displacements.csv");
+        let t = CsvTable::read(&path)?;
+        let cols = ["frame", "time_s", "target", "x_m", "y_m", "status"]
+            .map(|c| t.column(c))
+            .into_iter()
+            .collect::<Result<Vec<_>, _>>()?;
+        if t.rows.is_empty() {
+            return Err(ValidateError::Invalid {
+                path: path.display().to_string(),
+                message: "no rows".into(),
+            });
+        }
+        struct Row {
+            frame: usize,
+            time: f64,
+            x: f64,
+            y: f64,
+        }
+        let mut first = usize::MAX;
+        let mut last = 0;
+        let mut order: Vec<String> = Vec::new();
+        let mut per: HashMap<String, Vec<(Row, String)>> = HashMap::new();
+        let mut times: BTreeMap<usize, f64> = BTreeMap::new();
+        for row in 0..t.rows.len() {
+            let frame = t.index_at(row, cols[0])?;
+            let time = t.number(row, cols[1])?;
+            let id = t.text(row, cols[2]).to_string();
+            let status = t.text(row, cols[5]).to_string();
+            if !(status == "tracked" || status == "nopose" || status.starts_with("lost")) {
+                return Err(ValidateError::BadValue {
+                    path: path.display().to_string(),
+                    line: t.line(row),
+                    column: "status".into(),
+                    value: status,
+                });
+            }
+            let (mut x, mut y) = (t.number(row, cols[3])?, t.number(row, cols[4])?);
+            if status != "tracked" {
+                x = f64::NAN;
+                y = f64::NAN;
+            }
+            first = first.min(frame);
+            last = last.max(frame);
+            times.insert(frame, time);
+            if !per.contains_key(&id) {
+                order.push(id.clone());
+            }
+            per.entry(id)
+                .or_default()
+                .push((Row { frame, time, x, y }, status));
+        }
+        let n = last - first + 1;
+        let frames: Vec<usize> = (first..=last).collect();
+        // Frame period from the first and last stamped frames; gaps are filled from it.
+        let (&f0, &t0) = times.iter().next().expect("non-empty");
+        let (&f1, &t1) = times.iter().next_back().expect("non-empty");
+        let period = if f1 > f0 {
+            (t1 - t0) / (f1 - f0) as f64
+        } else {
+            1.0 / 59.94
+        };
+        let time_s: Vec<f64> = frames
+            .iter()
+            .map(|k| {
+                times
+                    .get(k)
+                    .copied()
+                    .unwrap_or(t0 + (*k as f64 - f0 as f64) * period)
+            })
+            .collect();
+        let targets = order
+            .into_iter()
+            .map(|id| {
+                let rows = per.remove(&id).expect("listed");
+                let mut m = MeasuredTarget {
+                    id,
+                    x: vec![f64::NAN; n],
+                    y: vec![f64::NAN; n],
+                    status: vec!["missing".to_string(); n],
+                };
+                for (r, s) in rows {
+                    let i = r.frame - first;
+                    let _ = r.time;
+                    m.x[i] = r.x;
+                    m.y[i] = r.y;
+                    m.status[i] = s;
+                }
+                m
+            })
+            .collect();
+        let camera = read_camera(&dir.join("camera.csv"), true)?;
+        Ok(TrackOutput {
+            dir: dir.to_path_buf(),
+            frames,
+            time_s,
+            targets,
+            camera,
+            summary,
+        })
+    }
+
+    /// The reference frame of the displacements: `summary.json`'s `reference_frame`, else the
+    /// first frame.
+    pub fn reference_frame(&self) -> usize {
+        self.summary
+            .get("reference_frame")
+            .and_then(|v| v.as_u64())
+            .map(|v| v as usize)
+            .unwrap_or(self.frames[0])
+    }
+}
+
+/// An accelerometer channel listed in `truth.json`.
+#[derive(Debug, Clone, Deserialize)]
+pub struct ChannelInfo {
+    /// Channel name (Table 5).
+    pub channel: String,
+    /// `x`, `y` or `z`.
+    pub axis: String,
+    /// Position, world m.
+    pub position_m: [f64; 3],
+    /// Roof region.
+    pub region: u32,
+}
+
+/// A target listed in `truth.json`.
+#[derive(Debug, Clone, Deserialize)]
+pub struct TargetInfo {
+    /// Identifier.
+    pub id: String,
+    /// Preset name (`1`, `3_R`, ...), `None` for an inline pattern.
+    #[serde(rename = "type")]
+    pub preset: Option<String>,
+    /// Readable type label.
+    pub label: String,
+    /// `checkerboard` or `rings`.
+    pub pattern: String,
+    /// `ground`, `tower` or `roof`.
+    pub mount: String,
+    /// Roof region.
+    pub region: Option<u32>,
+    /// Tile side D of a checkerboard, m.
+    pub tile_m: Option<f64>,
+    /// A black-and-white checkerboard (Figure 16's population).
+    #[serde(default)]
+    pub black_and_white: bool,
+    /// Outer ring diameter, m.
+    pub ring_outer_diameter_m: Option<f64>,
+}
+
+impl TargetInfo {
+    /// The pattern group of Figures 13 and 15: `Type 1`, ..., or the label of an inline pattern.
+    pub fn group(&self) -> String {
+        match &self.preset {
+            Some(p) => format!("Type {p}"),
+            None => self.label.clone(),
+        }
+    }
+}
+
+/// Table 5 for one region.
+#[derive(Debug, Clone, Deserialize)]
+pub struct ComparisonInfo {
+    /// Region number.
+    pub region: u32,
+    /// The X channel.
+    pub x: String,
+    /// The Y channel.
+    pub y: String,
+}
+
+/// `truth.json`: what the validator reads of it.
+#[derive(Debug, Clone, Deserialize)]
+pub struct TruthInfo {
+    /// Scene name.
+    pub name: String,
+    /// Scene file.
+    #[serde(default)]
+    pub scene: String,
+    /// Ground-motion description (event, intensity).
+    #[serde(default)]
+    pub description: String,
+    /// The scene seed.
+    pub seed: u64,
+    /// Tool version that wrote it.
+    #[serde(default)]
+    pub version: String,
+    /// Frame rate, Hz.
+    pub frame_rate_hz: f64,
+    /// Exposure time, s.
+    #[serde(default)]
+    pub exposure_s: f64,
+    /// Rolling-shutter readout, s.
+    #[serde(default)]
+    pub rolling_shutter_readout_s: f64,
+    /// Pre-event time, s.
+    #[serde(default)]
+    pub pre_event_s: f64,
+    /// Accelerometer rate, Hz.
+    pub accelerometer_rate_hz: f64,
+    /// Achieved peak input accelerations X, Y, Z, g.
+    pub peak_input_acceleration_g: [f64; 3],
+    /// Peak roof displacement X, Y at the plan centre, m.
+    #[serde(default)]
+    pub peak_roof_displacement_m: [f64; 2],
+    /// The accelerometer channels.
+    pub channels: Vec<ChannelInfo>,
+    /// The targets (absent in truth folders written before this field existed).
+    #[serde(default)]
+    pub targets: Vec<TargetInfo>,
+    /// Table 5 for this test (empty: each region's own X and Y channels).
+    #[serde(default)]
+    pub comparison: Vec<ComparisonInfo>,
+}
+
+/// One target's exact truth per frame.
+#[derive(Debug, Clone, Default)]
+pub struct TruthTarget {
+    /// Frame number → row index in the vectors below.
+    pub index: HashMap<usize, usize>,
+    /// The instant its centre was exposed, s.
+    pub time_s: Vec<f64>,
+    /// Displacement from rest, world X, Y, Z, m.
+    pub displacement: Vec<[f64; 3]>,
+}
+
+/// A simulated truth folder.
+#[derive(Debug, Clone)]
+pub struct TruthFolder {
+    /// The folder (the one holding `truth.json`).
+    pub dir: PathBuf,
+    /// `truth.json`.
+    pub info: TruthInfo,
+    /// Exact truth per target id.
+    pub targets: HashMap<String, TruthTarget>,
+    /// Target ids in file order.
+    pub target_order: Vec<String>,
+    /// The true camera centre per frame.
+    pub camera: CameraTrack,
+    /// Accelerometer sample times' origin, s.
+    pub acc_start_s: f64,
+    /// Accelerometer sampling interval, s.
+    pub acc_dt_s: f64,
+    /// Accelerometer channels by name, m/s².
+    pub acc: HashMap<String, Vec<f64>>,
+}
+
+impl TruthFolder {
+    /// Reads a truth folder: `dir` itself or `dir/truth`.
+    pub fn read(dir: &Path) -> Result<TruthFolder, ValidateError> {
+        let dir = if !dir.join("truth.json").exists() && dir.join("truth").is_dir() {
+            dir.join("truth")
+        } else {
+            dir.to_path_buf()
+        };
+        let info: TruthInfo = read_json(&dir.join("truth.json"))?;
+        let t = CsvTable::read(&dir.join("targets.csv"))?;
+        let [cf, ct, cid, cx, cy, cz] = ["frame", "time_s", "target", "dx_m", "dy_m", "dz_m"]
+            .map(|c| t.column(c))
+            .into_iter()
+            .collect::<Result<Vec<_>, _>>()?
+            .try_into()
+            .expect("six columns");
+        let mut targets: HashMap<String, TruthTarget> = HashMap::new();
+        let mut target_order = Vec::new();
+        for row in 0..t.rows.len() {
+            let id = t.text(row, cid);
+            if !targets.contains_key(id) {
+                target_order.push(id.to_string());
+            }
+            let e = targets.entry(id.to_string()).or_default();
+            let frame = t.index_at(row, cf)?;
+            e.index.insert(frame, e.time_s.len());
+            e.time_s.push(t.number(row, ct)?);
+            e.displacement
+                .push([t.number(row, cx)?, t.number(row, cy)?, t.number(row, cz)?]);
+        }
+        let camera = read_camera(&dir.join("camera.csv"), false)?;
+        let path = dir.join("accelerometers.csv");
+        let a = CsvTable::read(&path)?;
+        let ctime = a.column("time_s")?;
+        let mut acc = HashMap::new();
+        let times: Vec<f64> = (0..a.rows.len())
+            .map(|r| a.number(r, ctime))
+            .collect::<Result<_, _>>()?;
+        if times.len() < 2 {
+            return Err(ValidateError::Invalid {
+                path: path.display().to_string(),
+                message: "fewer than two samples".into(),
+            });
+        }
+        for (c, name) in a.header.iter().enumerate() {
+            let Some(ch) = name.strip_suffix("_m_s2") else {
+                continue;
+            };
+            let v: Vec<f64> = (0..a.rows.len())
+                .map(|r| a.number(r, c))
+                .collect::<Result<_, _>>()?;
+            acc.insert(ch.to_string(), v);
+        }
+        let acc_dt_s = 1.0 / info.accelerometer_rate_hz;
+        Ok(TruthFolder {
+            dir,
+            info,
+            targets,
+            target_order,
+            camera,
+            acc_start_s: times[0],
+            acc_dt_s,
+            acc,
+        })
+    }
+
+    /// The target's entry in `truth.json`, if listed.
+    pub fn target_info(&self, id: &str) -> Option<&TargetInfo> {
+        self.info.targets.iter().find(|t| t.id == id)
+    }
+
+    /// The X and Y channels taken as the truth for `region`: Table 5 from `truth.json`, else
+    /// the region's first X and first Y channel.
+    pub fn comparison_channels(&self, region: u32) -> Option<(String, String)> {
+        if let Some(c) = self.info.comparison.iter().find(|c| c.region == region) {
+            return Some((c.x.clone(), c.y.clone()));
+        }
+        let pick = |axis: &str| {
+            self.info
+                .channels
+                .iter()
+                .find(|c| c.region == region && c.axis == axis)
+                .map(|c| c.channel.clone())
+        };
+        Some((pick("x")?, pick("y")?))
+    }
+}
