@@ -242,18 +242,12 @@ pub struct Panel {
     pub series: Vec<Series>,
 }
 
-/// Panels stacked vertically under one title, sharing the x range (each 420 px high), written as
-/// `stem.png` and `stem.svg`.
+/// Panels stacked vertically under one title, each with its own ranges (each 420 px high),
+/// written as `stem.png` and `stem.svg`.
 pub fn xy_panels(stem: &Path, title: &str, panels: &[Panel]) -> Result<(), PlotError> {
-    let xr = range_of(
-        panels
-            .iter()
-            .flat_map(|p| p.series.iter().flat_map(|s| s.x.iter().copied())),
-    );
     struct Draw<'a> {
         title: &'a str,
         panels: &'a [Panel],
-        xr: (f64, f64),
     }
     impl Figure for Draw<'_> {
         fn on<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>) -> Result<(), String> {
@@ -262,13 +256,14 @@ pub fn xy_panels(stem: &Path, title: &str, panels: &[Panel]) -> Result<(), PlotE
                 .map_err(|e| e.to_string())?;
             let areas = root.split_evenly((self.panels.len().max(1), 1));
             for (p, a) in self.panels.iter().zip(&areas) {
-                draw_xy(a, &p.labels, &p.series, self.xr, 22)?;
+                let xr = range_of(p.series.iter().flat_map(|s| s.x.iter().copied()));
+                draw_xy(a, &p.labels, &p.series, xr, 22)?;
             }
             Ok(())
         }
     }
     let size = (SIZE.0, 60 + 420 * panels.len().max(1) as u32);
-    render_sized(stem, &Draw { title, panels, xr }, size)
+    render_sized(stem, &Draw { title, panels }, size)
 }
 
 /// A box-and-whisker plot, one box per named group, written as `stem.png` and `stem.svg`.

@@ -143,13 +143,21 @@ pub fn box_stats(values: &[f64]) -> Option<BoxStats> {
     let q3 = quantile_sorted(&v, 0.75);
     let iqr = q3 - q1;
     let (lo_fence, hi_fence) = (q1 - 1.5 * iqr, q3 + 1.5 * iqr);
-    let whisker_low = v.iter().copied().find(|x| *x >= lo_fence).unwrap_or(q1);
+    // With interpolated quartiles and few values, the most extreme datum inside a fence can lie
+    // inside the box; the whisker then ends at the box (as matplotlib's `boxplot`).
+    let whisker_low = v
+        .iter()
+        .copied()
+        .find(|x| *x >= lo_fence)
+        .unwrap_or(q1)
+        .min(q1);
     let whisker_high = v
         .iter()
         .rev()
         .copied()
         .find(|x| *x <= hi_fence)
-        .unwrap_or(q3);
+        .unwrap_or(q3)
+        .max(q3);
     let outliers = v
         .iter()
         .filter(|x| **x < lo_fence || **x > hi_fence)
@@ -217,5 +225,14 @@ mod tests {
         assert_eq!(b.outliers, 1);
         assert_eq!(b.n, 10);
         assert!(box_stats(&[f64::NAN]).is_none());
+        // 2.637, 3.926, 4.045, 4.075: Q1 = 3.926 - 0.25 (3.926 - 2.637)... by type 7,
+        // h = 0.75: Q1 = 2.637 + 0.75 (3.926 - 2.637) = 3.60375; Q3 = 4.045 + 0.25 (0.03) =
+        // 4.0525; IQR 0.44875, low fence 2.930: 2.637 is an outlier and the lowest datum inside
+        // (3.926) lies above Q1, so the whisker ends at Q1.
+        let b = box_stats(&[4.045, 2.637, 4.075, 3.926]).unwrap();
+        assert!((b.q1 - 3.60375).abs() < 1e-12 && (b.q3 - 4.0525).abs() < 1e-12);
+        assert_eq!(b.outliers, 1);
+        assert_eq!(b.whisker_low, b.q1);
+        assert_eq!(b.whisker_high, 4.075);
     }
 }
