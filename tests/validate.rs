@@ -10,6 +10,7 @@
 //!   59.94 fps nearly whole (its band covers 0.1-29.97 Hz of the 0-29.97 Hz).
 //! - One target lost for 51 frames: those samples are skipped and counted.
 //! - The camera centre shifted by 1 cm: its RMSE is 1 cm.
+//!
 //! Plus the error cases: a missing file, a truncated CSV, an unknown target.
 
 use std::io::Write;

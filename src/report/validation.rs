@@ -75,12 +75,11 @@ fn columns(t: &CsvTable, names: &[&str]) -> Result<Vec<Vec<f64>>, ValidateError>
     Ok(out)
 }
 
+/// Columns of the rows that share one key.
+type Group = (String, Vec<Vec<f64>>);
+
 /// A series grouped by a key column (target or region), in order of first appearance.
-fn grouped(
-    t: &CsvTable,
-    key: &str,
-    names: &[&str],
-) -> Result<Vec<(String, Vec<Vec<f64>>)>, ValidateError> {
+fn grouped(t: &CsvTable, key: &str, names: &[&str]) -> Result<Vec<Group>, ValidateError> {
     let k = t.column(key)?;
     let all = columns(t, names)?;
     let mut order: Vec<String> = Vec::new();
@@ -91,8 +90,8 @@ fn grouped(
             order.push(id);
             vec![Vec::new(); names.len()]
         });
-        for j in 0..names.len() {
-            e[j].push(all[j][r]);
+        for (col, a) in e.iter_mut().zip(&all) {
+            col.push(a[r]);
         }
     }
     Ok(order
@@ -382,7 +381,7 @@ pub fn render_validation(dir: &Path) -> Result<PathBuf, ReportError> {
         ..Default::default()
     };
     for (r, rc) in &regions {
-        let members: Vec<&(String, Vec<Vec<f64>>)> = targets
+        let members: Vec<&Group> = targets
             .iter()
             .filter(|(_, c)| c[9].first().is_some_and(|x| x.to_string() == *r))
             .collect();

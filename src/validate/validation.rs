@@ -753,15 +753,15 @@ pub fn validate(
     let first = track.frames[0];
     for (i, &k) in track.camera.frame.iter().enumerate() {
         if k >= first && k - first < n {
-            for a in 0..3 {
-                cam[a][k - first] = track.camera.centre[i][a];
+            for (a, c) in cam.iter_mut().take(3).enumerate() {
+                c[k - first] = track.camera.centre[i][a];
             }
         }
     }
     for (i, &k) in truth.camera.frame.iter().enumerate() {
         if k >= first && k - first < n {
-            for a in 0..3 {
-                cam[3 + a][k - first] = truth.camera.centre[i][a];
+            for (a, c) in cam.iter_mut().skip(3).enumerate() {
+                c[k - first] = truth.camera.centre[i][a];
             }
         }
     }
