@@ -144,13 +144,16 @@ mod tests {
 
     #[test]
     fn band_pass_keeps_the_structural_band_and_removes_an_offset_step() {
-        // 1 Hz, 5 cm sine over 30 s at 59.94 fps: inside 0.1-50 Hz, it passes almost unchanged
-        // (zero phase: |H|² at 1 Hz = 1 - 1e-8), except near the ends where the padding starts.
+        // 1 Hz, 5 cm sine over 30 s at 59.94 fps after 2 s at rest (the baseline samples): inside
+        // 0.1-50 Hz, it passes almost unchanged (zero phase: |H|² at 1 Hz = 1 - 1e-8).
         let fps = 59.94;
         let times: Vec<f64> = (0..(30.0 * fps) as usize).map(|k| k as f64 / fps).collect();
         let x: Vec<f64> = times
             .iter()
-            .map(|t| 0.05 * (2.0 * PI * t).sin() * (t / 3.0).min(1.0).min((30.0 - t) / 3.0))
+            .map(|t| {
+                0.05 * (2.0 * PI * t).sin()
+                    * ((t - 2.0) / 3.0).clamp(0.0, 1.0).min((30.0 - t) / 3.0)
+            })
             .collect();
         let y = band_pass_like_truth(&x, &times, 1.0 / 256.0, &GroundTruthOptions::default(), 1)
             .unwrap();
