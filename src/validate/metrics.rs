@@ -9,7 +9,9 @@ use serde::{Deserialize, Serialize};
 /// The root-mean-square difference of two series over the samples where both are finite.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct Rmse {
-    /// √(mean of (measured − truth)²), in the series' unit; NaN when no sample is valid.
+    /// √(mean of (measured − truth)²), in the series' unit; NaN when no sample is valid
+    /// (written as `null` in JSON).
+    #[serde(deserialize_with = "super::validation::nan_or_number")]
     pub value: f64,
     /// Samples where both series are finite.
     pub valid: usize,
@@ -49,8 +51,10 @@ pub struct PeakError {
     /// The truth at its peak (signed).
     pub truth_peak: f64,
     /// The measurement at the same sample.
+    #[serde(deserialize_with = "super::validation::nan_or_number")]
     pub measured: f64,
     /// Eq. (10), percent; NaN when the measurement is missing there.
+    #[serde(deserialize_with = "super::validation::nan_or_number")]
     pub percent: f64,
 }
 
@@ -139,13 +143,21 @@ pub fn box_stats(values: &[f64]) -> Option<BoxStats> {
     let q3 = quantile_sorted(&v, 0.75);
     let iqr = q3 - q1;
     let (lo_fence, hi_fence) = (q1 - 1.5 * iqr, q3 + 1.5 * iqr);
-    let whisker_low = v.iter().copied().find(|x| *x >= lo_fence).unwrap_or(q1);
+    // With interpolated quartiles and few values, the most extreme datum inside a fence can lie
+    // inside the box; the whisker then ends at the box (as matplotlib's `boxplot`).
+    let whisker_low = v
+        .iter()
+        .copied()
+        .find(|x| *x >= lo_fence)
+        .unwrap_or(q1)
+        .min(q1);
     let whisker_high = v
         .iter()
         .rev()
         .copied()
         .find(|x| *x <= hi_fence)
-        .unwrap_or(q3);
+        .unwrap_or(q3)
+        .max(q3);
     let outliers = v
         .iter()
         .filter(|x| **x < lo_fence || **x > hi_fence)
@@ -213,5 +225,14 @@ mod tests {
         assert_eq!(b.outliers, 1);
         assert_eq!(b.n, 10);
         assert!(box_stats(&[f64::NAN]).is_none());
+        // 2.637, 3.926, 4.045, 4.075: Q1 = 3.926 - 0.25 (3.926 - 2.637)... by type 7,
+        // h = 0.75: Q1 = 2.637 + 0.75 (3.926 - 2.637) = 3.60375; Q3 = 4.045 + 0.25 (0.03) =
+        // 4.0525; IQR 0.44875, low fence 2.930: 2.637 is an outlier and the lowest datum inside
+        // (3.926) lies above Q1, so the whisker ends at Q1.
+        let b = box_stats(&[4.045, 2.637, 4.075, 3.926]).unwrap();
+        assert!((b.q1 - 3.60375).abs() < 1e-12 && (b.q3 - 4.0525).abs() < 1e-12);
+        assert_eq!(b.outliers, 1);
+        assert_eq!(b.whisker_low, b.q1);
+        assert_eq!(b.whisker_high, 4.075);
     }
 }
