@@ -32,6 +32,22 @@ struct PlaneSurface {
     texture: SurfaceTexture,
     /// Targets on this surface, binned on a square grid.
     grid: TargetGrid,
+    /// Panel tones of panels `-TONES..TONES` (the texture's `panel_tone`, precomputed).
+    tones: Vec<f64>,
+}
+
+/// Panels on either side of the origin whose tones are precomputed.
+const TONES: i64 = 64;
+
+impl PlaneSurface {
+    /// The texture's `panel_tone(index)`, from the table where it holds it.
+    #[inline]
+    fn tone(&self, tex: &SurfaceTexture, index: i64) -> f64 {
+        match usize::try_from(index + TONES) {
+            Ok(i) if i < self.tones.len() => self.tones[i],
+            _ => tex.panel_tone(index),
+        }
+    }
 }
 
 /// A target prepared for the hot loop.
@@ -113,10 +129,58 @@ struct Instant {
     centre: DVec3,
     /// roof_from_world.
     r_rw: DMat3,
-    t_rw: DVec3,
     /// world_from_roof.
     r_wr: DMat3,
     t_wr: DVec3,
+    /// The camera centre in the roof's rest frame.
+    ro: DVec3,
+}
+
+/// Where the world-frame ray `inst.centre + s d` meets plane `p` (in its rest frame): `(s, X, Y)`.
+/// The one formula every path of the renderer uses, so that they agree to the bit.
+#[inline(always)]
+fn plane_point(p: &PlaneSurface, inst: &Instant, d: DVec3) -> (f64, DVec2) {
+    let (po, pd) = if p.moving {
+        (inst.ro, inst.r_rw * d)
+    } else {
+        (inst.centre, d)
+    };
+    let s = (p.z - po.z) / pd.z;
+    (s, DVec2::new(po.x + s * pd.x, po.y + s * pd.y))
+}
+
+/// Whether the convex quadrilateral `q` (local frame of a rectangle `[-half, half]`) lies
+/// outside the rectangle by more than `eps` (separating axes).
+fn quad_outside_rect(q: &[DVec2; 4], half: DVec2, eps: f64) -> bool {
+    if q.iter().all(|v| v.x > half.x + eps)
+        || q.iter().all(|v| v.x < -half.x - eps)
+        || q.iter().all(|v| v.y > half.y + eps)
+        || q.iter().all(|v| v.y < -half.y - eps)
+    {
+        return true;
+    }
+    let rect = [
+        DVec2::new(-half.x, -half.y),
+        DVec2::new(half.x, -half.y),
+        DVec2::new(half.x, half.y),
+        DVec2::new(-half.x, half.y),
+    ];
+    for i in 0..4 {
+        let a = q[i];
+        let e = q[(i + 1) % 4] - a;
+        let nrm = DVec2::new(e.y, -e.x);
+        let len = nrm.length();
+        if len == 0.0 {
+            continue;
+        }
+        // The side the quad is on (its other vertices), then the rectangle on the far side.
+        let inner = nrm.dot(q[(i + 2) % 4] - a) + nrm.dot(q[(i + 3) % 4] - a);
+        let sign = if inner >= 0.0 { 1.0 } else { -1.0 };
+        if rect.iter().all(|r| sign * nrm.dot(*r - a) < -eps * len) {
+            return true;
+        }
+    }
+    false
 }
 
 fn mat3(p: &Pose) -> (DMat3, DVec3) {
@@ -204,6 +268,7 @@ impl Renderer {
             moving: false,
             texture: scene.ground.texture.clone(),
             grid: TargetGrid::default(),
+            tones: Vec::new(),
         }];
         let roof = scene.roof.clone().unwrap_or(super::scene::Roof {
             z_m: 0.0,
@@ -222,6 +287,7 @@ impl Renderer {
             moving: true,
             texture: roof.texture.clone(),
             grid: TargetGrid::default(),
+            tones: Vec::new(),
         });
         for t in &scene.towers {
             planes.push(PlaneSurface {
@@ -234,6 +300,7 @@ impl Renderer {
                 moving: false,
                 texture: t.texture.clone(),
                 grid: TargetGrid::default(),
+                tones: Vec::new(),
             });
         }
         let mut per_plane: Vec<Vec<(u32, DVec2, f64)>> = vec![Vec::new(); planes.len()];
@@ -264,6 +331,11 @@ impl Renderer {
                 radius,
                 pattern: t.pattern.clone(),
             });
+        }
+        for p in planes.iter_mut() {
+            if p.texture.seams.is_some() {
+                p.tones = (-TONES..TONES).map(|k| p.texture.panel_tone(k)).collect();
+            }
         }
         for (p, list) in planes.iter_mut().zip(&per_plane) {
             // Footprints are at most a few centimetres across at the article's ranges.
@@ -303,14 +375,15 @@ impl Renderer {
         let (r_wr, t_wr) = mat3(&wr);
         let r_rw = r_wr.transpose();
         let t_rw = -(r_rw * t_wr);
+        let ro = r_rw * centre + t_rw;
         Instant {
             t,
             r_wc,
             centre,
             r_rw,
-            t_rw,
             r_wr,
             t_wr,
+            ro,
         }
     }
 
@@ -437,13 +510,7 @@ impl Renderer {
         let mut surface = SKY;
         let mut on_plane = [DVec2::ZERO; MAX_PLANES];
         for (k, p) in self.planes.iter().enumerate() {
-            let (po, pd) = if p.moving {
-                (inst.r_rw * o + inst.t_rw, inst.r_rw * d)
-            } else {
-                (o, d)
-            };
-            let s = (p.z - po.z) / pd.z;
-            let q = DVec2::new(po.x + s * pd.x, po.y + s * pd.y);
+            let (s, q) = plane_point(p, inst, d);
             on_plane[k] = q;
             if s.is_nan() || s <= 0.0 || s >= best_t {
                 continue;
@@ -559,7 +626,7 @@ impl Renderer {
                 let first_seam = ((xmin - s.origin_x_m - g) / s.spacing_m).ceil() as i64;
                 let seam_x = s.origin_x_m + first_seam as f64 * s.spacing_m;
                 if seam_x - g > xmax && k_lo == k_hi {
-                    tex.panel_tone(k_c)
+                    p.tone(tex, k_c)
                 } else {
                     // Partition [xmin, xmax] into panel and seam intervals and clip exactly.
                     let poly: Vec<Point2> = lq.iter().map(|v| Point2::new(v.x, v.y)).collect();
@@ -572,7 +639,7 @@ impl Renderer {
                         // Seam band [x_seam - g, x_seam + g], then panel kk up to the next band.
                         let bands = [
                             (x_seam - g, x_seam + g, s.darkening),
-                            (x_seam + g, x_seam + s.spacing_m - g, tex.panel_tone(kk)),
+                            (x_seam + g, x_seam + s.spacing_m - g, p.tone(tex, kk)),
                         ];
                         for (xa, xb, val) in bands {
                             if xb < xmin || xa > xmax {
@@ -595,9 +662,236 @@ impl Renderer {
         ]
     }
 
+    /// If every ray through the normalised box `[lo, hi]` provably sees plane `k` first (inside
+    /// its rectangle, in front of every other plane whose rectangle it meets, no meshes), `k`.
+    /// Conservative: `None` whenever it cannot prove it. A corner inside the box then hits `k`
+    /// in [`Renderer::hit`] with the same `plane_point`, so the shortcut changes no value.
+    fn box_surface(&self, inst: &Instant, lo: DVec2, hi: DVec2) -> Option<usize> {
+        if !self.scene.meshes.is_empty() || !(lo.is_finite() && hi.is_finite()) {
+            return None;
+        }
+        const EPS: f64 = 1e-7;
+        let ns = [lo, DVec2::new(hi.x, lo.y), hi, DVec2::new(lo.x, hi.y)];
+        let ds = ns.map(|n| inst.r_wc * DVec3::new(n.x, n.y, 1.0));
+        let mut depth = [[0.0f64; 4]; MAX_PLANES];
+        let mut full = [false; MAX_PLANES];
+        for (j, p) in self.planes.iter().enumerate() {
+            if p.bounded && (p.half.x <= 0.0 || p.half.y <= 0.0) {
+                continue;
+            }
+            let mut q = [DVec2::ZERO; 4];
+            for c in 0..4 {
+                let (s, pt) = plane_point(p, inst, ds[c]);
+                if !(s > 0.0 && s.is_finite()) {
+                    return None;
+                }
+                depth[j][c] = s;
+                q[c] = pt;
+            }
+            if !p.bounded {
+                full[j] = true;
+                continue;
+            }
+            let l = q.map(|v| {
+                let r = v - p.centre;
+                DVec2::new(p.cos * r.x + p.sin * r.y, -p.sin * r.x + p.cos * r.y)
+            });
+            if l
+                .iter()
+                .all(|v| v.x.abs() < p.half.x - EPS && v.y.abs() < p.half.y - EPS)
+            {
+                full[j] = true;
+            } else if !quad_outside_rect(&l, p.half, EPS) {
+                return None;
+            }
+        }
+        let n = self.planes.len();
+        let k = (0..n)
+            .filter(|&j| full[j])
+            .min_by(|&a, &b| depth[a][0].total_cmp(&depth[b][0]))?;
+        for j in (0..n).filter(|&j| j != k && full[j]) {
+            // The sign of s_j - s_k is that of a linear form over the box: check its corners.
+            if !(0..4).all(|c| depth[j][c] > depth[k][c] * (1.0 + 1e-9)) {
+                return None;
+            }
+        }
+        Some(k)
+    }
+
+    /// The pixel-level corner points of corner row `crow` (sub-pixel grid row index) on plane
+    /// `k`, or the full hits when no plane is proven: fills `pts`/`hits` for `i = 0..=w`.
+    #[allow(clippy::too_many_arguments)]
+    fn corner_row(
+        &self,
+        inst: &Instant,
+        uni: Option<usize>,
+        normals: &[DVec2],
+        start: usize,
+        step: usize,
+        count: usize,
+        pts: &mut [DVec2],
+        hits: &mut [CornerHit],
+    ) {
+        match uni {
+            Some(k) => {
+                let p = &self.planes[k];
+                for (i, q) in pts.iter_mut().take(count).enumerate() {
+                    let n = normals[start + i * step];
+                    *q = plane_point(p, inst, inst.r_wc * DVec3::new(n.x, n.y, 1.0)).1;
+                }
+            }
+            None => {
+                for (i, h) in hits.iter_mut().take(count).enumerate() {
+                    *h = self.hit(inst, normals[start + i * step]);
+                }
+            }
+        }
+    }
+
+    /// The quad of corners `(i, i + 1)` of two corner rows on one plane, if all four see it.
+    #[inline]
+    fn row_quad(
+        &self,
+        uni: Option<usize>,
+        i: usize,
+        pt: &[DVec2],
+        pb: &[DVec2],
+        ht: &[CornerHit],
+        hb: &[CornerHit],
+    ) -> Option<(usize, [DVec2; 4])> {
+        match uni {
+            Some(k) => Some((k, [pt[i], pt[i + 1], pb[i + 1], pb[i]])),
+            None => {
+                let c = [&ht[i], &ht[i + 1], &hb[i + 1], &hb[i]];
+                let sfc = c[0].surface;
+                if !(c.iter().all(|h| h.surface == sfc) && (sfc as usize) < self.planes.len()) {
+                    return None;
+                }
+                let k = sfc as usize;
+                Some((
+                    k,
+                    [
+                        c[0].on_plane[k],
+                        c[1].on_plane[k],
+                        c[2].on_plane[k],
+                        c[3].on_plane[k],
+                    ],
+                ))
+            }
+        }
+    }
+
+    /// Background-only over the whole exposure: the pixel's quads at the first and last instant
+    /// lie on one plane, and the region they sweep (bounding circle) meets no target.
+    fn sweep_touches_target(&self, k: usize, q0: &[DVec2; 4], q1: &[DVec2; 4]) -> bool {
+        let p = &self.planes[k];
+        let c = (q0[0] + q0[1] + q0[2] + q0[3] + q1[0] + q1[1] + q1[2] + q1[3]) * 0.125;
+        let reach = q0
+            .iter()
+            .chain(q1.iter())
+            .map(|v| (*v - c).length())
+            .fold(0.0, f64::max);
+        // The grid's cells hold targets within 0.25 m of them.
+        if reach > 0.2 {
+            return true;
+        }
+        let ids = p.grid.lookup(c);
+        ids.iter().any(|&i| {
+            let t = &self.targets[i as usize];
+            (c - t.centre).length() <= t.radius + reach
+        })
+    }
+
+    /// Linear RGB of a background-only footprint averaged over `n` equally spaced instants of
+    /// the exposure, in closed form: the footprint moves linearly from `q0` (first instant) to
+    /// `q1` (last) during the 2 ms exposure, so each texture wave's average over the instants
+    /// is a Dirichlet kernel (`sinc(nδ/2) / sinc(δ/2)` of its phase step δ); lit at the middle
+    /// instant `mid`. `None` when a panel seam may fall in the swept footprint (the caller then
+    /// integrates instant by instant).
+    fn shade_sweep(
+        &self,
+        k: usize,
+        q0: &[DVec2; 4],
+        q1: &[DVec2; 4],
+        n: u32,
+        mid: &Instant,
+    ) -> Option<[f64; 3]> {
+        let p = &self.planes[k];
+        let c0 = (q0[0] + q0[1] + q0[2] + q0[3]) * 0.25;
+        let c1 = (q1[0] + q1[1] + q1[2] + q1[3]) * 0.25;
+        let c = (c0 + c1) * 0.5;
+        let tex = &p.texture;
+        let bg = if !self.options.background_texture
+            || (tex.waves.is_empty() && tex.seams.is_none())
+        {
+            tex.base_rgb
+        } else {
+            let to_local =
+                |v: DVec2| DVec2::new(p.cos * v.x + p.sin * v.y, -p.sin * v.x + p.cos * v.y);
+            let lc = to_local(c - p.centre);
+            let axes = |q: &[DVec2; 4]| {
+                (
+                    ((q[1] - q[0]) + (q[2] - q[3])) * 0.5,
+                    ((q[3] - q[0]) + (q[2] - q[1])) * 0.5,
+                )
+            };
+            let (a0, b0) = axes(q0);
+            let (a1, b1) = axes(q1);
+            let a = to_local((a0 + a1) * 0.5);
+            let b = to_local((b0 + b1) * 0.5);
+            let step = to_local(c1 - c0) / f64::from(n.max(2) - 1);
+            let m = 1.0 + tex.modulation_sweep(lc, a, b, step, n);
+            let tone = match tex.seams {
+                None => 1.0,
+                Some(s) => {
+                    let (mut xmin, mut xmax) = (f64::INFINITY, f64::NEG_INFINITY);
+                    for v in q0.iter().chain(q1.iter()) {
+                        let x = to_local(*v - p.centre).x;
+                        xmin = xmin.min(x);
+                        xmax = xmax.max(x);
+                    }
+                    let g = 0.5 * s.width_m;
+                    let k_lo = ((xmin - s.origin_x_m + g) / s.spacing_m).floor() as i64;
+                    let k_hi = ((xmax - s.origin_x_m - g) / s.spacing_m).floor() as i64;
+                    let first_seam = ((xmin - s.origin_x_m - g) / s.spacing_m).ceil() as i64;
+                    let seam_x = s.origin_x_m + first_seam as f64 * s.spacing_m;
+                    if !(seam_x - g > xmax && k_lo == k_hi) {
+                        return None;
+                    }
+                    let k_c = ((lc.x - s.origin_x_m) / s.spacing_m).floor() as i64;
+                    p.tone(tex, k_c)
+                }
+            };
+            let f = m * tone;
+            [
+                tex.base_rgb[0] * f,
+                tex.base_rgb[1] * f,
+                tex.base_rgb[2] * f,
+            ]
+        };
+        let (world, normal) = if p.moving {
+            (
+                mid.r_wr * DVec3::new(c.x, c.y, p.z) + mid.t_wr,
+                mid.r_wr * DVec3::Z,
+            )
+        } else {
+            (DVec3::new(c.x, c.y, p.z), DVec3::Z)
+        };
+        let e = self.scene.light.irradiance(world, normal, mid.t);
+        Some([e * bg[0], e * bg[1], e * bg[2]])
+    }
+
     /// Linear RGB of the scene box-filtered over the `w s x h s` sub-pixel footprints of a region,
     /// averaged over `n_time` instants per row (row-wise rolling shutter). Sub-pixel `(i, j)`
     /// covers pixel coordinates `[x0 - ½ + i/s, x0 - ½ + (i+1)/s] x [...]`.
+    ///
+    /// Per row, cheapest first: pixels whose footprint stays on one plane and off every target
+    /// through the exposure are integrated once in closed form over the instants and spread over
+    /// their sub-pixels; then, per instant, pixels off the targets are integrated once at pixel
+    /// level and spread; only the rest (target edges, silhouettes) use the sub-pixel footprints.
+    /// A row whose corner box provably sees one plane skips the other planes' intersections.
+    /// Every choice is made per pixel from its own footprints, so a pixel's value does not
+    /// depend on the region it was rendered in.
     #[allow(clippy::too_many_arguments)]
     pub(crate) fn radiance_region(
         &self,
@@ -613,106 +907,126 @@ impl Renderer {
         let fw = w * su;
         let nw = fw + 1;
         let normals = self.corner_normals(x0, y0, w, h, s);
+        let normals: &[DVec2] = &normals;
         let mut out = vec![[0.0f32; 3]; fw * h * su];
-        let mut top = vec![
-            CornerHit {
-                surface: SKY,
-                on_plane: [DVec2::ZERO; MAX_PLANES]
-            };
-            nw
-        ];
-        let mut bot = top.clone();
+        let blank = CornerHit {
+            surface: SKY,
+            on_plane: [DVec2::ZERO; MAX_PLANES],
+        };
+        let mut top = vec![blank; nw];
+        let mut bot = vec![blank; nw];
+        let mut pt = vec![DVec2::ZERO; nw];
+        let mut pb = vec![DVec2::ZERO; nw];
+        // Pixel-level corners at the first and last instants (sweep pass).
+        let mut s_pt = [vec![DVec2::ZERO; w + 1], vec![DVec2::ZERO; w + 1]];
+        let mut s_pb = [vec![DVec2::ZERO; w + 1], vec![DVec2::ZERO; w + 1]];
+        let mut s_ht = [vec![blank; w + 1], vec![blank; w + 1]];
+        let mut s_hb = [vec![blank; w + 1], vec![blank; w + 1]];
         let sub = self.options.silhouette_subsamples.max(1) as usize;
+        let mut done = vec![false; w];
+        let mut coarse = vec![false; w];
+        let spread = |out: &mut [[f32; 3]], py: usize, px: usize, wt: f64, v: [f64; 3]| {
+            let add = [(wt * v[0]) as f32, (wt * v[1]) as f32, (wt * v[2]) as f32];
+            for fy in 0..su {
+                let row = py * su + fy;
+                for o in &mut out[row * fw + px * su..row * fw + (px + 1) * su] {
+                    o[0] += add[0];
+                    o[1] += add[1];
+                    o[2] += add[2];
+                }
+            }
+        };
         for py in 0..h {
             let times = self.row_times(frame, y0 + py as i64, n_time);
             let wt = 1.0 / times.len() as f64;
-            for &t in &times {
-                let inst = self.instant(t);
-                // Pixel-level pass (sub-pixel grids only): a pixel whose corners all see one
-                // plane and whose footprint meets no target is integrated once over the whole
-                // pixel and that value spread over its sub-pixels; only pixels at target edges
-                // and silhouettes need the sub-pixel footprints.
-                let mut coarse_done = vec![false; w];
-                if su > 1 {
-                    for px in 0..w {
-                        let ids = [
-                            py * su * nw + px * su,
-                            py * su * nw + (px + 1) * su,
-                            (py + 1) * su * nw + (px + 1) * su,
-                            (py + 1) * su * nw + px * su,
-                        ];
-                        let c = ids.map(|i| self.hit(&inst, normals[i]));
-                        let sfc = c[0].surface;
-                        if !(c.iter().all(|h| h.surface == sfc)
-                            && (sfc as usize) < self.planes.len())
-                        {
-                            continue;
-                        }
-                        let k = sfc as usize;
-                        let q = [
-                            c[0].on_plane[k],
-                            c[1].on_plane[k],
-                            c[2].on_plane[k],
-                            c[3].on_plane[k],
-                        ];
-                        if self.touches_target(k, &q) {
-                            continue;
-                        }
-                        let v = self.shade_quad(k, &q, &inst);
-                        for fy in 0..su {
-                            let row = py * su + fy;
-                            for o in &mut out[row * fw + px * su..row * fw + (px + 1) * su] {
-                                o[0] += (wt * v[0]) as f32;
-                                o[1] += (wt * v[1]) as f32;
-                                o[2] += (wt * v[2]) as f32;
-                            }
-                        }
-                        coarse_done[px] = true;
-                    }
-                    if coarse_done.iter().all(|&d| d) {
+            // The box of this row's corner normals (all sub-pixel corners).
+            let (mut lo, mut hi) = (DVec2::splat(f64::INFINITY), DVec2::splat(f64::NEG_INFINITY));
+            for n in &normals[py * su * nw..((py + 1) * su + 1) * nw] {
+                lo = lo.min(*n);
+                hi = hi.max(*n);
+            }
+            let (ct, cb) = (py * su * nw, (py + 1) * su * nw);
+            done.fill(false);
+            if times.len() > 1 {
+                let ends = [times[0], times[times.len() - 1]];
+                let mut s_uni = [None; 2];
+                for (e, &t) in ends.iter().enumerate() {
+                    let inst = self.instant(t);
+                    s_uni[e] = self.box_surface(&inst, lo, hi);
+                    self.corner_row(&inst, s_uni[e], normals, ct, su, w + 1, &mut s_pt[e], &mut s_ht[e]);
+                    self.corner_row(&inst, s_uni[e], normals, cb, su, w + 1, &mut s_pb[e], &mut s_hb[e]);
+                }
+                let mid = self.instant(0.5 * (ends[0] + ends[1]));
+                for px in 0..w {
+                    let qa = self.row_quad(s_uni[0], px, &s_pt[0], &s_pb[0], &s_ht[0], &s_hb[0]);
+                    let qb = self.row_quad(s_uni[1], px, &s_pt[1], &s_pb[1], &s_ht[1], &s_hb[1]);
+                    let (Some((ka, q0)), Some((kb, q1))) = (qa, qb) else {
+                        continue;
+                    };
+                    if ka != kb || self.sweep_touches_target(ka, &q0, &q1) {
                         continue;
                     }
+                    if let Some(v) = self.shade_sweep(ka, &q0, &q1, times.len() as u32, &mid) {
+                        spread(&mut out, py, px, 1.0, v);
+                        done[px] = true;
+                    }
                 }
-                for (i, c) in top.iter_mut().enumerate() {
-                    *c = self.hit(&inst, normals[py * su * nw + i]);
+                if done.iter().all(|&d| d) {
+                    continue;
                 }
+            }
+            for &t in &times {
+                let inst = self.instant(t);
+                let uni = self.box_surface(&inst, lo, hi);
+                coarse.copy_from_slice(&done);
+                // Pixel-level pass: one footprint per pixel for pixels off every target.
+                self.corner_row(&inst, uni, normals, ct, su, w + 1, &mut pt, &mut top);
+                self.corner_row(&inst, uni, normals, cb, su, w + 1, &mut pb, &mut bot);
+                for px in 0..w {
+                    if coarse[px] {
+                        continue;
+                    }
+                    let Some((k, q)) = self.row_quad(uni, px, &pt, &pb, &top, &bot) else {
+                        continue;
+                    };
+                    if su > 1 && self.touches_target(k, &q) {
+                        continue;
+                    }
+                    let v = self.shade_quad(k, &q, &inst);
+                    spread(&mut out, py, px, wt, v);
+                    coarse[px] = true;
+                }
+                if coarse.iter().all(|&d| d) {
+                    continue;
+                }
+                // Sub-pixel footprints for the rest.
+                self.corner_row(&inst, uni, normals, ct, 1, nw, &mut pt, &mut top);
                 for fy in 0..su {
                     let row = py * su + fy;
-                    for (i, c) in bot.iter_mut().enumerate() {
-                        *c = self.hit(&inst, normals[(row + 1) * nw + i]);
-                    }
-                    let orow = &mut out[row * fw..(row + 1) * fw];
-                    for (fx, o) in orow.iter_mut().enumerate() {
-                        if coarse_done[fx / su] {
+                    self.corner_row(&inst, uni, normals, (row + 1) * nw, 1, nw, &mut pb, &mut bot);
+                    for fx in 0..fw {
+                        if coarse[fx / su] {
                             continue;
                         }
-                        let c = [&top[fx], &top[fx + 1], &bot[fx + 1], &bot[fx]];
-                        let sfc = c[0].surface;
-                        let v = if c.iter().all(|h| h.surface == sfc)
-                            && (sfc as usize) < self.planes.len()
-                        {
-                            let k = sfc as usize;
-                            let q = [
-                                c[0].on_plane[k],
-                                c[1].on_plane[k],
-                                c[2].on_plane[k],
-                                c[3].on_plane[k],
-                            ];
-                            self.shade_quad(k, &q, &inst)
-                        } else {
-                            let n = [
-                                normals[row * nw + fx],
-                                normals[row * nw + fx + 1],
-                                normals[(row + 1) * nw + fx + 1],
-                                normals[(row + 1) * nw + fx],
-                            ];
-                            self.shade_mixed(&n, sub, &inst)
+                        let v = match self.row_quad(uni, fx, &pt, &pb, &top, &bot) {
+                            Some((k, q)) => self.shade_quad(k, &q, &inst),
+                            None => {
+                                let n = [
+                                    normals[row * nw + fx],
+                                    normals[row * nw + fx + 1],
+                                    normals[(row + 1) * nw + fx + 1],
+                                    normals[(row + 1) * nw + fx],
+                                ];
+                                self.shade_mixed(&n, sub, &inst)
+                            }
                         };
+                        let o = &mut out[row * fw + fx];
                         o[0] += (wt * v[0]) as f32;
                         o[1] += (wt * v[1]) as f32;
                         o[2] += (wt * v[2]) as f32;
                     }
                     std::mem::swap(&mut top, &mut bot);
+                    std::mem::swap(&mut pt, &mut pb);
                 }
             }
         }

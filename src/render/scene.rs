@@ -165,6 +165,24 @@ impl SurfaceTexture {
         m
     }
 
+    /// [`SurfaceTexture::modulation_box`] averaged over `n` positions of the parallelogram,
+    /// centred on `c` and `step` apart (a footprint moving linearly during the exposure):
+    /// each wave's average over the positions is its value at `c` times the Dirichlet factor
+    /// `sinc(n k·step / 2) / sinc(k·step / 2)`, exactly.
+    pub fn modulation_sweep(&self, c: DVec2, a: DVec2, b: DVec2, step: DVec2, n: u32) -> f64 {
+        let nf = f64::from(n.max(1));
+        let mut m = 0.0;
+        for w in &self.waves {
+            let d = 0.5 * w.k.dot(step);
+            m += w.amplitude
+                * fast_cos(w.k.dot(c) + w.phase)
+                * sinc_poly(0.5 * w.k.dot(a))
+                * sinc_poly(0.5 * w.k.dot(b))
+                * (sinc_poly(nf * d) / sinc_poly(d));
+        }
+        m
+    }
+
     /// The tone multiplier of panel `index` (1 without seams).
     #[inline]
     pub fn panel_tone(&self, index: i64) -> f64 {
@@ -214,6 +232,33 @@ pub fn fast_sinc(x: f64) -> f64 {
     } else {
         fast_sin(x) / x
     }
+}
+
+/// `sin(x) / x`: its Taylor series (to x²⁰, |error| < 3e-9) for |x| <= 4, else [`fast_sinc`].
+#[inline]
+pub fn sinc_poly(x: f64) -> f64 {
+    if x.abs() > 4.0 {
+        return fast_sinc(x);
+    }
+    const C: [f64; 11] = [
+        1.0,
+        -1.0 / 6.0,
+        1.0 / 120.0,
+        -1.0 / 5040.0,
+        1.0 / 362_880.0,
+        -1.0 / 39_916_800.0,
+        1.0 / 6_227_020_800.0,
+        -1.0 / 1_307_674_368_000.0,
+        1.0 / 355_687_428_096_000.0,
+        -1.0 / 121_645_100_408_832_000.0,
+        1.0 / 51_090_942_171_709_440_000.0,
+    ];
+    let x2 = x * x;
+    let mut v = C[10];
+    for c in C[..10].iter().rev() {
+        v = v * x2 + c;
+    }
+    v
 }
 
 /// `sin(x) / x`, with its Taylor series near zero.
@@ -463,6 +508,32 @@ mod tests {
             let x = i as f64 * 0.01234;
             assert!((fast_sin(x) - x.sin()).abs() < 1e-8, "{x}");
             assert!((fast_cos(x) - x.cos()).abs() < 1e-8, "{x}");
+        }
+    }
+
+    #[test]
+    fn sinc_poly_and_sweep_match_direct_evaluation() {
+        for i in -3000..3000 {
+            let x = i as f64 * 0.0037;
+            assert!((sinc_poly(x) - sinc(x)).abs() < 1e-8, "{x}");
+        }
+        let tex = SurfaceTexture::procedural(TextureKind::Concrete, [0.2; 3], 9);
+        let (a, b) = (DVec2::new(0.009, 0.001), DVec2::new(-0.002, 0.011));
+        for (c, step, n) in [
+            (DVec2::new(12.3, -7.1), DVec2::new(0.002, -0.001), 4u32),
+            (DVec2::new(-0.4, 0.2), DVec2::new(-0.0004, 0.003), 16),
+            (DVec2::new(3.0, 25.0), DVec2::ZERO, 3),
+        ] {
+            // The average of the box filter at the n positions, one by one.
+            let direct: f64 = (0..n)
+                .map(|j| {
+                    let off = f64::from(j) - 0.5 * f64::from(n - 1);
+                    tex.modulation_box(c + step * off, a, b)
+                })
+                .sum::<f64>()
+                / f64::from(n);
+            let swept = tex.modulation_sweep(c, a, b, step, n);
+            assert!((direct - swept).abs() < 1e-8, "{direct} vs {swept}");
         }
     }
 
