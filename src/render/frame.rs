@@ -100,13 +100,19 @@ impl Frame {
     pub fn rgb8(&self) -> image::RgbImage {
         self.render_all();
         let (w, h) = (self.width(), self.height());
-        let mut img = image::RgbImage::new(w as u32, h as u32);
+        let t = self.tile;
+        let mut buf = vec![0u8; w * h * 3];
         for y in 0..h {
-            for x in 0..w {
-                img.put_pixel(x as u32, y as u32, image::Rgb(self.pixel(x, y)));
+            let row = &mut buf[y * w * 3..(y + 1) * w * 3];
+            for tx in 0..self.tiles_x {
+                let data = self.tile_rgb(tx, y / t);
+                let xs = tx * t;
+                let n = t.min(w - xs);
+                let src = &data[(y % t) * t * 3..((y % t) * t + n) * 3];
+                row[xs * 3..(xs + n) * 3].copy_from_slice(src);
             }
         }
-        img
+        image::RgbImage::from_raw(w as u32, h as u32, buf).expect("w x h x 3 bytes")
     }
 
     /// The 8-bit RGB of pixel `(x, y)` (inside the frame), rendering its tile if needed.
@@ -120,12 +126,24 @@ impl Frame {
     /// The 8-bit RGB window at `(x0, y0)` of size `w x h` (border replicated outside the frame).
     pub fn crop_rgb(&self, x0: isize, y0: isize, w: usize, h: usize) -> Vec<[u8; 3]> {
         let (fw, fh) = (self.width() as isize, self.height() as isize);
+        let t = self.tile;
         let mut out = Vec::with_capacity(w * h);
         for y in 0..h as isize {
             let yy = (y0 + y).clamp(0, fh - 1) as usize;
+            let mut cached: Option<(usize, &[u8])> = None;
             for x in 0..w as isize {
                 let xx = (x0 + x).clamp(0, fw - 1) as usize;
-                out.push(self.pixel(xx, yy));
+                let tx = xx / t;
+                let data = match cached {
+                    Some((c, d)) if c == tx => d,
+                    _ => {
+                        let d = self.tile_rgb(tx, yy / t);
+                        cached = Some((tx, d));
+                        d
+                    }
+                };
+                let i = ((yy % t) * t + xx % t) * 3;
+                out.push([data[i], data[i + 1], data[i + 2]]);
             }
         }
         out

@@ -7,6 +7,7 @@
 use std::sync::OnceLock;
 
 use super::options::Sensor;
+use super::scene::{fast_cos, fast_sin};
 use crate::random;
 
 /// The sRGB transfer (IEC 61966-2-1) of a linear value in [0, 1].
@@ -42,15 +43,49 @@ fn srgb_thresholds() -> &'static [f32; 256] {
     })
 }
 
-/// `floor(255 · sRGB(clip(v, 0, 1)) + ½)`, by binary search over exact thresholds (or linear
-/// `floor(255 v + ½)` when `srgb` is false).
+/// Cells of the quantiser's lookup table over [0, 1] (finer than the narrowest threshold gap,
+/// 1 / (255 · 12.92), so a cell holds at most one threshold).
+const QCELLS: usize = 4096;
+
+/// For cell `i` of [0, 1]: the largest `k` with `threshold[k] <= i / QCELLS`.
+fn srgb_cell_table() -> &'static [u8; QCELLS + 1] {
+    static T: OnceLock<[u8; QCELLS + 1]> = OnceLock::new();
+    T.get_or_init(|| {
+        let t = srgb_thresholds();
+        let mut c = [0u8; QCELLS + 1];
+        let mut k = 0usize;
+        for (i, v) in c.iter_mut().enumerate() {
+            let x = i as f32 / QCELLS as f32;
+            while k < 255 && t[k + 1] <= x {
+                k += 1;
+            }
+            *v = k as u8;
+        }
+        c
+    })
+}
+
+/// `floor(255 · sRGB(clip(v, 0, 1)) + ½)` from the exact thresholds (a table lookup then at
+/// most a step or two; the same answer as a binary search over them), or linear
+/// `floor(255 v + ½)` when `srgb` is false.
 #[inline]
 pub fn quantize(v: f32, srgb: bool) -> u8 {
     if !srgb {
         return (v.clamp(0.0, 1.0) * 255.0 + 0.5).floor() as u8;
     }
     let t = srgb_thresholds();
-    // Largest k with t[k] <= v.
+    // `v · QCELLS` is exact (a power of two), so the cell's start is <= v; NaN goes to cell 0.
+    let cell = ((v * QCELLS as f32) as usize).min(QCELLS);
+    let mut k = srgb_cell_table()[cell] as usize;
+    while k < 255 && t[k + 1] <= v {
+        k += 1;
+    }
+    k as u8
+}
+
+/// The binary search over the exact thresholds that [`quantize`] shortcuts (for tests).
+pub fn quantize_search(v: f32) -> u8 {
+    let t = srgb_thresholds();
     let mut lo = 0usize;
     let mut hi = 256usize;
     while hi - lo > 1 {
@@ -87,28 +122,85 @@ fn poisson_inverse(mean: f64, u: f64) -> f64 {
     k
 }
 
+/// The standard normal of channel `c` (0, 1, 2) of a pixel's noise key: channels 0 and 1 share
+/// one Box-Muller pair (cosine and sine), channel 2 takes the cosine of a second pair.
+#[inline]
+fn pixel_normal(k: u64, c: usize) -> f64 {
+    let pair = (c / 2) as u64;
+    let u1 = random::uniform(k, 2 * pair);
+    let u2 = random::uniform(k, 2 * pair + 1);
+    let r = (-2.0 * (1.0 - u1).ln()).sqrt();
+    let a = std::f64::consts::TAU * u2;
+    if c == 1 { r * fast_sin(a) } else { r * fast_cos(a) }
+}
+
+/// The noise key of absolute pixel `(x, y)`.
+#[inline]
+fn pixel_key(frame_key: u64, x: i64, y: i64) -> u64 {
+    random::subkey(random::subkey(frame_key, y as u64), x as u64)
+}
+
+/// Electrons of one channel given its mean count and standard normal `z`.
+#[inline]
+fn electrons(sensor: &Sensor, k: u64, c: usize, mean: f64, z: f64) -> f64 {
+    let read2 = if sensor.read_noise {
+        sensor.read_noise_e * sensor.read_noise_e
+    } else {
+        0.0
+    };
+    if sensor.shot_noise && mean < sensor.poisson_below_e {
+        let mut e = poisson_inverse(mean, random::uniform(k, 16 + c as u64));
+        if sensor.read_noise {
+            e += sensor.read_noise_e * z;
+        }
+        e
+    } else if sensor.shot_noise {
+        // Shot (Gaussian approximation) plus read noise: one normal of the summed variance.
+        mean + (mean + read2).sqrt() * z
+    } else if sensor.read_noise {
+        mean + sensor.read_noise_e * z
+    } else {
+        mean
+    }
+}
+
+#[inline]
+fn normalise(sensor: &Sensor, e: f64) -> f32 {
+    let e = e.min(sensor.full_well_e);
+    (sensor.gain * e / sensor.full_well_e).clamp(0.0, 1.0) as f32
+}
+
 /// The sensor's normalised output (before clipping to [0, 1] it is gain x electrons / full well)
-/// for one channel value `v` (relative irradiance) at absolute pixel `(x, y)`.
+/// for one channel value `v` (relative irradiance) at absolute pixel `(x, y)`. Shot and read
+/// noise above `poisson_below_e` are one Gaussian of variance `mean + read²`; below it a Poisson
+/// draw plus read noise.
 #[inline]
 pub fn expose(sensor: &Sensor, frame_key: u64, x: i64, y: i64, channel: usize, v: f32) -> f32 {
     let mean = f64::from(v.max(0.0)) * sensor.exposure_scale * sensor.full_well_e;
-    let mut e = mean;
-    if sensor.shot_noise || sensor.read_noise {
-        let k = random::subkey(random::subkey(frame_key, y as u64), x as u64);
-        let c = channel as u64;
-        if sensor.shot_noise {
-            e = if mean < sensor.poisson_below_e {
-                poisson_inverse(mean, random::uniform(k, 16 + c))
-            } else {
-                mean + mean.sqrt() * random::normal(k, c)
-            };
-        }
-        if sensor.read_noise {
-            e += sensor.read_noise_e * random::normal(k, 4 + c);
-        }
+    if !(sensor.shot_noise || sensor.read_noise) {
+        return normalise(sensor, mean);
     }
-    let e = e.min(sensor.full_well_e);
-    (sensor.gain * e / sensor.full_well_e).clamp(0.0, 1.0) as f32
+    let k = pixel_key(frame_key, x, y);
+    let z = pixel_normal(k, channel);
+    normalise(sensor, electrons(sensor, k, channel, mean, z))
+}
+
+/// [`expose`] of the three channels of one pixel at once (the same values, one key and three
+/// normals from two Box-Muller pairs).
+#[inline]
+pub fn expose_rgb(sensor: &Sensor, frame_key: u64, x: i64, y: i64, v: [f32; 3]) -> [f32; 3] {
+    let scale = sensor.exposure_scale * sensor.full_well_e;
+    let mean = v.map(|c| f64::from(c.max(0.0)) * scale);
+    if !(sensor.shot_noise || sensor.read_noise) {
+        return mean.map(|m| normalise(sensor, m));
+    }
+    let k = pixel_key(frame_key, x, y);
+    let u1 = random::uniform(k, 0);
+    let u2 = random::uniform(k, 1);
+    let r = (-2.0 * (1.0 - u1).ln()).sqrt();
+    let a = std::f64::consts::TAU * u2;
+    let z = [r * fast_cos(a), r * fast_sin(a), pixel_normal(k, 2)];
+    std::array::from_fn(|c| normalise(sensor, electrons(sensor, k, c, mean[c], z[c])))
 }
 
 /// The key of frame `frame`'s sensor noise.
@@ -133,10 +225,7 @@ pub fn apply_sensor(
         for y in 0..h {
             for x in 0..w {
                 let (ax, ay) = (x0 + x as i64, y0 + y as i64);
-                let v = irr[y * w + x];
-                out.push(std::array::from_fn(|c| {
-                    expose(sensor, frame_key, ax, ay, c, v[c])
-                }));
+                out.push(expose_rgb(sensor, frame_key, ax, ay, irr[y * w + x]));
             }
         }
         return out;
@@ -198,6 +287,27 @@ mod tests {
             if q != direct {
                 let t = srgb_decode((f64::from(q.max(direct)) - 0.5) / 255.0);
                 assert!((f64::from(v) - t).abs() < 1e-6, "v {v}: {q} vs {direct}");
+            }
+        }
+        for i in 0..=200_000 {
+            let v = i as f32 / 200_000.0 * 1.1 - 0.05;
+            assert_eq!(quantize(v, true), quantize_search(v), "{v}");
+        }
+        for k in 1..256 {
+            let t = srgb_thresholds()[k];
+            for v in [t, f32::from_bits(t.to_bits() - 1), f32::from_bits(t.to_bits() + 1)] {
+                assert_eq!(quantize(v, true), quantize_search(v), "{v}");
+            }
+        }
+        assert_eq!(quantize(f32::NAN, true), quantize_search(f32::NAN));
+        // The three-channel path gives the single-channel values.
+        let s = Sensor::default();
+        let key = frame_noise_key(1, 2);
+        for (x, y) in [(0i64, 0i64), (17, -3), (3839, 2159)] {
+            let v = [0.3f32, 0.0004, 0.9];
+            let rgb = expose_rgb(&s, key, x, y, v);
+            for c in 0..3 {
+                assert_eq!(rgb[c], expose(&s, key, x, y, c, v[c]));
             }
         }
         assert_eq!(quantize(0.8, true), 231);
