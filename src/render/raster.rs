@@ -149,6 +149,12 @@ fn plane_point(p: &PlaneSurface, inst: &Instant, d: DVec3) -> (f64, DVec2) {
     (s, DVec2::new(po.x + s * pd.x, po.y + s * pd.y))
 }
 
+/// The vertex mean of a quad.
+#[inline]
+fn c_of(q: &[DVec2; 4]) -> DVec2 {
+    (q[0] + q[1] + q[2] + q[3]) * 0.25
+}
+
 /// Whether the convex quadrilateral `q` (local frame of a rectangle `[-half, half]`) lies
 /// outside the rectangle by more than `eps` (separating axes).
 fn quad_outside_rect(q: &[DVec2; 4], half: DVec2, eps: f64) -> bool {
@@ -546,9 +552,18 @@ impl Renderer {
             return false;
         }
         let reach = q.iter().map(|v| (*v - c).length()).fold(0.0, f64::max);
+        // Bounding circles first, then the exact coverage (a footprint it misses is background).
         ids.iter().any(|&i| {
             let t = &self.targets[i as usize];
-            (c - t.centre).length() <= t.radius + reach
+            if (c - t.centre).length() > t.radius + reach {
+                return false;
+            }
+            let local: [Point2; 4] = std::array::from_fn(|j| {
+                let r = q[j] - t.centre;
+                Point2::new(t.cos * r.x + t.sin * r.y, -t.sin * r.x + t.cos * r.y)
+            });
+            let cov = t.pattern.coverage(&local);
+            !(cov.uncovered == 1.0 && cov.covered_rgb == [0.0; 3])
         })
     }
 
@@ -556,7 +571,6 @@ impl Renderer {
     fn shade_quad(&self, k: usize, q: &[DVec2; 4], inst: &Instant) -> [f64; 3] {
         let p = &self.planes[k];
         let c = (q[0] + q[1] + q[2] + q[3]) * 0.25;
-        let bg = self.texture_box(p, q, c);
         let mut acc = [0.0f64; 3];
         let mut covered = 0.0f64;
         let ids = p.grid.lookup(c);
@@ -583,6 +597,12 @@ impl Renderer {
             }
         }
         let unc = (1.0 - covered).max(0.0);
+        // Wholly on targets: the background (finite) would be weighted by zero.
+        let bg = if unc > 0.0 {
+            self.texture_box(p, q, c)
+        } else {
+            [0.0; 3]
+        };
         let world = if p.moving {
             inst.r_wr * DVec3::new(c.x, c.y, p.z) + inst.t_wr
         } else {
@@ -796,9 +816,27 @@ impl Renderer {
             return true;
         }
         let ids = p.grid.lookup(c);
+        // A target whose bounding circle is met may still miss the swept box: ask its exact
+        // coverage of the box around the eight corners (widened by a tenth of the sweep).
+        let (mut lo, mut hi) = (DVec2::splat(f64::INFINITY), DVec2::splat(f64::NEG_INFINITY));
+        for v in q0.iter().chain(q1.iter()) {
+            lo = lo.min(*v);
+            hi = hi.max(*v);
+        }
+        let pad = DVec2::splat(0.1 * (c_of(q1) - c_of(q0)).length() + 1e-9);
+        let (lo, hi) = (lo - pad, hi + pad);
+        let corners = [lo, DVec2::new(hi.x, lo.y), hi, DVec2::new(lo.x, hi.y)];
         ids.iter().any(|&i| {
             let t = &self.targets[i as usize];
-            (c - t.centre).length() <= t.radius + reach
+            if (c - t.centre).length() > t.radius + reach {
+                return false;
+            }
+            let local: [Point2; 4] = std::array::from_fn(|j| {
+                let r = corners[j] - t.centre;
+                Point2::new(t.cos * r.x + t.sin * r.y, -t.sin * r.x + t.cos * r.y)
+            });
+            let cov = t.pattern.coverage(&local);
+            !(cov.uncovered == 1.0 && cov.covered_rgb == [0.0; 3])
         })
     }
 
