@@ -475,6 +475,7 @@ impl Renderer {
         let cam = &self.scene.camera;
         let nw = w * s as usize + 1;
         let nh = h * s as usize + 1;
+        let plain = cam.distortion.is_none();
         let compute = || {
             let mut v = Vec::with_capacity(nw * nh);
             for j in 0..nh {
@@ -482,10 +483,13 @@ impl Renderer {
                 for i in 0..nw {
                     let px = x0 as f64 - 0.5 + i as f64 / f64::from(s);
                     let n = cam.pixel_to_normalized(Point2::new(px, py));
-                    let u = cam
-                        .distortion
-                        .undistort(n)
-                        .unwrap_or(Point2::new(f64::NAN, f64::NAN));
+                    let u = if plain {
+                        n
+                    } else {
+                        cam.distortion
+                            .undistort(n)
+                            .unwrap_or(Point2::new(f64::NAN, f64::NAN))
+                    };
                     v.push(DVec2::new(u.x, u.y));
                 }
             }
@@ -1216,35 +1220,39 @@ impl Renderer {
     }
 }
 
-/// Separable convolution of an RGB image with a symmetric kernel, "valid" in effect: the caller
-/// rendered a margin of at least the kernel radius, and border values (clamped) are never used.
+/// Separable convolution of an RGB image with a symmetric kernel, "valid": the caller rendered
+/// a margin of at least the kernel radius `r`, and only pixels at least `r` from every border
+/// are computed (the rest stay zero and are never read). Each output is the sum over the taps
+/// in order, as a direct convolution computes it; the loops run over contiguous channels so
+/// they vectorise.
 fn blur3(img: &[[f32; 3]], w: usize, h: usize, k: &[f32]) -> Vec<[f32; 3]> {
     let r = k.len() / 2;
     let mut tmp = vec![[0.0f32; 3]; w * h];
+    if w <= 2 * r || h <= 2 * r {
+        return tmp;
+    }
+    fn flat(v: &[[f32; 3]]) -> &[f32] {
+        v.as_flattened()
+    }
+    let inner = (w - 2 * r) * 3;
     for y in 0..h {
-        let row = &img[y * w..(y + 1) * w];
-        for x in 0..w {
-            let mut a = [0.0f32; 3];
-            for (i, &kv) in k.iter().enumerate() {
-                let xx = (x + i).saturating_sub(r).min(w - 1);
-                let v = row[xx];
-                a[0] += kv * v[0];
-                a[1] += kv * v[1];
-                a[2] += kv * v[2];
+        let src = flat(&img[y * w..(y + 1) * w]);
+        let dst = &mut tmp[y * w + r..y * w + w - r].as_flattened_mut()[..inner];
+        for (i, &kv) in k.iter().enumerate() {
+            let s = &src[i * 3..i * 3 + inner];
+            for (d, v) in dst.iter_mut().zip(s) {
+                *d += kv * v;
             }
-            tmp[y * w + x] = a;
         }
     }
     let mut out = vec![[0.0f32; 3]; w * h];
-    for y in 0..h {
+    for y in r..h - r {
+        let dst = &mut out[y * w + r..y * w + w - r].as_flattened_mut()[..inner];
         for (i, &kv) in k.iter().enumerate() {
-            let yy = (y + i).saturating_sub(r).min(h - 1);
-            let src = &tmp[yy * w..(yy + 1) * w];
-            let dst = &mut out[y * w..(y + 1) * w];
-            for (d, s) in dst.iter_mut().zip(src) {
-                d[0] += kv * s[0];
-                d[1] += kv * s[1];
-                d[2] += kv * s[2];
+            let yy = y + i - r;
+            let s = &flat(&tmp[yy * w + r..yy * w + w - r])[..inner];
+            for (d, v) in dst.iter_mut().zip(s) {
+                *d += kv * v;
             }
         }
     }
