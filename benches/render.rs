@@ -162,6 +162,13 @@ fn bench(c: &mut Criterion) {
                 ..RenderOptions::default()
             },
         ),
+        (
+            "lazy_38_targets_all_effects_tile16",
+            RenderOptions {
+                tile_size: 16,
+                ..RenderOptions::default()
+            },
+        ),
         ("lazy_38_targets_ideal_box", RenderOptions::ideal()),
     ] {
         let r = Arc::new(Renderer::new(scene(), Arc::new(Shake), opts).unwrap());

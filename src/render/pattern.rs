@@ -78,11 +78,63 @@ pub fn clip_half_plane(polygon: &[Point2], normal: [f64; 2], offset: f64) -> Vec
 }
 
 /// The part of `polygon` inside the axis-aligned rectangle `[x0, x1] × [y0, y1]`.
+///
+/// The same Sutherland-Hodgman clips as four [`clip_half_plane`] calls (same vertices, same
+/// arithmetic), on stack buffers for polygons of up to 8 vertices; a half-plane that holds every
+/// vertex is skipped (it would return the polygon unchanged).
 pub fn clip_rect(polygon: &[Point2], x0: f64, x1: f64, y0: f64, y1: f64) -> Vec<Point2> {
-    let p = clip_half_plane(polygon, [-1.0, 0.0], -x0);
-    let p = clip_half_plane(&p, [1.0, 0.0], x1);
-    let p = clip_half_plane(&p, [0.0, -1.0], -y0);
-    clip_half_plane(&p, [0.0, 1.0], y1)
+    let planes = [
+        ([-1.0, 0.0], -x0),
+        ([1.0, 0.0], x1),
+        ([0.0, -1.0], -y0),
+        ([0.0, 1.0], y1),
+    ];
+    // A clip at most doubles the vertex count (a convex polygon gains at most one).
+    const CAP: usize = 16;
+    let mut a = [Point2::new(0.0, 0.0); CAP];
+    let mut b = [Point2::new(0.0, 0.0); CAP];
+    let mut n = polygon.len();
+    if n > CAP {
+        let mut v = polygon.to_vec();
+        for (normal, offset) in planes {
+            v = clip_half_plane(&v, normal, offset);
+        }
+        return v;
+    }
+    a[..n].copy_from_slice(polygon);
+    for (stage, &(normal, offset)) in planes.iter().enumerate() {
+        if n == 0 {
+            break;
+        }
+        let side = |p: &Point2| normal[0] * p.x + normal[1] * p.y - offset;
+        if a[..n].iter().all(|p| side(p) <= 0.0) {
+            continue;
+        }
+        if 2 * n > CAP {
+            let mut v = a[..n].to_vec();
+            for &(nn, off) in &planes[stage..] {
+                v = clip_half_plane(&v, nn, off);
+            }
+            return v;
+        }
+        let mut m = 0;
+        for i in 0..n {
+            let (pa, pb) = (a[i], a[(i + 1) % n]);
+            let (sa, sb) = (side(&pa), side(&pb));
+            if sa <= 0.0 {
+                b[m] = pa;
+                m += 1;
+            }
+            if (sa < 0.0 && sb > 0.0) || (sa > 0.0 && sb < 0.0) {
+                let t = sa / (sa - sb);
+                b[m] = Point2::new(pa.x + t * (pb.x - pa.x), pa.y + t * (pb.y - pa.y));
+                m += 1;
+            }
+        }
+        std::mem::swap(&mut a, &mut b);
+        n = m;
+    }
+    a[..n].to_vec()
 }
 
 /// The (unsigned) area of the intersection of a simple polygon with the disc of radius `r` centred
@@ -170,6 +222,19 @@ mod tests {
         assert!((polygon_area(&c) - 1.5).abs() < 1e-15);
         let none = clip_rect(&sq, 2.0, 3.0, 2.0, 3.0);
         assert!(polygon_area(&none) < 1e-15);
+        // The same vertices as four half-plane clips.
+        let tri = vec![
+            Point2::new(-0.7, -0.2),
+            Point2::new(1.3, 0.1),
+            Point2::new(0.2, 1.4),
+        ];
+        for r in [(-0.5, 0.5, -0.5, 0.5), (-2.0, 2.0, -2.0, 2.0), (0.0, 0.3, 0.2, 0.9)] {
+            let p = clip_half_plane(&tri, [-1.0, 0.0], -r.0);
+            let p = clip_half_plane(&p, [1.0, 0.0], r.1);
+            let p = clip_half_plane(&p, [0.0, -1.0], -r.2);
+            let p = clip_half_plane(&p, [0.0, 1.0], r.3);
+            assert_eq!(clip_rect(&tri, r.0, r.1, r.2, r.3), p);
+        }
     }
 
     #[test]
