@@ -691,7 +691,7 @@ impl Renderer {
     /// Conservative: `None` whenever it cannot prove it. A corner inside the box then hits `k`
     /// in [`Renderer::hit`] with the same `plane_point`, so the shortcut changes no value.
     fn box_surface(&self, inst: &Instant, lo: DVec2, hi: DVec2) -> Option<usize> {
-        if !self.scene.meshes.is_empty() || !(lo.is_finite() && hi.is_finite()) {
+        if !(self.scene.meshes.is_empty() && lo.is_finite() && hi.is_finite()) {
             return None;
         }
         const EPS: f64 = 1e-7;
@@ -720,8 +720,7 @@ impl Renderer {
                 let r = v - p.centre;
                 DVec2::new(p.cos * r.x + p.sin * r.y, -p.sin * r.x + p.cos * r.y)
             });
-            if l
-                .iter()
+            if l.iter()
                 .all(|v| v.x.abs() < p.half.x - EPS && v.y.abs() < p.half.y - EPS)
             {
                 full[j] = true;
@@ -863,54 +862,53 @@ impl Renderer {
         let c1 = (q1[0] + q1[1] + q1[2] + q1[3]) * 0.25;
         let c = (c0 + c1) * 0.5;
         let tex = &p.texture;
-        let bg = if !self.options.background_texture
-            || (tex.waves.is_empty() && tex.seams.is_none())
-        {
-            tex.base_rgb
-        } else {
-            let to_local =
-                |v: DVec2| DVec2::new(p.cos * v.x + p.sin * v.y, -p.sin * v.x + p.cos * v.y);
-            let lc = to_local(c - p.centre);
-            let axes = |q: &[DVec2; 4]| {
-                (
-                    ((q[1] - q[0]) + (q[2] - q[3])) * 0.5,
-                    ((q[3] - q[0]) + (q[2] - q[1])) * 0.5,
-                )
-            };
-            let (a0, b0) = axes(q0);
-            let (a1, b1) = axes(q1);
-            let a = to_local((a0 + a1) * 0.5);
-            let b = to_local((b0 + b1) * 0.5);
-            let step = to_local(c1 - c0) / f64::from(n.max(2) - 1);
-            let m = 1.0 + tex.modulation_sweep(lc, a, b, step, n);
-            let tone = match tex.seams {
-                None => 1.0,
-                Some(s) => {
-                    let (mut xmin, mut xmax) = (f64::INFINITY, f64::NEG_INFINITY);
-                    for v in q0.iter().chain(q1.iter()) {
-                        let x = to_local(*v - p.centre).x;
-                        xmin = xmin.min(x);
-                        xmax = xmax.max(x);
+        let bg =
+            if !self.options.background_texture || (tex.waves.is_empty() && tex.seams.is_none()) {
+                tex.base_rgb
+            } else {
+                let to_local =
+                    |v: DVec2| DVec2::new(p.cos * v.x + p.sin * v.y, -p.sin * v.x + p.cos * v.y);
+                let lc = to_local(c - p.centre);
+                let axes = |q: &[DVec2; 4]| {
+                    (
+                        ((q[1] - q[0]) + (q[2] - q[3])) * 0.5,
+                        ((q[3] - q[0]) + (q[2] - q[1])) * 0.5,
+                    )
+                };
+                let (a0, b0) = axes(q0);
+                let (a1, b1) = axes(q1);
+                let a = to_local((a0 + a1) * 0.5);
+                let b = to_local((b0 + b1) * 0.5);
+                let step = to_local(c1 - c0) / f64::from(n.max(2) - 1);
+                let m = 1.0 + tex.modulation_sweep(lc, a, b, step, n);
+                let tone = match tex.seams {
+                    None => 1.0,
+                    Some(s) => {
+                        let (mut xmin, mut xmax) = (f64::INFINITY, f64::NEG_INFINITY);
+                        for v in q0.iter().chain(q1.iter()) {
+                            let x = to_local(*v - p.centre).x;
+                            xmin = xmin.min(x);
+                            xmax = xmax.max(x);
+                        }
+                        let g = 0.5 * s.width_m;
+                        let k_lo = ((xmin - s.origin_x_m + g) / s.spacing_m).floor() as i64;
+                        let k_hi = ((xmax - s.origin_x_m - g) / s.spacing_m).floor() as i64;
+                        let first_seam = ((xmin - s.origin_x_m - g) / s.spacing_m).ceil() as i64;
+                        let seam_x = s.origin_x_m + first_seam as f64 * s.spacing_m;
+                        if !(seam_x - g > xmax && k_lo == k_hi) {
+                            return None;
+                        }
+                        let k_c = ((lc.x - s.origin_x_m) / s.spacing_m).floor() as i64;
+                        p.tone(tex, k_c)
                     }
-                    let g = 0.5 * s.width_m;
-                    let k_lo = ((xmin - s.origin_x_m + g) / s.spacing_m).floor() as i64;
-                    let k_hi = ((xmax - s.origin_x_m - g) / s.spacing_m).floor() as i64;
-                    let first_seam = ((xmin - s.origin_x_m - g) / s.spacing_m).ceil() as i64;
-                    let seam_x = s.origin_x_m + first_seam as f64 * s.spacing_m;
-                    if !(seam_x - g > xmax && k_lo == k_hi) {
-                        return None;
-                    }
-                    let k_c = ((lc.x - s.origin_x_m) / s.spacing_m).floor() as i64;
-                    p.tone(tex, k_c)
-                }
+                };
+                let f = m * tone;
+                [
+                    tex.base_rgb[0] * f,
+                    tex.base_rgb[1] * f,
+                    tex.base_rgb[2] * f,
+                ]
             };
-            let f = m * tone;
-            [
-                tex.base_rgb[0] * f,
-                tex.base_rgb[1] * f,
-                tex.base_rgb[2] * f,
-            ]
-        };
         let (world, normal) = if p.moving {
             (
                 mid.r_wr * DVec3::new(c.x, c.y, p.z) + mid.t_wr,
@@ -995,11 +993,29 @@ impl Renderer {
                 for (e, &t) in ends.iter().enumerate() {
                     let inst = self.instant(t);
                     s_uni[e] = self.box_surface(&inst, lo, hi);
-                    self.corner_row(&inst, s_uni[e], normals, ct, su, w + 1, &mut s_pt[e], &mut s_ht[e]);
-                    self.corner_row(&inst, s_uni[e], normals, cb, su, w + 1, &mut s_pb[e], &mut s_hb[e]);
+                    self.corner_row(
+                        &inst,
+                        s_uni[e],
+                        normals,
+                        ct,
+                        su,
+                        w + 1,
+                        &mut s_pt[e],
+                        &mut s_ht[e],
+                    );
+                    self.corner_row(
+                        &inst,
+                        s_uni[e],
+                        normals,
+                        cb,
+                        su,
+                        w + 1,
+                        &mut s_pb[e],
+                        &mut s_hb[e],
+                    );
                 }
                 let mid = self.instant(0.5 * (ends[0] + ends[1]));
-                for px in 0..w {
+                for (px, d) in done.iter_mut().enumerate() {
                     let qa = self.row_quad(s_uni[0], px, &s_pt[0], &s_pb[0], &s_ht[0], &s_hb[0]);
                     let qb = self.row_quad(s_uni[1], px, &s_pt[1], &s_pb[1], &s_ht[1], &s_hb[1]);
                     let (Some((ka, q0)), Some((kb, q1))) = (qa, qb) else {
@@ -1010,7 +1026,7 @@ impl Renderer {
                     }
                     if let Some(v) = self.shade_sweep(ka, &q0, &q1, times.len() as u32, &mid) {
                         spread(&mut out, py, px, 1.0, v);
-                        done[px] = true;
+                        *d = true;
                     }
                 }
                 if done.iter().all(|&d| d) {
@@ -1024,8 +1040,8 @@ impl Renderer {
                 // Pixel-level pass: one footprint per pixel for pixels off every target.
                 self.corner_row(&inst, uni, normals, ct, su, w + 1, &mut pt, &mut top);
                 self.corner_row(&inst, uni, normals, cb, su, w + 1, &mut pb, &mut bot);
-                for px in 0..w {
-                    if coarse[px] {
+                for (px, cd) in coarse.iter_mut().enumerate() {
+                    if *cd {
                         continue;
                     }
                     let Some((k, q)) = self.row_quad(uni, px, &pt, &pb, &top, &bot) else {
@@ -1036,7 +1052,7 @@ impl Renderer {
                     }
                     let v = self.shade_quad(k, &q, &inst);
                     spread(&mut out, py, px, wt, v);
-                    coarse[px] = true;
+                    *cd = true;
                 }
                 if coarse.iter().all(|&d| d) {
                     continue;
@@ -1045,7 +1061,16 @@ impl Renderer {
                 self.corner_row(&inst, uni, normals, ct, 1, nw, &mut pt, &mut top);
                 for fy in 0..su {
                     let row = py * su + fy;
-                    self.corner_row(&inst, uni, normals, (row + 1) * nw, 1, nw, &mut pb, &mut bot);
+                    self.corner_row(
+                        &inst,
+                        uni,
+                        normals,
+                        (row + 1) * nw,
+                        1,
+                        nw,
+                        &mut pb,
+                        &mut bot,
+                    );
                     for fx in 0..fw {
                         if coarse[fx / su] {
                             continue;

@@ -131,7 +131,11 @@ fn pixel_normal(k: u64, c: usize) -> f64 {
     let u2 = random::uniform(k, 2 * pair + 1);
     let r = (-2.0 * (1.0 - u1).ln()).sqrt();
     let a = std::f64::consts::TAU * u2;
-    if c == 1 { r * fast_sin(a) } else { r * fast_cos(a) }
+    if c == 1 {
+        r * fast_sin(a)
+    } else {
+        r * fast_cos(a)
+    }
 }
 
 /// The noise key of absolute pixel `(x, y)`.
@@ -295,7 +299,11 @@ mod tests {
         }
         for k in 1..256 {
             let t = srgb_thresholds()[k];
-            for v in [t, f32::from_bits(t.to_bits() - 1), f32::from_bits(t.to_bits() + 1)] {
+            for v in [
+                t,
+                f32::from_bits(t.to_bits() - 1),
+                f32::from_bits(t.to_bits() + 1),
+            ] {
                 assert_eq!(quantize(v, true), quantize_search(v), "{v}");
             }
         }
