@@ -61,7 +61,12 @@ pub fn run(a: &RunArgs) -> anyhow::Result<()> {
         test_s / wall,
         scene.seed
     );
-    for (t, (m, budget)) in result.tracks.iter().zip(&result.budgets) {
+    for ((t, (m, budget)), v) in result
+        .tracks
+        .iter()
+        .zip(&result.budgets)
+        .zip(&result.validations)
+    {
         println!(
             "{}: {} frames without pose, {} targets lost, median pose reprojection RMS {:.3} px",
             method_name(*m),
@@ -69,6 +74,24 @@ pub fn run(a: &RunArgs) -> anyhow::Result<()> {
             t.summary.lost.len(),
             t.summary.median_reprojection_rms_px
         );
+        let s = &v.summary;
+        println!(
+            "  mean RMSE of the pattern groups: against the exact truth X {:.2} Y {:.2} mm, against the accelerometer truth X {:.2} Y {:.2} mm",
+            s.avg_rmse_exact_m[0] * 1e3,
+            s.avg_rmse_exact_m[1] * 1e3,
+            s.avg_rmse_accel_m[0] * 1e3,
+            s.avg_rmse_accel_m[1] * 1e3
+        );
+        for p in &v.patterns {
+            println!(
+                "    {:<10} exact X {:>6.2} Y {:>6.2} mm   accelerometer X {:>6.2} Y {:>6.2} mm",
+                p.pattern,
+                p.mean_exact_m[0] * 1e3,
+                p.mean_exact_m[1] * 1e3,
+                p.mean_accel_m[0] * 1e3,
+                p.mean_accel_m[1] * 1e3
+            );
+        }
         println!("  error budget (RMS displacement error over all roof targets and frames, mm):");
         for r in budget {
             println!(
@@ -79,6 +102,9 @@ pub fn run(a: &RunArgs) -> anyhow::Result<()> {
             );
         }
     }
-    println!("written to {}", result.dir.display());
+    println!(
+        "written to {} (reports: validation-<method>/report.html)",
+        result.dir.display()
+    );
     Ok(())
 }

@@ -5,8 +5,10 @@
 //!
 //! The output folder holds `truth/` (as `simulate --truth-only`), `survey.toml` (what the
 //! analysis was given), one `track-<method>/` folder per method (as `track`), and
-//! `budget-<method>.csv` / `budget.json` (the error budget, [`super::budget`]). Everything is
-//! written atomically and is a pure function of the scene and its seed.
+//! `budget-<method>.csv` / `budget.json` (the error budget, [`super::budget`]) and one
+//! `validation-<method>/` folder per method (as `validate`: metrics against the exact and the
+//! accelerometer-derived truth, series, figures, `report.html`). Everything is written
+//! atomically and is a pure function of the scene and its seed.
 
 use std::io::Write;
 use std::path::{Path, PathBuf};
@@ -22,9 +24,13 @@ use super::track::{TrackError, TrackOptions, TrackOutput, track_many};
 use crate::motion::truth::{TRUTH_DIR, Truth, TruthError, write_truth};
 use crate::reconstruct::PlaneMode;
 use crate::render::{RenderError, render_options, scene_renderer};
+use crate::report::render_validation;
 use crate::scene::Scene;
 use crate::survey::survey_from_scene;
 use crate::track::Method;
+use crate::validate::{
+    TrackOutput as ValidatedTrack, TruthFolder, ValidateOptions, Validation, validate,
+};
 
 /// Options of [`run_scene`].
 #[derive(Debug, Clone, PartialEq)]
@@ -62,6 +68,12 @@ pub enum RunError {
     /// The error budget failed.
     #[error(transparent)]
     Budget(#[from] BudgetError),
+    /// Scoring failed.
+    #[error(transparent)]
+    Validate(#[from] crate::validate::ValidateError),
+    /// The report could not be drawn.
+    #[error(transparent)]
+    Report(#[from] crate::report::ReportError),
     /// A file could not be written.
     #[error("{path}: {source}")]
     Io {
@@ -90,6 +102,8 @@ pub struct RunOutput {
     pub tracks: Vec<TrackOutput>,
     /// Per method, the error budget.
     pub budgets: Vec<(Method, Vec<BudgetRow>)>,
+    /// Per method, the scores against both truths (`validation-<method>/`).
+    pub validations: Vec<Validation>,
     /// Frames analysed.
     pub frames: usize,
 }
@@ -193,6 +207,25 @@ pub fn run_scene(
         serde_json::to_string_pretty(&j).expect("serialisable") + "\n",
     )
     .map_err(io(&p))?;
+    // Scores against both truths and the report, per method.
+    let truth_folder = TruthFolder::read(&truth_dir)?;
+    let mut validations = Vec::new();
+    for t in &tracks {
+        let track = ValidatedTrack::read(&t.dir)?;
+        let (v, series) = validate(
+            &track,
+            &truth_folder,
+            &ValidateOptions::default(),
+            |_, _| {},
+        )?;
+        let dir = staged
+            .path()
+            .join(format!("validation-{}", method_name(t.summary.method)));
+        std::fs::create_dir_all(&dir).map_err(io(&dir))?;
+        v.write(&series, &dir)?;
+        render_validation(&dir)?;
+        validations.push(v);
+    }
     let staging = staged.path().to_path_buf();
     let dir = staged.commit().map_err(io(out))?;
     for t in &mut tracks {
@@ -205,6 +238,7 @@ pub fn run_scene(
         truth,
         tracks,
         budgets,
+        validations,
         frames,
     })
 }
