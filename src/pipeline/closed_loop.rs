@@ -226,6 +226,7 @@ pub fn run_scene(
         render_validation(&dir)?;
         validations.push(v);
     }
+    write_run_report(staged.path(), scene, frames, &budgets, &validations)?;
     let staging = staged.path().to_path_buf();
     let dir = staged.commit().map_err(io(out))?;
     for t in &mut tracks {
@@ -241,4 +242,135 @@ pub fn run_scene(
         validations,
         frames,
     })
+}
+
+/// The run's own page (`report.html`): the results of both methods side by side, the error
+/// budget, the detection overlays; each method's full report is in `validation-<method>/`.
+fn write_run_report(
+    dir: &Path,
+    scene: &Scene,
+    frames: usize,
+    budgets: &[(Method, Vec<BudgetRow>)],
+    validations: &[Validation],
+) -> Result<(), RunError> {
+    use crate::report::{Figure, Report, Section, Table};
+    let mm = |v: f64| format!("{:.3}", v * 1e3);
+    let mut results = Table {
+        caption: "Mean RMSE of the pattern groups, mm (against the exact truth and against the \
+                  accelerometer-derived truth of §5.1.1)"
+            .into(),
+        header: [
+            "method",
+            "exact X",
+            "exact Y",
+            "accelerometer X",
+            "accelerometer Y",
+        ]
+        .map(String::from)
+        .to_vec(),
+        rows: Vec::new(),
+    };
+    let mut patterns = Table {
+        caption: "Per pattern type: mean RMSE against the exact truth, mm".into(),
+        header: [
+            "method",
+            "pattern",
+            "X",
+            "Y",
+            "accelerometer X",
+            "accelerometer Y",
+        ]
+        .map(String::from)
+        .to_vec(),
+        rows: Vec::new(),
+    };
+    for ((m, _), v) in budgets.iter().zip(validations) {
+        let s = &v.summary;
+        results.rows.push(vec![
+            method_name(*m).into(),
+            mm(s.avg_rmse_exact_m[0]),
+            mm(s.avg_rmse_exact_m[1]),
+            mm(s.avg_rmse_accel_m[0]),
+            mm(s.avg_rmse_accel_m[1]),
+        ]);
+        for p in &v.patterns {
+            patterns.rows.push(vec![
+                method_name(*m).into(),
+                p.pattern.clone(),
+                mm(p.mean_exact_m[0]),
+                mm(p.mean_exact_m[1]),
+                mm(p.mean_accel_m[0]),
+                mm(p.mean_accel_m[1]),
+            ]);
+        }
+    }
+    let mut budget = Table {
+        caption: "Error budget: RMS displacement error over all roof targets and frames, mm, \
+                  with one stage at a time replaced by its exact answer (see the module docs of \
+                  shaketrack::pipeline::budget)"
+            .into(),
+        header: vec!["variant".into()],
+        rows: Vec::new(),
+    };
+    for (m, _) in budgets {
+        budget.header.push(format!("{} X", method_name(*m)));
+        budget.header.push(format!("{} Y", method_name(*m)));
+    }
+    for (i, variant) in super::budget::VARIANTS.iter().enumerate() {
+        let mut row = vec![variant.to_string()];
+        for (_, rows) in budgets {
+            row.push(mm(rows[i].rmse_x_m));
+            row.push(mm(rows[i].rmse_y_m));
+        }
+        budget.rows.push(row);
+    }
+    let mut overlays = Vec::new();
+    for (m, _) in budgets {
+        let p = dir.join(track_dir_name(*m)).join("overlay_reference.png");
+        overlays.push(
+            Figure::from_file(
+                &p,
+                &format!("{}: detections in the reference frame", method_name(*m)),
+            )
+            .map_err(io(&p))?,
+        );
+    }
+    let report = Report {
+        title: format!("shaketrack run: {}", scene.name),
+        provenance: vec![
+            format!("shaketrack {}", env!("CARGO_PKG_VERSION")),
+            format!("scene {} (seed {})", scene.file.display(), scene.seed),
+            format!(
+                "{frames} frames at {:.2} fps ({:.1} s)",
+                scene.camera.frame_rate_hz,
+                frames as f64 / scene.camera.frame_rate_hz
+            ),
+        ],
+        sections: vec![
+            Section {
+                heading: "Results".into(),
+                paragraphs: vec![
+                    "Each method's full report (time series, box plots, Figures 14 and 16, camera \
+                     trajectory) is validation-<method>/report.html."
+                        .into(),
+                ],
+                tables: vec![results, patterns],
+                figures: Vec::new(),
+            },
+            Section {
+                heading: "Error budget".into(),
+                paragraphs: Vec::new(),
+                tables: vec![budget],
+                figures: Vec::new(),
+            },
+            Section {
+                heading: "Detections (the article's Figure 7)".into(),
+                paragraphs: Vec::new(),
+                tables: Vec::new(),
+                figures: overlays,
+            },
+        ],
+    };
+    let p = dir.join("report.html");
+    report.write(&p).map_err(io(&p))
 }

@@ -758,16 +758,38 @@ pub fn detect_refined(
         Err(e) => return Err(e),
     };
     let r = det.refined_roi;
-    let m = Point2::new(0.5 * (r.x0 + r.x1), 0.5 * (r.y0 + r.y1));
-    let half = 0.5 * (r.x1 - r.x0).max(r.y1 - r.y0);
+    let mut m = Point2::new(0.5 * (r.x0 + r.x1), 0.5 * (r.y0 + r.y1));
+    let mut half = 0.5 * (r.x1 - r.x0).max(r.y1 - r.y0);
+    // The refined ROI is stretched when it takes in a background edge (a panel seam, a shadow
+    // line): check its centre and size against the strongest (k + 2)² Harris corners (the whole
+    // lattice with its outline: spacing t, RMS distance from their mean t·sqrt(((k+2)² − 1)/6))
+    // and use those when they disagree.
+    let nl = ((k + 2) * (k + 2)).min(det.corners.len());
+    let mut corner_tile = None;
+    if nl >= 4 {
+        let pts = &det.corners[..nl];
+        let mc =
+            Point2::from(pts.iter().map(|p| p.coords).sum::<nalgebra::Vector2<f64>>() / nl as f64);
+        let spread = (pts.iter().map(|p| (p - mc).norm_squared()).sum::<f64>() / nl as f64).sqrt();
+        let t_c = spread / ((((k + 2) * (k + 2)) as f64 - 1.0) / 6.0).sqrt();
+        let bbox_tile = (r.x1 - r.x0).min(r.y1 - r.y0) / o.roi_expansion / (k as f64 + 1.0);
+        if (m - mc).norm() > 0.5 * t_c || bbox_tile > 1.6 * t_c {
+            m = mc;
+            half = 0.5 * t_c * (k as f64 + 1.0) * o.roi_expansion * std::f64::consts::SQRT_2;
+            corner_tile = Some(t_c);
+        }
+    }
     let pad = (half + 8.0).ceil() as isize;
     let origin = (m.x.floor() as isize - pad, m.y.floor() as isize - pad);
     let side_w = (2 * pad + 2) as usize;
     let win = SymmetryWindow::new(frame, origin, side_w, side_w, o.symmetry_sigma);
     let theta = grid_orientation(&win, m, half / o.roi_expansion);
-    let side =
-        (r.x1 - r.x0).min(r.y1 - r.y0) / o.roi_expansion / (theta.cos().abs() + theta.sin().abs());
-    let tile_px = side / (k as f64 + 1.0);
+    let tile_px = corner_tile.unwrap_or_else(|| {
+        (r.x1 - r.x0).min(r.y1 - r.y0)
+            / o.roi_expansion
+            / (theta.cos().abs() + theta.sin().abs())
+            / (k as f64 + 1.0)
+    });
     let radius = if k == 1 {
         1.5 * tile_px
     } else {
