@@ -12,6 +12,7 @@ mod report;
 mod run;
 mod scene;
 mod simulate;
+mod study;
 mod track;
 mod validate;
 
@@ -128,6 +129,28 @@ pub enum Command {
         /// The earthquake event, for Eq. (11)-(12) (default: from the truth's description).
         #[arg(long)]
         event: Option<String>,
+    },
+    /// Run a study: a sweep of scenes, parameters and seeds (see scenes/studies/README.md), each
+    /// run through the closed loop and scored; finished runs are skipped (resumable); then every
+    /// finished run is aggregated into `<out>/summary/`.
+    Study {
+        /// The study file (TOML).
+        file: PathBuf,
+        /// The output folder (default: `out/studies/<name>`).
+        #[arg(long)]
+        out: Option<PathBuf>,
+        /// Run only shard I of N (runs whose index is I mod N), e.g. for a Slurm job array.
+        #[arg(long)]
+        shard: Option<String>,
+        /// Runs at a time (1: one after the other, each using every core).
+        #[arg(long, default_value_t = 1)]
+        jobs: usize,
+        /// Only the first N frames of each run (overrides the study file).
+        #[arg(long)]
+        max_frames: Option<usize>,
+        /// Run nothing; only aggregate the finished runs.
+        #[arg(long, conflicts_with_all = ["shard", "jobs", "max_frames"])]
+        aggregate_only: bool,
     },
     /// Re-render the report of a scored folder; with several folders and --out, the
     /// cross-test report (Figures 13-16 over tests).
@@ -319,6 +342,22 @@ pub fn run(cli: Cli) -> ExitCode {
             event,
         })
         .with_context(|| format!("validate {}", track.display())),
+        Command::Study {
+            file,
+            out,
+            shard,
+            jobs,
+            max_frames,
+            aggregate_only,
+        } => study::study(&study::StudyArgs {
+            file: &file,
+            out: out.as_deref(),
+            shard: shard.as_deref(),
+            jobs,
+            max_frames,
+            aggregate_only,
+        })
+        .with_context(|| format!("study {}", file.display())),
         Command::Report { dirs, out } => report::report(&dirs, out.as_deref()).context("report"),
     };
     match result {

@@ -15,6 +15,14 @@ use std::path::{Path, PathBuf};
 
 use serde::{Deserialize, Serialize};
 
+use crate::track::Method;
+
+pub mod exec;
+pub mod summary;
+
+pub use exec::{RunRecord, RunStatus, StudyOptions, execute_run, run_dir, run_study};
+pub use summary::{Finding, Summary, aggregate};
+
 /// Why a study could not be planned.
 #[derive(Debug, thiserror::Error)]
 pub enum StudyError {
@@ -44,6 +52,22 @@ pub enum StudyError {
         /// The key path.
         key: String,
         /// What is wrong.
+        message: String,
+    },
+    /// One run of a study failed; the message names the run id and the cause.
+    #[error("run {run}: {message}")]
+    Run {
+        /// The run id.
+        run: String,
+        /// What went wrong (with its causes).
+        message: String,
+    },
+    /// The summary could not be written.
+    #[error("summary {path}: {message}")]
+    Summary {
+        /// The file or folder.
+        path: String,
+        /// What went wrong.
         message: String,
     },
     /// A shard specification other than `I/N` with `I < N`.
@@ -85,6 +109,12 @@ pub struct StudySpec {
     /// First seed.
     #[serde(default)]
     pub first_seed: u64,
+    /// The methods each run analyses its frames with (default: both, on the same frames).
+    #[serde(default = "both_methods")]
+    pub methods: Vec<Method>,
+    /// Analyse only the first N frames of each run (`--max-frames` overrides it).
+    #[serde(default)]
+    pub max_frames: Option<usize>,
     /// The swept parameters.
     #[serde(default, rename = "axis")]
     pub axes: Vec<Axis>,
@@ -92,6 +122,10 @@ pub struct StudySpec {
 
 fn one() -> u64 {
     1
+}
+
+fn both_methods() -> Vec<Method> {
+    vec![Method::Article, Method::Refined]
 }
 
 /// One run of a study.
@@ -307,6 +341,128 @@ pub const DONE_MARKER: &str = "run-complete.json";
 /// True when the run's folder holds a completion marker.
 pub fn is_done(run_dir: &Path) -> bool {
     run_dir.join(DONE_MARKER).is_file()
+}
+
+impl Plan {
+    /// The run's coordinates for tables: `("scene", stem)` then `(axis name, value)` per axis.
+    pub fn labels(&self, run: &Run) -> Vec<(String, String)> {
+        let stem = run
+            .scene
+            .file_stem()
+            .map(|s| s.to_string_lossy().to_string())
+            .unwrap_or_default();
+        let mut out = vec![("scene".to_string(), stem)];
+        for a in &self.spec.axes {
+            let v = run.patches.get(&a.key).map(value_label).unwrap_or_default();
+            out.push((a.name.clone().unwrap_or_else(|| a.key.clone()), v));
+        }
+        out
+    }
+
+    /// The run's scene file as a path usable from the current directory.
+    pub fn scene_path(&self, run: &Run) -> PathBuf {
+        self.base_dir.join(&run.scene)
+    }
+}
+
+const MAX_CHAIN: usize = 8;
+
+fn read_table(path: &Path) -> Result<toml::Table, StudyError> {
+    let name = path.display().to_string();
+    let text = std::fs::read_to_string(path).map_err(|source| StudyError::Io {
+        path: name.clone(),
+        source,
+    })?;
+    toml::from_str(&text).map_err(|e| StudyError::Parse {
+        path: name,
+        line: e
+            .span()
+            .map(|s| text[..s.start].matches('\n').count() + 1)
+            .unwrap_or(1),
+        message: e.message().to_string(),
+    })
+}
+
+fn merge_into(base: &mut toml::Table, over: toml::Table) {
+    for (k, v) in over {
+        match (base.get_mut(&k), v) {
+            (Some(toml::Value::Table(b)), toml::Value::Table(o)) => merge_into(b, o),
+            (_, v) => {
+                base.insert(k, v);
+            }
+        }
+    }
+}
+
+/// The scene a run analyses, as one self-contained TOML document: the scene file and the chain
+/// of files it `extends` merged with the scene loader's rules (tables key by key, any other
+/// value replaced whole), record paths made absolute (each relative to the file that gave its
+/// `ground_motion.<axis>` table, as the loader resolves them), then the run's patches applied
+/// and its seed set. Patches therefore reach keys that only a base file gives (the layout's
+/// `targets`).
+pub fn resolve_scene(
+    scene: &Path,
+    patches: &BTreeMap<String, toml::Value>,
+    seed: u64,
+) -> Result<toml::Table, StudyError> {
+    let mut chain: Vec<(PathBuf, toml::Table)> = Vec::new();
+    let mut current = scene.to_path_buf();
+    loop {
+        let mut table = read_table(&current)?;
+        let next = table.remove("extends");
+        let dir = current.parent().map(Path::to_path_buf).unwrap_or_default();
+        chain.push((dir.clone(), table));
+        match next {
+            None => break,
+            Some(toml::Value::String(rel)) if chain.len() < MAX_CHAIN => current = dir.join(rel),
+            Some(_) => {
+                return Err(StudyError::Parse {
+                    path: current.display().to_string(),
+                    line: 1,
+                    message: format!(
+                        "`extends` must be a path string, in a chain of at most {MAX_CHAIN} files"
+                    ),
+                });
+            }
+        }
+    }
+    let mut merged = toml::Table::new();
+    let mut record_dirs: BTreeMap<String, PathBuf> = BTreeMap::new();
+    for (dir, table) in chain.into_iter().rev() {
+        if let Some(toml::Value::Table(gm)) = table.get("ground_motion") {
+            for axis in ["x", "y", "z"] {
+                if gm.get(axis).is_some_and(toml::Value::is_table) {
+                    record_dirs.insert(axis.to_string(), dir.clone());
+                }
+            }
+        }
+        merge_into(&mut merged, table);
+    }
+    if let Some(toml::Value::Table(gm)) = merged.get_mut("ground_motion") {
+        for (axis, dir) in &record_dirs {
+            let Some(toml::Value::Table(component)) = gm.get_mut(axis) else {
+                continue;
+            };
+            let Some(toml::Value::Table(record)) = component.get_mut("record") else {
+                continue;
+            };
+            if let Some(toml::Value::String(p)) = record.get_mut("path") {
+                let full = dir.join(&*p);
+                let full = std::fs::canonicalize(&full).unwrap_or(full);
+                *p = full.display().to_string();
+            }
+        }
+    }
+    apply_patches(&mut merged, patches, &scene.display().to_string())?;
+    merged.insert(
+        "seed".into(),
+        toml::Value::Integer(i64::try_from(seed).map_err(|_| StudyError::Patch {
+            scene: scene.display().to_string(),
+            key: "seed".into(),
+            message: format!("seed {seed} does not fit a TOML integer"),
+        })?),
+    );
+    Ok(merged)
 }
 
 #[cfg(test)]

@@ -1,0 +1,96 @@
+//! `shaketrack study STUDY.toml [--out DIR] [--shard I/N] [--jobs N] [--max-frames N]
+//! [--aggregate-only]`: argument handling only; the work is in `shaketrack::study`.
+
+use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicUsize, Ordering};
+
+use shaketrack::study::{Plan, RunStatus, Shard, StudyOptions, aggregate, run_study};
+
+/// Options of `study`.
+pub struct StudyArgs<'a> {
+    /// The study file.
+    pub file: &'a Path,
+    /// The output folder (default `out/studies/<name>`).
+    pub out: Option<&'a Path>,
+    /// `I/N`.
+    pub shard: Option<&'a str>,
+    /// Runs at a time.
+    pub jobs: usize,
+    /// Frames per run.
+    pub max_frames: Option<usize>,
+    /// Only aggregate.
+    pub aggregate_only: bool,
+}
+
+/// Runs `study`.
+pub fn study(a: &StudyArgs) -> anyhow::Result<()> {
+    let plan = Plan::read(a.file)?;
+    let out: PathBuf = a
+        .out
+        .map(Path::to_path_buf)
+        .unwrap_or_else(|| PathBuf::from("out/studies").join(&plan.spec.name));
+    let shard = match a.shard {
+        Some(s) => Shard::parse(s)?,
+        None => Shard::ALL,
+    };
+    let mut failed = Vec::new();
+    if !a.aggregate_only {
+        let mine = plan.shard(shard).count();
+        println!(
+            "study {}: {} runs in the plan, {mine} in shard {}/{}, output {}",
+            plan.spec.name,
+            plan.runs.len(),
+            shard.index,
+            shard.count,
+            out.display()
+        );
+        let pb = super::progress_bar(mine, "study");
+        let failures = AtomicUsize::new(0);
+        let statuses = run_study(
+            &plan,
+            &StudyOptions {
+                out: out.clone(),
+                shard,
+                jobs: a.jobs.max(1),
+                max_frames: a.max_frames,
+            },
+            &|run, status| {
+                match status {
+                    RunStatus::Skipped => pb.suspend(|| println!("skipped {} (done)", run.id)),
+                    RunStatus::Done(r) => pb.suspend(|| {
+                        println!(
+                            "done    {}: {} frames ({:.1} s of video) in {:.1} s",
+                            run.id, r.frames, r.video_s, r.wall_s
+                        )
+                    }),
+                    RunStatus::Failed(e) => {
+                        failures.fetch_add(1, Ordering::Relaxed);
+                        pb.suspend(|| eprintln!("FAILED  {e}"))
+                    }
+                }
+                pb.inc(1);
+            },
+        )?;
+        pb.finish_and_clear();
+        for (_, s) in statuses {
+            if let RunStatus::Failed(e) = s {
+                failed.push(e.to_string());
+            }
+        }
+    }
+    let summary = aggregate(&plan, &out)?;
+    println!(
+        "summary: {} of {} runs aggregated into {}",
+        summary.runs_done,
+        summary.runs_total,
+        out.join("summary").display()
+    );
+    if !failed.is_empty() {
+        anyhow::bail!(
+            "{} run(s) failed (left unfinished; rerun to retry):\n  {}",
+            failed.len(),
+            failed.join("\n  ")
+        );
+    }
+    Ok(())
+}

@@ -1,0 +1,271 @@
+//! Running a study: each run of a shard is resolved into its own scene, put through the closed
+//! loop ([`run_scene`]) and scored with both truths ([`validate`]) into
+//! `<out>/runs/<run id>/`, which appears whole (a staged folder renamed into place) with its
+//! completion marker [`DONE_MARKER`] inside, so a run folder either is finished or is redone.
+//!
+//! A run folder holds what `shaketrack run` writes (`truth/`, `survey.toml`, `track-<method>/`,
+//! `budget-*.csv`, `budget.json`), one `validate-<method>/` folder per method (what
+//! `shaketrack validate` writes: `metrics.json`, series, `report.html`), the resolved
+//! `scene.toml` the run analysed (its base files merged, the patches applied), and the marker,
+//! a [`RunRecord`].
+
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+use rayon::prelude::*;
+use serde::{Deserialize, Serialize};
+
+use super::{DONE_MARKER, Plan, Run, Shard, StudyError, is_done, resolve_scene};
+use crate::motion::truth::TRUTH_DIR;
+use crate::pipeline::closed_loop::{method_name, track_dir_name};
+use crate::pipeline::{RunOptions, StagedDir, run_scene};
+use crate::reconstruct::PlaneMode;
+use crate::report::render_validation;
+use crate::scene::Scene;
+use crate::track::Method;
+use crate::validate::{TrackOutput, TruthFolder, ValidateOptions, validate};
+
+/// The folder of the runs inside a study's output folder.
+pub const RUNS_DIR: &str = "runs";
+
+/// The resolved scene a run analysed, inside its folder.
+pub const SCENE_FILE: &str = "scene.toml";
+
+/// Options of [`run_study`].
+#[derive(Debug, Clone, PartialEq)]
+pub struct StudyOptions {
+    /// The study's output folder.
+    pub out: PathBuf,
+    /// The slice of the plan to run.
+    pub shard: Shard,
+    /// Runs at a time: 1 runs them one after the other, each using every core (the closed loop
+    /// is parallel inside); N > 1 runs N at once on a pool of N threads.
+    pub jobs: usize,
+    /// Analyse only the first N frames of each run (overrides the study file's `max_frames`).
+    pub max_frames: Option<usize>,
+}
+
+/// The folder of `run` in the study output folder `out`.
+pub fn run_dir(out: &Path, run: &Run) -> PathBuf {
+    out.join(RUNS_DIR).join(&run.id)
+}
+
+/// The folder name of a method's scores inside a run folder.
+pub fn validation_dir_name(method: Method) -> String {
+    format!("validate-{}", method_name(method))
+}
+
+/// A finished run: the completion marker's content.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct RunRecord {
+    /// `shaketrack`.
+    pub tool: String,
+    /// The version that ran it.
+    pub version: String,
+    /// The study's name.
+    pub study: String,
+    /// The run id.
+    pub id: String,
+    /// Its index in the plan.
+    pub index: usize,
+    /// The base scene file, as given to the study (relative to the study file).
+    pub scene: PathBuf,
+    /// The patches applied.
+    pub patches: BTreeMap<String, toml::Value>,
+    /// The seed.
+    pub seed: u64,
+    /// The methods scored (one `validate-<method>/` folder each).
+    pub methods: Vec<Method>,
+    /// Frames analysed.
+    pub frames: usize,
+    /// Video length analysed, s.
+    pub video_s: f64,
+    /// Wall time of the run (closed loop and scoring), s.
+    pub wall_s: f64,
+}
+
+impl RunRecord {
+    /// Reads the marker of the run folder `dir`.
+    pub fn read(dir: &Path) -> Result<RunRecord, StudyError> {
+        let path = dir.join(DONE_MARKER);
+        let text = std::fs::read_to_string(&path).map_err(|source| StudyError::Io {
+            path: path.display().to_string(),
+            source,
+        })?;
+        serde_json::from_str(&text).map_err(|e| StudyError::Parse {
+            path: path.display().to_string(),
+            line: e.line(),
+            message: e.to_string(),
+        })
+    }
+}
+
+/// What became of one run.
+#[derive(Debug)]
+pub enum RunStatus {
+    /// Already finished (its marker is there): not run again.
+    Skipped,
+    /// Run now.
+    Done(RunRecord),
+    /// Failed; the error names the run. Its folder is not written, so a resumed study retries it.
+    Failed(StudyError),
+}
+
+/// Removes staging folders that an interrupted earlier attempt at this run left behind.
+fn remove_stale_partials(dir: &Path, id: &str) {
+    let Some(parent) = dir.parent() else { return };
+    let Ok(entries) = std::fs::read_dir(parent) else {
+        return;
+    };
+    let prefixes = [format!(".{id}.partial-"), format!("..{id}.partial-")];
+    for e in entries.flatten() {
+        let name = e.file_name().to_string_lossy().to_string();
+        if prefixes.iter().any(|p| name.starts_with(p.as_str())) {
+            let _ = std::fs::remove_dir_all(e.path());
+        }
+    }
+}
+
+/// Runs one run of `plan` into its folder under `out` (replacing an unfinished one) and returns
+/// its record. Every error names the run.
+pub fn execute_run(
+    plan: &Plan,
+    run: &Run,
+    out: &Path,
+    max_frames: Option<usize>,
+) -> Result<RunRecord, StudyError> {
+    let fail = |message: String| StudyError::Run {
+        run: run.id.clone(),
+        message,
+    };
+    let start = Instant::now();
+    let dir = run_dir(out, run);
+    remove_stale_partials(&dir, &run.id);
+    let staged =
+        StagedDir::new(&dir).map_err(|e| fail(format!("cannot create {}: {e}", dir.display())))?;
+    let scene_path = plan.scene_path(run);
+    let doc =
+        resolve_scene(&scene_path, &run.patches, run.seed).map_err(|e| fail(e.to_string()))?;
+    let text = toml::to_string(&doc).map_err(|e| fail(format!("{}: {e}", scene_path.display())))?;
+    let resolved = staged.path().join(SCENE_FILE);
+    let write = |p: &Path, bytes: &[u8]| {
+        std::fs::write(p, bytes).map_err(|e| fail(format!("{}: {e}", p.display())))
+    };
+    write(&resolved, text.as_bytes())?;
+    let mut scene = Scene::load(&resolved).map_err(|e| {
+        fail(format!(
+            "{} with patches {}: {e}",
+            scene_path.display(),
+            patch_list(&run.patches)
+        ))
+    })?;
+    // Outputs name the study's scene file, not the staging folder, so that they are the same
+    // wherever the study is written.
+    scene.file = scene_path.clone();
+    let max_frames = max_frames.or(plan.spec.max_frames);
+    let options = RunOptions {
+        methods: plan.spec.methods.clone(),
+        plane: PlaneMode::Fixed,
+        max_frames,
+    };
+    let output =
+        run_scene(&scene, staged.path(), &options, |_, _| {}).map_err(|e| fail(e.to_string()))?;
+    let truth = TruthFolder::read(&output.dir.join(TRUTH_DIR)).map_err(|e| fail(e.to_string()))?;
+    for &m in &options.methods {
+        let track = TrackOutput::read(&output.dir.join(track_dir_name(m)))
+            .map_err(|e| fail(e.to_string()))?;
+        let (mut v, series) = validate(&track, &truth, &ValidateOptions::default(), |_, _| {})
+            .map_err(|e| fail(format!("{}: {e}", method_name(m))))?;
+        // Folder-relative, for the same reason as the scene file.
+        v.track_dir = format!("../{}", track_dir_name(m));
+        v.truth_dir = format!("../{TRUTH_DIR}");
+        let vdir = output.dir.join(validation_dir_name(m));
+        std::fs::create_dir_all(&vdir).map_err(|e| fail(format!("{}: {e}", vdir.display())))?;
+        v.write(&series, &vdir).map_err(|e| fail(e.to_string()))?;
+        render_validation(&vdir).map_err(|e| fail(e.to_string()))?;
+    }
+    // run_scene replaced the staging folder's contents: the resolved scene goes back in.
+    write(&output.dir.join(SCENE_FILE), text.as_bytes())?;
+    let record = RunRecord {
+        tool: "shaketrack".into(),
+        version: env!("CARGO_PKG_VERSION").into(),
+        study: plan.spec.name.clone(),
+        id: run.id.clone(),
+        index: run.index,
+        scene: run.scene.clone(),
+        patches: run.patches.clone(),
+        seed: run.seed,
+        methods: options.methods.clone(),
+        frames: output.frames,
+        video_s: output.frames as f64 / scene.camera.frame_rate_hz,
+        wall_s: start.elapsed().as_secs_f64(),
+    };
+    let json = serde_json::to_string_pretty(&record).expect("serialisable") + "\n";
+    // The marker is written last, inside the staged folder, which then appears whole.
+    write(&output.dir.join(DONE_MARKER), json.as_bytes())?;
+    staged
+        .commit()
+        .map_err(|e| fail(format!("cannot move the run into {}: {e}", dir.display())))?;
+    Ok(record)
+}
+
+fn patch_list(patches: &BTreeMap<String, toml::Value>) -> String {
+    if patches.is_empty() {
+        return "(none)".into();
+    }
+    patches
+        .iter()
+        .map(|(k, v)| format!("{k} = {v}"))
+        .collect::<Vec<_>>()
+        .join(", ")
+}
+
+/// Runs every unfinished run of the options' shard; finished runs are skipped. A failing (or
+/// panicking) run is reported and the others go on. `on_event(run, status)` is called as each
+/// run ends (from worker threads when `jobs > 1`). Returns each run of the shard with its
+/// status, in plan order.
+pub fn run_study<'p>(
+    plan: &'p Plan,
+    options: &StudyOptions,
+    on_event: &(dyn Fn(&Run, &RunStatus) + Sync),
+) -> Result<Vec<(&'p Run, RunStatus)>, StudyError> {
+    let runs: Vec<&Run> = plan.shard(options.shard).collect();
+    let one = |run: &'p Run| -> (&'p Run, RunStatus) {
+        let status = if is_done(&run_dir(&options.out, run)) {
+            RunStatus::Skipped
+        } else {
+            match std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
+                execute_run(plan, run, &options.out, options.max_frames)
+            })) {
+                Ok(Ok(record)) => RunStatus::Done(record),
+                Ok(Err(e)) => RunStatus::Failed(e),
+                Err(panic) => RunStatus::Failed(StudyError::Run {
+                    run: run.id.clone(),
+                    message: format!(
+                        "panicked: {}",
+                        panic
+                            .downcast_ref::<String>()
+                            .cloned()
+                            .or_else(|| panic.downcast_ref::<&str>().map(|s| s.to_string()))
+                            .unwrap_or_default()
+                    ),
+                }),
+            }
+        };
+        on_event(run, &status);
+        (run, status)
+    };
+    if options.jobs > 1 {
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(options.jobs)
+            .build()
+            .map_err(|e| StudyError::Run {
+                run: "(pool)".into(),
+                message: format!("cannot start {} worker threads: {e}", options.jobs),
+            })?;
+        Ok(pool.install(|| runs.par_iter().map(|r| one(r)).collect()))
+    } else {
+        Ok(runs.into_iter().map(one).collect())
+    }
+}
