@@ -1,0 +1,197 @@
+//! Studies end to end: a tiny two-run study on a patched CD Phase II scene (a few frames each),
+//! its aggregated table, resumability, seed-for-seed determinism and errors naming the run.
+
+use std::path::{Path, PathBuf};
+
+use shaketrack::study::{
+    DONE_MARKER, Plan, RunStatus, Shard, StudyOptions, aggregate, execute_run, run_dir, run_study,
+};
+
+const FRAMES: usize = 3;
+
+fn study_file(dir: &Path, body: &str) -> PathBuf {
+    let scenes = Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes/cd-phase2/mid07.toml");
+    let f = dir.join("tiny.toml");
+    std::fs::write(
+        &f,
+        format!(
+            "name = \"tiny\"\nscenes = [{:?}]\nmax_frames = {FRAMES}\n{body}",
+            scenes.display().to_string()
+        ),
+    )
+    .unwrap();
+    f
+}
+
+fn options(out: &Path) -> StudyOptions {
+    StudyOptions {
+        out: out.to_path_buf(),
+        shard: Shard::ALL,
+        jobs: 1,
+        max_frames: None,
+    }
+}
+
+#[test]
+fn tiny_study_runs_resumes_aggregates_and_is_deterministic() {
+    let dir = tempfile::tempdir().unwrap();
+    // Two runs: seed 7 (the scene's own), with the short duration and two exposures.
+    let f = study_file(
+        dir.path(),
+        "seeds = 1\nfirst_seed = 7\n[[axis]]\nkey = \"duration_s\"\nvalues = [12.0]\n\
+         [[axis]]\nkey = \"camera.exposure_s\"\nname = \"exp\"\nvalues = [0.001, 0.0005]\n",
+    );
+    let plan = Plan::read(&f).unwrap();
+    assert_eq!(plan.runs.len(), 2);
+    let out = dir.path().join("out");
+    let statuses = run_study(&plan, &options(&out), &|_, _| {}).unwrap();
+    for (run, s) in &statuses {
+        match s {
+            RunStatus::Done(r) => {
+                assert_eq!(r.frames, FRAMES, "{}", run.id);
+                assert_eq!(r.seed, 7);
+            }
+            other => panic!("{}: {other:?}", run.id),
+        }
+    }
+    // Each run folder is complete: closed loop, both scores, the resolved scene, the marker.
+    for run in &plan.runs {
+        let d = run_dir(&out, run);
+        for p in [
+            "truth",
+            "track-article",
+            "track-refined",
+            "validate-article/metrics.json",
+            "validate-refined/report.html",
+            "scene.toml",
+            DONE_MARKER,
+        ] {
+            assert!(d.join(p).exists(), "{}: {p}", d.display());
+        }
+        let scene = std::fs::read_to_string(d.join("scene.toml")).unwrap();
+        let doc: toml::Table = toml::from_str(&scene).unwrap();
+        assert_eq!(doc["seed"].as_integer(), Some(7));
+        assert_eq!(doc["duration_s"].as_float(), Some(12.0));
+        let e = run.patches["camera.exposure_s"].as_float();
+        assert_eq!(doc["camera"]["exposure_s"].as_float(), e);
+        // The layout's targets (from the base file) are in the resolved scene.
+        assert_eq!(doc["targets"].as_array().unwrap().len(), 38);
+    }
+
+    // The aggregated table: one row per run (axis value), method and roof pattern type.
+    let summary = aggregate(&plan, &out).unwrap();
+    assert_eq!(summary.runs_done, 2);
+    let metrics: shaketrack::validate::Validation = shaketrack::validate::Validation::read(
+        &run_dir(&out, &plan.runs[0]).join("validate-article"),
+    )
+    .unwrap();
+    let patterns: std::collections::BTreeSet<&str> =
+        metrics.targets.iter().map(|t| t.pattern.as_str()).collect();
+    assert_eq!(summary.findings.len(), 2 * 2 * patterns.len());
+    assert!(summary.findings.iter().all(|f| f.runs == 1));
+    // The row of (q=90, article, first pattern) is that run's own pattern mean.
+    let p0 = &metrics.patterns[0];
+    let row = summary
+        .findings
+        .iter()
+        .find(|f| f.method == "article" && f.pattern == p0.pattern && f.labels[2].1 == "0.001")
+        .unwrap();
+    for d in 0..2 {
+        assert!((row.rmse_accel_m[d] - p0.mean_accel_m[d]).abs() < 1e-12);
+        assert!((row.rmse_exact_m[d] - p0.mean_exact_m[d]).abs() < 1e-12);
+    }
+    let csv = std::fs::read_to_string(out.join("summary/findings.csv")).unwrap();
+    assert_eq!(csv.lines().count(), 1 + summary.findings.len());
+    assert!(
+        csv.starts_with("scene,duration_s,exp,method,pattern,"),
+        "{csv}"
+    );
+    for f in ["findings.md", "findings.json", "targets.csv", "index.html"] {
+        assert!(out.join("summary").join(f).is_file(), "{f}");
+    }
+    assert!(out.join("summary/compare-article/report.html").is_file());
+
+    // Resume: nothing is redone.
+    let before = std::fs::read(run_dir(&out, &plan.runs[0]).join(DONE_MARKER)).unwrap();
+    let again = run_study(&plan, &options(&out), &|_, _| {}).unwrap();
+    assert!(again.iter().all(|(_, s)| matches!(s, RunStatus::Skipped)));
+    assert_eq!(
+        std::fs::read(run_dir(&out, &plan.runs[0]).join(DONE_MARKER)).unwrap(),
+        before
+    );
+
+    // A half-written run (no marker) is redone, and seed for seed gives the same bytes.
+    let d1 = run_dir(&out, &plan.runs[1]);
+    let metrics_before = std::fs::read(d1.join("validate-refined/metrics.json")).unwrap();
+    std::fs::remove_file(d1.join(DONE_MARKER)).unwrap();
+    std::fs::remove_dir_all(d1.join("validate-article")).unwrap();
+    let redo = run_study(&plan, &options(&out), &|_, _| {}).unwrap();
+    assert!(matches!(redo[0].1, RunStatus::Skipped));
+    assert!(matches!(redo[1].1, RunStatus::Done(_)), "{:?}", redo[1].1);
+    assert!(d1.join("validate-article/metrics.json").is_file());
+    assert_eq!(
+        std::fs::read(d1.join("validate-refined/metrics.json")).unwrap(),
+        metrics_before,
+        "the same run twice gives identical metrics.json"
+    );
+    // Also in another output folder (nothing in metrics.json depends on where it is written).
+    let other = dir.path().join("other");
+    execute_run(&plan, &plan.runs[1], &other, None).unwrap();
+    assert_eq!(
+        std::fs::read(run_dir(&other, &plan.runs[1]).join("validate-refined/metrics.json"))
+            .unwrap(),
+        metrics_before
+    );
+}
+
+#[test]
+fn failures_name_the_run_and_leave_it_unfinished() {
+    let dir = tempfile::tempdir().unwrap();
+    // A patch reaching a key the scene does not have, and a value the scene rejects.
+    let f = study_file(
+        dir.path(),
+        "[[axis]]\nkey = \"camera.exposure_s\"\nname = \"exp\"\nvalues = [-1.0]\n",
+    );
+    let plan = Plan::read(&f).unwrap();
+    let out = dir.path().join("out");
+    let statuses = run_study(&plan, &options(&out), &|_, _| {}).unwrap();
+    let RunStatus::Failed(e) = &statuses[0].1 else {
+        panic!("{:?}", statuses[0].1)
+    };
+    let msg = e.to_string();
+    assert!(msg.starts_with("run mid07__exp=-1.0__seed0:"), "{msg}");
+    assert!(
+        !run_dir(&out, &plan.runs[0]).exists(),
+        "nothing left behind"
+    );
+    // No staging folders either.
+    let left: Vec<_> = std::fs::read_dir(out.join("runs")).unwrap().collect();
+    assert!(left.is_empty(), "{left:?}");
+
+    let f = study_file(dir.path(), "[[axis]]\nkey = \"nosuch.key\"\nvalues = [1]\n");
+    let plan = Plan::read(&f).unwrap();
+    let statuses = run_study(&plan, &options(&out), &|_, _| {}).unwrap();
+    let RunStatus::Failed(e) = &statuses[0].1 else {
+        panic!("{:?}", statuses[0].1)
+    };
+    let msg = e.to_string();
+    assert!(
+        msg.starts_with("run mid07__nosuch.key=1__seed0:") && msg.contains("nosuch"),
+        "{msg}"
+    );
+}
+
+#[test]
+fn committed_studies_expand() {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes/studies");
+    let s6 = Plan::read(&root.join("article-section6.toml")).unwrap();
+    assert_eq!(s6.runs.len(), 9 * 5);
+    for name in ["target-size", "contrast", "intensity"] {
+        let p = Plan::read(&root.join(format!("{name}.toml"))).unwrap();
+        assert!(!p.runs.is_empty());
+        for r in &p.runs {
+            // Every run's scene resolves and its patches apply.
+            shaketrack::study::resolve_scene(&p.scene_path(r), &r.patches, r.seed).unwrap();
+        }
+    }
+}
