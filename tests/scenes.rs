@@ -13,6 +13,10 @@ fn toml_files(dir: &Path, out: &mut Vec<PathBuf>) {
     for entry in std::fs::read_dir(dir).unwrap() {
         let path = entry.unwrap().path();
         if path.is_dir() {
+            // Study files (not scenes) are checked by tests/study.rs.
+            if path.file_name().is_some_and(|n| n == "studies") {
+                continue;
+            }
             toml_files(&path, out);
         } else if path.extension().is_some_and(|e| e == "toml") {
             out.push(path);
