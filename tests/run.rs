@@ -81,11 +81,17 @@ fn closed_loop_outputs_are_complete_and_identical_on_any_thread_count() {
     let (a, b) = (files(&out1), files(&out2));
     assert_eq!(a.keys().collect::<Vec<_>>(), b.keys().collect::<Vec<_>>());
     for (name, bytes) in &a {
-        assert!(
-            bytes == &b[name],
-            "{} differs between 1 and 2 threads",
-            name.display()
-        );
+        if bytes != &b[name] {
+            let (x, y) = (
+                String::from_utf8_lossy(bytes),
+                String::from_utf8_lossy(&b[name]),
+            );
+            let first = x.lines().zip(y.lines()).find(|(p, q)| p != q);
+            panic!(
+                "{} differs between 1 and 2 threads: {first:?}",
+                name.display()
+            );
+        }
     }
     // The survey handed to the analysis is the perturbed one, never the exact scene.
     let survey = std::fs::read_to_string(out1.join("survey.toml")).unwrap();

@@ -212,12 +212,16 @@ pub fn run_scene(
     let mut validations = Vec::new();
     for t in &tracks {
         let track = ValidatedTrack::read(&t.dir)?;
-        let (v, series) = validate(
+        let (mut v, series) = validate(
             &track,
             &truth_folder,
             &ValidateOptions::default(),
             |_, _| {},
         )?;
+        // Folders relative to the validation folder: the same run gives the same bytes
+        // wherever it is written.
+        v.track_dir = format!("../{}", track_dir_name(t.summary.method));
+        v.truth_dir = format!("../{TRUTH_DIR}");
         let dir = staged
             .path()
             .join(format!("validation-{}", method_name(t.summary.method)));
