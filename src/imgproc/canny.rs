@@ -139,7 +139,11 @@ pub fn canny(img: &ImageF32, options: &CannyOptions) -> CannyEdges {
     let (gx, gy) = sobel(src);
     let gx: Vec<f32> = gx.data().iter().map(|v| v * 0.125).collect();
     let gy: Vec<f32> = gy.data().iter().map(|v| v * 0.125).collect();
-    let mag: Vec<f32> = gx.iter().zip(&gy).map(|(a, b)| a.hypot(*b)).collect();
+    let mag: Vec<f32> = gx
+        .iter()
+        .zip(&gy)
+        .map(|(a, b)| (a * a + b * b).sqrt())
+        .collect();
 
     let (low, high) = match options.thresholds {
         CannyThresholds::Absolute { low, high } => (low, high),

@@ -54,10 +54,19 @@ pub fn separable_filter(img: &ImageF32, kx: &[f32], ky: &[f32]) -> ImageF32 {
     for y in 0..h {
         let row = img.row(y);
         let out = &mut tmp.data_mut()[y * w..(y + 1) * w];
+        let kl = kx.len();
         for (x, o) in out.iter_mut().enumerate() {
             let mut acc = 0.0f32;
-            for (&k, &xx) in kx.iter().zip(&xs[x..x + kx.len()]) {
-                acc += k * row[xx];
+            if x >= rx as usize && x + kl - (rx as usize) <= w {
+                // Interior: contiguous taps, no index table (same products, same order).
+                let src = &row[x - rx as usize..x - rx as usize + kl];
+                for (&k, &v) in kx.iter().zip(src) {
+                    acc += k * v;
+                }
+            } else {
+                for (&k, &xx) in kx.iter().zip(&xs[x..x + kl]) {
+                    acc += k * row[xx];
+                }
             }
             *o = acc;
         }

@@ -115,15 +115,58 @@ impl ImageF32 {
     /// A copy of the `w × h` window whose top-left pixel is `(x0, y0)`; pixels outside the image
     /// replicate the border.
     pub fn crop(&self, x0: isize, y0: isize, w: usize, h: usize) -> ImageF32 {
-        ImageF32::from_fn(w, h, |x, y| {
-            self.get_clamped(x0 + x as isize, y0 + y as isize)
-        })
+        let mut data = Vec::with_capacity(w * h);
+        if self.width == 0 || self.height == 0 {
+            data.resize(w * h, 0.0);
+            return ImageF32 {
+                width: w,
+                height: h,
+                data,
+            };
+        }
+        let (iw, ih) = (self.width as isize, self.height as isize);
+        if x0 >= 0 && x0 + w as isize <= iw {
+            // Columns inside: whole rows are copied (rows outside are clamped).
+            let xs = x0 as usize;
+            for y in 0..h as isize {
+                let yy = (y0 + y).clamp(0, ih - 1) as usize;
+                let base = yy * self.width + xs;
+                data.extend_from_slice(&self.data[base..base + w]);
+            }
+        } else {
+            let xs: Vec<usize> = (0..w as isize)
+                .map(|x| (x0 + x).clamp(0, iw - 1) as usize)
+                .collect();
+            for y in 0..h as isize {
+                let row = self.row((y0 + y).clamp(0, ih - 1) as usize);
+                data.extend(xs.iter().map(|&x| row[x]));
+            }
+        }
+        ImageF32 {
+            width: w,
+            height: h,
+            data,
+        }
     }
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn crop_replicates_borders_like_clamped_reads() {
+        let img = ImageF32::from_fn(7, 5, |x, y| (x + 10 * y) as f32);
+        for &(x0, y0, w, h) in &[(1, 1, 4, 3), (-3, -2, 12, 9), (5, 3, 4, 4), (0, -4, 7, 2)] {
+            let c = img.crop(x0, y0, w, h);
+            for y in 0..h {
+                for x in 0..w {
+                    let want = img.get_clamped(x0 + x as isize, y0 + y as isize);
+                    assert_eq!(c.get(x, y), want, "({x0}, {y0}) {x} {y}");
+                }
+            }
+        }
+    }
 
     #[test]
     fn bilinear_uses_pixel_centres() {

@@ -26,6 +26,6 @@ pub use harris::{
     quadratic_peak_offset,
 };
 pub use image::ImageF32;
-pub use pyramid::{build_pyramid, pyr_down};
+pub use pyramid::{build_pyramid, build_pyramid_owned, pyr_down};
 pub use threshold::{binarize, otsu_from_histogram, otsu_threshold};
 pub use view::FrameView;

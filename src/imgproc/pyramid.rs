@@ -48,7 +48,12 @@ pub fn pyr_down(img: &ImageF32) -> ImageF32 {
 /// The pyramid `[img, pyr_down(img), ...]` with `levels` reductions (`levels + 1` images),
 /// stopping early when a level would be smaller than 2 pixels on a side.
 pub fn build_pyramid(img: &ImageF32, levels: usize) -> Vec<ImageF32> {
-    let mut pyr = vec![img.clone()];
+    build_pyramid_owned(img.clone(), levels)
+}
+
+/// [`build_pyramid`] taking the base image by value (no copy of it).
+pub fn build_pyramid_owned(img: ImageF32, levels: usize) -> Vec<ImageF32> {
+    let mut pyr = vec![img];
     for _ in 0..levels {
         let last = pyr.last().expect("non-empty");
         if last.width() < 4 || last.height() < 4 {

@@ -252,17 +252,26 @@ pub fn contrast(img: &ImageF32) -> f32 {
     if w < 3 || h < 3 {
         return 0.0;
     }
+    // Horizontal 3-sums of every row, then vertical sums of three of them.
+    let mut hs = vec![0.0f32; w * h];
+    for y in 0..h {
+        let r = img.row(y);
+        let o = &mut hs[y * w..(y + 1) * w];
+        for x in 1..w - 1 {
+            o[x] = r[x - 1] + r[x] + r[x + 1];
+        }
+    }
     let (mut lo, mut hi) = (f32::MAX, f32::MIN);
     for y in 1..h - 1 {
+        let (a, b, c) = (
+            &hs[(y - 1) * w..y * w],
+            &hs[y * w..(y + 1) * w],
+            &hs[(y + 1) * w..(y + 2) * w],
+        );
         for x in 1..w - 1 {
-            let mut s = 0.0;
-            for dy in 0..3 {
-                for dx in 0..3 {
-                    s += img.get(x + dx - 1, y + dy - 1);
-                }
-            }
-            lo = lo.min(s / 9.0);
-            hi = hi.max(s / 9.0);
+            let m = (a[x] + b[x] + c[x]) / 9.0;
+            lo = lo.min(m);
+            hi = hi.max(m);
         }
     }
     hi - lo
@@ -429,60 +438,125 @@ fn mean(p: &[Point2]) -> Point2 {
 /// bilinear interpolation, which matters at c ± d where the two samples sit at different phases.
 #[inline]
 fn sample_cubic(img: &ImageF32, x: f32, y: f32) -> f32 {
-    let (x0, y0) = (x.floor(), y.floor());
-    let (tx, ty) = (x - x0, y - y0);
-    let w = |t: f32| {
-        let t2 = t * t;
-        let t3 = t2 * t;
+    sample_cubic_grad(img, x, y).0
+}
+
+/// Keys (a = −½) weights of the four taps at phase `t` in `[0, 1)`, and their derivatives.
+#[inline]
+fn keys_weights(t: f32) -> ([f32; 4], [f32; 4]) {
+    let t2 = t * t;
+    let t3 = t2 * t;
+    (
         [
             -0.5 * t3 + t2 - 0.5 * t,
             1.5 * t3 - 2.5 * t2 + 1.0,
             -1.5 * t3 + 2.0 * t2 + 0.5 * t,
             0.5 * t3 - 0.5 * t2,
-        ]
-    };
-    let (wx, wy) = (w(tx), w(ty));
+        ],
+        [
+            -1.5 * t2 + 2.0 * t - 0.5,
+            4.5 * t2 - 5.0 * t,
+            -4.5 * t2 + 4.0 * t + 0.5,
+            1.5 * t2 - t,
+        ],
+    )
+}
+
+/// [`sample_cubic`] and the gradient `(∂/∂x, ∂/∂y)` of the same interpolant, from the same 16
+/// taps (read directly when they are inside the image, clamped otherwise).
+#[inline]
+fn sample_cubic_grad(img: &ImageF32, x: f32, y: f32) -> (f32, f32, f32) {
+    let (x0, y0) = (x.floor(), y.floor());
+    let ((wx, dwx), (wy, dwy)) = (keys_weights(x - x0), keys_weights(y - y0));
     let (xi, yi) = (x0 as isize, y0 as isize);
-    let mut acc = 0.0;
-    for (j, wyj) in wy.iter().enumerate() {
-        let mut row = 0.0;
-        for (i, wxi) in wx.iter().enumerate() {
-            row += wxi * img.get_clamped(xi + i as isize - 1, yi + j as isize - 1);
+    let (w, h) = (img.width() as isize, img.height() as isize);
+    let (mut v, mut gx, mut gy) = (0.0f32, 0.0f32, 0.0f32);
+    if xi >= 1 && yi >= 1 && xi + 2 < w && yi + 2 < h {
+        let stride = img.width();
+        let data = img.data();
+        for j in 0..4 {
+            let base = (yi as usize + j - 1) * stride + xi as usize - 1;
+            let r = &data[base..base + 4];
+            let row = wx[0] * r[0] + wx[1] * r[1] + wx[2] * r[2] + wx[3] * r[3];
+            let rowd = dwx[0] * r[0] + dwx[1] * r[1] + dwx[2] * r[2] + dwx[3] * r[3];
+            v += wy[j] * row;
+            gx += wy[j] * rowd;
+            gy += dwy[j] * row;
         }
-        acc += wyj * row;
+    } else {
+        for j in 0..4 {
+            let (mut row, mut rowd) = (0.0f32, 0.0f32);
+            for i in 0..4 {
+                let p = img.get_clamped(xi + i as isize - 1, yi + j as isize - 1);
+                row += wx[i] * p;
+                rowd += dwx[i] * p;
+            }
+            v += wy[j] * row;
+            gx += wy[j] * rowd;
+            gy += dwy[j] * row;
+        }
     }
-    acc
+    (v, gx, gy)
 }
 
 /// A smoothed window of a frame with its gradients, for the symmetry fit.
 struct SymmetryWindow {
     origin: (isize, isize),
     img: ImageF32,
-    gx: ImageF32,
-    gy: ImageF32,
+    /// Sobel/8 gradients of `img` (only for the grid orientation, at detection).
+    grads: Option<(ImageF32, ImageF32)>,
 }
 
 impl SymmetryWindow {
-    fn new(frame: &dyn FrameView, origin: (isize, isize), w: usize, h: usize, sigma: f64) -> Self {
+    fn new(
+        frame: &dyn FrameView,
+        origin: (isize, isize),
+        w: usize,
+        h: usize,
+        sigma: f64,
+        with_gradients: bool,
+    ) -> Self {
         let img = gaussian_blur(&frame.crop(origin.0, origin.1, w, h), sigma);
-        let (gx, gy) = sobel(&img);
-        SymmetryWindow {
-            origin,
-            gx: scaled(&gx, 0.125),
-            gy: scaled(&gy, 0.125),
-            img,
-        }
+        let grads = with_gradients.then(|| {
+            let (gx, gy) = sobel(&img);
+            (scaled(&gx, 0.125), scaled(&gy, 0.125))
+        });
+        SymmetryWindow { origin, img, grads }
     }
 
     /// The centre of point symmetry near `start` (frame pixels) over a disk of `radius` pixels;
     /// `None` when the fit is degenerate or wanders more than `radius / 2` away.
     fn centre(&self, start: Point2, radius: f64) -> Option<Point2> {
-        self.centre_with_quality(start, radius).map(|(p, _)| p)
+        self.fit(start, radius).map(|(p, _, _)| p)
     }
 
     /// [`Self::centre`] and its asymmetry: `Σ w r² / Σ w (I − Ī)²` at the solution (0 for a
     /// perfectly point-symmetric neighbourhood, about 2 for an unrelated one).
     fn centre_with_quality(&self, start: Point2, radius: f64) -> Option<(Point2, f64)> {
+        let (p, c, offsets) = self.fit(start, radius)?;
+        let (cx, cy) = (c.0 as f32, c.1 as f32);
+        let (mut sr, mut sw, mut s1, mut s2) = (0.0f64, 0.0f64, 0.0f64, 0.0f64);
+        for &(dx, dy, w) in &offsets {
+            let a = sample_cubic(&self.img, cx + dx, cy + dy) as f64;
+            let b = sample_cubic(&self.img, cx - dx, cy - dy) as f64;
+            let w = w as f64;
+            sr += w * (a - b) * (a - b);
+            sw += 2.0 * w;
+            s1 += w * (a + b);
+            s2 += w * (a * a + b * b);
+        }
+        let var = s2 - s1 * s1 / sw;
+        (var > 0.0).then(|| (p, sr / var))
+    }
+
+    /// The symmetry fit: the centre in frame pixels, in window pixels, and the half-disk
+    /// offsets `(dx, dy, weight)` it used.
+    #[allow(clippy::type_complexity)]
+    fn fit(
+        &self,
+        start: Point2,
+        radius: f64,
+    ) -> Option<(Point2, (f64, f64), Vec<(f32, f32, f32)>)> {
         let r = radius.max(1.5);
         let ri = r.ceil() as isize;
         let mut offsets = Vec::new();
@@ -512,11 +586,12 @@ impl SymmetryWindow {
             let (mut a11, mut a12, mut a22, mut b1, mut b2) = (0.0f64, 0.0, 0.0, 0.0, 0.0);
             for &(dx, dy, w) in &offsets {
                 let (px, py, mx, my) = (cx + dx, cy + dy, cx - dx, cy - dy);
-                let res = sample_cubic(&self.img, px, py) - sample_cubic(&self.img, mx, my);
-                // The Jacobian only steers Gauss-Newton (the fixed point is where the bicubic
-                // residuals balance), so bilinear gradients serve.
-                let jx = self.gx.sample_bilinear(px, py) - self.gx.sample_bilinear(mx, my);
-                let jy = self.gy.sample_bilinear(px, py) - self.gy.sample_bilinear(mx, my);
+                // Value and gradient of the same bicubic interpolant at both ends: the
+                // Jacobian of the residual is exact, so Gauss-Newton converges in a few steps.
+                let (vp, gxp, gyp) = sample_cubic_grad(&self.img, px, py);
+                let (vm, gxm, gym) = sample_cubic_grad(&self.img, mx, my);
+                let res = vp - vm;
+                let (jx, jy) = (gxp - gxm, gyp - gym);
                 let (w, res, jx, jy) = (w as f64, res as f64, jx as f64, jy as f64);
                 a11 += w * jx * jx;
                 a12 += w * jx * jy;
@@ -539,19 +614,7 @@ impl SymmetryWindow {
         if (p - start).norm() > r * 0.5 {
             return None;
         }
-        let (cx, cy) = (c.0 as f32, c.1 as f32);
-        let (mut sr, mut sw, mut s1, mut s2) = (0.0f64, 0.0f64, 0.0f64, 0.0f64);
-        for &(dx, dy, w) in &offsets {
-            let a = sample_cubic(&self.img, cx + dx, cy + dy) as f64;
-            let b = sample_cubic(&self.img, cx - dx, cy - dy) as f64;
-            let w = w as f64;
-            sr += w * (a - b) * (a - b);
-            sw += 2.0 * w;
-            s1 += w * (a + b);
-            s2 += w * (a * a + b * b);
-        }
-        let var = s2 - s1 * s1 / sw;
-        (var > 0.0).then(|| (p, sr / var))
+        Some((p, c, offsets))
     }
 }
 
@@ -560,13 +623,17 @@ impl SymmetryWindow {
 fn grid_orientation(win: &SymmetryWindow, around: Point2, half: f64) -> f64 {
     let (mut c, mut s) = (0.0f64, 0.0f64);
     let (ox, oy) = win.origin;
+    let (wgx, wgy) = win
+        .grads
+        .as_ref()
+        .expect("a window for the orientation has gradients");
     let x0 = ((around.x - half).floor() as isize - ox).max(0) as usize;
     let y0 = ((around.y - half).floor() as isize - oy).max(0) as usize;
     let x1 = (((around.x + half).ceil() as isize - ox) as usize).min(win.img.width() - 1);
     let y1 = (((around.y + half).ceil() as isize - oy) as usize).min(win.img.height() - 1);
     for y in y0..=y1 {
         for x in x0..=x1 {
-            let (gx, gy) = (win.gx.get(x, y) as f64, win.gy.get(x, y) as f64);
+            let (gx, gy) = (wgx.get(x, y) as f64, wgy.get(x, y) as f64);
             let m2 = gx * gx + gy * gy;
             let phi = gy.atan2(gx);
             c += m2 * (4.0 * phi).cos();
@@ -665,7 +732,7 @@ fn refine_on_lattice(
     let oy = y0.floor() as isize - pad;
     let w = (x1.ceil() as isize + pad - ox + 1) as usize;
     let h = (y1.ceil() as isize + pad - oy + 1) as usize;
-    let win = SymmetryWindow::new(frame, (ox, oy), w, h, o.symmetry_sigma);
+    let win = SymmetryWindow::new(frame, (ox, oy), w, h, o.symmetry_sigma, indices.is_none());
     // A single corner (2 x 2 tiles): the whole target is symmetric about it, outline included.
     let radius = if k == 1 {
         1.5 * tile_px
@@ -763,7 +830,7 @@ pub fn detect_refined(
     let pad = (half + 8.0).ceil() as isize;
     let origin = (m.x.floor() as isize - pad, m.y.floor() as isize - pad);
     let side_w = (2 * pad + 2) as usize;
-    let win = SymmetryWindow::new(frame, origin, side_w, side_w, o.symmetry_sigma);
+    let win = SymmetryWindow::new(frame, origin, side_w, side_w, o.symmetry_sigma, true);
     let theta = grid_orientation(&win, m, half / o.roi_expansion);
     let side =
         (r.x1 - r.x0).min(r.y1 - r.y0) / o.roi_expansion / (theta.cos().abs() + theta.sin().abs());
@@ -897,16 +964,76 @@ pub struct CheckerboardTracker {
 struct Template {
     origin: (isize, isize),
     img: ImageF32,
+    /// `img` at half resolution ([`half_resolution`]) for the coarse search.
+    half: ImageF32,
     contrast: f32,
     /// Displacement of the target from the reference frame in the last tracked frame.
     displacement: (f64, f64),
 }
 
+/// `Σ (a − b)²` over equal-length slices, in eight lanes (SIMD-friendly) and a scalar tail.
+#[inline]
+fn ssd_row(a: &[f32], b: &[f32]) -> f32 {
+    let n = a.len().min(b.len());
+    let (a, b) = (&a[..n], &b[..n]);
+    let mut acc = [0.0f32; 8];
+    let (ac, bc) = (a.chunks_exact(8), b.chunks_exact(8));
+    let (ar, br) = (ac.remainder(), bc.remainder());
+    for (x, y) in ac.zip(bc) {
+        for l in 0..8 {
+            let d = x[l] - y[l];
+            acc[l] += d * d;
+        }
+    }
+    let mut t = acc.iter().sum::<f32>();
+    for (x, y) in ar.iter().zip(br) {
+        let d = x - y;
+        t += d * d;
+    }
+    t
+}
+
+/// The 2 x 2 box mean of `img` (`⌊w/2⌋ × ⌊h/2⌋`; pixel `(x, y)` averages `2x..2x+1`,
+/// `2y..2y+1`).
+fn half_resolution(img: &ImageF32) -> ImageF32 {
+    let (w, h) = (img.width() / 2, img.height() / 2);
+    let mut out = ImageF32::new(w, h, 0.0);
+    for y in 0..h {
+        let (a, b) = (img.row(2 * y), img.row(2 * y + 1));
+        let o = &mut out.data_mut()[y * w..(y + 1) * w];
+        for (x, v) in o.iter_mut().enumerate() {
+            *v = 0.25 * (a[2 * x] + a[2 * x + 1] + b[2 * x] + b[2 * x + 1]);
+        }
+    }
+    out
+}
+
+/// SSD between `t` and the window of `win` at offset `(sx, sy)`.
+#[inline]
+fn ssd_at(t: &ImageF32, win: &ImageF32, sx: usize, sy: usize) -> f64 {
+    let tw = t.width();
+    (0..t.height())
+        .map(|y| ssd_row(t.row(y), &win.row(y + sy)[sx..sx + tw]) as f64)
+        .sum()
+}
+
+/// The result of a template search.
+struct TemplateMatch {
+    /// Displacement from the reference frame, pixels.
+    dx: f64,
+    dy: f64,
+    /// RMS difference at the best integer shift.
+    rms: f32,
+    /// Contrast of the frame under the template at the best integer shift.
+    contrast: f32,
+}
+
 impl Template {
     /// The best integer shift (around the last displacement) by the sum of squared differences,
-    /// refined by a parabola per axis; returns the displacement from the reference frame and the
-    /// RMS difference at the best integer shift.
-    fn search(&self, frame: &dyn FrameView, radius: usize) -> (f64, f64, f32) {
+    /// refined by a parabola per axis. Coarse to fine: every even shift of the radius on 2 x 2
+    /// box means, then a descent over single-pixel shifts at full resolution from the best one
+    /// until the best shift has all eight neighbours evaluated (or lies on the search border).
+    fn search(&self, frame: &dyn FrameView, radius: usize) -> TemplateMatch {
         let r = radius as isize;
         let (dx0, dy0) = (
             self.displacement.0.round() as isize,
@@ -917,44 +1044,50 @@ impl Template {
         let wy = self.origin.1 + dy0 - r;
         let win = frame.crop(wx, wy, tw + 2 * radius, th + 2 * radius);
         let n = 2 * radius + 1;
-        // SSD over every `step`-th row and column of the template at shift (sx, sy).
-        let ssd_at = |sx: usize, sy: usize, step: usize| {
-            let mut acc = 0.0f64;
-            for y in (0..th).step_by(step) {
-                let a = self.img.row(y);
-                let b = &win.row(y + sy)[sx..sx + tw];
-                let mut row = 0.0f32;
-                for (p, q) in a.iter().zip(b).step_by(step) {
-                    let d = p - q;
-                    row += d * d;
-                }
-                acc += row as f64;
+        // Coarse: shift 2s at full resolution is shift s of the half-resolution images.
+        let win2 = half_resolution(&win);
+        let (t2w, t2h) = (self.half.width(), self.half.height());
+        let mut coarse = (f64::MAX, 0usize, 0usize);
+        for sy in 0..=radius {
+            if sy + t2h > win2.height() {
+                break;
             }
-            acc
-        };
-        // Coarse pass on a ninth of the pixels, then every pixel around its best shift.
-        let mut coarse = (f64::MAX, 0usize);
-        for sy in 0..n {
-            for sx in 0..n {
-                let v = ssd_at(sx, sy, 3);
+            for sx in 0..=radius {
+                if sx + t2w > win2.width() {
+                    break;
+                }
+                let v = ssd_at(&self.half, &win2, sx, sy);
                 if v < coarse.0 {
-                    coarse = (v, sy * n + sx);
+                    coarse = (v, 2 * sx, 2 * sy);
                 }
             }
         }
-        let mut ssd = vec![f64::MAX; n * n];
-        let (cx, cy) = ((coarse.1 % n) as isize, (coarse.1 / n) as isize);
-        for sy in (cy - 2).max(0)..=(cy + 2).min(n as isize - 1) {
-            for sx in (cx - 2).max(0)..=(cx + 2).min(n as isize - 1) {
-                ssd[sy as usize * n + sx as usize] = ssd_at(sx as usize, sy as usize, 1);
+        // Fine: descend over single-pixel shifts.
+        let mut ssd = vec![f64::NAN; n * n];
+        let eval = |sx: usize, sy: usize, ssd: &mut Vec<f64>| {
+            let i = sy * n + sx;
+            if ssd[i].is_nan() {
+                ssd[i] = ssd_at(&self.img, &win, sx, sy);
             }
+            ssd[i]
+        };
+        let (mut bx, mut by) = (coarse.1.min(n - 1), coarse.2.min(n - 1));
+        for _ in 0..2 * n {
+            let mut best = (eval(bx, by, &mut ssd), bx, by);
+            for ny in by.saturating_sub(1)..=(by + 1).min(n - 1) {
+                for nx in bx.saturating_sub(1)..=(bx + 1).min(n - 1) {
+                    let v = eval(nx, ny, &mut ssd);
+                    if v < best.0 {
+                        best = (v, nx, ny);
+                    }
+                }
+            }
+            if (best.1, best.2) == (bx, by) {
+                break;
+            }
+            (bx, by) = (best.1, best.2);
         }
-        let (best, _) = ssd
-            .iter()
-            .enumerate()
-            .min_by(|a, b| a.1.total_cmp(b.1))
-            .expect("non-empty search");
-        let (bx, by) = (best % n, best / n);
+        let best = by * n + bx;
         let parabola = |m: f64, c: f64, p: f64| {
             let den = m - 2.0 * c + p;
             if den > 0.0 {
@@ -974,11 +1107,12 @@ impl Template {
             0.0
         };
         let rms = (ssd[best] / (tw * th) as f64).sqrt() as f32;
-        (
-            (dx0 - r + bx as isize) as f64 + fx,
-            (dy0 - r + by as isize) as f64 + fy,
+        TemplateMatch {
+            dx: (dx0 - r + bx as isize) as f64 + fx,
+            dy: (dy0 - r + by as isize) as f64 + fy,
             rms,
-        )
+            contrast: contrast(&win.crop(bx as isize, by as isize, tw, th)),
+        }
     }
 }
 
@@ -1005,6 +1139,7 @@ impl CheckerboardTracker {
             Template {
                 origin: to,
                 contrast: contrast(&img),
+                half: half_resolution(&img),
                 img,
                 displacement: (0.0, 0.0),
             }
@@ -1149,14 +1284,12 @@ impl CheckerboardTracker {
             .template
             .as_ref()
             .expect("refined tracker has a template");
-        let (dx, dy, rms) = t.search(frame, self.options.search_radius_px);
-        let here = frame.crop(
-            t.origin.0 + dx.round() as isize,
-            t.origin.1 + dy.round() as isize,
-            t.img.width(),
-            t.img.height(),
-        );
-        let c = contrast(&here);
+        let TemplateMatch {
+            dx,
+            dy,
+            rms,
+            contrast: c,
+        } = t.search(frame, self.options.search_radius_px);
         if c < self.options.min_contrast {
             return self.lose(LostReason::LowContrast { contrast: c });
         }

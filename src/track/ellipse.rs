@@ -110,38 +110,56 @@ impl Ellipse {
         (self.semi_axes[0] * self.semi_axes[1]).sqrt()
     }
 
-    /// Foot angle `t` and signed orthogonal distance (positive outside) of point `p`, and the unit
-    /// normal and foot point in the ellipse frame.
-    fn foot(&self, p: [f64; 2]) -> (f64, f64, [f64; 2], [f64; 2]) {
-        let (s, c) = self.angle.sin_cos();
+    /// Foot point parameter `(cos t, sin t)` and signed orthogonal distance (positive outside)
+    /// of point `p`, and the unit normal and foot point in the ellipse frame; `sc` is
+    /// `(sin, cos)` of the ellipse's angle. Newton's method on `t`, carried as a unit vector
+    /// rotated by each step (trigonometric functions only for steps over half a radian).
+    fn foot(&self, p: [f64; 2], sc: (f64, f64)) -> ([f64; 2], f64, [f64; 2], [f64; 2]) {
+        let (s, c) = sc;
         let (dx, dy) = (p[0] - self.centre[0], p[1] - self.centre[1]);
         let (u1, u2) = (c * dx + s * dy, -s * dx + c * dy);
         let (a, b) = (self.semi_axes[0], self.semi_axes[1]);
-        let mut t = (a * u2).atan2(b * u1);
+        let (mut ct, mut st) = (b * u1, a * u2);
+        let r0 = (ct * ct + st * st).sqrt();
+        if r0 > 0.0 {
+            (ct, st) = (ct / r0, st / r0);
+        } else {
+            (ct, st) = (1.0, 0.0);
+        }
         for _ in 0..8 {
-            let (st, ct) = t.sin_cos();
             let h = (b * b - a * a) * st * ct + u1 * a * st - u2 * b * ct;
             let hp = (b * b - a * a) * (ct * ct - st * st) + u1 * a * ct + u2 * b * st;
             if hp.abs() < 1e-300 {
                 break;
             }
             let step = h / hp;
-            t -= step;
+            // t ← t − step.
+            let (sd, cd) = if step.abs() > 0.5 {
+                step.sin_cos()
+            } else {
+                let q = step * step;
+                (
+                    step * (1.0 - q / 6.0 * (1.0 - q / 20.0)),
+                    1.0 - q / 2.0 * (1.0 - q / 12.0),
+                )
+            };
+            let (nc, ns) = (ct * cd + st * sd, st * cd - ct * sd);
+            let norm = (nc * nc + ns * ns).sqrt();
+            (ct, st) = (nc / norm, ns / norm);
             if step.abs() < 1e-12 {
                 break;
             }
         }
-        let (st, ct) = t.sin_cos();
         let q = [a * ct, b * st];
-        let nn = (b * ct).hypot(a * st);
+        let nn = ((b * ct) * (b * ct) + (a * st) * (a * st)).sqrt();
         let n = [b * ct / nn, a * st / nn];
         let d = n[0] * (u1 - q[0]) + n[1] * (u2 - q[1]);
-        (t, d, n, q)
+        ([ct, st], d, n, q)
     }
 
     /// Signed orthogonal distance from `p` to the ellipse (positive outside).
     pub fn distance(&self, p: [f64; 2]) -> f64 {
-        self.foot(p).1
+        self.foot(p, self.angle.sin_cos()).1
     }
 }
 
@@ -266,7 +284,10 @@ fn direct_fit(pts: &[[f64; 2]]) -> Option<Ellipse> {
 
 /// Damped Gauss-Newton on the orthogonal distances of `pts` to the ellipse.
 fn geometric_refine(mut e: Ellipse, pts: &[[f64; 2]], iterations: usize) -> Ellipse {
-    let cost = |e: &Ellipse| pts.iter().map(|p| e.distance(*p).powi(2)).sum::<f64>();
+    let cost = |e: &Ellipse| {
+        let sc = e.angle.sin_cos();
+        pts.iter().map(|p| e.foot(*p, sc).1.powi(2)).sum::<f64>()
+    };
     let mut c0 = cost(&e);
     let mut lambda = 1e-6;
     for _ in 0..iterations {
@@ -274,10 +295,8 @@ fn geometric_refine(mut e: Ellipse, pts: &[[f64; 2]], iterations: usize) -> Elli
         let mut jtj = Matrix5::<f64>::zeros();
         let mut jtr = Vector5::<f64>::zeros();
         for p in pts {
-            let (t, d, n, q) = e.foot(*p);
-            let _ = t;
+            let ([ct, st], d, n, q) = e.foot(*p, (sphi, cphi));
             let nw = [cphi * n[0] - sphi * n[1], sphi * n[0] + cphi * n[1]];
-            let (st, ct) = t.sin_cos();
             let j = Vector5::new(
                 -nw[0],
                 -nw[1],

@@ -6,7 +6,7 @@
 //! (intensity per pixel); intensities are sampled bilinearly with pixel centres at integers.
 
 use crate::geometry::Point2;
-use crate::imgproc::{FrameView, ImageF32, build_pyramid, reflect101};
+use crate::imgproc::{FrameView, ImageF32, build_pyramid_owned, reflect101};
 
 /// Options of [`track_points`]; the defaults are OpenCV's (`winSize` 21 x 21, `maxLevel` 3,
 /// 30 iterations or a step under 0.01 px, `minEigThreshold` 1e-4).
@@ -81,37 +81,104 @@ pub struct KltPyramid {
     grads: Vec<(ImageF32, ImageF32)>,
 }
 
+/// The 3 x 3 Scharr derivatives divided by 32, borders reflected (`BORDER_REFLECT_101`), one
+/// row at a time (interior columns without index reflection).
 fn scharr(img: &ImageF32) -> (ImageF32, ImageF32) {
     let (w, h) = (img.width(), img.height());
     let mut gx = ImageF32::new(w, h, 0.0);
     let mut gy = ImageF32::new(w, h, 0.0);
+    const S: f32 = 1.0 / 32.0;
     for y in 0..h {
-        let ym = reflect101(y as isize - 1, h);
-        let yp = reflect101(y as isize + 1, h);
-        for x in 0..w {
-            let (xm, xp) = if x > 0 && x + 1 < w {
-                (x - 1, x + 1)
-            } else {
-                (reflect101(x as isize - 1, w), reflect101(x as isize + 1, w))
-            };
-            let p = |xx: usize, yy: usize| img.get(xx, yy);
-            let dx = 3.0 * (p(xp, ym) - p(xm, ym))
-                + 10.0 * (p(xp, y) - p(xm, y))
-                + 3.0 * (p(xp, yp) - p(xm, yp));
-            let dy = 3.0 * (p(xm, yp) - p(xm, ym))
-                + 10.0 * (p(x, yp) - p(x, ym))
-                + 3.0 * (p(xp, yp) - p(xp, ym));
-            gx.set(x, y, dx / 32.0);
-            gy.set(x, y, dy / 32.0);
+        let a = img.row(reflect101(y as isize - 1, h));
+        let b = img.row(y);
+        let c = img.row(reflect101(y as isize + 1, h));
+        let ox = &mut gx.data_mut()[y * w..(y + 1) * w];
+        let at = |x: usize| {
+            let xm = reflect101(x as isize - 1, w);
+            let xp = reflect101(x as isize + 1, w);
+            let dx = 3.0 * (a[xp] - a[xm]) + 10.0 * (b[xp] - b[xm]) + 3.0 * (c[xp] - c[xm]);
+            let dy = 3.0 * (c[xm] - a[xm]) + 10.0 * (c[x] - a[x]) + 3.0 * (c[xp] - a[xp]);
+            (dx * S, dy * S)
+        };
+        if w >= 3 {
+            for x in 1..w - 1 {
+                ox[x] = (3.0 * (a[x + 1] - a[x - 1])
+                    + 10.0 * (b[x + 1] - b[x - 1])
+                    + 3.0 * (c[x + 1] - c[x - 1]))
+                    * S;
+            }
         }
+        let (d0, _) = at(0);
+        ox[0] = d0;
+        let (dl, _) = at(w - 1);
+        ox[w - 1] = dl;
+        let oy = &mut gy.data_mut()[y * w..(y + 1) * w];
+        if w >= 3 {
+            for x in 1..w - 1 {
+                oy[x] = (3.0 * (c[x - 1] - a[x - 1])
+                    + 10.0 * (c[x] - a[x])
+                    + 3.0 * (c[x + 1] - a[x + 1]))
+                    * S;
+            }
+        }
+        let (_, e0) = at(0);
+        oy[0] = e0;
+        let (_, el) = at(w - 1);
+        oy[w - 1] = el;
     }
     (gx, gy)
+}
+
+/// `(Σ a b, Σ a c)` over equal-length slices, summed in order (the forward-backward check and
+/// the minimum-eigenvalue test of near-edge points are sensitive to the rounding of these sums,
+/// so they are kept exactly as a plain loop computes them).
+#[inline]
+fn dot2(a: &[f32], b: &[f32], c: &[f32]) -> (f32, f32) {
+    let (mut tb, mut tc) = (0.0f32, 0.0f32);
+    for ((x, y), z) in a.iter().zip(b).zip(c) {
+        tb += x * y;
+        tc += x * z;
+    }
+    (tb, tc)
+}
+
+/// `(Σ a², Σ a b, Σ b²)`, summed in order as [`dot2`].
+#[inline]
+fn gram(a: &[f32], b: &[f32]) -> (f32, f32, f32) {
+    let mut t = (0.0f32, 0.0f32, 0.0f32);
+    for (x, y) in a.iter().zip(b) {
+        t.0 += x * x;
+        t.1 += x * y;
+        t.2 += y * y;
+    }
+    t
+}
+
+/// Per-call scratch windows of [`track_one`] (allocated once per [`track_points`] call).
+struct Scratch {
+    iwin: Vec<f32>,
+    gxw: Vec<f32>,
+    gyw: Vec<f32>,
+    jwin: Vec<f32>,
+    diff: Vec<f32>,
+}
+
+impl Scratch {
+    fn new(n: usize) -> Scratch {
+        Scratch {
+            iwin: vec![0.0; n],
+            gxw: vec![0.0; n],
+            gyw: vec![0.0; n],
+            jwin: vec![0.0; n],
+            diff: vec![0.0; n],
+        }
+    }
 }
 
 impl KltPyramid {
     /// The pyramid of `window`, whose top-left pixel is `origin` in the frame.
     pub fn new(window: ImageF32, origin: (isize, isize), levels: usize) -> KltPyramid {
-        let levels = build_pyramid(&window, levels);
+        let levels = build_pyramid_owned(window, levels);
         let grads = levels.iter().map(scharr).collect();
         KltPyramid {
             origin,
@@ -211,6 +278,7 @@ fn track_one(
     p: Point2,
     guess: Point2,
     o: &KltOptions,
+    sc: &mut Scratch,
 ) -> Result<Point2, PointStatus> {
     let half = (o.window / 2) as isize;
     let n = ((2 * half + 1) * (2 * half + 1)) as f32;
@@ -218,10 +286,13 @@ fn track_one(
     // Displacement carried between levels, in pixels of the current level.
     let d0 = ((guess.x - p.x) as f32, (guess.y - p.y) as f32);
     let mut g = (d0.0 / (1 << top) as f32, d0.1 / (1 << top) as f32);
-    let mut iwin = vec![0.0f32; n as usize];
-    let mut gxw = vec![0.0f32; n as usize];
-    let mut gyw = vec![0.0f32; n as usize];
-    let mut jwin = vec![0.0f32; n as usize];
+    let Scratch {
+        iwin,
+        gxw,
+        gyw,
+        jwin,
+        diff,
+    } = sc;
     for level in (0..=top).rev() {
         let s = 1.0 / (1 << level) as f32;
         let (ip, (gx, gy)) = (&prev.levels[level], &prev.grads[level]);
@@ -241,15 +312,10 @@ fn track_one(
             g = (2.0 * g.0, 2.0 * g.1);
             continue;
         }
-        sample_window(ip, px, py, half, &mut iwin);
-        sample_window(gx, px, py, half, &mut gxw);
-        sample_window(gy, px, py, half, &mut gyw);
-        let (mut a11, mut a12, mut a22) = (0.0f32, 0.0f32, 0.0f32);
-        for (ix, iy) in gxw.iter().zip(&gyw) {
-            a11 += ix * ix;
-            a12 += ix * iy;
-            a22 += iy * iy;
-        }
+        sample_window(ip, px, py, half, iwin);
+        sample_window(gx, px, py, half, gxw);
+        sample_window(gy, px, py, half, gyw);
+        let (a11, a12, a22) = gram(gxw, gyw);
         let det = a11 * a22 - a12 * a12;
         // OpenCV's units: raw Scharr (32 x the derivative of 8-bit intensities) products
         // scaled by 2^-20, i.e. Σ g² / 1024 for our derivatives g; then divided by the
@@ -275,13 +341,11 @@ fn track_one(
             if !inside(jn, qx, qy, need) {
                 return Err(PointStatus::OutOfImage);
             }
-            sample_window(jn, qx, qy, half, &mut jwin);
-            let (mut b1, mut b2) = (0.0f32, 0.0f32);
-            for k in 0..iwin.len() {
-                let diff = iwin[k] - jwin[k];
-                b1 += diff * gxw[k];
-                b2 += diff * gyw[k];
+            sample_window(jn, qx, qy, half, jwin);
+            for ((d, i), j) in diff.iter_mut().zip(iwin.iter()).zip(jwin.iter()) {
+                *d = i - j;
             }
+            let (b1, b2) = dot2(diff, gxw, gyw);
             let delta = ((a22 * b1 - a12 * b2) / det, (a11 * b2 - a12 * b1) / det);
             v.0 += delta.0;
             v.1 += delta.1;
@@ -319,12 +383,14 @@ pub fn track_points(
     options: &KltOptions,
 ) -> Vec<(Point2, PointStatus)> {
     let nan = Point2::new(f64::NAN, f64::NAN);
+    let side = 2 * (options.window / 2) + 1;
+    let mut sc = Scratch::new(side * side);
     points
         .iter()
         .enumerate()
         .map(|(i, &p)| {
             let guess = guesses.map_or(p, |g| g[i]);
-            match track_one(prev, next, p, guess, options) {
+            match track_one(prev, next, p, guess, options, &mut sc) {
                 Err(s) => (nan, s),
                 Ok(q) => match options.forward_backward_px {
                     None => (
@@ -333,7 +399,7 @@ pub fn track_points(
                             forward_backward_error: 0.0,
                         },
                     ),
-                    Some(limit) => match track_one(next, prev, q, p, options) {
+                    Some(limit) => match track_one(next, prev, q, p, options, &mut sc) {
                         Err(s) => (nan, s),
                         Ok(back) => {
                             let e = ((back - p).norm()) as f32;

@@ -711,7 +711,7 @@ impl RingTracker {
             let mut sets_dir: Vec<Vec<f64>> = vec![Vec::new(); nring];
             for p in edges {
                 let (dx, dy) = (p.position[0] - centre[0], p.position[1] - centre[1]);
-                let rho = dx.hypot(dy);
+                let rho = (dx * dx + dy * dy).sqrt();
                 if rho < 1e-9 {
                     continue;
                 }
@@ -868,12 +868,12 @@ fn ring_gradient_samples(
     for y in y0..=y1 {
         for x in x0..=x1 {
             let (dx, dy) = (x as f64 - centre[0], y as f64 - centre[1]);
-            let rho = dx.hypot(dy);
+            let rho = (dx * dx + dy * dy).sqrt();
             if (rho - r).abs() > band || rho < 1e-9 {
                 continue;
             }
             let g = [gx.get(x, y) as f64, gy.get(x, y) as f64];
-            let gn = g[0].hypot(g[1]);
+            let gn = (g[0] * g[0] + g[1] * g[1]).sqrt();
             if gn.is_nan() || gn <= 0.0 {
                 continue;
             }
