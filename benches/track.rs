@@ -19,10 +19,16 @@
 //!
 //! `cargo bench --bench track --features opencv -- --quick`; also `checkerboards_only` and
 //! `rings_only` groups for the split.
+//!
+//! On a shared, loaded machine wall time includes the time other processes hold the core;
+//! `TRACK_CPU_SECONDS=3 cargo bench --bench track --features opencv` instead prints this
+//! thread's CPU time per frame (`/proc/thread-self/stat`, user + system, 10 ms ticks, so each
+//! configuration runs for about that many seconds; the cost of cloning the trackers is
+//! measured alone and subtracted).
 
 use std::path::PathBuf;
 
-use criterion::{BatchSize, Criterion, criterion_group, criterion_main};
+use criterion::{BatchSize, Criterion, criterion_group};
 use shaketrack::geometry::Point2;
 use shaketrack::imgproc::{GrayConversion, ImageF32, load_gray};
 use shaketrack::track::Method;
@@ -392,5 +398,83 @@ mod opencv_side {
     }
 }
 
+/// This thread's CPU time (user + system), seconds.
+fn thread_cpu_seconds() -> f64 {
+    let stat = std::fs::read_to_string("/proc/thread-self/stat").unwrap();
+    // Fields after the parenthesised command name; utime and stime are fields 14 and 15.
+    let rest = &stat[stat.rfind(')').unwrap() + 2..];
+    let f: Vec<&str> = rest.split_whitespace().collect();
+    let ticks: f64 = f[11].parse::<f64>().unwrap() + f[12].parse::<f64>().unwrap();
+    ticks / 100.0
+}
+
+/// CPU seconds per call of `f`, running it for about `seconds` of CPU time.
+fn cpu_per_call(seconds: f64, mut f: impl FnMut()) -> f64 {
+    f();
+    let mut n = 1usize;
+    loop {
+        let t0 = thread_cpu_seconds();
+        for _ in 0..n {
+            f();
+        }
+        let dt = thread_cpu_seconds() - t0;
+        if dt >= seconds {
+            return dt / n as f64;
+        }
+        n = if dt < 0.05 {
+            n * 10
+        } else {
+            ((n as f64) * seconds / dt * 1.1) as usize + 1
+        };
+    }
+}
+
+fn cpu_time_mode(seconds: f64) {
+    let s = setup();
+    #[cfg(feature = "opencv")]
+    let cv = opencv_side::Jobs::new(&s);
+    println!("CPU time per frame (this thread), {seconds} s per configuration");
+    for (group, boards, rings) in [
+        ("track_38_targets_per_frame", true, true),
+        ("checkerboards_only", true, false),
+        ("rings_only", false, true),
+    ] {
+        for (name, o, ro) in configurations() {
+            let base = trackers(&s, &o, ro);
+            let clone_only = cpu_per_call(seconds / 4.0, || {
+                std::hint::black_box(base.clone());
+            });
+            let total = cpu_per_call(seconds, || {
+                let mut ts = base.clone();
+                if boards {
+                    for t in &mut ts.boards {
+                        std::hint::black_box(t.track(&s.frames[1]).centre);
+                    }
+                }
+                if rings {
+                    for t in &mut ts.rings {
+                        std::hint::black_box(t.track(&s.frames[1]).centre);
+                    }
+                }
+                std::hint::black_box(ts);
+            });
+            println!("{group}/{name}: {:.3} ms", 1e3 * (total - clone_only));
+        }
+        #[cfg(feature = "opencv")]
+        for (name, prebuilt) in [("opencv", false), ("opencv_prebuilt_prev", true)] {
+            let t = cpu_per_call(seconds, || cv.run(boards, rings, prebuilt));
+            println!("{group}/{name}: {:.3} ms", 1e3 * t);
+        }
+    }
+}
+
 criterion_group!(benches, bench);
-criterion_main!(benches);
+
+fn main() {
+    if let Ok(v) = std::env::var("TRACK_CPU_SECONDS") {
+        cpu_time_mode(v.parse().expect("TRACK_CPU_SECONDS: seconds"));
+        return;
+    }
+    benches();
+    Criterion::default().configure_from_args().final_summary();
+}
