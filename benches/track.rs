@@ -24,7 +24,8 @@
 //! `TRACK_CPU_SECONDS=3 cargo bench --bench track --features opencv` instead prints this
 //! thread's CPU time per frame (`/proc/thread-self/stat`, user + system, 10 ms ticks, so each
 //! configuration runs for about that many seconds; the cost of cloning the trackers is
-//! measured alone and subtracted).
+//! measured alone and subtracted); `TRACK_ONLY=part` keeps the configurations whose
+//! `group/name` contains `part`.
 
 use std::path::PathBuf;
 
@@ -440,6 +441,10 @@ fn cpu_time_mode(seconds: f64) {
         ("rings_only", false, true),
     ] {
         for (name, o, ro) in configurations() {
+            let key = format!("{group}/{name}");
+            if std::env::var("TRACK_ONLY").is_ok_and(|f| !key.contains(&f)) {
+                continue;
+            }
             let base = trackers(&s, &o, ro);
             let clone_only = cpu_per_call(seconds / 4.0, || {
                 std::hint::black_box(base.clone());
@@ -462,6 +467,10 @@ fn cpu_time_mode(seconds: f64) {
         }
         #[cfg(feature = "opencv")]
         for (name, prebuilt) in [("opencv", false), ("opencv_prebuilt_prev", true)] {
+            let key = format!("{group}/{name}");
+            if std::env::var("TRACK_ONLY").is_ok_and(|f| !key.contains(&f)) {
+                continue;
+            }
             let t = cpu_per_call(seconds, || cv.run(boards, rings, prebuilt));
             println!("{group}/{name}: {:.3} ms", 1e3 * t);
         }

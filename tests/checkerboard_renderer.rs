@@ -146,7 +146,7 @@ impl Sequence {
             steps: steps.clone(),
             rate_hz: options.frame_rate_hz,
         });
-        let camera = scene.camera.clone();
+        let camera = scene.camera;
         let targets = scene.targets.clone();
         let renderer = Arc::new(Renderer::new(scene, motion, options).unwrap());
         let frames = (0..steps.len())

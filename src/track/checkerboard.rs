@@ -584,12 +584,33 @@ impl SymmetryWindow {
                 return None;
             }
             let (mut a11, mut a12, mut a22, mut b1, mut b2) = (0.0f64, 0.0, 0.0, 0.0, 0.0);
+            // Every c ± d (integer d) has the phase of c: the bicubic weights and their
+            // derivatives are computed once per iteration, and each sample reads its 4 x 4 taps
+            // directly (the test above keeps them inside the window).
+            let (fx0, fy0) = (cx.floor(), cy.floor());
+            let ((wx, dwx), (wy, dwy)) = (keys_weights(cx - fx0), keys_weights(cy - fy0));
+            let (ix, iy) = (fx0 as isize, fy0 as isize);
+            let stride = self.img.width() as isize;
+            let data = self.img.data();
+            let tap = |x0: isize, y0: isize| {
+                let (mut v, mut gx, mut gy) = (0.0f32, 0.0f32, 0.0f32);
+                for j in 0..4 {
+                    let base = ((y0 + j as isize - 1) * stride + x0 - 1) as usize;
+                    let r = &data[base..base + 4];
+                    let row = wx[0] * r[0] + wx[1] * r[1] + wx[2] * r[2] + wx[3] * r[3];
+                    let rowd = dwx[0] * r[0] + dwx[1] * r[1] + dwx[2] * r[2] + dwx[3] * r[3];
+                    v += wy[j] * row;
+                    gx += wy[j] * rowd;
+                    gy += dwy[j] * row;
+                }
+                (v, gx, gy)
+            };
             for &(dx, dy, w) in &offsets {
-                let (px, py, mx, my) = (cx + dx, cy + dy, cx - dx, cy - dy);
+                let (ddx, ddy) = (dx as isize, dy as isize);
                 // Value and gradient of the same bicubic interpolant at both ends: the
                 // Jacobian of the residual is exact, so Gauss-Newton converges in a few steps.
-                let (vp, gxp, gyp) = sample_cubic_grad(&self.img, px, py);
-                let (vm, gxm, gym) = sample_cubic_grad(&self.img, mx, my);
+                let (vp, gxp, gyp) = tap(ix + ddx, iy + ddy);
+                let (vm, gxm, gym) = tap(ix - ddx, iy - ddy);
                 let res = vp - vm;
                 let (jx, jy) = (gxp - gxm, gyp - gym);
                 let (w, res, jx, jy) = (w as f64, res as f64, jx as f64, jy as f64);
@@ -1394,6 +1415,53 @@ fn window_around(points: &[Point2], margin: usize) -> ((isize, isize), usize, us
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn bicubic_gradient_is_the_derivative_of_the_interpolant() {
+        let img = ImageF32::from_fn(12, 10, |x, y| {
+            ((x as f32 * 0.7).sin() + (y as f32 * 0.45).cos() * 0.5) * 0.3 + 0.5
+        });
+        for &(x, y) in &[(4.3f32, 5.7f32), (5.0, 4.0), (6.91, 3.02), (0.4, 8.8)] {
+            let (v, gx, gy) = sample_cubic_grad(&img, x, y);
+            let h = 1e-2;
+            let nx = (sample_cubic(&img, x + h, y) - sample_cubic(&img, x - h, y)) / (2.0 * h);
+            let ny = (sample_cubic(&img, x, y + h) - sample_cubic(&img, x, y - h)) / (2.0 * h);
+            assert!(
+                (gx - nx).abs() < 2e-3 && (gy - ny).abs() < 2e-3,
+                "({x}, {y})"
+            );
+            // At pixel centres the interpolant passes through the samples.
+            if x.fract() == 0.0 && y.fract() == 0.0 {
+                assert!((v - img.get(x as usize, y as usize)).abs() < 1e-6);
+            }
+        }
+    }
+
+    #[test]
+    fn symmetry_centre_of_a_smooth_saddle_is_found() {
+        // A smooth X-junction at a known sub-pixel position, point-symmetric about it. The
+        // Keys interpolation error of the samples moves the fitted centre by (0.002, -0.004)
+        // px here (by about 0.01 px with edges half as wide): a wrong tap or phase would be
+        // off by tenths of a pixel.
+        let (cx, cy) = (20.37f64, 18.81f64);
+        let img = ImageF32::from_fn(40, 38, |x, y| {
+            let (u, v) = (x as f64 - cx, y as f64 - cy);
+            let (a, b) = (0.8 * u + 0.6 * v, -0.6 * u + 0.8 * v);
+            (0.5 + 0.4 * (a / 3.0).tanh() * (b / 3.0).tanh()) as f32
+        });
+        let win = SymmetryWindow {
+            origin: (3, -2),
+            img: img.clone(),
+            grads: None,
+        };
+        let p = win
+            .centre(Point2::new(cx + 3.0 + 0.8, cy - 2.0 - 0.6), 5.0)
+            .expect("fit");
+        assert!(
+            (p.x - (cx + 3.0)).abs() < 0.01 && (p.y - (cy - 2.0)).abs() < 0.01,
+            "{p:?}"
+        );
+    }
 
     #[test]
     fn homography_is_recovered_from_a_lattice() {
