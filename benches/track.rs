@@ -434,36 +434,45 @@ fn cpu_time_mode(seconds: f64) {
     let s = setup();
     #[cfg(feature = "opencv")]
     let cv = opencv_side::Jobs::new(&s);
-    println!("CPU time per frame (this thread), {seconds} s per configuration");
-    for (group, boards, rings) in [
+    let groups = [
         ("track_38_targets_per_frame", true, true),
         ("checkerboards_only", true, false),
         ("rings_only", false, true),
-    ] {
+    ];
+    // Every configuration as a closure returning CPU seconds per frame for a given budget.
+    type Job<'a> = (String, Box<dyn Fn(f64) -> f64 + 'a>);
+    let mut jobs: Vec<Job> = Vec::new();
+    for &(group, boards, rings) in &groups {
         for (name, o, ro) in configurations() {
             let key = format!("{group}/{name}");
             if std::env::var("TRACK_ONLY").is_ok_and(|f| !key.contains(&f)) {
                 continue;
             }
             let base = trackers(&s, &o, ro);
-            let clone_only = cpu_per_call(seconds / 4.0, || {
-                std::hint::black_box(base.clone());
-            });
-            let total = cpu_per_call(seconds, || {
-                let mut ts = base.clone();
-                if boards {
-                    for t in &mut ts.boards {
-                        std::hint::black_box(t.track(&s.frames[1]).centre);
-                    }
-                }
-                if rings {
-                    for t in &mut ts.rings {
-                        std::hint::black_box(t.track(&s.frames[1]).centre);
-                    }
-                }
-                std::hint::black_box(ts);
-            });
-            println!("{group}/{name}: {:.3} ms", 1e3 * (total - clone_only));
+            let s = &s;
+            jobs.push((
+                key,
+                Box::new(move |secs| {
+                    let clone_only = cpu_per_call(secs / 4.0, || {
+                        std::hint::black_box(base.clone());
+                    });
+                    let total = cpu_per_call(secs, || {
+                        let mut ts = base.clone();
+                        if boards {
+                            for t in &mut ts.boards {
+                                std::hint::black_box(t.track(&s.frames[1]).centre);
+                            }
+                        }
+                        if rings {
+                            for t in &mut ts.rings {
+                                std::hint::black_box(t.track(&s.frames[1]).centre);
+                            }
+                        }
+                        std::hint::black_box(ts);
+                    });
+                    total - clone_only
+                }),
+            ));
         }
         #[cfg(feature = "opencv")]
         for (name, prebuilt) in [("opencv", false), ("opencv_prebuilt_prev", true)] {
@@ -471,9 +480,30 @@ fn cpu_time_mode(seconds: f64) {
             if std::env::var("TRACK_ONLY").is_ok_and(|f| !key.contains(&f)) {
                 continue;
             }
-            let t = cpu_per_call(seconds, || cv.run(boards, rings, prebuilt));
-            println!("{group}/{name}: {:.3} ms", 1e3 * t);
+            let cv = &cv;
+            jobs.push((
+                key,
+                Box::new(move |secs| cpu_per_call(secs, || cv.run(boards, rings, prebuilt))),
+            ));
         }
+    }
+    // Rounds interleave the configurations, so that a burst of load on the shared machine
+    // hits all of them; the least disturbed round (the minimum) is reported, and the median.
+    let rounds = 5;
+    let mut t: Vec<Vec<f64>> = vec![Vec::new(); jobs.len()];
+    for _ in 0..rounds {
+        for (j, (_, f)) in jobs.iter().enumerate() {
+            t[j].push(f(seconds / rounds as f64));
+        }
+    }
+    println!("CPU time per frame (this thread), {rounds} interleaved rounds of {seconds} s in all");
+    for ((key, _), v) in jobs.iter().zip(&mut t) {
+        v.sort_by(f64::total_cmp);
+        println!(
+            "{key}: min {:.3} ms, median {:.3} ms",
+            1e3 * v[0],
+            1e3 * v[v.len() / 2]
+        );
     }
 }
 
