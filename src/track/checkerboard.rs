@@ -849,12 +849,13 @@ pub fn detect_refined(
     let mut m = Point2::new(0.5 * (r.x0 + r.x1), 0.5 * (r.y0 + r.y1));
     let mut half = 0.5 * (r.x1 - r.x0).max(r.y1 - r.y0);
     // The refined ROI is stretched when it takes in a background edge (a panel seam, a shadow
-    // line): check its centre and size against the strongest (k + 2)² Harris corners (the whole
-    // lattice with its outline: spacing t, RMS distance from their mean t·sqrt(((k+2)² − 1)/6))
-    // and use those when they disagree.
+    // line). A 2 x 2 board's single junction is predicted from the ROI alone, so there its
+    // centre and size are checked against the strongest 9 Harris corners (the 3 x 3 lattice
+    // with its outline: spacing t, RMS distance from their mean t·sqrt(8/6)) and those are used
+    // when they disagree. Larger boards fit their lattice from many junctions and keep the ROI.
     let nl = ((k + 2) * (k + 2)).min(det.corners.len());
     let mut corner_tile = None;
-    if nl >= 4 {
+    if k == 1 && nl >= 4 {
         let pts = &det.corners[..nl];
         let mc =
             Point2::from(pts.iter().map(|p| p.coords).sum::<nalgebra::Vector2<f64>>() / nl as f64);
