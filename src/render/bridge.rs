@@ -56,6 +56,10 @@ impl TargetPattern for Pattern {
             uncovered: c.background,
         }
     }
+
+    fn single_colour(&self, polygon: &[Point2]) -> Option<[f64; 3]> {
+        Pattern::single_colour(self, polygon).map(rgb)
+    }
 }
 
 /// The truth drives the renderer: camera poses of the drifting UAV and the roof's rigid motion,

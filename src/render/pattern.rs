@@ -32,6 +32,14 @@ pub trait TargetPattern: Sync + Send {
     fn half_extent_m(&self) -> f64;
     /// The exact coverage of a convex polygon (either orientation) by the pattern.
     fn coverage(&self, polygon: &[Point2]) -> Coverage;
+    /// The linear RGB reflectance of a convex polygon that provably lies wholly on the pattern
+    /// inside one colour, or `None` (always allowed: the renderer then integrates the footprint
+    /// in finer parts). `Some(rgb)` must mean that [`TargetPattern::coverage`] of the polygon is
+    /// `rgb` with nothing uncovered. The default answers `None`.
+    fn single_colour(&self, polygon: &[Point2]) -> Option<[f64; 3]> {
+        let _ = polygon;
+        None
+    }
 }
 
 /// The absolute area of a simple polygon (shoelace formula).

@@ -149,6 +149,17 @@ fn plane_point(p: &PlaneSurface, inst: &Instant, d: DVec3) -> (f64, DVec2) {
     (s, DVec2::new(po.x + s * pd.x, po.y + s * pd.y))
 }
 
+/// What a pixel's swept footprint meets (see [`Renderer::sweep_class`]).
+#[derive(Debug, Clone, Copy, PartialEq)]
+enum Sweep {
+    /// No target: the background in closed form.
+    Background,
+    /// Wholly inside one colour of one target (linear RGB reflectance).
+    OneColour([f64; 3]),
+    /// Possibly a target edge: instant by instant.
+    Edge,
+}
+
 /// The vertex mean of a quad.
 #[inline]
 fn c_of(q: &[DVec2; 4]) -> DVec2 {
@@ -547,8 +558,10 @@ impl Renderer {
         CornerHit { surface, on_plane }
     }
 
-    /// Whether the footprint quad `q` on plane `k` may overlap a target (bounding circles).
-    fn touches_target(&self, k: usize, q: &[DVec2; 4]) -> bool {
+    /// Whether the footprint quad `q` on plane `k` may meet a target edge: some target whose
+    /// bounding circle it meets neither misses it (exact coverage) nor holds it inside one of
+    /// its colours ([`super::pattern::TargetPattern::single_colour`]). Otherwise the pixel is one footprint.
+    fn needs_subpixels(&self, k: usize, q: &[DVec2; 4]) -> bool {
         let p = &self.planes[k];
         let c = (q[0] + q[1] + q[2] + q[3]) * 0.25;
         let ids = p.grid.lookup(c);
@@ -566,6 +579,9 @@ impl Renderer {
                 let r = q[j] - t.centre;
                 Point2::new(t.cos * r.x + t.sin * r.y, -t.sin * r.x + t.cos * r.y)
             });
+            if t.pattern.single_colour(&local).is_some() {
+                return false;
+            }
             let cov = t.pattern.coverage(&local);
             !(cov.uncovered == 1.0 && cov.covered_rgb == [0.0; 3])
         })
@@ -804,9 +820,10 @@ impl Renderer {
         }
     }
 
-    /// Background-only over the whole exposure: the pixel's quads at the first and last instant
-    /// lie on one plane, and the region they sweep (bounding circle) meets no target.
-    fn sweep_touches_target(&self, k: usize, q0: &[DVec2; 4], q1: &[DVec2; 4]) -> bool {
+    /// What the region swept by a pixel's quads `q0` (first instant) and `q1` (last) on plane
+    /// `k` meets: no target ([`Sweep::Background`]), the inside of one colour of one target
+    /// ([`Sweep::OneColour`]), or possibly an edge ([`Sweep::Edge`]).
+    fn sweep_class(&self, k: usize, q0: &[DVec2; 4], q1: &[DVec2; 4]) -> Sweep {
         let p = &self.planes[k];
         let c = (q0[0] + q0[1] + q0[2] + q0[3] + q1[0] + q1[1] + q1[2] + q1[3]) * 0.125;
         let reach = q0
@@ -816,7 +833,7 @@ impl Renderer {
             .fold(0.0, f64::max);
         // The grid's cells hold targets within 0.25 m of them.
         if reach > 0.2 {
-            return true;
+            return Sweep::Edge;
         }
         let ids = p.grid.lookup(c);
         // A target whose bounding circle is met may still miss the swept box: ask its exact
@@ -829,18 +846,59 @@ impl Renderer {
         let pad = DVec2::splat(0.1 * (c_of(q1) - c_of(q0)).length() + 1e-9);
         let (lo, hi) = (lo - pad, hi + pad);
         let corners = [lo, DVec2::new(hi.x, lo.y), hi, DVec2::new(lo.x, hi.y)];
-        ids.iter().any(|&i| {
+        let mut class = Sweep::Background;
+        for &i in ids {
             let t = &self.targets[i as usize];
             if (c - t.centre).length() > t.radius + reach {
-                return false;
+                continue;
             }
             let local: [Point2; 4] = std::array::from_fn(|j| {
                 let r = corners[j] - t.centre;
                 Point2::new(t.cos * r.x + t.sin * r.y, -t.sin * r.x + t.cos * r.y)
             });
+            if let Some(rgb) = t.pattern.single_colour(&local) {
+                if class != Sweep::Background {
+                    return Sweep::Edge;
+                }
+                class = Sweep::OneColour(rgb);
+                continue;
+            }
             let cov = t.pattern.coverage(&local);
-            !(cov.uncovered == 1.0 && cov.covered_rgb == [0.0; 3])
-        })
+            if !(cov.uncovered == 1.0 && cov.covered_rgb == [0.0; 3]) {
+                return Sweep::Edge;
+            }
+        }
+        class
+    }
+
+    /// The irradiance at the centre `c` (rest frame) of a footprint on plane `k` at `inst`.
+    fn light_at(&self, k: usize, c: DVec2, inst: &Instant) -> f64 {
+        let p = &self.planes[k];
+        let (world, normal) = if p.moving {
+            (
+                inst.r_wr * DVec3::new(c.x, c.y, p.z) + inst.t_wr,
+                inst.r_wr * DVec3::Z,
+            )
+        } else {
+            (DVec3::new(c.x, c.y, p.z), DVec3::Z)
+        };
+        self.scene.light.irradiance(world, normal, inst.t)
+    }
+
+    /// Linear RGB of a footprint that stays inside one target colour `rgb` through the exposure
+    /// (quads `q0` at the first instant, `q1` at the last): the colour lit at the middle instant
+    /// `mid` at the middle centre, as [`Renderer::shade_sweep`] lights the background.
+    fn shade_sweep_colour(
+        &self,
+        k: usize,
+        q0: &[DVec2; 4],
+        q1: &[DVec2; 4],
+        rgb: [f64; 3],
+        mid: &Instant,
+    ) -> [f64; 3] {
+        let c = (c_of(q0) + c_of(q1)) * 0.5;
+        let e = self.light_at(k, c, mid);
+        [e * rgb[0], e * rgb[1], e * rgb[2]]
     }
 
     /// Linear RGB of a background-only footprint averaged over `n` equally spaced instants of
@@ -909,15 +967,7 @@ impl Renderer {
                     tex.base_rgb[2] * f,
                 ]
             };
-        let (world, normal) = if p.moving {
-            (
-                mid.r_wr * DVec3::new(c.x, c.y, p.z) + mid.t_wr,
-                mid.r_wr * DVec3::Z,
-            )
-        } else {
-            (DVec3::new(c.x, c.y, p.z), DVec3::Z)
-        };
-        let e = self.scene.light.irradiance(world, normal, mid.t);
+        let e = self.light_at(k, c, mid);
         Some([e * bg[0], e * bg[1], e * bg[2]])
     }
 
@@ -1021,13 +1071,21 @@ impl Renderer {
                     let (Some((ka, q0)), Some((kb, q1))) = (qa, qb) else {
                         continue;
                     };
-                    if ka != kb || self.sweep_touches_target(ka, &q0, &q1) {
+                    if ka != kb {
                         continue;
                     }
-                    if let Some(v) = self.shade_sweep(ka, &q0, &q1, times.len() as u32, &mid) {
-                        spread(&mut out, py, px, 1.0, v);
-                        *d = true;
-                    }
+                    let v = match self.sweep_class(ka, &q0, &q1) {
+                        Sweep::Edge => continue,
+                        Sweep::OneColour(rgb) => self.shade_sweep_colour(ka, &q0, &q1, rgb, &mid),
+                        Sweep::Background => {
+                            match self.shade_sweep(ka, &q0, &q1, times.len() as u32, &mid) {
+                                Some(v) => v,
+                                None => continue,
+                            }
+                        }
+                    };
+                    spread(&mut out, py, px, 1.0, v);
+                    *d = true;
                 }
                 if done.iter().all(|&d| d) {
                     continue;
@@ -1047,7 +1105,7 @@ impl Renderer {
                     let Some((k, q)) = self.row_quad(uni, px, &pt, &pb, &top, &bot) else {
                         continue;
                     };
-                    if su > 1 && self.touches_target(k, &q) {
+                    if su > 1 && self.needs_subpixels(k, &q) {
                         continue;
                     }
                     let v = self.shade_quad(k, &q, &inst);

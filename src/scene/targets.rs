@@ -493,6 +493,33 @@ impl Pattern {
         }
     }
 
+    /// The one colour of a convex polygon (local coordinates, either orientation) that lies
+    /// wholly on the target inside a single tile, margin strip or ring band; `None` when that
+    /// cannot be shown from the polygon's bounding box (checkerboards) or its distance range
+    /// from the centre (rings), or for a degenerate polygon.
+    ///
+    /// Exact and conservative: `Some(c)` implies that [`Pattern::coverage`] of the polygon is
+    /// `c` over the whole polygon (fraction 1, no background). It uses the same tile and band
+    /// tests as `coverage`'s fast paths, without computing any area.
+    pub fn single_colour(&self, polygon: &[Point2]) -> Option<Reflectance> {
+        let area = polygon_area(polygon).abs();
+        if area.is_nan() || area <= 0.0 {
+            return None;
+        }
+        let [w, h] = self.outer_size_m();
+        let (x0, x1, y0, y1) = bbox(polygon);
+        if !(x0 >= -0.5 * w && x1 <= 0.5 * w && y0 >= -0.5 * h && y1 <= 0.5 * h) {
+            return None;
+        }
+        match self {
+            Pattern::Checkerboard(c) => checker_single_colour(c, (x0, x1, y0, y1)),
+            Pattern::Rings(r) => {
+                let (dmin, dmax) = distance_range(polygon);
+                ring_band(r, dmin, dmax)
+            }
+        }
+    }
+
     /// The exact area fraction of each colour over a convex polygon given in local coordinates
     /// (either orientation), and the fraction outside the target.
     ///
@@ -673,6 +700,63 @@ fn checker_coverage(
     }
 }
 
+/// The colour of a tile or margin strip holding the box `(x0, x1, y0, y1)` (already inside the
+/// outer square), by the tests of [`checker_coverage`].
+fn checker_single_colour(c: &Checkerboard, b: (f64, f64, f64, f64)) -> Option<Reflectance> {
+    let (bx0, bx1, by0, by1) = b;
+    let [gw, gh] = c.grid_size_m();
+    let (x0, y0) = (-0.5 * gw, -0.5 * gh);
+    let (min_x, max_x) = (bx0.max(x0), bx1.min(-x0));
+    let (min_y, max_y) = (by0.max(y0), by1.min(-y0));
+    if !(min_x < max_x && min_y < max_y) {
+        // No part of the box on the tiles: all on the margin (none without one).
+        return (c.margin_m > 0.0).then_some(c.margin);
+    }
+    if !(bx0 >= x0 && bx1 <= -x0 && by0 >= y0 && by1 <= -y0) {
+        // Partly on the margin, partly on the tiles.
+        return None;
+    }
+    let t = c.tile_m;
+    let col_of = |x: f64| (((x - x0) / t).floor().max(0.0) as u32).min(c.cols - 1);
+    let row_of = |y: f64| (((y - y0) / t).floor().max(0.0) as u32).min(c.rows - 1);
+    let line_x = |k: u32| {
+        if k == c.cols {
+            -x0
+        } else {
+            x0 + f64::from(k) * t
+        }
+    };
+    let line_y = |k: u32| {
+        if k == c.rows {
+            -y0
+        } else {
+            y0 + f64::from(k) * t
+        }
+    };
+    let (col, row) = (col_of(min_x), row_of(min_y));
+    let in_one_tile =
+        bx0 >= line_x(col) && bx1 <= line_x(col + 1) && by0 >= line_y(row) && by1 <= line_y(row + 1);
+    in_one_tile.then(|| if c.is_dark(row, col) { c.dark } else { c.light })
+}
+
+/// The colour of the band between circle edges that holds the distance range `[dmin, dmax]`
+/// (the background band reaches to infinity: the caller checks the square).
+fn ring_band(r: &Rings, dmin: f64, dmax: f64) -> Option<Reflectance> {
+    let mut outer = f64::INFINITY;
+    let mut band_colour = r.background;
+    for e in r.edges.iter().map(Some).chain(std::iter::once(None)) {
+        let inner = e.map_or(0.0, |e| e.radius_m);
+        if dmin >= inner && dmax <= outer {
+            return Some(band_colour);
+        }
+        if let Some(e) = e {
+            outer = e.radius_m;
+            band_colour = e.inside;
+        }
+    }
+    None
+}
+
 fn rings_coverage(
     r: &Rings,
     inside: &[Point2],
@@ -682,18 +766,9 @@ fn rings_coverage(
     // Fast path: the polygon's distance range from the centre lies in one band between edges
     // (the common case for a pixel footprint), so it has a single colour.
     let (dmin, dmax) = distance_range(inside);
-    let mut outer = f64::INFINITY;
-    let mut band_colour = r.background;
-    for e in r.edges.iter().map(Some).chain(std::iter::once(None)) {
-        let inner = e.map_or(0.0, |e| e.radius_m);
-        if dmin >= inner && dmax <= outer {
-            add_colour(colours, band_colour, inside_area);
-            return;
-        }
-        if let Some(e) = e {
-            outer = e.radius_m;
-            band_colour = e.inside;
-        }
+    if let Some(colour) = ring_band(r, dmin, dmax) {
+        add_colour(colours, colour, inside_area);
+        return;
     }
     // Area of the polygon inside each circle, largest first.
     let disk: Vec<f64> = r
@@ -1294,6 +1369,67 @@ mod tests {
             assert!((cov.fraction_of(c.margin) - (target - dark - light) / area).abs() < 1e-9);
             assert!((cov.background - (area - target) / area).abs() < 1e-9);
         }
+    }
+
+    /// `single_colour` answers only for polygons of one colour: every point of a fine grid
+    /// inside the polygon has that colour by `reflectance_at` (an independent point test), the
+    /// exact coverage is that colour over the whole polygon, and it answers for most small
+    /// footprints away from edges.
+    #[test]
+    fn single_colour_is_exact_and_conservative() {
+        let mut margin_board = Checkerboard::black_white(3, 2, 0.05, false);
+        margin_board.margin_m = 0.02;
+        margin_board.margin = Reflectance::RED;
+        let patterns = [
+            Preset::Type1.pattern(),
+            Preset::Type3R.pattern(),
+            Preset::Type4.pattern(),
+            Pattern::Checkerboard(margin_board),
+        ];
+        for (n, p) in patterns.iter().enumerate() {
+            let [w, h] = p.outer_size_m();
+            let (mut some, mut total) = (0, 0);
+            for k in 0..3000u64 {
+                let poly = random_convex(k + 10_000 * n as u64, 1.3 * w.max(h), 0.004);
+                total += 1;
+                let Some(c) = p.single_colour(&poly) else {
+                    continue;
+                };
+                some += 1;
+                let cov = p.coverage(&poly);
+                assert_eq!(cov.colours, vec![(c, 1.0)], "{n} {k}");
+                assert_eq!(cov.background, 0.0);
+                let (x0, x1, y0, y1) = bbox(&poly);
+                let sign = polygon_area(&poly).signum();
+                for i in 0..20 {
+                    for j in 0..20 {
+                        let q = Point2::new(
+                            x0 + (x1 - x0) * (i as f64 + 0.5) / 20.0,
+                            y0 + (y1 - y0) * (j as f64 + 0.5) / 20.0,
+                        );
+                        let inside = (0..poly.len()).all(|e| {
+                            let (a, b) = (poly[e], poly[(e + 1) % poly.len()]);
+                            sign * ((b.x - a.x) * (q.y - a.y) - (b.y - a.y) * (q.x - a.x)) > 0.0
+                        });
+                        if inside {
+                            assert_eq!(p.reflectance_at(q), Some(c), "{n} {k} {q:?}");
+                        }
+                    }
+                }
+            }
+            // Centres spread over 1.3 x the target: most footprints on it are one colour.
+            assert!(some * 3 > total, "{n}: {some} of {total}");
+        }
+        // Straddling a tile edge, off the board, degenerate: no answer.
+        let p = Preset::Type3.pattern();
+        assert_eq!(p.single_colour(&square(0.0, 0.03, 0.01)), None);
+        assert_eq!(p.single_colour(&square(0.3, 0.0, 0.01)), None);
+        assert_eq!(p.single_colour(&square(0.099, 0.05, 0.002)), None);
+        assert_eq!(p.single_colour(&[Point2::new(0.01, 0.01); 3]), None);
+        assert_eq!(
+            p.single_colour(&square(0.05, 0.05, 0.01)),
+            Some(Reflectance::BLACK)
+        );
     }
 
     #[test]
