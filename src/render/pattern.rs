@@ -35,7 +35,7 @@ pub trait TargetPattern: Sync + Send {
     /// The linear RGB reflectance of a convex polygon that provably lies wholly on the pattern
     /// inside one colour, or `None` (always allowed: the renderer then integrates the footprint
     /// in finer parts). `Some(rgb)` must mean that [`TargetPattern::coverage`] of the polygon is
-    /// `rgb` with nothing uncovered. The default answers `None`.
+    /// `rgb` with nothing uncovered (to rounding). The default answers `None`.
     fn single_colour(&self, polygon: &[Point2]) -> Option<[f64; 3]> {
         let _ = polygon;
         None

@@ -734,8 +734,10 @@ fn checker_single_colour(c: &Checkerboard, b: (f64, f64, f64, f64)) -> Option<Re
         }
     };
     let (col, row) = (col_of(min_x), row_of(min_y));
-    let in_one_tile =
-        bx0 >= line_x(col) && bx1 <= line_x(col + 1) && by0 >= line_y(row) && by1 <= line_y(row + 1);
+    let in_one_tile = bx0 >= line_x(col)
+        && bx1 <= line_x(col + 1)
+        && by0 >= line_y(row)
+        && by1 <= line_y(row + 1);
     in_one_tile.then(|| if c.is_dark(row, col) { c.dark } else { c.light })
 }
 

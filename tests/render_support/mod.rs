@@ -70,6 +70,40 @@ impl TargetPattern for Checker {
             uncovered: (1.0 - covered).max(0.0),
         }
     }
+    /// A polygon whose bounding box lies in one tile (closed) has that tile's colour.
+    fn single_colour(&self, poly: &[Point2]) -> Option<[f64; 3]> {
+        if polygon_area(poly) <= 0.0 {
+            return None;
+        }
+        let (xmin, xmax, ymin, ymax) = bounds(poly);
+        let h = 0.5 * self.side;
+        let t = self.side / self.n as f64;
+        if xmin < -h || xmax > h || ymin < -h || ymax > h {
+            return None;
+        }
+        let idx = |v: f64| (((v + h) / t).floor().clamp(0.0, self.n as f64 - 1.0)) as usize;
+        let (i, j) = (idx(xmin), idx(ymin));
+        let (x0, y0) = (-h + i as f64 * t, -h + j as f64 * t);
+        if xmax > x0 + t || ymax > y0 + t {
+            return None;
+        }
+        Some(if (i + j) % 2 == self.dark_parity {
+            self.dark
+        } else {
+            self.light
+        })
+    }
+}
+
+fn bounds(poly: &[Point2]) -> (f64, f64, f64, f64) {
+    let (mut xmin, mut xmax, mut ymin, mut ymax) = (f64::MAX, f64::MIN, f64::MAX, f64::MIN);
+    for p in poly {
+        xmin = xmin.min(p.x);
+        xmax = xmax.max(p.x);
+        ymin = ymin.min(p.y);
+        ymax = ymax.max(p.y);
+    }
+    (xmin, xmax, ymin, ymax)
 }
 
 /// A square of side `side` and colour `square`, with concentric discs (radius, colour), largest
@@ -115,6 +149,59 @@ impl TargetPattern for Rings {
             covered_rgb: rgb,
             uncovered: (1.0 - a_sq / a).max(0.0),
         }
+    }
+    /// A polygon inside the square whose distances from the centre (vertices for the
+    /// largest, the edges for the smallest) lie between two consecutive circles has that
+    /// band's colour.
+    fn single_colour(&self, poly: &[Point2]) -> Option<[f64; 3]> {
+        if polygon_area(poly) <= 0.0 {
+            return None;
+        }
+        let (xmin, xmax, ymin, ymax) = bounds(poly);
+        let h = 0.5 * self.side;
+        if xmin < -h || xmax > h || ymin < -h || ymax > h {
+            return None;
+        }
+        let n = poly.len();
+        let dmax = poly.iter().map(|p| p.x.hypot(p.y)).fold(0.0, f64::max);
+        // The origin inside (all edges turn the same way around it): distance 0.
+        let cross = |i: usize| {
+            let (a, b) = (poly[i], poly[(i + 1) % n]);
+            a.x * b.y - a.y * b.x
+        };
+        let inside = (0..n).all(|i| cross(i) >= 0.0) || (0..n).all(|i| cross(i) <= 0.0);
+        let dmin = if inside {
+            0.0
+        } else {
+            (0..n)
+                .map(|i| {
+                    let (a, b) = (poly[i], poly[(i + 1) % n]);
+                    let (dx, dy) = (b.x - a.x, b.y - a.y);
+                    let l2 = dx * dx + dy * dy;
+                    let s = if l2 > 0.0 {
+                        (-(a.x * dx + a.y * dy) / l2).clamp(0.0, 1.0)
+                    } else {
+                        0.0
+                    };
+                    (a.x + s * dx).hypot(a.y + s * dy)
+                })
+                .fold(f64::INFINITY, f64::min)
+        };
+        // Bands from outside in: the square beyond the largest circle, then each disc's colour
+        // down to the next circle.
+        let mut outer = f64::INFINITY;
+        let mut colour = self.square;
+        for k in 0..=self.discs.len() {
+            let inner = self.discs.get(k).map_or(0.0, |d| d.0);
+            if dmin >= inner && dmax <= outer {
+                return Some(colour);
+            }
+            if let Some(&(r, c)) = self.discs.get(k) {
+                outer = r;
+                colour = c;
+            }
+        }
+        None
     }
 }
 
