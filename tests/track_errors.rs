@@ -304,3 +304,56 @@ fn the_command_line_tracks_an_image_folder_and_explains_failures() {
     assert!(e.contains("/no/video.mp4") || e.contains("ffmpeg"), "{e}");
     assert!(!Path::new(&o).exists());
 }
+
+/// `track --video`: the Mitsuba frames encoded losslessly into an MP4 by ffmpeg (a runtime tool;
+/// the test says so and passes vacuously only where ffmpeg is not installed) give the same
+/// displacements as the image folder.
+#[test]
+fn a_video_tracks_like_its_frames() {
+    let have = |t: &str| {
+        std::process::Command::new(t)
+            .arg("-version")
+            .output()
+            .is_ok_and(|o| o.status.success())
+    };
+    if !(have("ffmpeg") && have("ffprobe")) {
+        eprintln!("ffmpeg/ffprobe not installed: video input not tested here");
+        return;
+    }
+    let fx = fixture();
+    let dir = tempfile::tempdir().unwrap();
+    let video = dir.path().join("roof.mkv");
+    let st = std::process::Command::new("ffmpeg")
+        .args(["-v", "error", "-framerate", "59.94", "-i"])
+        .arg(fixture_dir().join("frame_%02d.png"))
+        .args(["-frames:v", "4", "-c:v", "ffv1", "-pix_fmt", "bgr0"])
+        .arg(&video)
+        .status()
+        .unwrap();
+    assert!(st.success());
+    let sp = dir.path().join("survey.toml");
+    std::fs::write(&sp, survey(&fx, 8, &[])).unwrap();
+    let s = Survey::read(&sp).unwrap();
+    let from_video = dir.path().join("v");
+    let from_frames = dir.path().join("f");
+    track(
+        shaketrack::pipeline::Video::open(&video, None).unwrap(),
+        &s,
+        &options(&sp),
+        &from_video,
+        |_, _| {},
+    )
+    .unwrap();
+    track(
+        ImageFolder::open(&fixture_dir(), Some(0..4)).unwrap(),
+        &s,
+        &options(&sp),
+        &from_frames,
+        |_, _| {},
+    )
+    .unwrap();
+    let a = std::fs::read_to_string(from_video.join("displacements.csv")).unwrap();
+    let b = std::fs::read_to_string(from_frames.join("displacements.csv")).unwrap();
+    assert_eq!(a.lines().count(), 1 + 4 * 4);
+    assert_eq!(a, b, "the lossless video and the frames differ");
+}
