@@ -7,7 +7,7 @@ use shaketrack::report::{render_comparison, render_validation};
 /// Runs `report`: one folder re-renders its own report; several folders give the cross-test
 /// report in `out`.
 pub fn report(dirs: &[PathBuf], out: Option<&Path>) -> anyhow::Result<()> {
-    let pb = super::validate::bar(dirs.len(), "report");
+    let pb = super::progress_bar(dirs.len(), "report");
     let page = match dirs {
         [] => anyhow::bail!("report: give at least one scored folder"),
         [one] if out.is_none() => {

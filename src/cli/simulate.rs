@@ -5,7 +5,6 @@ use std::sync::Arc;
 use std::time::Instant;
 
 use anyhow::Context;
-use indicatif::{ProgressBar, ProgressStyle};
 use rayon::prelude::*;
 use shaketrack::motion::truth::{TRUTH_DIR, Truth, write_truth};
 use shaketrack::pipeline::StagedDir;
@@ -34,21 +33,6 @@ const SURVEY_FILE: &str = "survey.toml";
 const FRAMES_DIR: &str = "frames";
 /// The MP4's name inside the output folder.
 const VIDEO_FILE: &str = "video.mp4";
-
-fn bar(len: usize, what: &str) -> ProgressBar {
-    let pb = if std::env::var_os("CI").is_some() {
-        ProgressBar::hidden()
-    } else {
-        ProgressBar::new(len as u64)
-    };
-    pb.set_style(
-        ProgressStyle::with_template("{msg:>12} [{bar:40}] {pos}/{len} ({per_sec}, eta {eta})")
-            .expect("template")
-            .progress_chars("=> "),
-    );
-    pb.set_message(what.to_string());
-    pb
-}
 
 /// What the frame writer produced.
 struct FramesWritten {
@@ -87,7 +71,7 @@ fn write_frames(
         )?),
     };
     let png = video.is_none();
-    let pb = bar(indices.len(), "frames");
+    let pb = super::progress_bar(indices.len(), "frames");
     let start = Instant::now();
     // Batches of a few frames per thread bound the memory (a 4K RGB frame is 25 MB); inside a
     // frame the tiles render in parallel too.
@@ -156,7 +140,7 @@ pub fn simulate(o: &SimulateOptions) -> anyhow::Result<()> {
     if o.truth_only || out.write_truth {
         let dir = staged.path().join(TRUTH_DIR);
         std::fs::create_dir_all(&dir)?;
-        let pb = bar(frames, "truth");
+        let pb = super::progress_bar(frames, "truth");
         write_truth(&truth, &dir, 0..frames, || pb.inc(1))
             .with_context(|| format!("writing the truth into {}", o.out.display()))?;
         pb.finish_and_clear();

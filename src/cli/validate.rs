@@ -3,7 +3,6 @@
 use std::path::Path;
 
 use anyhow::Context;
-use indicatif::{ProgressBar, ProgressStyle};
 use shaketrack::pipeline::StagedDir;
 use shaketrack::report::render_validation;
 use shaketrack::signal::{FilterPhase, GroundTruthOptions};
@@ -31,24 +30,9 @@ pub struct ValidateArgs<'a> {
     pub event: Option<String>,
 }
 
-pub(crate) fn bar(len: usize, what: &str) -> ProgressBar {
-    let pb = if std::env::var_os("CI").is_some() {
-        ProgressBar::hidden()
-    } else {
-        ProgressBar::new(len as u64)
-    };
-    pb.set_style(
-        ProgressStyle::with_template("{msg:>12} [{bar:40}] {pos}/{len} ({elapsed})")
-            .expect("template")
-            .progress_chars("=> "),
-    );
-    pb.set_message(what.to_string());
-    pb
-}
-
 /// Runs `validate`.
 pub fn validate(a: &ValidateArgs) -> anyhow::Result<()> {
-    let spinner = bar(2, "reading");
+    let spinner = super::progress_bar(2, "reading");
     let track = TrackOutput::read(a.track)?;
     spinner.inc(1);
     let truth = TruthFolder::read(a.truth)?;
@@ -69,7 +53,7 @@ pub fn validate(a: &ValidateArgs) -> anyhow::Result<()> {
         event: a.event.clone(),
         ..ValidateOptions::default()
     };
-    let pb = bar(track.targets.len(), "scoring");
+    let pb = super::progress_bar(track.targets.len(), "scoring");
     let (v, series) = score(&track, &truth, &options, |done, _| {
         pb.set_position(done as u64)
     })?;
@@ -77,7 +61,7 @@ pub fn validate(a: &ValidateArgs) -> anyhow::Result<()> {
     let staged = StagedDir::new(a.out)
         .with_context(|| format!("cannot create the output folder {}", a.out.display()))?;
     v.write(&series, staged.path())?;
-    let pb = bar(1, "report");
+    let pb = super::progress_bar(1, "report");
     render_validation(staged.path())?;
     pb.finish_and_clear();
     let out = staged.commit()?;
