@@ -74,24 +74,7 @@ pub fn run(a: &RunArgs) -> anyhow::Result<()> {
             t.summary.lost.len(),
             t.summary.median_reprojection_rms_px
         );
-        let s = &v.summary;
-        println!(
-            "  mean RMSE of the pattern groups: against the exact truth X {:.2} Y {:.2} mm, against the accelerometer truth X {:.2} Y {:.2} mm",
-            s.avg_rmse_exact_m[0] * 1e3,
-            s.avg_rmse_exact_m[1] * 1e3,
-            s.avg_rmse_accel_m[0] * 1e3,
-            s.avg_rmse_accel_m[1] * 1e3
-        );
-        for p in &v.patterns {
-            println!(
-                "    {:<10} exact X {:>6.2} Y {:>6.2} mm   accelerometer X {:>6.2} Y {:>6.2} mm",
-                p.pattern,
-                p.mean_exact_m[0] * 1e3,
-                p.mean_exact_m[1] * 1e3,
-                p.mean_accel_m[0] * 1e3,
-                p.mean_accel_m[1] * 1e3
-            );
-        }
+        super::validate::print_scores(v, "  ");
         println!("  error budget (RMS displacement error over all roof targets and frames, mm):");
         for r in budget {
             println!(

@@ -65,7 +65,6 @@ pub fn validate(a: &ValidateArgs) -> anyhow::Result<()> {
     render_validation(staged.path())?;
     pb.finish_and_clear();
     let out = staged.commit()?;
-    let s = &v.summary;
     println!(
         "{}: {} moving targets, frames {}-{}, {} filter",
         v.test,
@@ -74,23 +73,7 @@ pub fn validate(a: &ValidateArgs) -> anyhow::Result<()> {
         v.frames[1],
         v.filter.phase
     );
-    println!(
-        "average RMSE against the accelerometer truth X {:.2} Y {:.2} mm, against the exact truth X {:.2} Y {:.2} mm",
-        s.avg_rmse_accel_m[0] * 1e3,
-        s.avg_rmse_accel_m[1] * 1e3,
-        s.avg_rmse_exact_m[0] * 1e3,
-        s.avg_rmse_exact_m[1] * 1e3
-    );
-    for p in &v.patterns {
-        println!(
-            "  {:<10} accel X {:>6.2} Y {:>6.2} mm   exact X {:>6.2} Y {:>6.2} mm",
-            p.pattern,
-            p.mean_accel_m[0] * 1e3,
-            p.mean_accel_m[1] * 1e3,
-            p.mean_exact_m[0] * 1e3,
-            p.mean_exact_m[1] * 1e3
-        );
-    }
+    print_scores(&v, "");
     let lags: Vec<String> = v
         .regions
         .iter()
@@ -110,4 +93,26 @@ pub fn validate(a: &ValidateArgs) -> anyhow::Result<()> {
     );
     println!("report: {}", out.join("report.html").display());
     Ok(())
+}
+
+/// Prints a scored test's mean RMSE, overall and per pattern group, each line after `indent`.
+pub(crate) fn print_scores(v: &shaketrack::validate::Validation, indent: &str) {
+    let s = &v.summary;
+    println!(
+        "{indent}mean RMSE of the pattern groups: against the exact truth X {:.2} Y {:.2} mm, against the accelerometer truth X {:.2} Y {:.2} mm",
+        s.avg_rmse_exact_m[0] * 1e3,
+        s.avg_rmse_exact_m[1] * 1e3,
+        s.avg_rmse_accel_m[0] * 1e3,
+        s.avg_rmse_accel_m[1] * 1e3
+    );
+    for p in &v.patterns {
+        println!(
+            "{indent}  {:<10} exact X {:>6.2} Y {:>6.2} mm   accelerometer X {:>6.2} Y {:>6.2} mm",
+            p.pattern,
+            p.mean_exact_m[0] * 1e3,
+            p.mean_exact_m[1] * 1e3,
+            p.mean_accel_m[0] * 1e3,
+            p.mean_accel_m[1] * 1e3
+        );
+    }
 }
