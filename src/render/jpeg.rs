@@ -43,46 +43,84 @@ fn dct_matrix() -> &'static [[f32; 8]; 8] {
     })
 }
 
-/// 2-D DCT of an 8 x 8 block (row-major), `C B Cᵀ`.
-pub fn dct8x8(b: &[f32; 64]) -> [f32; 64] {
-    let c = dct_matrix();
-    let mut tmp = [0.0f32; 64];
-    for y in 0..8 {
-        for k in 0..8 {
-            tmp[y * 8 + k] = (0..8).map(|n| c[k][n] * b[y * 8 + n]).sum();
+/// `M Bᵀ`-style products of an 8 x 8 block: `out[r][k] = Σ_n m[k][n] · b[r][n]` with the sum
+/// in ascending `n`, laid out so that the `k` lanes vectorise.
+#[inline]
+fn rows_times(m: &[[f32; 8]; 8], b: &[f32; 64]) -> [f32; 64] {
+    // mt[n][k] = m[k][n]
+    let mut mt = [[0.0f32; 8]; 8];
+    for (k, row) in m.iter().enumerate() {
+        for (n, v) in row.iter().enumerate() {
+            mt[n][k] = *v;
         }
     }
     let mut out = [0.0f32; 64];
-    for k in 0..8 {
-        for x in 0..8 {
-            out[k * 8 + x] = (0..8).map(|n| c[k][n] * tmp[n * 8 + x]).sum();
+    for r in 0..8 {
+        let mut acc = [0.0f32; 8];
+        for (n, col) in mt.iter().enumerate() {
+            let x = b[r * 8 + n];
+            for k in 0..8 {
+                acc[k] += col[k] * x;
+            }
         }
+        out[r * 8..r * 8 + 8].copy_from_slice(&acc);
     }
     out
 }
 
+/// The transpose of an 8 x 8 block.
+#[inline]
+fn transpose(b: &[f32; 64]) -> [f32; 64] {
+    std::array::from_fn(|i| b[(i % 8) * 8 + i / 8])
+}
+
+/// The DCT matrix transposed, `Cᵀ`, for the inverse transform.
+fn dct_matrix_t() -> &'static [[f32; 8]; 8] {
+    static M: OnceLock<[[f32; 8]; 8]> = OnceLock::new();
+    M.get_or_init(|| {
+        let c = dct_matrix();
+        std::array::from_fn(|n| std::array::from_fn(|k| c[k][n]))
+    })
+}
+
+/// 2-D DCT of an 8 x 8 block (row-major), `C B Cᵀ`.
+pub fn dct8x8(b: &[f32; 64]) -> [f32; 64] {
+    let c = dct_matrix();
+    // Rows: tmp = B Cᵀ; columns: (C tmp) = (tmp ᵀ Cᵀ)ᵀ.
+    let tmp = rows_times(c, b);
+    transpose(&rows_times(c, &transpose(&tmp)))
+}
+
 /// 2-D inverse DCT, `Cᵀ F C`.
 pub fn idct8x8(f: &[f32; 64]) -> [f32; 64] {
-    let c = dct_matrix();
-    let mut tmp = [0.0f32; 64];
-    for k in 0..8 {
-        for n in 0..8 {
-            tmp[k * 8 + n] = (0..8).map(|j| c[j][n] * f[k * 8 + j]).sum();
-        }
+    let ct = dct_matrix_t();
+    let tmp = rows_times(ct, f);
+    transpose(&rows_times(ct, &transpose(&tmp)))
+}
+
+/// `v.round()` (half away from zero) without libm's `roundf` call, which the x86-64 baseline
+/// has no instruction for: truncation plus the exact fractional part.
+#[inline(always)]
+fn round_half_away(v: f32) -> f32 {
+    if v.abs() >= 8_388_608.0 || v.is_nan() {
+        return v;
     }
-    let mut out = [0.0f32; 64];
-    for n in 0..8 {
-        for x in 0..8 {
-            out[n * 8 + x] = (0..8).map(|k| c[k][n] * tmp[k * 8 + x]).sum();
-        }
-    }
-    out
+    let t = v as i32 as f32;
+    let d = v - t;
+    let r = if d >= 0.5 {
+        t + 1.0
+    } else if d <= -0.5 {
+        t - 1.0
+    } else {
+        t
+    };
+    r.copysign(v)
 }
 
 fn quantise_block(b: &mut [f32; 64], q: &[f32; 64]) {
     let mut f = dct8x8(b);
     for (v, qq) in f.iter_mut().zip(q) {
-        *v = (*v / qq).round() * qq;
+        *v = round_half_away(*v / qq) * qq;
     }
     *b = idct8x8(&f);
 }
@@ -101,9 +139,9 @@ pub fn jpeg_roundtrip(rgb: &mut [u8], w: usize, h: usize, quality: u8, chroma_42
     for by in (0..h).step_by(mcu) {
         for bx in (0..w).step_by(mcu) {
             // YCbCr of the MCU (level-shifted by 128).
-            let mut yv = vec![0.0f32; mcu * mcu];
-            let mut cb = vec![0.0f32; mcu * mcu];
-            let mut cr = vec![0.0f32; mcu * mcu];
+            let mut yv = [0.0f32; 256];
+            let mut cb = [0.0f32; 256];
+            let mut cr = [0.0f32; 256];
             for y in 0..mcu {
                 for x in 0..mcu {
                     let i = ((by + y) * w + bx + x) * 3;
@@ -147,7 +185,7 @@ pub fn jpeg_roundtrip(rgb: &mut [u8], w: usize, h: usize, quality: u8, chroma_42
                 } else {
                     let mut blk: [f32; 64] = std::array::from_fn(|i| ch[i]);
                     quantise_block(&mut blk, &qc);
-                    ch.copy_from_slice(&blk);
+                    ch[..64].copy_from_slice(&blk);
                 }
             }
             for y in 0..mcu {
@@ -155,7 +193,7 @@ pub fn jpeg_roundtrip(rgb: &mut [u8], w: usize, h: usize, quality: u8, chroma_42
                     let k = y * mcu + x;
                     let (yy, b, r) = (yv[k] + 128.0, cb[k], cr[k]);
                     let i = ((by + y) * w + bx + x) * 3;
-                    let to8 = |v: f32| v.round().clamp(0.0, 255.0) as u8;
+                    let to8 = |v: f32| round_half_away(v).clamp(0.0, 255.0) as u8;
                     rgb[i] = to8(yy + 1.402 * r);
                     rgb[i + 1] = to8(yy - 0.344_136 * b - 0.714_136 * r);
                     rgb[i + 2] = to8(yy + 1.772 * b);
@@ -191,6 +229,27 @@ mod tests {
         let back = idct8x8(&f);
         for (a, b) in back.iter().zip(&b) {
             assert!((a - b).abs() < 1e-3);
+        }
+    }
+
+    #[test]
+    fn rounding_matches_libm() {
+        let mut v = -300.0f32;
+        while v < 300.0 {
+            for x in [v, v.next_up(), v.next_down()] {
+                assert_eq!(round_half_away(x).to_bits(), x.round().to_bits(), "{x}");
+            }
+            v += 0.125;
+        }
+        for x in [
+            0.49999997f32,
+            -0.49999997,
+            1e9,
+            -1e9,
+            8_388_607.5,
+            f32::INFINITY,
+        ] {
+            assert_eq!(round_half_away(x), x.round(), "{x}");
         }
     }
 

@@ -9,7 +9,7 @@ use glam::{DMat3, DVec2, DVec3};
 use super::RenderError;
 use super::options::{RenderOptions, Vignetting};
 use super::pattern::{Coverage, clip_half_plane, polygon_area};
-use super::scene::{Mount, RenderScene, SceneMotion, SurfaceTexture};
+use super::scene::{Mount, RenderScene, SceneMotion, SurfaceTexture, WaveBank};
 use crate::geometry::{Point2, Pose};
 
 /// Index of the ground among the plane surfaces.
@@ -34,6 +34,8 @@ struct PlaneSurface {
     grid: TargetGrid,
     /// Panel tones of panels `-TONES..TONES` (the texture's `panel_tone`, precomputed).
     tones: Vec<f64>,
+    /// The texture's waves laid out for the hot loop.
+    waves: WaveBank,
 }
 
 /// Panels on either side of the origin whose tones are precomputed.
@@ -222,6 +224,14 @@ struct CornerHit {
 /// Undistorted corner grids keyed by region `(x0, y0, w, h, s)`.
 type CornerCache = HashMap<(i64, i64, usize, usize, u32), Arc<Vec<DVec2>>>;
 
+/// `x.floor() as i64` without libm's `floor` call (the x86-64 baseline has no `roundsd`):
+/// truncation, one less below zero when it truncated (exact for |x| < 2^63).
+#[inline(always)]
+fn floor_i64(x: f64) -> i64 {
+    let t = x as i64;
+    t - i64::from(x < t as f64)
+}
+
 /// Ground, roof and up to four tower tops.
 const MAX_PLANES: usize = 6;
 
@@ -234,7 +244,13 @@ pub struct Renderer {
     targets: Vec<PreparedTarget>,
     /// Exact undistorted normalised corner coordinates per region (only with lens distortion).
     corner_cache: Mutex<CornerCache>,
+    /// Camera and roof states by time (the bits of `t`): the rows of neighbouring tiles share
+    /// their instants, and each costs the drift's and the building's sums of sinusoids.
+    instant_cache: Mutex<HashMap<u64, Instant>>,
 }
+
+/// Instants held before [`Renderer::instant`]'s cache is emptied (a few frames' rows).
+const INSTANT_CACHE: usize = 1 << 15;
 
 impl std::fmt::Debug for Renderer {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
@@ -286,6 +302,7 @@ impl Renderer {
             texture: scene.ground.texture.clone(),
             grid: TargetGrid::default(),
             tones: Vec::new(),
+            waves: WaveBank::default(),
         }];
         let roof = scene.roof.clone().unwrap_or(super::scene::Roof {
             z_m: 0.0,
@@ -305,6 +322,7 @@ impl Renderer {
             texture: roof.texture.clone(),
             grid: TargetGrid::default(),
             tones: Vec::new(),
+            waves: WaveBank::default(),
         });
         for t in &scene.towers {
             planes.push(PlaneSurface {
@@ -318,6 +336,7 @@ impl Renderer {
                 texture: t.texture.clone(),
                 grid: TargetGrid::default(),
                 tones: Vec::new(),
+                waves: WaveBank::default(),
             });
         }
         let mut per_plane: Vec<Vec<(u32, DVec2, f64)>> = vec![Vec::new(); planes.len()];
@@ -350,6 +369,7 @@ impl Renderer {
             });
         }
         for p in planes.iter_mut() {
+            p.waves = WaveBank::new(&p.texture.waves);
             if p.texture.seams.is_some() {
                 p.tones = (-TONES..TONES).map(|k| p.texture.panel_tone(k)).collect();
             }
@@ -365,6 +385,7 @@ impl Renderer {
             planes,
             targets,
             corner_cache: Mutex::new(HashMap::new()),
+            instant_cache: Mutex::new(HashMap::new()),
         })
     }
 
@@ -384,6 +405,20 @@ impl Renderer {
     }
 
     fn instant(&self, t: f64) -> Instant {
+        let key = t.to_bits();
+        if let Some(i) = self.instant_cache.lock().expect("cache lock").get(&key) {
+            return *i;
+        }
+        let i = self.instant_uncached(t);
+        let mut cache = self.instant_cache.lock().expect("cache lock");
+        if cache.len() >= INSTANT_CACHE {
+            cache.clear();
+        }
+        cache.insert(key, i);
+        i
+    }
+
+    fn instant_uncached(&self, t: f64) -> Instant {
         let cam = self.motion.camera_from_world(t);
         let (r_cw, t_cw) = mat3(&cam);
         let r_wc = r_cw.transpose();
@@ -651,7 +686,7 @@ impl Renderer {
         let lc = to_local(c - p.centre);
         let a = to_local(((q[1] - q[0]) + (q[2] - q[3])) * 0.5);
         let b = to_local(((q[3] - q[0]) + (q[2] - q[1])) * 0.5);
-        let m = 1.0 + tex.modulation_box(lc, a, b);
+        let m = 1.0 + p.waves.modulation_box(lc, a, b);
         let tone = match tex.seams {
             None => 1.0,
             Some(s) => {
@@ -659,11 +694,11 @@ impl Renderer {
                 let xmin = lq.iter().map(|v| v.x).fold(f64::INFINITY, f64::min);
                 let xmax = lq.iter().map(|v| v.x).fold(f64::NEG_INFINITY, f64::max);
                 let g = 0.5 * s.width_m;
-                let k_lo = ((xmin - s.origin_x_m + g) / s.spacing_m).floor() as i64;
-                let k_hi = ((xmax - s.origin_x_m - g) / s.spacing_m).floor() as i64;
-                let k_c = ((lc.x - s.origin_x_m) / s.spacing_m).floor() as i64;
+                let k_lo = floor_i64((xmin - s.origin_x_m + g) / s.spacing_m);
+                let k_hi = floor_i64((xmax - s.origin_x_m - g) / s.spacing_m);
+                let k_c = floor_i64((lc.x - s.origin_x_m) / s.spacing_m);
                 // Any seam band within [xmin, xmax]?
-                let first_seam = ((xmin - s.origin_x_m - g) / s.spacing_m).ceil() as i64;
+                let first_seam = -floor_i64(-((xmin - s.origin_x_m - g) / s.spacing_m));
                 let seam_x = s.origin_x_m + first_seam as f64 * s.spacing_m;
                 if seam_x - g > xmax && k_lo == k_hi {
                     p.tone(tex, k_c)
@@ -672,8 +707,8 @@ impl Renderer {
                     let poly: Vec<Point2> = lq.iter().map(|v| Point2::new(v.x, v.y)).collect();
                     let total = polygon_area(&poly).max(1e-300);
                     let mut sum = 0.0;
-                    let k0 = ((xmin - s.origin_x_m) / s.spacing_m).floor() as i64 - 1;
-                    let k1 = ((xmax - s.origin_x_m) / s.spacing_m).floor() as i64 + 1;
+                    let k0 = floor_i64((xmin - s.origin_x_m) / s.spacing_m) - 1;
+                    let k1 = floor_i64((xmax - s.origin_x_m) / s.spacing_m) + 1;
                     for kk in k0..=k1 {
                         let x_seam = s.origin_x_m + kk as f64 * s.spacing_m;
                         // Seam band [x_seam - g, x_seam + g], then panel kk up to the next band.
@@ -938,7 +973,7 @@ impl Renderer {
                 let a = to_local((a0 + a1) * 0.5);
                 let b = to_local((b0 + b1) * 0.5);
                 let step = to_local(c1 - c0) / f64::from(n.max(2) - 1);
-                let m = 1.0 + tex.modulation_sweep(lc, a, b, step, n);
+                let m = 1.0 + p.waves.modulation_sweep(lc, a, b, step, n);
                 let tone = match tex.seams {
                     None => 1.0,
                     Some(s) => {
@@ -949,14 +984,14 @@ impl Renderer {
                             xmax = xmax.max(x);
                         }
                         let g = 0.5 * s.width_m;
-                        let k_lo = ((xmin - s.origin_x_m + g) / s.spacing_m).floor() as i64;
-                        let k_hi = ((xmax - s.origin_x_m - g) / s.spacing_m).floor() as i64;
-                        let first_seam = ((xmin - s.origin_x_m - g) / s.spacing_m).ceil() as i64;
+                        let k_lo = floor_i64((xmin - s.origin_x_m + g) / s.spacing_m);
+                        let k_hi = floor_i64((xmax - s.origin_x_m - g) / s.spacing_m);
+                        let first_seam = -floor_i64(-((xmin - s.origin_x_m - g) / s.spacing_m));
                         let seam_x = s.origin_x_m + first_seam as f64 * s.spacing_m;
                         if !(seam_x - g > xmax && k_lo == k_hi) {
                             return None;
                         }
-                        let k_c = ((lc.x - s.origin_x_m) / s.spacing_m).floor() as i64;
+                        let k_c = floor_i64((lc.x - s.origin_x_m) / s.spacing_m);
                         p.tone(tex, k_c)
                     }
                 };
@@ -1274,68 +1309,147 @@ impl Renderer {
         };
         let (rw, rh) = (w + 2 * m, h + 2 * m);
         let fine = self.radiance_region(frame, x0 - m as i64, y0 - m as i64, rw, rh, s, n_time);
-        let fw = rw * su;
-        let fh = rh * su;
-        let blurred = if self.options.psf.enabled {
-            blur3(&fine, fw, fh, &self.psf_kernel())
+        let mut out = if self.options.psf.enabled {
+            psf_pixels(&fine, rw, rh, su, m, w, h, &self.psf_kernel())
         } else {
             fine
         };
-        let mut out = vec![[0.0f32; 3]; w * h];
-        let inv = 1.0 / (su * su) as f32;
         for y in 0..h {
             for x in 0..w {
-                let mut a = [0.0f32; 3];
-                for j in 0..su {
-                    let row = (y + m) * su + j;
-                    for i in 0..su {
-                        let v = blurred[row * fw + (x + m) * su + i];
-                        a[0] += v[0];
-                        a[1] += v[1];
-                        a[2] += v[2];
-                    }
-                }
                 let vg = self.vignetting((x0 + x as i64) as f64, (y0 + y as i64) as f64) as f32;
-                out[y * w + x] = [a[0] * inv * vg, a[1] * inv * vg, a[2] * inv * vg];
+                let o = &mut out[y * w + x];
+                *o = [o[0] * vg, o[1] * vg, o[2] * vg];
             }
         }
         out
     }
 }
 
-/// Separable convolution of an RGB image with a symmetric kernel, "valid": the caller rendered
-/// a margin of at least the kernel radius `r`, and only pixels at least `r` from every border
-/// are computed (the rest stay zero and are never read). Each output is the sum over the taps
-/// in order, as a direct convolution computes it; the loops run over contiguous channels so
-/// they vectorise.
-fn blur3(img: &[[f32; 3]], w: usize, h: usize, k: &[f32]) -> Vec<[f32; 3]> {
-    let r = k.len() / 2;
-    let mut tmp = vec![[0.0f32; 3]; w * h];
-    if w <= 2 * r || h <= 2 * r {
-        return tmp;
+/// The PSF-blurred pixel integrals of a region rendered on `s x s` sub-pixels with a margin of
+/// `m` pixels: `out = box_s(g * fine)`, the sub-pixel radiance blurred by the sub-pixel kernel
+/// `g` and averaged over each pixel's sub-pixels, for the inner `w x h` pixels.
+///
+/// Computed without blurring the sub-pixel image: the radiance splits into its pixel means
+/// (blurred at pixel level by the kernel `K[d] = Σ_i' H[d][i']`, separable, `2m + 1` taps) plus
+/// the zero-mean detail of the pixels whose sub-pixels differ (target edges, silhouettes),
+/// each of which adds its sub-pixels' detail through the weights
+/// `H[d][i'] = (1/s) Σ_i g[d s + i - i']` (the share of sub-pixel column `i'` of a pixel in the
+/// pixel `d` columns away). Equal to the direct computation up to rounding; most pixels of a
+/// frame are spread uniformly over their sub-pixels, so the detail pass is sparse.
+#[allow(clippy::too_many_arguments)]
+fn psf_pixels(
+    fine: &[[f32; 3]],
+    rw: usize,
+    rh: usize,
+    s: usize,
+    m: usize,
+    w: usize,
+    h: usize,
+    g: &[f32],
+) -> Vec<[f32; 3]> {
+    let r = (g.len() / 2) as i64;
+    let taps = 2 * m + 1;
+    // H[d + m][i'] for d in -m..=m.
+    let hw: Vec<Vec<f32>> = (0..taps)
+        .map(|di| {
+            let d = di as i64 - m as i64;
+            (0..s)
+                .map(|ip| {
+                    let mut acc = 0.0f64;
+                    for i in 0..s {
+                        let u = d * s as i64 + i as i64 - ip as i64;
+                        if u.abs() <= r {
+                            acc += f64::from(g[(u + r) as usize]);
+                        }
+                    }
+                    (acc / s as f64) as f32
+                })
+                .collect()
+        })
+        .collect();
+    let k: Vec<f32> = hw.iter().map(|row| row.iter().sum()).collect();
+    let fw = rw * s;
+    let inv = 1.0 / (s * s) as f32;
+    // Pixel means, and which pixels carry sub-pixel detail.
+    let mut mean = vec![[0.0f32; 3]; rw * rh];
+    let mut detailed = Vec::new();
+    for py in 0..rh {
+        for px in 0..rw {
+            let first = fine[py * s * fw + px * s];
+            let mut a = [0.0f32; 3];
+            let mut uniform = true;
+            for j in 0..s {
+                for v in &fine[(py * s + j) * fw + px * s..(py * s + j) * fw + (px + 1) * s] {
+                    a[0] += v[0];
+                    a[1] += v[1];
+                    a[2] += v[2];
+                    uniform &= *v == first;
+                }
+            }
+            if uniform {
+                mean[py * rw + px] = first;
+            } else {
+                mean[py * rw + px] = [a[0] * inv, a[1] * inv, a[2] * inv];
+                detailed.push((px, py));
+            }
+        }
     }
-    fn flat(v: &[[f32; 3]]) -> &[f32] {
-        v.as_flattened()
-    }
-    let inner = (w - 2 * r) * 3;
-    for y in 0..h {
-        let src = flat(&img[y * w..(y + 1) * w]);
-        let dst = &mut tmp[y * w + r..y * w + w - r].as_flattened_mut()[..inner];
-        for (i, &kv) in k.iter().enumerate() {
-            let s = &src[i * 3..i * 3 + inner];
-            for (d, v) in dst.iter_mut().zip(s) {
-                *d += kv * v;
+    // Pixel-level separable blur of the means: rows first (all region rows, inner columns).
+    let mut tmp = vec![[0.0f32; 3]; rh * w];
+    for py in 0..rh {
+        let src = &mean[py * rw..(py + 1) * rw];
+        let dst = &mut tmp[py * w..(py + 1) * w];
+        for (t, &kv) in k.iter().enumerate() {
+            for (x, d) in dst.iter_mut().enumerate() {
+                let v = src[x + t];
+                d[0] += kv * v[0];
+                d[1] += kv * v[1];
+                d[2] += kv * v[2];
             }
         }
     }
     let mut out = vec![[0.0f32; 3]; w * h];
-    for y in r..h - r {
-        let dst = &mut out[y * w + r..y * w + w - r].as_flattened_mut()[..inner];
-        for (i, &kv) in k.iter().enumerate() {
-            let yy = y + i - r;
-            let s = &flat(&tmp[yy * w + r..yy * w + w - r])[..inner];
-            for (d, v) in dst.iter_mut().zip(s) {
-                *d += kv * v;
+    for y in 0..h {
+        let dst = &mut out[y * w..(y + 1) * w];
+        for (t, &kv) in k.iter().enumerate() {
+            let src = &tmp[(y + t) * w..(y + t + 1) * w];
+            for (d, v) in dst.iter_mut().zip(src) {
+                d[0] += kv * v[0];
+                d[1] += kv * v[1];
+                d[2] += kv * v[2];
+            }
+        }
+    }
+    // The detail of pixels whose sub-pixels differ, spread by the sub-pixel weights.
+    let (mi, wi, hi) = (m as i64, w as i64, h as i64);
+    for &(px, py) in &detailed {
+        let mu = mean[py * rw + px];
+        for j in 0..s {
+            for i in 0..s {
+                let v = fine[(py * s + j) * fw + px * s + i];
+                let d = [v[0] - mu[0], v[1] - mu[1], v[2] - mu[2]];
+                if d == [0.0; 3] {
+                    continue;
+                }
+                for dy in 0..taps {
+                    // Output row of this region row at offset dy - m.
+                    let y = py as i64 - mi + dy as i64 - mi;
+                    if y < 0 || y >= hi {
+                        continue;
+                    }
+                    let wy = hw[dy][j];
+                    for dx in 0..taps {
+                        let x = px as i64 - mi + dx as i64 - mi;
+                        if x < 0 || x >= wi {
+                            continue;
+                        }
+                        let wt = wy * hw[dx][i];
+                        let o = &mut out[y as usize * w + x as usize];
+                        o[0] += wt * d[0];
+                        o[1] += wt * d[1];
+                        o[2] += wt * d[2];
+                    }
+                }
             }
         }
     }

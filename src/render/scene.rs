@@ -196,13 +196,134 @@ impl SurfaceTexture {
     }
 }
 
-/// `sin x` by quadrant reduction and Taylor polynomials on [-π/4, π/4] (|error| < 4e-9; for the
-/// band-limited textures, where libm's exactness costs half the render time).
-#[inline]
-pub fn fast_sin(x: f64) -> f64 {
-    // Nearest quadrant without a libm call (x86-64 baseline has no SSE4.1 `roundsd`).
-    let y = x * std::f64::consts::FRAC_2_PI;
-    let q = (y + if y >= 0.0 { 0.5 } else { -0.5 }) as i64 as f64;
+/// A texture's waves laid out for evaluation in bulk: one array per component, padded with
+/// zero-amplitude waves to a multiple of [`WaveBank::LANES`], so that the renderer's per-pixel
+/// box filter runs on vector lanes (the results equal [`SurfaceTexture::modulation_box`] and
+/// [`SurfaceTexture::modulation_sweep`] to rounding; only the order of the sum differs).
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct WaveBank {
+    kx: Vec<f64>,
+    ky: Vec<f64>,
+    amplitude: Vec<f64>,
+    phase: Vec<f64>,
+}
+
+impl WaveBank {
+    /// Waves evaluated side by side.
+    pub const LANES: usize = 4;
+
+    /// The bank of a texture's waves.
+    pub fn new(waves: &[Wave]) -> WaveBank {
+        let n = waves.len().div_ceil(Self::LANES) * Self::LANES;
+        let pad = |f: &dyn Fn(&Wave) -> f64| {
+            let mut v: Vec<f64> = waves.iter().map(f).collect();
+            v.resize(n, 0.0);
+            v
+        };
+        WaveBank {
+            kx: pad(&|w| w.k.x),
+            ky: pad(&|w| w.k.y),
+            amplitude: pad(&|w| w.amplitude),
+            // The cosine as a sine: cos(x) = sin(x + π/2), as `fast_cos` computes it.
+            phase: pad(&|w| w.phase + std::f64::consts::FRAC_PI_2),
+        }
+    }
+
+    /// [`SurfaceTexture::modulation_box`] of the same waves.
+    #[inline]
+    pub fn modulation_box(&self, c: DVec2, a: DVec2, b: DVec2) -> f64 {
+        self.sum(c, a, b, DVec2::ZERO, 1.0)
+    }
+
+    /// [`SurfaceTexture::modulation_sweep`] of the same waves.
+    #[inline]
+    pub fn modulation_sweep(&self, c: DVec2, a: DVec2, b: DVec2, step: DVec2, n: u32) -> f64 {
+        self.sum(c, a, b, step, f64::from(n.max(1)))
+    }
+
+    /// `Σ amplitude · cos(k·c + φ) · sinc(k·a/2) · sinc(k·b/2) · D(k·step/2)` with the Dirichlet
+    /// factor `D(d) = sinc(n d) / sinc(d)` (1 for `n = 1`), four waves at a time. Lanes whose
+    /// sinc arguments all lie within [`sinc_poly`]'s polynomial range take the branch-free
+    /// path; any other lane group is evaluated wave by wave as the reference does.
+    #[inline]
+    fn sum(&self, c: DVec2, a: DVec2, b: DVec2, step: DVec2, nf: f64) -> f64 {
+        const L: usize = WaveBank::LANES;
+        let mut acc = [0.0f64; L];
+        let n = self.kx.len();
+        let mut i = 0;
+        while i < n {
+            let kx: &[f64; L] = self.kx[i..i + L].try_into().expect("lane group");
+            let ky: &[f64; L] = self.ky[i..i + L].try_into().expect("lane group");
+            let amp: &[f64; L] = self.amplitude[i..i + L].try_into().expect("lane group");
+            let ph: &[f64; L] = self.phase[i..i + L].try_into().expect("lane group");
+            let mut xa = [0.0; L];
+            let mut xb = [0.0; L];
+            let mut xd = [0.0; L];
+            let mut xc = [0.0; L];
+            let mut big = 0.0f64;
+            for l in 0..L {
+                xc[l] = kx[l] * c.x + ky[l] * c.y + ph[l];
+                xa[l] = 0.5 * (kx[l] * a.x + ky[l] * a.y);
+                xb[l] = 0.5 * (kx[l] * b.x + ky[l] * b.y);
+                xd[l] = 0.5 * (kx[l] * step.x + ky[l] * step.y);
+                big = big
+                    .max(xa[l].abs())
+                    .max(xb[l].abs())
+                    .max((nf * xd[l]).abs());
+            }
+            if big <= SINC_SHORT_RANGE {
+                // Pixel footprints: every argument is small, and the short series suffices.
+                for l in 0..L {
+                    let dirichlet = if nf == 1.0 {
+                        1.0
+                    } else {
+                        sinc_short(nf * xd[l]) / sinc_short(xd[l])
+                    };
+                    acc[l] += amp[l]
+                        * sin_select(xc[l])
+                        * sinc_short(xa[l])
+                        * sinc_short(xb[l])
+                        * dirichlet;
+                }
+            } else if big <= SINC_POLY_RANGE {
+                for l in 0..L {
+                    let dirichlet = if nf == 1.0 {
+                        1.0
+                    } else {
+                        sinc_taylor(nf * xd[l]) / sinc_taylor(xd[l])
+                    };
+                    acc[l] += amp[l]
+                        * sin_select(xc[l])
+                        * sinc_taylor(xa[l])
+                        * sinc_taylor(xb[l])
+                        * dirichlet;
+                }
+            } else {
+                for l in 0..L {
+                    let dirichlet = if nf == 1.0 {
+                        1.0
+                    } else {
+                        sinc_poly(nf * xd[l]) / sinc_poly(xd[l])
+                    };
+                    acc[l] +=
+                        amp[l] * fast_sin(xc[l]) * sinc_poly(xa[l]) * sinc_poly(xb[l]) * dirichlet;
+                }
+            }
+            i += L;
+        }
+        (acc[0] + acc[1]) + (acc[2] + acc[3])
+    }
+}
+
+/// `sin x` as [`fast_sin`] computes it, with the quadrant found by the round-to-nearest-even
+/// magic constant and applied by bit operations (no branch, no float-to-integer conversion),
+/// so that lanes of it vectorise. Equal to `fast_sin` except at exact quadrant ties.
+#[inline(always)]
+fn sin_select(x: f64) -> f64 {
+    const MAGIC: f64 = 6_755_399_441_055_744.0; // 1.5 · 2^52
+    let t = x * std::f64::consts::FRAC_2_PI + MAGIC;
+    let q = t - MAGIC;
+    let bits = t.to_bits();
     let r = x - q * std::f64::consts::FRAC_PI_2;
     let r2 = r * r;
     let s =
@@ -210,36 +331,32 @@ pub fn fast_sin(x: f64) -> f64 {
     let c = 1.0
         + r2 * (-0.5
             + r2 * (1.0 / 24.0 + r2 * (-1.0 / 720.0 + r2 * (1.0 / 40320.0 - r2 / 3_628_800.0))));
-    match (q as i64).rem_euclid(4) {
-        0 => s,
-        1 => c,
-        2 => -s,
-        _ => -c,
-    }
+    // The low bits of `t`'s mantissa are q mod 4 (two's complement for negative q).
+    let odd = 0u64.wrapping_sub(bits & 1);
+    let v = (s.to_bits() & !odd) | (c.to_bits() & odd);
+    f64::from_bits(v ^ ((bits & 2) << 62))
 }
 
-/// `cos x` through [`fast_sin`].
-#[inline]
-pub fn fast_cos(x: f64) -> f64 {
-    fast_sin(x + std::f64::consts::FRAC_PI_2)
+/// Where [`sinc_poly`] uses its polynomial.
+const SINC_POLY_RANGE: f64 = 4.0;
+
+/// Where [`sinc_short`] is within 3e-10 of `sin x / x`.
+const SINC_SHORT_RANGE: f64 = 1.5;
+
+/// `sin x / x` by its Taylor series to x¹² (|error| < 3e-10 for |x| <= 1.5).
+#[inline(always)]
+fn sinc_short(x: f64) -> f64 {
+    let x2 = x * x;
+    1.0 + x2
+        * (-1.0 / 6.0
+            + x2 * (1.0 / 120.0
+                + x2 * (-1.0 / 5040.0
+                    + x2 * (1.0 / 362_880.0 + x2 * (-1.0 / 39_916_800.0 + x2 / 6_227_020_800.0)))))
 }
 
-/// `sin(x) / x` through [`fast_sin`].
-#[inline]
-pub fn fast_sinc(x: f64) -> f64 {
-    if x.abs() < 1e-4 {
-        1.0 - x * x / 6.0
-    } else {
-        fast_sin(x) / x
-    }
-}
-
-/// `sin(x) / x`: its Taylor series (to x²⁰, |error| < 3e-9) for |x| <= 4, else [`fast_sinc`].
-#[inline]
-pub fn sinc_poly(x: f64) -> f64 {
-    if x.abs() > 4.0 {
-        return fast_sinc(x);
-    }
+/// [`sinc_poly`]'s polynomial alone (valid for |x| <= 4).
+#[inline(always)]
+fn sinc_taylor(x: f64) -> f64 {
     const C: [f64; 11] = [
         1.0,
         -1.0 / 6.0,
@@ -259,6 +376,50 @@ pub fn sinc_poly(x: f64) -> f64 {
         v = v * x2 + c;
     }
     v
+}
+
+/// `sin x` by quadrant reduction and Taylor polynomials on [-π/4, π/4] (|error| < 4e-9; for the
+/// band-limited textures, where libm's exactness costs half the render time).
+#[inline(always)]
+pub fn fast_sin(x: f64) -> f64 {
+    // Nearest quadrant without a libm call (x86-64 baseline has no SSE4.1 `roundsd`), and the
+    // quadrant's sign and sine/cosine choice as selects, not branches: the quadrants of
+    // neighbouring texture waves are unrelated, so a branch would be mispredicted half the time.
+    let y = x * std::f64::consts::FRAC_2_PI;
+    let q = (y + if y >= 0.0 { 0.5 } else { -0.5 }) as i64;
+    let r = x - q as f64 * std::f64::consts::FRAC_PI_2;
+    let r2 = r * r;
+    let s =
+        r * (1.0 + r2 * (-1.0 / 6.0 + r2 * (1.0 / 120.0 + r2 * (-1.0 / 5040.0 + r2 / 362_880.0))));
+    let c = 1.0
+        + r2 * (-0.5
+            + r2 * (1.0 / 24.0 + r2 * (-1.0 / 720.0 + r2 * (1.0 / 40320.0 - r2 / 3_628_800.0))));
+    // q & 3 is q.rem_euclid(4) in two's complement: 0 -> s, 1 -> c, 2 -> -s, 3 -> -c.
+    let v = if q & 1 == 0 { s } else { c };
+    if q & 2 == 0 { v } else { -v }
+}
+
+/// `cos x` through [`fast_sin`].
+#[inline(always)]
+pub fn fast_cos(x: f64) -> f64 {
+    fast_sin(x + std::f64::consts::FRAC_PI_2)
+}
+
+/// `sin(x) / x` through [`fast_sin`] (a select, not a branch, near zero).
+#[inline(always)]
+pub fn fast_sinc(x: f64) -> f64 {
+    let near = 1.0 - x * x / 6.0;
+    let far = fast_sin(x) / x;
+    if x.abs() < 1e-4 { near } else { far }
+}
+
+/// `sin(x) / x`: its Taylor series (to x²⁰, |error| < 3e-9) for |x| <= 4, else [`fast_sinc`].
+#[inline]
+pub fn sinc_poly(x: f64) -> f64 {
+    if x.abs() > SINC_POLY_RANGE {
+        return fast_sinc(x);
+    }
+    sinc_taylor(x)
 }
 
 /// `sin(x) / x`, with its Taylor series near zero.
@@ -534,6 +695,47 @@ mod tests {
                 / f64::from(n);
             let swept = tex.modulation_sweep(c, a, b, step, n);
             assert!((direct - swept).abs() < 1e-8, "{direct} vs {swept}");
+        }
+    }
+
+    #[test]
+    fn wave_bank_matches_the_texture_wave_by_wave() {
+        let r = |i: u64, k: u64| random::uniform(random::key(77, "bank-test", &[i]), k);
+        for kind in [
+            TextureKind::Concrete,
+            TextureKind::Asphalt,
+            TextureKind::TimberPanels,
+        ] {
+            let tex = SurfaceTexture::procedural(kind, [0.3; 3], 5);
+            let bank = WaveBank::new(&tex.waves);
+            for i in 0..3000u64 {
+                let c = DVec2::new(r(i, 0) * 80.0 - 40.0, r(i, 1) * 80.0 - 40.0);
+                // Footprints from a tenth of a pixel to several pixels (the long series and the
+                // fallback are both reached), and sweeps of up to 16 instants.
+                let size = 0.001 * 30f64.powf(r(i, 2));
+                let a = DVec2::new(size, size * (r(i, 3) - 0.5));
+                let b = DVec2::new(size * (r(i, 4) - 0.5), size);
+                let step = DVec2::new(r(i, 5) - 0.5, r(i, 6) - 0.5) * 0.004;
+                let n = 1 + (r(i, 7) * 16.0) as u32;
+                let want = tex.modulation_box(c, a, b);
+                assert!(
+                    (bank.modulation_box(c, a, b) - want).abs() < 1e-8,
+                    "{c} {a} {b}"
+                );
+                let want = tex.modulation_sweep(c, a, b, step, n);
+                let got = bank.modulation_sweep(c, a, b, step, n);
+                assert!(
+                    (got - want).abs() < 1e-8,
+                    "{c} {a} {b} {step} {n}: {got} vs {want}"
+                );
+            }
+        }
+        for x in [-1.5f64, -0.7, 0.0, 0.3, 1.5] {
+            assert!((sinc_short(x) - sinc(x)).abs() < 3e-10, "{x}");
+        }
+        for i in -40000..40000 {
+            let x = f64::from(i) * 0.7853;
+            assert!((sin_select(x) - fast_sin(x)).abs() < 1e-15, "{x}");
         }
     }
 

@@ -690,7 +690,7 @@ pub struct RenderParams {
 impl Default for RenderParams {
     fn default() -> RenderParams {
         RenderParams {
-            tile_size_px: 64,
+            tile_size_px: 32,
             motion_blur: true,
             temporal_samples: 4,
             time_sample_step_px: 0.02,
