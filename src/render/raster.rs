@@ -1431,19 +1431,19 @@ fn psf_pixels(
                 if d == [0.0; 3] {
                     continue;
                 }
-                for dy in 0..taps {
+                for (dy, hy) in hw.iter().enumerate() {
                     // Output row of this region row at offset dy - m.
                     let y = py as i64 - mi + dy as i64 - mi;
                     if y < 0 || y >= hi {
                         continue;
                     }
-                    let wy = hw[dy][j];
-                    for dx in 0..taps {
+                    let wy = hy[j];
+                    for (dx, hx) in hw.iter().enumerate() {
                         let x = px as i64 - mi + dx as i64 - mi;
                         if x < 0 || x >= wi {
                             continue;
                         }
-                        let wt = wy * hw[dx][i];
+                        let wt = wy * hx[i];
                         let o = &mut out[y as usize * w + x as usize];
                         o[0] += wt * d[0];
                         o[1] += wt * d[1];

@@ -734,7 +734,7 @@ mod tests {
             assert!((sinc_short(x) - sinc(x)).abs() < 3e-10, "{x}");
         }
         for i in -40000..40000 {
-            let x = f64::from(i) * 0.7853;
+            let x = f64::from(i) * 0.785_1;
             assert!((sin_select(x) - fast_sin(x)).abs() < 1e-15, "{x}");
         }
     }
