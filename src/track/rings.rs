@@ -443,21 +443,24 @@ impl RingTracker {
             let t: Vec<(f64, f64)> = (0..steps)
                 .map(|k| {
                     let th = k as f64 * std::f64::consts::TAU / steps as f64;
-                    (r * th.cos(), r * th.sin())
+                    // Offsets in accumulator cells, half a cell added for the rounding below.
+                    (r * th.cos() / ho.cell - 0.5, r * th.sin() / ho.cell - 0.5)
                 })
                 .collect();
             tables.push(t);
         }
+        let nf = n as f64;
         for p in edges {
-            let (x0, y0) = (p.position[0], p.position[1]);
+            let (x0, y0) = (p.position[0] / ho.cell, p.position[1] / ho.cell);
             for (ri, t) in tables.iter().enumerate() {
                 let plane = &mut acc[ri * n * n..(ri + 1) * n * n];
                 let mut last = usize::MAX;
                 let mut first = usize::MAX;
                 for &(rc, rs) in t {
-                    let a = ((x0 - rc) / ho.cell).round();
-                    let b = ((y0 - rs) / ho.cell).round();
-                    if a < 0.0 || b < 0.0 || a >= n as f64 || b >= n as f64 {
+                    // The nearest cell, `floor(v + ½)`, by truncation where v + ½ >= 0 (no libm
+                    // `round` call in the innermost loop).
+                    let (a, b) = (x0 - rc, y0 - rs);
+                    if a < 0.0 || b < 0.0 || a >= nf || b >= nf {
                         last = usize::MAX;
                         continue;
                     }
