@@ -1455,3 +1455,71 @@ fn psf_pixels(
     }
     out
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The pixel-level PSF equals the direct computation: blur the sub-pixel image with the
+    /// separable kernel, then average each pixel's sub-pixels.
+    #[test]
+    fn pixel_level_psf_equals_blurring_the_sub_pixels() {
+        let s = 3usize;
+        for (sigma, seed) in [(0.45f64, 1u64), (0.8, 2), (0.0, 3)] {
+            let g = if sigma > 0.0 {
+                let sf = sigma * s as f64;
+                crate::imgproc::gaussian_kernel(sf, (3.5 * sf).ceil() as usize)
+            } else {
+                vec![1.0]
+            };
+            let r = g.len() / 2;
+            let m = r.div_ceil(s);
+            let (w, h) = (7usize, 5usize);
+            let (rw, rh) = (w + 2 * m, h + 2 * m);
+            let fw = rw * s;
+            // Half the pixels uniform over their sub-pixels, half with sub-pixel detail.
+            let mut fine = vec![[0.0f32; 3]; fw * rh * s];
+            for py in 0..rh {
+                for px in 0..rw {
+                    let k = crate::random::key(seed, "psf-test", &[px as u64, py as u64]);
+                    let base = crate::random::uniform(k, 0) as f32;
+                    let detailed = crate::random::uniform(k, 1) < 0.5;
+                    for j in 0..s {
+                        for i in 0..s {
+                            let d = if detailed {
+                                crate::random::uniform(k, 2 + (j * s + i) as u64) as f32
+                            } else {
+                                0.0
+                            };
+                            fine[(py * s + j) * fw + px * s + i] = [base + d, 0.5 * base, d];
+                        }
+                    }
+                }
+            }
+            let got = psf_pixels(&fine, rw, rh, s, m, w, h, &g);
+            for y in 0..h {
+                for x in 0..w {
+                    let mut want = [0.0f64; 3];
+                    for j in 0..s {
+                        for i in 0..s {
+                            let (fy, fx) = ((y + m) * s + j, (x + m) * s + i);
+                            for (v, gv) in g.iter().enumerate() {
+                                for (u, gu) in g.iter().enumerate() {
+                                    let p = fine[(fy + v - r) * fw + fx + u - r];
+                                    let wgt = f64::from(*gv) * f64::from(*gu) / (s * s) as f64;
+                                    for c in 0..3 {
+                                        want[c] += wgt * f64::from(p[c]);
+                                    }
+                                }
+                            }
+                        }
+                    }
+                    for c in 0..3 {
+                        let d = (f64::from(got[y * w + x][c]) - want[c]).abs();
+                        assert!(d < 2e-6, "sigma {sigma} pixel ({x}, {y}) channel {c}: {d}");
+                    }
+                }
+            }
+        }
+    }
+}

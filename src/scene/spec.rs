@@ -592,7 +592,7 @@ pub enum VignettingModel {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct RenderParams {
-    /// Side of the lazily rendered tiles, pixels, a multiple of 16 (default 64).
+    /// Side of the lazily rendered tiles, pixels, a multiple of 16 (default 32).
     pub tile_size_px: u32,
     /// Integrate motion during the exposure (default true).
     pub motion_blur: bool,
