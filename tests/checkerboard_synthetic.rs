@@ -255,3 +255,83 @@ fn symmetry_bias_against_smoothing() {
         }
     }
 }
+
+/// The article's tracker when KLT drops corners: a bright patch, fixed in the image, hides one
+/// corner of a drifting board for four frames (a 7 x 7 KLT window, so the patch leaves it flat
+/// and the backward track refuses the corner). Read strictly (`recover_corners = false`) the
+/// centre is the mean of the surviving corners and jumps by about a tile / (N − 1); by default
+/// the centre moves with the surviving corners' mean displacement (no jump), the patch's own
+/// corners are not adopted, and the article's detector puts the dropped corner back once it is
+/// visible again.
+#[test]
+fn corners_dropped_by_klt_neither_move_the_centre_nor_stay_lost() {
+    let (tile, tiles) = (8.0, 4);
+    let centre = |k: usize| (60.0 + 0.23 * k as f64, 60.0 - 0.17 * k as f64);
+    let frame = |k: usize, patch: bool| {
+        let mut f = render(120, 120, centre(k), tile, tiles);
+        if patch && (5..9).contains(&k) {
+            for y in 48..=58 {
+                for x in 50..=60 {
+                    f.set(x, y, 0.98);
+                }
+            }
+        }
+        f
+    };
+    // Centres, dropped corners, corners tracked at the end and corners re-detected, per run.
+    let run = |recover: bool, patch: bool| {
+        let mut o = CheckerboardOptions {
+            recover_corners: recover,
+            ..options(Method::Article)
+        };
+        (o.klt.window, o.klt.levels) = (7, 0);
+        let mut tr =
+            CheckerboardTracker::init(&frame(0, patch), Point2::new(60.0, 60.0), 9, o).unwrap();
+        let (mut centres, mut dropped, mut at_end) = (Vec::new(), 0, 0);
+        for k in 1..16 {
+            let r = tr.track(&frame(k, patch));
+            assert!(
+                r.status.is_tracked(),
+                "recover {recover}, frame {k}: {:?}",
+                r.status
+            );
+            centres.push(r.centre);
+            dropped += r
+                .point_status
+                .iter()
+                .filter(|s| s.is_some_and(|s| !s.is_tracked()))
+                .count();
+            at_end = r.corners.iter().filter(|p| p.x.is_finite()).count();
+        }
+        (centres, dropped, at_end, tr.recovered_corners())
+    };
+    let (clean, clean_dropped, ..) = run(true, false);
+    assert_eq!(clean_dropped, 0);
+    let off = |c: &[Point2]| {
+        c.iter()
+            .zip(&clean)
+            .map(|(a, b)| (*a - *b).norm())
+            .fold(0.0f64, f64::max)
+    };
+    let (strict, dropped, at_end, recovered) = run(false, true);
+    assert!(
+        dropped >= 1 && at_end < 9 && recovered == 0,
+        "{dropped} {at_end} {recovered}"
+    );
+    assert!(
+        off(&strict) > 1.0,
+        "the strict reading jumps: {}",
+        off(&strict)
+    );
+    let (kept, dropped, at_end, recovered) = run(true, true);
+    assert!(dropped >= 1 && at_end == 9, "{dropped} {at_end}");
+    assert!(
+        recovered >= 1 && recovered <= dropped,
+        "{recovered} of {dropped}"
+    );
+    assert!(
+        off(&kept) < 0.1,
+        "the centre stays continuous: {}",
+        off(&kept)
+    );
+}

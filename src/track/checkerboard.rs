@@ -24,6 +24,19 @@
 //! The centre is the mean of the corners. Tracking: pyramidal KLT ([`super::klt`]) of the corners
 //! frame to frame; the centre of a frame is the mean of the corners tracked in it.
 //!
+//! *Corners KLT drops.* The article does not say what happens to a corner the tracker loses
+//! (its status false, or a failed forward-backward check); it reports every target over every
+//! test. Read strictly (`recover_corners = false`), the centre is the mean of whichever corners
+//! survive, so it jumps by `(p − c) / (m − 1)` each time one of `m` corners is dropped, and a
+//! board whose corners are dropped one by one is lost after a few hundred frames (on the CD
+//! Phase II layout the 4 x 4 and 5 x 5 boards of 20-30 px and the 3_S boards were, when the
+//! drift or the shaking changed their look). By default (`recover_corners = true`) the centre
+//! moves by the mean displacement of the corners tracked in both frames — the same value
+//! while no corner is dropped, since the reference centre is the corners' mean — and after a
+//! drop the article's detector (steps 1-4) is run again in a coarse ROI at the current centre
+//! each frame, and a detected corner within `recover_radius_px` of where a dropped corner is
+//! predicted (the centre plus that corner's offset when it was dropped) takes its place.
+//!
 //! **Refined** (the project's own). The article's steps 1-4 give the starting corners; then
 //! - each corner is moved to the centre of *point symmetry* of the image around it: a checkerboard
 //!   is symmetric under `d ↦ −d` about each of its X-junctions (opposite tiles have the same
@@ -107,6 +120,14 @@ pub struct CheckerboardOptions {
     pub crop_margin: usize,
     /// Fewer tracked corners than this fraction of `N` loses the target.
     pub min_tracked_fraction: f64,
+    /// Article: keep the centre continuous when KLT drops corners and re-detect dropped ones
+    /// (see the module docs, "Corners KLT drops"). `false` is the strictest reading of §3.1: the
+    /// centre is the mean of whichever corners survive and a dropped corner never returns.
+    pub recover_corners: bool,
+    /// Article, with `recover_corners`: a re-detected corner takes a dropped corner's place only
+    /// within this distance (pixels) of where that corner is predicted (its offset from the
+    /// centre when it was dropped), and only when no tracked corner is as close to it.
+    pub recover_radius_px: f64,
     /// Smallest contrast (95th minus 5th percentile of the target window, gray in `[0, 1]`)
     /// at which a target is measured (default 20 / 255, i.e. 20 8-bit levels).
     pub min_contrast: f32,
@@ -139,6 +160,8 @@ impl Default for CheckerboardOptions {
             klt: KltOptions::default(),
             crop_margin: 40,
             min_tracked_fraction: 0.5,
+            recover_corners: true,
+            recover_radius_px: 1.5,
             min_contrast: 20.0 / 255.0,
             symmetry_sigma: 1.0,
             symmetry_radius_tiles: 0.8,
@@ -999,6 +1022,12 @@ pub struct CheckerboardTracker {
     prev: KltPyramid,
     points: Vec<Point2>,
     valid: Vec<bool>,
+    /// Article: the centre in the last tracked frame.
+    centre: Point2,
+    /// Article: per corner, its offset from the centre in the frame before it was dropped.
+    dropped: Vec<Option<(f64, f64)>>,
+    /// Article: corners re-detected so far.
+    recovered: usize,
     lost: Option<TrackStatus>,
     template: Option<Template>,
 }
@@ -1192,6 +1221,9 @@ impl CheckerboardTracker {
             template,
             points: det.corners.clone(),
             valid: vec![true; det.corners.len()],
+            centre: det.centre,
+            dropped: vec![None; det.corners.len()],
+            recovered: 0,
             reference: det,
             frame: 0,
             prev,
@@ -1289,28 +1321,48 @@ impl CheckerboardTracker {
             .max(1.0) as usize;
         let mut status = Vec::with_capacity(n);
         let mut new_points = Vec::with_capacity(n);
+        // The centre moves by the mean displacement of the corners tracked in both frames; with
+        // every corner tracked since the reference frame this is the mean of the corners.
+        let (mut sx, mut sy, mut moved) = (0.0, 0.0, 0usize);
         for (i, (q, s)) in tracked.into_iter().enumerate() {
             let ok = self.valid[i] && s.is_tracked();
+            if ok {
+                sx += q.x - self.points[i].x;
+                sy += q.y - self.points[i].y;
+                moved += 1;
+            } else if self.valid[i] {
+                let p = self.points[i];
+                self.dropped[i] = Some((p.x - self.centre.x, p.y - self.centre.y));
+            }
             self.valid[i] = ok;
             new_points.push(if ok { q } else { nan });
             status.push(Some(s));
+        }
+        if moved == 0 {
+            return self.lose(LostReason::TooFewFeatures { required, found: 0 });
+        }
+        let centre = if self.options.recover_corners {
+            Point2::new(
+                self.centre.x + sx / moved as f64,
+                self.centre.y + sy / moved as f64,
+            )
+        } else {
+            let v: Vec<Point2> = new_points
+                .iter()
+                .copied()
+                .filter(|p| p.x.is_finite())
+                .collect();
+            mean(&v)
+        };
+        if self.options.recover_corners && moved < n {
+            self.recover(frame, centre, &mut new_points);
         }
         let found = self.valid.iter().filter(|v| **v).count();
         if found < required {
             return self.lose(LostReason::TooFewFeatures { required, found });
         }
-        let centre = match self.options.method {
-            Method::Article => {
-                let v: Vec<Point2> = new_points
-                    .iter()
-                    .copied()
-                    .filter(|p| p.x.is_finite())
-                    .collect();
-                mean(&v)
-            }
-            Method::Refined => unreachable!("refined frames are measured by track_refined"),
-        };
         self.points = new_points.clone();
+        self.centre = centre;
         self.prev = next;
         CheckerboardFrame {
             frame: self.frame,
@@ -1320,6 +1372,49 @@ impl CheckerboardTracker {
             status: TrackStatus::Tracked,
             warning: None,
         }
+    }
+
+    /// Article, `recover_corners`: the article's detector (steps 1-4) in a coarse ROI at the
+    /// current centre; a dropped corner is put back at the detected corner nearest to where it
+    /// is predicted (the centre plus its offset when it was dropped) if that is within
+    /// `recover_radius_px` and no tracked corner is as close to it. A corner of an occluder or a
+    /// spurious response elsewhere is never adopted; a failed detection changes nothing.
+    fn recover(&mut self, frame: &dyn FrameView, centre: Point2, points: &mut [Point2]) {
+        let Ok(det) = detect_article(frame, centre, points.len(), &self.options) else {
+            return;
+        };
+        let r2 = self.options.recover_radius_px.powi(2);
+        let d2 = |a: Point2, b: Point2| (a.x - b.x).powi(2) + (a.y - b.y).powi(2);
+        for slot in 0..points.len() {
+            let (false, Some((ox, oy))) = (self.valid[slot], self.dropped[slot]) else {
+                continue;
+            };
+            let predicted = Point2::new(centre.x + ox, centre.y + oy);
+            let best = det
+                .corners
+                .iter()
+                .map(|&c| (d2(c, predicted), c))
+                .filter(|(d, _)| *d <= r2)
+                .min_by(|a, b| a.0.total_cmp(&b.0));
+            let Some((d, c)) = best else {
+                continue;
+            };
+            let taken = points
+                .iter()
+                .zip(&self.valid)
+                .any(|(p, v)| *v && d2(*p, c) <= d);
+            if !taken {
+                points[slot] = c;
+                self.valid[slot] = true;
+                self.dropped[slot] = None;
+                self.recovered += 1;
+            }
+        }
+    }
+
+    /// Article: corners re-detected so far (`recover_corners`).
+    pub fn recovered_corners(&self) -> usize {
+        self.recovered
     }
 
     /// Refined: the reference template predicts, symmetry and the lattice measure.

@@ -14,7 +14,8 @@ use crate::imgproc::{FrameView, ImageF32, build_pyramid_owned, reflect101};
 pub struct KltOptions {
     /// Side of the square integration window, pixels (odd).
     pub window: usize,
-    /// Pyramid levels above the full-resolution image.
+    /// Pyramid levels above the full-resolution image (at most: as OpenCV, a level smaller than
+    /// the window in either direction is not used).
     pub levels: usize,
     /// Most Gauss-Newton iterations per level.
     pub max_iterations: usize,
@@ -282,7 +283,18 @@ fn track_one(
 ) -> Result<Point2, PointStatus> {
     let half = (o.window / 2) as isize;
     let n = ((2 * half + 1) * (2 * half + 1)) as f32;
-    let top = prev.len().min(next.len()) - 1;
+    // As OpenCV's `buildOpticalFlowPyramid`, a level is used only while both images are larger
+    // than the window (a coarser level would hold little more than replicated border).
+    let side = (2 * half + 1) as usize;
+    let fits = |l: usize| {
+        [&prev.levels[l], &next.levels[l]]
+            .iter()
+            .all(|i| i.width() > side && i.height() > side)
+    };
+    let top = (1..prev.len().min(next.len()))
+        .take_while(|&l| fits(l))
+        .last()
+        .unwrap_or(0);
     // Displacement carried between levels, in pixels of the current level.
     let d0 = ((guess.x - p.x) as f32, (guess.y - p.y) as f32);
     let mut g = (d0.0 / (1 << top) as f32, d0.1 / (1 << top) as f32);
@@ -471,6 +483,93 @@ mod tests {
             (q.x - 50.5).abs() < 0.03 && (q.y - 47.25).abs() < 0.03,
             "{q:?}"
         );
+    }
+
+    #[test]
+    fn levels_smaller_than_the_window_are_not_used() {
+        // OpenCV's rule: a 96 px window gives levels of 48, 24 and 12 px; with a 21 px window
+        // the 12 px level is not used, so asking for 3 levels is asking for 2, to the bit.
+        let a = blob(48.0, 48.0);
+        let b = blob(48.9, 47.6);
+        let pts = [Point2::new(48.0, 48.0), Point2::new(40.0, 55.0)];
+        let run = |levels: usize| {
+            let pa = KltPyramid::new(a.clone(), (0, 0), levels);
+            let pb = KltPyramid::new(b.clone(), (0, 0), levels);
+            track_points(&pa, &pb, &pts, None, &KltOptions::default())
+        };
+        assert_eq!(run(3), run(2));
+        assert_ne!(run(2), run(1));
+    }
+
+    #[test]
+    fn a_small_target_in_a_tight_window_is_tracked_for_many_frames() {
+        // A 20 px, 4 x 4 checkerboard drifting by sub-pixel steps, read through windows of 40 px
+        // around its corners (as the article's tracker reads a 20 px board): the 3 levels asked
+        // for would put a 21 px window on a 13 px coarsest level. Every corner stays tracked, and
+        // within 0.1 px of the truth after 200 frames (frame-to-frame tracking accumulates).
+        let board = |cx: f64, cy: f64| {
+            ImageF32::from_fn(220, 220, |x, y| {
+                let mut acc = 0.0;
+                for sy in 0..4 {
+                    for sx in 0..4 {
+                        let u = (x as f64 - 0.375 + 0.25 * sx as f64 - cx) / 5.0;
+                        let v = (y as f64 - 0.375 + 0.25 * sy as f64 - cy) / 5.0;
+                        let inside = u.abs() < 2.0 && v.abs() < 2.0;
+                        let dark = inside
+                            && ((u + 2.0).floor() as i64 + (v + 2.0).floor() as i64) % 2 == 0;
+                        acc += if !inside {
+                            0.55
+                        } else if dark {
+                            0.1
+                        } else {
+                            0.9
+                        };
+                    }
+                }
+                (acc / 16.0) as f32
+            })
+        };
+        let path = |k: usize| {
+            let t = k as f64;
+            (
+                110.0 + 6.0 * (0.031 * t).sin(),
+                110.0 + 4.0 * (0.047 * t).cos(),
+            )
+        };
+        let (c0x, c0y) = path(0);
+        let mut pts: Vec<Point2> = (-1..=1)
+            .flat_map(|j| {
+                (-1..=1).map(move |i| Point2::new(c0x + 5.0 * i as f64, c0y + 5.0 * j as f64))
+            })
+            .collect();
+        let window = |c: (f64, f64)| ((c.0 as isize - 30, c.1 as isize - 30), 60, 60);
+        let (o, w, h) = window((c0x, c0y));
+        let mut prev = KltPyramid::new(board(c0x, c0y).crop(o.0, o.1, w, h), o, 3);
+        for k in 1..=200 {
+            let c = path(k);
+            let (o, w, h) = window(path(k - 1));
+            let next = KltPyramid::new(board(c.0, c.1).crop(o.0, o.1, w, h), o, 3);
+            let out = track_points(&prev, &next, &pts, None, &KltOptions::default());
+            for (i, (q, s)) in out.iter().enumerate() {
+                assert!(s.is_tracked(), "frame {k} corner {i}: {s:?}");
+                pts[i] = *q;
+            }
+            prev = next;
+        }
+        let c = path(200);
+        for (i, p) in pts.iter().enumerate() {
+            let (ex, ey) = (c.0 - c0x, c.1 - c0y);
+            let (gx, gy) = (
+                c0x + 5.0 * (i % 3) as f64 - 5.0,
+                c0y + 5.0 * (i / 3) as f64 - 5.0,
+            );
+            assert!(
+                (p.x - gx - ex).abs() < 0.1 && (p.y - gy - ey).abs() < 0.1,
+                "corner {i}: {p:?} vs ({}, {})",
+                gx + ex,
+                gy + ey
+            );
+        }
     }
 
     #[test]
