@@ -335,3 +335,41 @@ fn corners_dropped_by_klt_neither_move_the_centre_nor_stay_lost() {
         off(&kept)
     );
 }
+
+/// The article's tracker reads only a window around the board (`read_margin`), which for the
+/// simulator means only those pixels are rendered. It must find what KLT with the same options
+/// finds on the whole frame: a 4 x 4 board of 5 px tiles moving 3.4 px between frames, tracked
+/// through the window pyramid and, independently, by `track_points` on pyramids of the whole
+/// 400 x 400 frame.
+#[test]
+fn the_article_tracker_reads_a_window_but_tracks_as_on_the_whole_frame() {
+    use shaketrack::track::klt::{KltPyramid, track_points};
+    let (a, b) = ((200.3, 199.6), (203.7, 197.9));
+    let f0 = render(400, 400, a, 5.0, 4);
+    let f1 = render(400, 400, b, 5.0, 4);
+    let o = options(Method::Article);
+    let mut tr = CheckerboardTracker::init(&f0, Point2::new(200.0, 200.0), 9, o.clone()).unwrap();
+    let start = tr.reference().corners.clone();
+    let r = tr.track(&f1);
+    assert!(r.status.is_tracked(), "{:?}", r.status);
+    let whole = track_points(
+        &KltPyramid::new(f0, (0, 0), o.klt.levels),
+        &KltPyramid::new(f1, (0, 0), o.klt.levels),
+        &start,
+        None,
+        &o.klt,
+    );
+    for (i, ((q, s), p)) in whole.iter().zip(&r.corners).enumerate() {
+        assert!(s.is_tracked(), "corner {i}: {s:?}");
+        assert!(
+            (*q - *p).norm() < 1e-3,
+            "corner {i}: window {p:?}, whole frame {q:?}"
+        );
+    }
+    let c0 = tr.reference().centre;
+    let (dx, dy) = (r.centre.x - c0.x, r.centre.y - c0.y);
+    assert!(
+        (dx - 3.4).abs() < 0.05 && (dy + 1.7).abs() < 0.05,
+        "({dx}, {dy})"
+    );
+}

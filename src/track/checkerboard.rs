@@ -113,10 +113,14 @@ pub struct CheckerboardOptions {
     pub harris_style: HarrisStyle,
     /// Surface of the Eq. (3) step.
     pub subpixel: SubpixelSurface,
-    /// KLT options (OpenCV's defaults).
+    /// KLT options: OpenCV's (21 x 21 window, forward-backward check), with the pyramid depth
+    /// of the article's tool: the article ran MATLAB R2023b's Computer Vision Toolbox (§5), whose
+    /// point tracker defaults to `NumPyramidLevels = 3`, the frame and two coarser levels
+    /// (OpenCV's `maxLevel` 3 is one more).
     pub klt: KltOptions,
-    /// Pixels read around the corners' bounding box in every frame (the KLT window pyramid
-    /// needs `(window / 2 + motion) · 2^levels`-ish at the coarsest level).
+    /// Least number of pixels read around the corners' bounding box in every frame; the
+    /// article's tracker reads at least `(window / 2 + 2) · 2^levels` (see
+    /// [`CheckerboardOptions::read_margin`]).
     pub crop_margin: usize,
     /// Fewer tracked corners than this fraction of `N` loses the target.
     pub min_tracked_fraction: f64,
@@ -146,6 +150,18 @@ pub struct CheckerboardOptions {
     pub max_template_residual: f32,
 }
 
+impl CheckerboardOptions {
+    /// Pixels read around the corners' bounding box: `crop_margin`, and at least enough that the
+    /// KLT window at the coarsest level sees the frame rather than the crop's replicated border
+    /// (`(window / 2 + 2) · 2^levels`: 48 px for the default 21 x 21 window and 2 levels). The crop
+    /// is an optimisation (only these pixels are read, or rendered); it must not change what KLT
+    /// finds, and a tighter crop made KLT lose small boards whole.
+    pub fn read_margin(&self) -> usize {
+        self.crop_margin
+            .max((self.klt.window / 2 + 2) << self.klt.levels)
+    }
+}
+
 impl Default for CheckerboardOptions {
     fn default() -> Self {
         CheckerboardOptions {
@@ -157,7 +173,10 @@ impl Default for CheckerboardOptions {
             harris_block: 3,
             harris_style: HarrisStyle::default(),
             subpixel: SubpixelSurface::default(),
-            klt: KltOptions::default(),
+            klt: KltOptions {
+                levels: 2,
+                ..KltOptions::default()
+            },
             crop_margin: 40,
             min_tracked_fraction: 0.5,
             recover_corners: true,
@@ -1203,7 +1222,8 @@ impl CheckerboardTracker {
             Method::Article => detect_article(frame, roi_centre, n_corners, &options)?,
             Method::Refined => detect_refined(frame, roi_centre, n_corners, &options)?,
         };
-        let (origin, w, h) = pyramid_window(&det.corners, options.crop_margin, options.klt.levels);
+        let (origin, w, h) =
+            pyramid_window(&det.corners, options.read_margin(), options.klt.levels);
         let prev = KltPyramid::from_frame(frame, origin, w, h, options.klt.levels);
         let template = (options.method == Method::Refined).then(|| {
             // The target with a tile of margin around its corners (the whole board for k = 1).
@@ -1304,7 +1324,7 @@ impl CheckerboardTracker {
         }
         let (origin, cw, ch) = pyramid_window(
             &self.points_or_reference(),
-            self.options.crop_margin,
+            self.options.read_margin(),
             self.options.klt.levels,
         );
         let next = KltPyramid::from_frame(frame, origin, cw, ch, self.options.klt.levels);
