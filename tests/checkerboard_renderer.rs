@@ -391,10 +391,13 @@ fn renderer_frames_are_read_through_windows() {
     );
 }
 
-/// Diagnostic (`--ignored`): which boards the refined detector finds, per yaw.
+/// The refined detector finds every board at every yaw from 0 to 45° (a 4 x 4 board turned
+/// 40-45° was missed while its cells were placed from the ROI alone: the ROI loses a tile when
+/// the outline's corner tiles melt into the background), each within 0.08 px of its true centre
+/// on ideal frames (the single-corner 10 cm board is the least accurate).
 #[test]
-#[ignore]
 fn refined_detection_over_yaw() {
+    let (mut worst, mut failures) = (0.0f64, Vec::new());
     for yaw_deg in (0..=45).step_by(5) {
         let seq = Sequence::with_targets(
             RenderOptions::ideal(),
@@ -414,10 +417,19 @@ fn refined_detection_over_yaw() {
             };
             let r = CheckerboardTracker::init(&seq.frames[0], click, (tiles - 1) * (tiles - 1), o);
             line += &match r {
-                Ok(t) => format!(" {kind} {:.4}", (t.reference().centre - c0).norm()),
-                Err(e) => format!(" {kind} FAIL({e})"),
+                Ok(t) => {
+                    let e = (t.reference().centre - c0).norm();
+                    worst = worst.max(e);
+                    format!(" {kind} {e:.4}")
+                }
+                Err(e) => {
+                    failures.push(format!("{kind} at {yaw_deg} deg: {e}"));
+                    format!(" {kind} FAIL({e})")
+                }
             };
         }
         println!("{line}");
     }
+    assert!(failures.is_empty(), "{failures:?}");
+    assert!(worst < 0.08, "worst centre error {worst:.4} px");
 }

@@ -961,12 +961,20 @@ pub fn detect_refined(
             cells[cell] = Some(i);
         }
     }
+    let enough = if k == 1 { 1 } else { 4.max(n / 2) };
+    if k >= 2 && cells.iter().flatten().count() < enough {
+        // The ROI's centre and size can be a tile off when the board is turned near 45° and
+        // its outline's corner tiles melt into the background; the junctions themselves then
+        // say where the lattice is.
+        if let Some(c) = cells_from_junctions(&found, k, tile_px, theta, m) {
+            cells = c;
+        }
+    }
     let filled: Vec<(usize, usize)> = cells
         .iter()
         .enumerate()
         .filter_map(|(c, f)| f.map(|i| (c, i)))
         .collect();
-    let enough = if k == 1 { 1 } else { 4.max(n / 2) };
     if filled.len() < enough {
         return Err(CheckerboardError::TooFewCorners {
             required: enough,
@@ -1531,6 +1539,92 @@ fn pyramid_window(
     let step = 1isize << levels;
     let (ax, ay) = (ox.div_euclid(step) * step, oy.div_euclid(step) * step);
     ((ax, ay), w + (ox - ax) as usize, h + (oy - ay) as usize)
+}
+
+/// Lattice cells of a `k × k` board from its symmetry centres alone (`found`: centre, asymmetry,
+/// response; sorted by asymmetry, most symmetric first), for when the ROI misplaces the lattice.
+/// The most symmetric centre is taken as a junction; the tile side is the median distance from
+/// each of the `k²` most symmetric centres to its nearest neighbour (when within 0.6-1.6 of the
+/// ROI's `tile_px`); every centre within 0.3 tile of a lattice node relative to that junction
+/// votes for its node, and the `k × k` block of nodes with the most votes (the one nearest `m`
+/// on a tie) is the board. `None` when fewer than two centres agree.
+fn cells_from_junctions(
+    found: &[(Point2, f64, f32)],
+    k: usize,
+    tile_px: f64,
+    theta: f64,
+    m: Point2,
+) -> Option<Vec<Option<usize>>> {
+    let n = k * k;
+    let anchor = found.first()?.0;
+    let best: Vec<Point2> = found.iter().take(n).map(|f| f.0).collect();
+    let mut nn: Vec<f64> = best
+        .iter()
+        .enumerate()
+        .filter_map(|(i, p)| {
+            best.iter()
+                .enumerate()
+                .filter(|(j, _)| *j != i)
+                .map(|(_, q)| (*p - *q).norm())
+                .min_by(f64::total_cmp)
+        })
+        .collect();
+    nn.sort_by(f64::total_cmp);
+    let t = match nn.get(nn.len() / 2) {
+        Some(&d) if (0.6 * tile_px..=1.6 * tile_px).contains(&d) => d,
+        _ => tile_px,
+    };
+    let (ca, sa) = (theta.cos(), theta.sin());
+    let grid = |p: Point2| {
+        let d = p - anchor;
+        ((ca * d.x + sa * d.y) / t, (-sa * d.x + ca * d.y) / t)
+    };
+    // Node of each centre (relative to the anchor), if it sits on one.
+    let nodes: Vec<Option<(i64, i64)>> = found
+        .iter()
+        .map(|f| {
+            let (u, v) = grid(f.0);
+            let (iu, iv) = (u.round(), v.round());
+            ((u - iu).hypot(v - iv) <= 0.3).then_some((iu as i64, iv as i64))
+        })
+        .collect();
+    let kk = k as i64;
+    let (gm_u, gm_v) = grid(m);
+    let mut choice: Option<(usize, f64, i64, i64)> = None;
+    for ou in -kk + 1..=0 {
+        for ov in -kk + 1..=0 {
+            let votes = nodes
+                .iter()
+                .flatten()
+                .filter(|(u, v)| (ou..ou + kk).contains(u) && (ov..ov + kk).contains(v))
+                .count();
+            let c = (kk - 1) as f64 / 2.0;
+            let dist = (ou as f64 + c - gm_u).hypot(ov as f64 + c - gm_v);
+            let better = match choice {
+                None => true,
+                Some((bv, bd, ..)) => votes > bv || (votes == bv && dist < bd),
+            };
+            if better {
+                choice = Some((votes, dist, ou, ov));
+            }
+        }
+    }
+    let (votes, _, ou, ov) = choice?;
+    if votes < 2 {
+        return None;
+    }
+    let mut cells = vec![None; n];
+    for (i, node) in nodes.iter().enumerate() {
+        let Some((u, v)) = *node else { continue };
+        let (cu, cv) = (u - ou, v - ov);
+        if (0..kk).contains(&cu) && (0..kk).contains(&cv) {
+            let cell = cv as usize * k + cu as usize;
+            if cells[cell].is_none() {
+                cells[cell] = Some(i);
+            }
+        }
+    }
+    Some(cells)
 }
 
 /// The window (origin, width, height) covering `points` with `margin` pixels around.
