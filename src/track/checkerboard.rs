@@ -27,10 +27,10 @@
 //! *Corners KLT drops.* The article does not say what happens to a corner the tracker loses
 //! (its status false, or a failed forward-backward check); it reports every target over every
 //! test. Read strictly (`recover_corners = false`), the centre is the mean of whichever corners
-//! survive, so it jumps by `(p − c) / (m − 1)` each time one of `m` corners is dropped, and a
-//! board whose corners are dropped one by one is lost after a few hundred frames (on the CD
-//! Phase II layout the 4 x 4 and 5 x 5 boards of 20-30 px and the 3_S boards were, when the
-//! drift or the shaking changed their look). By default (`recover_corners = true`) the centre
+//! survive, so it jumps by `(p − c) / (m − 1)` each time one of `m` corners is dropped (a
+//! fifth of a tile and more for 9 or 16 corners), and a board whose corners are dropped one by
+//! one (occlusion, glare, a corner sliding along an edge) is lost in the end. By default
+//! (`recover_corners = true`) the centre
 //! moves by the mean displacement of the corners tracked in both frames — the same value
 //! while no corner is dropped, since the reference centre is the corners' mean — and after a
 //! drop the article's detector (steps 1-4) is run again in a coarse ROI at the current centre
