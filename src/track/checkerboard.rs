@@ -27,8 +27,8 @@
 //! *Corners KLT drops.* The article does not say what happens to a corner the tracker loses
 //! (its status false, or a failed forward-backward check); it reports every target over every
 //! test. Read strictly (`recover_corners = false`), the centre is the mean of whichever corners
-//! survive, so it jumps by `(p − c) / (m − 1)` each time one of `m` corners is dropped (a
-//! fifth of a tile and more for 9 or 16 corners), and a board whose corners are dropped one by
+//! survive, so it jumps by `(p − c) / (m − 1)` each time one of `m` corners is dropped (up to a
+//! fifth of a tile for 9 or 16 corners), and a board whose corners are dropped one by
 //! one (occlusion, glare, a corner sliding along an edge) is lost in the end. By default
 //! (`recover_corners = true`) the centre
 //! moves by the mean displacement of the corners tracked in both frames — the same value
