@@ -256,62 +256,71 @@ impl WaveBank {
             let ky: &[f64; L] = self.ky[i..i + L].try_into().expect("lane group");
             let amp: &[f64; L] = self.amplitude[i..i + L].try_into().expect("lane group");
             let ph: &[f64; L] = self.phase[i..i + L].try_into().expect("lane group");
-            let mut xa = [0.0; L];
-            let mut xb = [0.0; L];
-            let mut xd = [0.0; L];
-            let mut xc = [0.0; L];
+            let mut x = Lanes::<L>::zero();
             let mut big = 0.0f64;
             for l in 0..L {
-                xc[l] = kx[l] * c.x + ky[l] * c.y + ph[l];
-                xa[l] = 0.5 * (kx[l] * a.x + ky[l] * a.y);
-                xb[l] = 0.5 * (kx[l] * b.x + ky[l] * b.y);
-                xd[l] = 0.5 * (kx[l] * step.x + ky[l] * step.y);
+                x.c[l] = kx[l] * c.x + ky[l] * c.y + ph[l];
+                x.a[l] = 0.5 * (kx[l] * a.x + ky[l] * a.y);
+                x.b[l] = 0.5 * (kx[l] * b.x + ky[l] * b.y);
+                x.d[l] = 0.5 * (kx[l] * step.x + ky[l] * step.y);
                 big = big
-                    .max(xa[l].abs())
-                    .max(xb[l].abs())
-                    .max((nf * xd[l]).abs());
+                    .max(x.a[l].abs())
+                    .max(x.b[l].abs())
+                    .max((nf * x.d[l]).abs());
             }
             if big <= SINC_SHORT_RANGE {
                 // Pixel footprints: every argument is small, and the short series suffices.
-                for l in 0..L {
-                    let dirichlet = if nf == 1.0 {
-                        1.0
-                    } else {
-                        sinc_short(nf * xd[l]) / sinc_short(xd[l])
-                    };
-                    acc[l] += amp[l]
-                        * sin_select(xc[l])
-                        * sinc_short(xa[l])
-                        * sinc_short(xb[l])
-                        * dirichlet;
-                }
+                x.accumulate(&mut acc, amp, nf, sin_select, sinc_short);
             } else if big <= SINC_POLY_RANGE {
-                for l in 0..L {
-                    let dirichlet = if nf == 1.0 {
-                        1.0
-                    } else {
-                        sinc_taylor(nf * xd[l]) / sinc_taylor(xd[l])
-                    };
-                    acc[l] += amp[l]
-                        * sin_select(xc[l])
-                        * sinc_taylor(xa[l])
-                        * sinc_taylor(xb[l])
-                        * dirichlet;
-                }
+                x.accumulate(&mut acc, amp, nf, sin_select, sinc_taylor);
             } else {
-                for l in 0..L {
-                    let dirichlet = if nf == 1.0 {
-                        1.0
-                    } else {
-                        sinc_poly(nf * xd[l]) / sinc_poly(xd[l])
-                    };
-                    acc[l] +=
-                        amp[l] * fast_sin(xc[l]) * sinc_poly(xa[l]) * sinc_poly(xb[l]) * dirichlet;
-                }
+                x.accumulate(&mut acc, amp, nf, fast_sin, sinc_poly);
             }
             i += L;
         }
         (acc[0] + acc[1]) + (acc[2] + acc[3])
+    }
+}
+
+/// The arguments of one lane group of [`WaveBank::sum`]: the phase `k·c + φ` and the half
+/// projections of the footprint's sides and of the sweep step.
+struct Lanes<const L: usize> {
+    c: [f64; L],
+    a: [f64; L],
+    b: [f64; L],
+    d: [f64; L],
+}
+
+impl<const L: usize> Lanes<L> {
+    fn zero() -> Self {
+        Lanes {
+            c: [0.0; L],
+            a: [0.0; L],
+            b: [0.0; L],
+            d: [0.0; L],
+        }
+    }
+
+    /// `acc += amplitude · sin(c) · sinc(a) · sinc(b) · sinc(n d) / sinc(d)` lane by lane, with
+    /// the sine and sinc of one branch of [`WaveBank::sum`] (inlined, so each branch stays a
+    /// branch-free loop over the lanes).
+    #[inline(always)]
+    fn accumulate(
+        &self,
+        acc: &mut [f64; L],
+        amp: &[f64; L],
+        nf: f64,
+        sin: impl Fn(f64) -> f64,
+        sinc: impl Fn(f64) -> f64,
+    ) {
+        for l in 0..L {
+            let dirichlet = if nf == 1.0 {
+                1.0
+            } else {
+                sinc(nf * self.d[l]) / sinc(self.d[l])
+            };
+            acc[l] += amp[l] * sin(self.c[l]) * sinc(self.a[l]) * sinc(self.b[l]) * dirichlet;
+        }
     }
 }
 
