@@ -503,9 +503,9 @@ mod tests {
 
     #[test]
     fn a_small_target_in_a_tight_window_is_tracked_for_many_frames() {
-        // A 20 px, 4 x 4 checkerboard drifting by sub-pixel steps, read through windows of 40 px
-        // around its corners (as the article's tracker reads a 20 px board): the 3 levels asked
-        // for would put a 21 px window on a 13 px coarsest level. Every corner stays tracked, and
+        // A 20 px, 4 x 4 checkerboard drifting by sub-pixel steps, read through 60 x 60 windows
+        // (20 px around its corners, a tight crop like the article tracker's): the 3 levels
+        // asked for would put a 21 px window on levels of 15 and 8 px. Every corner stays tracked, and
         // within 0.1 px of the truth after 200 frames (frame-to-frame tracking accumulates).
         let board = |cx: f64, cy: f64| {
             ImageF32::from_fn(220, 220, |x, y| {
