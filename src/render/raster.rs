@@ -222,7 +222,40 @@ struct CornerHit {
 }
 
 /// Undistorted corner grids keyed by region `(x0, y0, w, h, s)`.
-type CornerCache = HashMap<(i64, i64, usize, usize, u32), Arc<Vec<DVec2>>>;
+/// A region of [`Renderer::corner_normals`]: origin, size and sub-pixel factor.
+type RegionKey = (i64, i64, usize, usize, u32);
+
+/// Undistorted corner grids by region, each with the last frame that used it.
+#[derive(Default)]
+struct CornerCache {
+    regions: HashMap<RegionKey, (Arc<Vec<DVec2>>, u64)>,
+    /// The newest frame seen, and the frame of the last eviction pass.
+    newest: u64,
+    swept: u64,
+}
+
+/// Corner grids unused for this many frames are dropped: the lazy frames of a test read the
+/// same tiles frame after frame, and the camera's drift moves that set slowly, so the cache
+/// holds about a second of video's working set whatever the duration.
+const CORNER_CACHE_FRAMES: u64 = 64;
+
+impl CornerCache {
+    fn get(&mut self, key: &RegionKey, frame: u64) -> Option<Arc<Vec<DVec2>>> {
+        let e = self.regions.get_mut(key)?;
+        e.1 = e.1.max(frame);
+        Some(e.0.clone())
+    }
+
+    fn insert(&mut self, key: RegionKey, v: Arc<Vec<DVec2>>, frame: u64) {
+        self.newest = self.newest.max(frame);
+        if self.newest >= self.swept + CORNER_CACHE_FRAMES {
+            let keep = self.newest.saturating_sub(CORNER_CACHE_FRAMES);
+            self.regions.retain(|_, e| e.1 >= keep);
+            self.swept = self.newest;
+        }
+        self.regions.insert(key, (v, frame));
+    }
+}
 
 /// `x.floor() as i64` without libm's `floor` call (the x86-64 baseline has no `roundsd`):
 /// truncation, one less below zero when it truncated (exact for |x| < 2^63).
@@ -384,7 +417,7 @@ impl Renderer {
             motion,
             planes,
             targets,
-            corner_cache: Mutex::new(HashMap::new()),
+            corner_cache: Mutex::new(CornerCache::default()),
             instant_cache: Mutex::new(HashMap::new()),
         })
     }
@@ -517,7 +550,16 @@ impl Renderer {
 
     /// Normalised undistorted coordinates of the corner grid of a region at sub-pixel factor `s`:
     /// `(w s + 1) x (h s + 1)` corners, corner `(i, j)` at pixel `(x0 - ½ + i/s, y0 - ½ + j/s)`.
-    fn corner_normals(&self, x0: i64, y0: i64, w: usize, h: usize, s: u32) -> Arc<Vec<DVec2>> {
+    /// Cached per region (with lens distortion) for the frames that follow `frame`.
+    fn corner_normals(
+        &self,
+        frame: u64,
+        x0: i64,
+        y0: i64,
+        w: usize,
+        h: usize,
+        s: u32,
+    ) -> Arc<Vec<DVec2>> {
         let cam = &self.scene.camera;
         let nw = w * s as usize + 1;
         let nh = h * s as usize + 1;
@@ -545,14 +587,19 @@ impl Renderer {
             return compute();
         }
         let key = (x0, y0, w, h, s);
-        if let Some(v) = self.corner_cache.lock().expect("cache lock").get(&key) {
-            return v.clone();
+        if let Some(v) = self
+            .corner_cache
+            .lock()
+            .expect("cache lock")
+            .get(&key, frame)
+        {
+            return v;
         }
         let v = compute();
         self.corner_cache
             .lock()
             .expect("cache lock")
-            .insert(key, v.clone());
+            .insert(key, v.clone(), frame);
         v
     }
 
@@ -1031,7 +1078,7 @@ impl Renderer {
         let su = s as usize;
         let fw = w * su;
         let nw = fw + 1;
-        let normals = self.corner_normals(x0, y0, w, h, s);
+        let normals = self.corner_normals(frame, x0, y0, w, h, s);
         let normals: &[DVec2] = &normals;
         let mut out = vec![[0.0f32; 3]; fw * h * su];
         let blank = CornerHit {
@@ -1050,6 +1097,7 @@ impl Renderer {
         let sub = self.options.silhouette_subsamples.max(1) as usize;
         let mut done = vec![false; w];
         let mut coarse = vec![false; w];
+        let mut spans: Vec<(usize, usize)> = Vec::new();
         let spread = |out: &mut [[f32; 3]], py: usize, px: usize, wt: f64, v: [f64; 3]| {
             let add = [(wt * v[0]) as f32, (wt * v[1]) as f32, (wt * v[2]) as f32];
             for fy in 0..su {
@@ -1151,19 +1199,46 @@ impl Renderer {
                     continue;
                 }
                 // Sub-pixel footprints for the rest.
-                self.corner_row(&inst, uni, normals, ct, 1, nw, &mut pt, &mut top);
-                for fy in 0..su {
-                    let row = py * su + fy;
+                // Only the sub-pixel corners of the pixels left: runs of them share corners.
+                spans.clear();
+                let mut px = 0;
+                while px < w {
+                    if coarse[px] {
+                        px += 1;
+                        continue;
+                    }
+                    let a = px;
+                    while px < w && !coarse[px] {
+                        px += 1;
+                    }
+                    spans.push((a * su, px * su + 1 - a * su));
+                }
+                for &(a, n) in &spans {
                     self.corner_row(
                         &inst,
                         uni,
                         normals,
-                        (row + 1) * nw,
+                        ct + a,
                         1,
-                        nw,
-                        &mut pb,
-                        &mut bot,
+                        n,
+                        &mut pt[a..],
+                        &mut top[a..],
                     );
+                }
+                for fy in 0..su {
+                    let row = py * su + fy;
+                    for &(a, n) in &spans {
+                        self.corner_row(
+                            &inst,
+                            uni,
+                            normals,
+                            (row + 1) * nw + a,
+                            1,
+                            n,
+                            &mut pb[a..],
+                            &mut bot[a..],
+                        );
+                    }
                     for fx in 0..fw {
                         if coarse[fx / su] {
                             continue;
@@ -1462,6 +1537,31 @@ mod tests {
 
     /// The pixel-level PSF equals the direct computation: blur the sub-pixel image with the
     /// separable kernel, then average each pixel's sub-pixels.
+    #[test]
+    fn corner_cache_holds_the_recent_regions_only() {
+        let mut c = CornerCache::default();
+        let grid = Arc::new(vec![DVec2::ZERO; 4]);
+        // One region read every frame, and a new one each frame (a drifting window).
+        let steady = (0, 0, 32, 32, 3);
+        for f in 0..1000u64 {
+            if c.get(&steady, f).is_none() {
+                assert_eq!(f, 0, "the steady region was dropped at frame {f}");
+                c.insert(steady, grid.clone(), f);
+            }
+            c.insert((32 * f as i64, 0, 32, 32, 3), grid.clone(), f);
+            assert!(
+                c.regions.len() <= 2 * CORNER_CACHE_FRAMES as usize + 1,
+                "{} regions at frame {f}",
+                c.regions.len()
+            );
+        }
+        // A region read within the window survives; one unread for twice as long is gone
+        // (stale regions are swept every `CORNER_CACHE_FRAMES` frames).
+        assert!(c.get(&(32 * 990, 0, 32, 32, 3), 999).is_some());
+        let old = 999 - 2 * CORNER_CACHE_FRAMES as i64;
+        assert!(c.get(&(32 * old, 0, 32, 32, 3), 999).is_none());
+    }
+
     #[test]
     fn pixel_level_psf_equals_blurring_the_sub_pixels() {
         let s = 3usize;
