@@ -5,11 +5,16 @@
 
 #[path = "checker_support/mod.rs"]
 mod common;
+#[path = "render_support/mod.rs"]
+mod render_common;
 
 use std::collections::BTreeMap;
+use std::sync::Arc;
 
 use common::mitsuba::{Fixture, click_offset, fixture, nearest_errors, rms};
 use shaketrack::geometry::Point2;
+use shaketrack::imgproc::FrameView;
+use shaketrack::render::{Frame, RenderOptions, Renderer};
 use shaketrack::track::Method;
 use shaketrack::track::checkerboard::{
     CheckerboardOptions, CheckerboardTracker, HarrisStyle, SubpixelSurface,
@@ -34,13 +39,24 @@ fn run(
     options: &CheckerboardOptions,
     n_of: impl Fn(usize) -> usize,
 ) -> BTreeMap<String, Pool> {
+    let frames: Vec<&dyn FrameView> = fx.frames.iter().map(|f| f as &dyn FrameView).collect();
+    run_on(fx, &frames, options, n_of)
+}
+
+/// [`run`] on other frames of the same scene (the fixture's truth).
+fn run_on(
+    fx: &Fixture,
+    frames: &[&dyn FrameView],
+    options: &CheckerboardOptions,
+    n_of: impl Fn(usize) -> usize,
+) -> BTreeMap<String, Pool> {
     let mut pools: BTreeMap<String, Pool> = BTreeMap::new();
     for (i, t) in fx.targets.iter().enumerate() {
         let pool = pools.entry(t.kind.clone()).or_default();
         let (ox, oy) = click_offset(i);
         let click = Point2::new(t.centre[0].x + ox, t.centre[0].y + oy);
         let n = n_of(t.tiles);
-        let mut tr = match CheckerboardTracker::init(&fx.frames[0], click, n, options.clone()) {
+        let mut tr = match CheckerboardTracker::init(frames[0], click, n, options.clone()) {
             Ok(tr) => tr,
             Err(e) => {
                 eprintln!("{} {}: init failed: {e}", t.id, t.kind);
@@ -61,8 +77,8 @@ fn run(
         }
         pool.corners0.extend(nearest_errors(&det.corners, &truth0));
         pool.centre0.push((det.centre - t.centre[0]).norm());
-        for k in 1..fx.frames.len() {
-            let r = tr.track(&fx.frames[k]);
+        for (k, frame) in frames.iter().enumerate().skip(1) {
+            let r = tr.track(*frame);
             if !r.status.is_tracked() {
                 assert!(r.centre.x.is_nan() && r.warning.is_some());
                 pool.lost += 1;
@@ -205,6 +221,87 @@ fn refined_method_on_mitsuba_frames() {
         assert!(rms(&p.centre_track) < rms(&article[k].centre_track), "{k}");
     }
     assert!(rms(&all) < 0.025, "{}", rms(&all));
+}
+
+/// Why the refined boards miss 0.01 px on the Mitsuba frames: the same scene drawn by our
+/// renderer, noise-free (exact pixel areas, 8-bit sRGB, no noise), gives the same errors target
+/// by target, so neither the reference's Monte-Carlo noise nor the truth is the cause; with the
+/// optics' blur before sampling (our default PSF, sigma 0.52 px), the same boards are measured
+/// within 0.01 px. The fixture's box-filtered frames have sharp one-pixel edges, whose aliasing
+/// the symmetry fit's interpolation cannot undo (worst at 3-15 deg, where the pixel phase along
+/// an edge changes too slowly to average out over a corner's window).
+#[test]
+fn refined_boards_on_our_render_of_the_mitsuba_scene() {
+    let fx = fixture();
+    let (json, scene) = render_common::roof7_scene();
+    let o = CheckerboardOptions {
+        method: Method::Refined,
+        ..Default::default()
+    };
+    let draw = |options: &RenderOptions| -> Vec<Frame> {
+        (0..fx.frames.len())
+            .map(|fi| {
+                let motion = render_common::roof7_motion(&json, fi);
+                let r = Renderer::new(scene.clone(), motion, *options).unwrap();
+                Frame::new(Arc::new(r), fi as u64)
+            })
+            .collect()
+    };
+    let per_target = |pools: &BTreeMap<String, Pool>| -> Vec<f64> {
+        pools.values().map(|p| rms(&p.centre_track)).collect()
+    };
+    let all = |pools: &BTreeMap<String, Pool>| -> f64 {
+        rms(&pools
+            .values()
+            .flat_map(|p| p.centre_track.clone())
+            .collect::<Vec<_>>())
+    };
+    let mitsuba = run(fx, &o, interior);
+    let ideal = draw(&RenderOptions::ideal());
+    let views: Vec<&dyn FrameView> = ideal.iter().map(|f| f as &dyn FrameView).collect();
+    let box_only = run_on(fx, &views, &o, interior);
+    let mut blurred_options = RenderOptions::ideal();
+    blurred_options.psf.enabled = true;
+    blurred_options.psf.supersampling = 3;
+    let blurred = draw(&blurred_options);
+    let views: Vec<&dyn FrameView> = blurred.iter().map(|f| f as &dyn FrameView).collect();
+    let with_psf = run_on(fx, &views, &o, interior);
+    print("refined, Mitsuba frames", &mitsuba);
+    print(
+        "refined, our render of the same scene, box filter only",
+        &box_only,
+    );
+    print(
+        "refined, our render with the optics' PSF before sampling",
+        &with_psf,
+    );
+    let (m, b, p) = (all(&mitsuba), all(&box_only), all(&with_psf));
+    println!("centres, frames 1-6: Mitsuba {m:.4}, ours box-only {b:.4}, ours with PSF {p:.4} px");
+    for pools in [&box_only, &with_psf] {
+        for (k, pl) in pools {
+            assert_eq!(pl.failed_init + pl.lost, 0, "{k}");
+        }
+    }
+    // Measured: Mitsuba 0.0185, ours box-only 0.0173, ours with the PSF 0.0052 px.
+    assert!(
+        (b / m - 1.0).abs() < 0.2,
+        "box-only {b} against Mitsuba {m}"
+    );
+    assert!(p < 0.01, "with the PSF {p}");
+    assert!(
+        p < 0.5 * b,
+        "the PSF should remove most of the error: {p} against {b}"
+    );
+    // Per kind, the noise-free box-filtered frames reproduce the reference's errors.
+    let (x, y) = (per_target(&mitsuba), per_target(&box_only));
+    let mean = |v: &[f64]| v.iter().sum::<f64>() / v.len() as f64;
+    let (mx, my) = (mean(&x), mean(&y));
+    let cov: f64 = x.iter().zip(&y).map(|(a, b)| (a - mx) * (b - my)).sum();
+    let vx: f64 = x.iter().map(|a| (a - mx).powi(2)).sum();
+    let vy: f64 = y.iter().map(|b| (b - my).powi(2)).sum();
+    let r = cov / (vx * vy).sqrt();
+    println!("per-kind correlation of the two box-filtered sets: {r:.3}");
+    assert!(r > 0.8, "correlation {r}");
 }
 
 /// Diagnostic (`--ignored`): the refined method's error against its smoothing and symmetry

@@ -7,108 +7,12 @@ mod common;
 
 use std::sync::Arc;
 
-use common::{BLACK, Checker, RED, Rings, WHITE, contrast_centroid};
-use serde_json::Value;
-use shaketrack::geometry::{Camera, Matrix3, Pose, Vector3};
-use shaketrack::render::{
-    Frame, Ground, Light, Mount, PlacedTarget, RenderOptions, RenderScene, Renderer, Roof,
-    StaticMotion, SurfaceTexture, TargetPattern, rgb2gray,
-};
-
-const DIR: &str = concat!(
-    env!("CARGO_MANIFEST_DIR"),
-    "/../shared/fixtures/mitsuba-roof-7"
-);
-
-fn arr(v: &Value) -> Vec<f64> {
-    v.as_array()
-        .unwrap()
-        .iter()
-        .map(|x| x.as_f64().unwrap())
-        .collect()
-}
-
-/// The fixture's PNG tile (i, j) from the PNG's top-left is dark when i + j is even; the
-/// texture's rows run with local y, so tile (0, 0) is at the (-x, -y) corner of the target.
-const DARK_PARITY: usize = 0;
-
-fn pattern(t: &Value) -> Arc<dyn TargetPattern> {
-    let size = t["size"].as_f64().unwrap();
-    let light = if t["colour"] == "rw" { RED } else { BLACK };
-    match t["pattern"].as_str().unwrap() {
-        "checker" => Arc::new(Checker {
-            n: t["tiles"].as_u64().unwrap() as usize,
-            side: size,
-            dark: light,
-            light: WHITE,
-            dark_parity: DARK_PARITY,
-        }),
-        _ => Arc::new(Rings {
-            side: size,
-            square: WHITE,
-            discs: vec![
-                (size / 2.0, BLACK),
-                (size / 3.0, WHITE),
-                (size / 6.0, BLACK),
-            ],
-        }),
-    }
-}
+use common::{ROOF7_DIR, arr, contrast_centroid, roof7_motion, roof7_scene};
+use shaketrack::render::{Frame, RenderOptions, Renderer, rgb2gray};
 
 #[test]
 fn matches_the_independent_mitsuba_frames() {
-    let fx: Value =
-        serde_json::from_str(&std::fs::read_to_string(format!("{DIR}/fixture.json")).unwrap())
-            .unwrap();
-    let k: Vec<Vec<f64>> = fx["K"].as_array().unwrap().iter().map(arr).collect();
-    let size = arr(&fx["image_size"]);
-    let camera = Camera::pinhole(
-        k[0][0],
-        k[1][1],
-        k[0][2],
-        k[1][2],
-        size[0] as u32,
-        size[1] as u32,
-    );
-    let half = arr(&fx["planes"]["building_half_extent_xy"]);
-    let to_sun = arr(&fx["lighting"]["to_sun"]);
-    let targets: Vec<PlacedTarget> = fx["targets"]
-        .as_array()
-        .unwrap()
-        .iter()
-        .map(|t| {
-            let c = arr(&t["centre"]);
-            PlacedTarget {
-                id: t["id"].as_str().unwrap().into(),
-                pattern: pattern(t),
-                mount: if t["on"] == "roof" {
-                    Mount::Roof
-                } else {
-                    Mount::Ground
-                },
-                centre: [c[0], c[1]],
-                yaw: t["rot_deg"].as_f64().unwrap().to_radians(),
-            }
-        })
-        .collect();
-    let scene = RenderScene {
-        camera,
-        ground: Ground {
-            z_m: 0.0,
-            texture: SurfaceTexture::flat([0.18; 3]),
-        },
-        roof: Some(Roof {
-            z_m: fx["planes"]["roof_targets_Z"].as_f64().unwrap(),
-            centre: [0.0, 0.0],
-            size_m: [2.0 * half[0], 2.0 * half[1]],
-            yaw: 0.0,
-            texture: SurfaceTexture::flat([0.35; 3]),
-        }),
-        towers: vec![],
-        targets,
-        meshes: vec![],
-        light: Light::sun_only([to_sun[0], to_sun[1], to_sun[2]]),
-    };
+    let (fx, scene) = roof7_scene();
     let frames: Vec<usize> = match std::env::var("ROOF7_FRAMES") {
         Ok(s) => s.split(',').map(|v| v.parse().unwrap()).collect(),
         Err(_) => (0..7).collect(),
@@ -120,23 +24,11 @@ fn matches_the_independent_mitsuba_frames() {
     let (mut bias_x, mut bias_y, mut n_t) = (0.0, 0.0, 0usize);
     for fi in frames {
         let f = &fx["frames"][fi];
-        let r: Vec<Vec<f64>> = f["R"].as_array().unwrap().iter().map(arr).collect();
-        let t = arr(&f["t"]);
-        let rm = Matrix3::new(
-            r[0][0], r[0][1], r[0][2], r[1][0], r[1][1], r[1][2], r[2][0], r[2][1], r[2][2],
-        );
-        let d = arr(&f["roof_displacement_m"]);
-        let motion = Arc::new(StaticMotion {
-            camera_from_world: Pose::from_matrix(&rm, Vector3::new(t[0], t[1], t[2])),
-            world_from_roof: Pose::new(
-                nalgebra::Rotation3::identity(),
-                Vector3::new(d[0], d[1], d[2]),
-            ),
-        });
+        let motion = roof7_motion(&fx, fi);
         let renderer =
             Arc::new(Renderer::new(scene.clone(), motion, RenderOptions::ideal()).unwrap());
         let frame = Frame::new(renderer, fi as u64);
-        let png = image::open(format!("{DIR}/{}", f["file"].as_str().unwrap()))
+        let png = image::open(format!("{ROOF7_DIR}/{}", f["file"].as_str().unwrap()))
             .unwrap()
             .to_rgb8();
         for (id, tv) in f["targets"].as_object().unwrap() {
