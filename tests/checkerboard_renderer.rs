@@ -433,3 +433,49 @@ fn refined_detection_over_yaw() {
     assert!(failures.is_empty(), "{failures:?}");
     assert!(worst < 0.08, "worst centre error {worst:.4} px");
 }
+
+/// A 45.7 cm board on the roof (about 50 px, 71 px across its diagonal) does not fit the
+/// article's 51 x 51 coarse ROI once turned, yet both detectors find it at every yaw: the
+/// refined ROI grows from the edges the coarse one cuts, and the refined lattice comes from
+/// the junctions. The article's centre, the mean of the 9 strongest Harris corners, takes in
+/// outline corners of such a large board at some yaws (pixels off, as the article's method is
+/// written); the refined centre stays within 0.02 px.
+#[test]
+fn a_large_roof_board_is_detected_at_every_yaw() {
+    let side = 0.457;
+    let mut worst = [0.0f64; 2];
+    for yaw_deg in (0..=45).step_by(5) {
+        let target = PlacedTarget {
+            id: "cb4_bw_457_roof".into(),
+            pattern: Arc::new(Checker {
+                n: 4,
+                side,
+                dark: BLACK,
+                light: WHITE,
+                dark_parity: 0,
+            }),
+            mount: Mount::Roof,
+            centre: [0.3, 0.35],
+            yaw: (yaw_deg as f64).to_radians(),
+        };
+        let seq = Sequence::with_targets(RenderOptions::ideal(), vec![[0.0, 0.0]], vec![target]);
+        let c0 = seq.truth(0, 0);
+        let click = Point2::new(c0.x + 0.7, c0.y - 0.4);
+        let mut line = format!("yaw {yaw_deg:>2}:");
+        for (m, method) in [Method::Article, Method::Refined].into_iter().enumerate() {
+            let o = CheckerboardOptions {
+                method,
+                ..Default::default()
+            };
+            let t = CheckerboardTracker::init(&seq.frames[0], click, 9, o)
+                .unwrap_or_else(|e| panic!("{method:?} at {yaw_deg} deg: {e}"));
+            let e = (t.reference().centre - c0).norm();
+            worst[m] = worst[m].max(e);
+            line += &format!(" {method:?} {e:.4}");
+        }
+        println!("{line}");
+    }
+    // Measured: article up to 3.33 px (25-40 deg), refined up to 0.0102 px.
+    assert!(worst[0] < 5.0, "article {:.4} px", worst[0]);
+    assert!(worst[1] < 0.02, "refined {:.4} px", worst[1]);
+}
