@@ -214,27 +214,44 @@ fn refined_method_on_mitsuba_frames() {
     );
     let article = run(fx, &CheckerboardOptions::default(), interior);
     for (k, p) in &pools {
-        // Measured 0.008-0.018 px (frame 0) and 0.014-0.024 px (frames 1-6) per kind; the goal
-        // of 0.01 px is not reached on these frames.
-        assert!(rms(&p.centre0) < 0.03, "{k}: {}", rms(&p.centre0));
-        assert!(rms(&p.centre_track) < 0.03, "{k}: {}", rms(&p.centre_track));
+        // Measured 0.0034-0.0129 px (frame 0) and 0.0036-0.0155 px (frames 1-6) per kind: the
+        // boards are measured from their lattice lines (these frames' edges are sharp), except
+        // the 10 cm single-corner board, whose 5.5 px tiles leave its lines too few clear
+        // pixels (symmetry centre, 0.0155 px).
+        assert!(rms(&p.centre0) < 0.02, "{k}: {}", rms(&p.centre0));
+        assert!(rms(&p.centre_track) < 0.02, "{k}: {}", rms(&p.centre_track));
         assert!(rms(&p.centre_track) < rms(&article[k].centre_track), "{k}");
     }
-    assert!(rms(&all) < 0.025, "{}", rms(&all));
+    // The goal: refined centres within 0.01 px RMS (measured 0.0069 px; by symmetry
+    // centres alone 0.0185 px, see `refined_boards_on_our_render_of_the_mitsuba_scene`).
+    assert!(rms(&all) < 0.01, "{}", rms(&all));
+    let displacement: Vec<f64> = pools
+        .values()
+        .flat_map(|p| p.displacement.clone())
+        .collect();
+    assert!(rms(&displacement) < 0.012, "{}", rms(&displacement));
 }
 
-/// Why the refined boards miss 0.01 px on the Mitsuba frames: the same scene drawn by our
-/// renderer, noise-free (exact pixel areas, 8-bit sRGB, no noise), gives the same errors target
-/// by target, so neither the reference's Monte-Carlo noise nor the truth is the cause; with the
-/// optics' blur before sampling (our default PSF, sigma 0.52 px), the same boards are measured
-/// within 0.01 px. The fixture's box-filtered frames have sharp one-pixel edges, whose aliasing
-/// the symmetry fit's interpolation cannot undo (worst at 3-15 deg, where the pixel phase along
-/// an edge changes too slowly to average out over a corner's window).
+/// Why symmetry centres alone miss 0.01 px on the Mitsuba frames, and what the line fit does:
+/// the same scene drawn by our renderer, noise-free (exact pixel areas, 8-bit sRGB, no noise),
+/// gives the same symmetry errors target by target, so neither the reference's Monte-Carlo
+/// noise nor the truth is the cause; with the optics' blur before sampling (our default PSF,
+/// sigma 0.52 px), the same boards are measured within 0.01 px. The fixture's box-filtered frames
+/// have sharp one-pixel edges, whose aliasing the symmetry fit's interpolation cannot undo (worst
+/// at 3-15 deg, where the pixel phase along an edge changes too slowly to average out over a
+/// corner's window). The default refined method sees the sharp edges in the reference frame
+/// (fitted blur under 0.35 px) and measures those boards from their lattice lines, with a model
+/// of the pixel integral; on the blurred frames it keeps the symmetry centres.
 #[test]
 fn refined_boards_on_our_render_of_the_mitsuba_scene() {
     let fx = fixture();
     let (json, scene) = render_common::roof7_scene();
-    let o = CheckerboardOptions {
+    let symmetry = CheckerboardOptions {
+        method: Method::Refined,
+        line_fit_max_sigma_px: None,
+        ..Default::default()
+    };
+    let default = CheckerboardOptions {
         method: Method::Refined,
         ..Default::default()
     };
@@ -247,7 +264,7 @@ fn refined_boards_on_our_render_of_the_mitsuba_scene() {
             })
             .collect()
     };
-    let per_target = |pools: &BTreeMap<String, Pool>| -> Vec<f64> {
+    let per_kind = |pools: &BTreeMap<String, Pool>| -> Vec<f64> {
         pools.values().map(|p| rms(&p.centre_track)).collect()
     };
     let all = |pools: &BTreeMap<String, Pool>| -> f64 {
@@ -256,32 +273,36 @@ fn refined_boards_on_our_render_of_the_mitsuba_scene() {
             .flat_map(|p| p.centre_track.clone())
             .collect::<Vec<_>>())
     };
-    let mitsuba = run(fx, &o, interior);
     let ideal = draw(&RenderOptions::ideal());
-    let views: Vec<&dyn FrameView> = ideal.iter().map(|f| f as &dyn FrameView).collect();
-    let box_only = run_on(fx, &views, &o, interior);
+    let box_views: Vec<&dyn FrameView> = ideal.iter().map(|f| f as &dyn FrameView).collect();
     let mut blurred_options = RenderOptions::ideal();
     blurred_options.psf.enabled = true;
     blurred_options.psf.supersampling = 3;
     let blurred = draw(&blurred_options);
-    let views: Vec<&dyn FrameView> = blurred.iter().map(|f| f as &dyn FrameView).collect();
-    let with_psf = run_on(fx, &views, &o, interior);
-    print("refined, Mitsuba frames", &mitsuba);
-    print(
-        "refined, our render of the same scene, box filter only",
-        &box_only,
-    );
-    print(
-        "refined, our render with the optics' PSF before sampling",
-        &with_psf,
-    );
-    let (m, b, p) = (all(&mitsuba), all(&box_only), all(&with_psf));
-    println!("centres, frames 1-6: Mitsuba {m:.4}, ours box-only {b:.4}, ours with PSF {p:.4} px");
-    for pools in [&box_only, &with_psf] {
-        for (k, pl) in pools {
-            assert_eq!(pl.failed_init + pl.lost, 0, "{k}");
+    let psf_views: Vec<&dyn FrameView> = blurred.iter().map(|f| f as &dyn FrameView).collect();
+    let mut results = Vec::new();
+    for (name, o) in [("symmetry centres", &symmetry), ("default", &default)] {
+        let m = run(fx, o, interior);
+        let b = run_on(fx, &box_views, o, interior);
+        let p = run_on(fx, &psf_views, o, interior);
+        print(&format!("refined ({name}), Mitsuba frames"), &m);
+        print(&format!("refined ({name}), ours, box filter only"), &b);
+        print(&format!("refined ({name}), ours, the optics' PSF"), &p);
+        for pools in [&b, &p] {
+            for (k, pl) in pools {
+                assert_eq!(pl.failed_init + pl.lost, 0, "{name} {k}");
+            }
         }
+        println!(
+            "{name}: centres, frames 1-6: Mitsuba {:.4}, ours box-only {:.4}, ours with PSF {:.4} px",
+            all(&m),
+            all(&b),
+            all(&p)
+        );
+        results.push((m, b, p));
     }
+    let (sm, sb, sp) = &results[0];
+    let (m, b, p) = (all(sm), all(sb), all(sp));
     // Measured: Mitsuba 0.0185, ours box-only 0.0173, ours with the PSF 0.0052 px.
     assert!(
         (b / m - 1.0).abs() < 0.2,
@@ -293,15 +314,79 @@ fn refined_boards_on_our_render_of_the_mitsuba_scene() {
         "the PSF should remove most of the error: {p} against {b}"
     );
     // Per kind, the noise-free box-filtered frames reproduce the reference's errors.
-    let (x, y) = (per_target(&mitsuba), per_target(&box_only));
+    let (x, y) = (per_kind(sm), per_kind(sb));
     let mean = |v: &[f64]| v.iter().sum::<f64>() / v.len() as f64;
     let (mx, my) = (mean(&x), mean(&y));
     let cov: f64 = x.iter().zip(&y).map(|(a, b)| (a - mx) * (b - my)).sum();
     let vx: f64 = x.iter().map(|a| (a - mx).powi(2)).sum();
     let vy: f64 = y.iter().map(|b| (b - my).powi(2)).sum();
     let r = cov / (vx * vy).sqrt();
-    println!("per-kind correlation of the two box-filtered sets: {r:.3}");
+    println!("per-kind correlation of the two box-filtered sets (symmetry): {r:.3}");
     assert!(r > 0.8, "correlation {r}");
+    // The default: lines on the sharp frames (measured Mitsuba 0.0069, ours 0.0033 px), the
+    // symmetry centres unchanged on the blurred ones.
+    let (dm, db, dp) = &results[1];
+    assert!(all(dm) < 0.01, "default on Mitsuba {}", all(dm));
+    assert!(all(db) < 0.005, "default on ours box-only {}", all(db));
+    assert_eq!(all(dp), p, "the blurred frames keep the symmetry centres");
+}
+
+/// Diagnostic (`--ignored`): the line fit.
+#[test]
+#[ignore]
+fn line_fit_refined() {
+    let fx = fixture();
+    for max in [None, Some(0.35), Some(10.0)] {
+        let o = CheckerboardOptions {
+            method: Method::Refined,
+            line_fit_max_sigma_px: max,
+            ..Default::default()
+        };
+        let pools = run(fx, &o, interior);
+        print(&format!("refined, line fit below {max:?}"), &pools);
+    }
+    let (json, scene) = render_common::roof7_scene();
+    let ours: Vec<Frame> = (0..fx.frames.len())
+        .map(|fi| {
+            let motion = render_common::roof7_motion(&json, fi);
+            let r = Renderer::new(scene.clone(), motion, RenderOptions::ideal()).unwrap();
+            Frame::new(Arc::new(r), fi as u64)
+        })
+        .collect();
+    let mut po = RenderOptions::ideal();
+    po.psf.enabled = true;
+    po.psf.supersampling = 3;
+    let blurred: Vec<Frame> = (0..fx.frames.len())
+        .map(|fi| {
+            let motion = render_common::roof7_motion(&json, fi);
+            let r = Renderer::new(scene.clone(), motion, po).unwrap();
+            Frame::new(Arc::new(r), fi as u64)
+        })
+        .collect();
+    let bviews: Vec<&dyn FrameView> = blurred.iter().map(|f| f as &dyn FrameView).collect();
+    for max in [None, Some(10.0)] {
+        let o = CheckerboardOptions {
+            method: Method::Refined,
+            line_fit_max_sigma_px: max,
+            ..Default::default()
+        };
+        print(
+            &format!("ours PSF, line fit below {max:?}"),
+            &run_on(fx, &bviews, &o, interior),
+        );
+    }
+    let views: Vec<&dyn FrameView> = ours.iter().map(|f| f as &dyn FrameView).collect();
+    for max in [None, Some(0.35)] {
+        let o = CheckerboardOptions {
+            method: Method::Refined,
+            line_fit_max_sigma_px: max,
+            ..Default::default()
+        };
+        print(
+            &format!("ours box-only, line fit below {max:?}"),
+            &run_on(fx, &views, &o, interior),
+        );
+    }
 }
 
 /// Diagnostic (`--ignored`): the refined method's error against its smoothing and symmetry

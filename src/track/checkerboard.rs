@@ -148,6 +148,15 @@ pub struct CheckerboardOptions {
     /// Refined: largest RMS difference between the reference template and the best match, as a
     /// fraction of the template's contrast, before the target is lost (occlusion, damage).
     pub max_template_residual: f32,
+    /// Refined: measure a board from its lattice lines, each fitted to the pixels along it with
+    /// the pixel-integral model of [`super::edges`] (the centre from the lattice of their
+    /// intersections), when the lines' blur fitted in the reference frame is under this many
+    /// pixels: sharp, aliased edges, on which the symmetry fit's interpolation is biased (the
+    /// Mitsuba frames: 0.0185 px RMS by symmetry, 0.007 px by lines). Decided once per board;
+    /// a frame whose lines cannot be fitted falls back to the symmetry centres. `None` never
+    /// fits lines; `Some(f64::INFINITY)` always does. Default 0.35 px: our renderer's default
+    /// optics (σ = 0.52 px) keep the symmetry fit, which is within 0.005 px there.
+    pub line_fit_max_sigma_px: Option<f64>,
 }
 
 impl CheckerboardOptions {
@@ -187,6 +196,7 @@ impl Default for CheckerboardOptions {
             max_lattice_residual_px: 0.3,
             search_radius_px: 12,
             max_template_residual: 0.25,
+            line_fit_max_sigma_px: Some(0.35),
         }
     }
 }
@@ -263,6 +273,10 @@ pub struct Lattice {
     pub homography: Matrix3<f64>,
     /// RMS distance of the measured corners from the fitted lattice, pixels.
     pub residual_px: f64,
+    /// The blur of the lattice lines fitted in the reference frame, pixels, when the board is
+    /// measured from its lines (`CheckerboardOptions::line_fit_max_sigma_px`); `None`: from the
+    /// symmetry centres alone.
+    pub line_blur_px: Option<f64>,
 }
 
 /// A detection in one frame.
@@ -820,6 +834,7 @@ fn refine_on_lattice(
                 indices: vec![(0, 0)],
                 homography: h,
                 residual_px: 0.0,
+                line_blur_px: None,
             },
         ));
     }
@@ -854,8 +869,41 @@ fn refine_on_lattice(
             indices: idx,
             homography: hmat,
             residual_px: rms,
+            line_blur_px: None,
         },
     ))
+}
+
+/// A board's centre from its lattice lines ([`super::edges::refine_lattice_by_lines`]) and the
+/// lines' median blur; `h` maps the lattice indices of `l` to pixels. `None` when a line fails.
+fn centre_from_lines(
+    frame: &dyn FrameView,
+    h: &Matrix3<f64>,
+    l: &Lattice,
+) -> Option<(Point2, f64)> {
+    let k = l.k;
+    let (junctions, sigma) = super::edges::refine_lattice_by_lines(
+        frame,
+        h,
+        k,
+        &super::edges::LineFitOptions::default(),
+    )?;
+    if k == 1 {
+        return Some((junctions[0], sigma));
+    }
+    let grid: Vec<Point2> = l
+        .indices
+        .iter()
+        .map(|&(i, j)| Point2::new(i as f64, j as f64))
+        .collect();
+    let ordered: Vec<Point2> = l
+        .indices
+        .iter()
+        .map(|&(i, j)| junctions[j * k + i])
+        .collect();
+    let hm = fit_homography(&grid, &ordered)?;
+    let c = (k as f64 - 1.0) / 2.0;
+    Some((apply_homography(&hm, Point2::new(c, c)), sigma))
 }
 
 fn lattice_centre(l: &Lattice) -> Point2 {
@@ -1016,7 +1064,24 @@ pub fn detect_refined(
         .iter()
         .map(|c| c.map_or(f32::NAN, |i| found[i].2))
         .collect();
+    if k == 1 {
+        // A single junction's lattice is its translation; give it the tile and the grid
+        // orientation too, so that its lines can be drawn (the line fit).
+        let (c, s) = (theta.cos(), theta.sin());
+        let h = &mut lattice.homography;
+        h[(0, 0)] = tile_px * c;
+        h[(0, 1)] = -tile_px * s;
+        h[(1, 0)] = tile_px * s;
+        h[(1, 1)] = tile_px * c;
+    }
     det.centre = lattice_centre(&lattice);
+    if let Some(max_sigma) = o.line_fit_max_sigma_px
+        && let Some((c, sigma)) = centre_from_lines(frame, &lattice.homography, &lattice)
+        && sigma < max_sigma
+    {
+        lattice.line_blur_px = Some(sigma);
+        det.centre = c;
+    }
     det.corners = corners;
     det.lattice = Some(lattice);
     det.tile_px = tile_px;
@@ -1488,7 +1553,19 @@ impl CheckerboardTracker {
             &self.options,
         ) {
             Ok((corners, l)) => {
-                let centre = lattice_centre(&l);
+                let mut centre = lattice_centre(&l);
+                if lattice.line_blur_px.is_some() {
+                    // The single junction's lattice: the reference's tile and orientation.
+                    let mut h = l.homography;
+                    if k == 1 {
+                        h = lattice.homography;
+                        h[(0, 2)] = corners[0].x;
+                        h[(1, 2)] = corners[0].y;
+                    }
+                    if let Some((c, _)) = centre_from_lines(frame, &h, &l) {
+                        centre = c;
+                    }
+                }
                 let t = self.template.as_mut().expect("template");
                 t.displacement = (
                     centre.x - self.reference.centre.x,

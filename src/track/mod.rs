@@ -2,6 +2,7 @@
 //! (distorted pixels, OpenCV convention) and a [`TrackStatus`] that explains itself.
 
 pub mod checkerboard;
+pub mod edges;
 pub mod klt;
 
 use serde::{Deserialize, Serialize};
