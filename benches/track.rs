@@ -168,6 +168,15 @@ fn configurations() -> Vec<(&'static str, CheckerboardOptions, RingOptions)> {
             },
             RingOptions::default(),
         ),
+        (
+            "ours_refined_symmetry_only",
+            CheckerboardOptions {
+                method: Method::Refined,
+                line_fit_max_sigma_px: None,
+                ..Default::default()
+            },
+            RingOptions::default(),
+        ),
     ]
 }
 

@@ -214,7 +214,7 @@ fn refined_method_on_mitsuba_frames() {
     );
     let article = run(fx, &CheckerboardOptions::default(), interior);
     for (k, p) in &pools {
-        // Measured 0.0034-0.0129 px (frame 0) and 0.0036-0.0155 px (frames 1-6) per kind: the
+        // Measured 0.0031-0.0129 px (frame 0) and 0.0036-0.0155 px (frames 1-6) per kind: the
         // boards are measured from their lattice lines (these frames' edges are sharp), except
         // the 10 cm single-corner board, whose 5.5 px tiles leave its lines too few clear
         // pixels (symmetry centre, 0.0155 px).
@@ -323,7 +323,7 @@ fn refined_boards_on_our_render_of_the_mitsuba_scene() {
     let r = cov / (vx * vy).sqrt();
     println!("per-kind correlation of the two box-filtered sets (symmetry): {r:.3}");
     assert!(r > 0.8, "correlation {r}");
-    // The default: lines on the sharp frames (measured Mitsuba 0.0069, ours 0.0033 px), the
+    // The default: lines on the sharp frames (measured Mitsuba 0.0069, ours 0.0038 px), the
     // symmetry centres unchanged on the blurred ones.
     let (dm, db, dp) = &results[1];
     assert!(all(dm) < 0.01, "default on Mitsuba {}", all(dm));

@@ -875,18 +875,23 @@ fn refine_on_lattice(
 }
 
 /// A board's centre from its lattice lines ([`super::edges::refine_lattice_by_lines`]) and the
-/// lines' median blur; `h` maps the lattice indices of `l` to pixels. `None` when a line fails.
+/// lines' median blur (`fixed_sigma_px`: held at a known blur); `h` maps the lattice indices of
+/// `l` to pixels. `None` when a line fails.
 fn centre_from_lines(
     frame: &dyn FrameView,
     h: &Matrix3<f64>,
     l: &Lattice,
+    fixed_sigma_px: Option<f64>,
 ) -> Option<(Point2, f64)> {
     let k = l.k;
     let (junctions, sigma) = super::edges::refine_lattice_by_lines(
         frame,
         h,
         k,
-        &super::edges::LineFitOptions::default(),
+        &super::edges::LineFitOptions {
+            fixed_sigma_px,
+            ..Default::default()
+        },
     )?;
     if k == 1 {
         return Some((junctions[0], sigma));
@@ -1076,7 +1081,7 @@ pub fn detect_refined(
     }
     det.centre = lattice_centre(&lattice);
     if let Some(max_sigma) = o.line_fit_max_sigma_px
-        && let Some((c, sigma)) = centre_from_lines(frame, &lattice.homography, &lattice)
+        && let Some((c, sigma)) = centre_from_lines(frame, &lattice.homography, &lattice, None)
         && sigma < max_sigma
     {
         lattice.line_blur_px = Some(sigma);
@@ -1554,7 +1559,7 @@ impl CheckerboardTracker {
         ) {
             Ok((corners, l)) => {
                 let mut centre = lattice_centre(&l);
-                if lattice.line_blur_px.is_some() {
+                if let Some(blur) = lattice.line_blur_px {
                     // The single junction's lattice: the reference's tile and orientation.
                     let mut h = l.homography;
                     if k == 1 {
@@ -1562,7 +1567,7 @@ impl CheckerboardTracker {
                         h[(0, 2)] = corners[0].x;
                         h[(1, 2)] = corners[0].y;
                     }
-                    if let Some((c, _)) = centre_from_lines(frame, &h, &l) {
+                    if let Some((c, _)) = centre_from_lines(frame, &h, &l, Some(blur)) {
                         centre = c;
                     }
                 }

@@ -110,6 +110,9 @@ pub struct LineFitOptions {
     pub iterations: usize,
     /// Fewest pixels a line is fitted to.
     pub min_pixels: usize,
+    /// A known blur (pixels): held instead of fitted (the optics do not change during a video,
+    /// so the tracker fits it in the reference frame only).
+    pub fixed_sigma_px: Option<f64>,
 }
 
 impl Default for LineFitOptions {
@@ -118,6 +121,7 @@ impl Default for LineFitOptions {
             sigma0_px: 0.3,
             iterations: 12,
             min_pixels: 12,
+            fixed_sigma_px: None,
         }
     }
 }
@@ -220,7 +224,9 @@ fn fit_line(
         v
     };
     let n0 = Vector3::new(-e.y, e.x, 0.0);
-    let mut p = SVector::<f64, 6>::new(0.0, n0.y.atan2(n0.x), 0.0, 0.0, 0.0, o.sigma0_px);
+    let sigma0 = o.fixed_sigma_px.unwrap_or(o.sigma0_px);
+    let mut p = SVector::<f64, 6>::new(0.0, n0.y.atan2(n0.x), 0.0, 0.0, 0.0, sigma0);
+    let fit_sigma = if o.fixed_sigma_px.is_some() { 0.0 } else { 1.0 };
     let mut samples = collect(p[1], p[0], p[5]);
     if samples.len() < o.min_pixels {
         return None;
@@ -261,7 +267,7 @@ fn fit_line(
             1.0,
             s.s * e,
             e * e,
-            de * 2.0 * fs * p[5].signum(),
+            fit_sigma * de * 2.0 * fs * p[5].signum(),
         );
         (m, j)
     };
@@ -290,7 +296,8 @@ fn fit_line(
                 let q = p + delta;
                 let cq = cost(&q, &samples);
                 if cq < c {
-                    let small = delta[0].abs() < 1e-6 && delta[1].abs() < 1e-8;
+                    // Converged when the line moves by under 1e-4 px over its length.
+                    let small = delta[0].abs() < 1e-4 && delta[1].abs() < 1e-5;
                     p = q;
                     c = cq;
                     lambda = (lambda * 0.3).max(1e-9);
@@ -304,10 +311,20 @@ fn fit_line(
             }
         }
         if pass == 0 {
-            // Select the pixels again with the fitted line and blur.
-            samples = collect(p[1], p[0], p[5].abs());
-            if samples.len() < o.min_pixels {
+            // Select the pixels again with the fitted line and blur; the same pixels need no
+            // second fit.
+            let again = collect(p[1], p[0], p[5].abs());
+            if again.len() < o.min_pixels {
                 return None;
+            }
+            let same = again.len() == samples.len()
+                && again
+                    .iter()
+                    .zip(&samples)
+                    .all(|(a, b)| a.x == b.x && a.y == b.y);
+            samples = again;
+            if same {
+                break;
             }
         }
     }
