@@ -51,7 +51,13 @@
 //!   fitted lattice and the centre is the lattice centre `H((k − 1)/2, (k − 1)/2)`;
 //! - in every later frame KLT only predicts (the median displacement of the tracked corners), and
 //!   the corners are measured again by symmetry and the lattice refitted: each frame is an
-//!   absolute measurement, so error does not accumulate along the sequence.
+//!   absolute measurement, so error does not accumulate along the sequence;
+//! - a board whose edges are sharp (its lattice lines' blur, fitted in the reference frame, under
+//!   [`CheckerboardOptions::line_fit_max_sigma_px`]) is measured from its lattice lines instead,
+//!   each fitted with a model of the pixel integral ([`super::edges`]): the interpolation of the
+//!   symmetry fit cannot undo the aliasing of unblurred one-pixel edges (0.0185 px on the
+//!   box-filtered Mitsuba frames, 0.0069 px from the lines), while on blurred frames the
+//!   symmetry centres are within 0.005 px and are kept.
 //!
 //! **Lost targets.** A target whose window leaves the frame, whose contrast falls below
 //! [`CheckerboardOptions::min_contrast`], whose tracked corners fall under
