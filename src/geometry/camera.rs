@@ -66,7 +66,7 @@ pub struct Camera {
     pub cx: f64,
     /// Principal point y, pixels.
     pub cy: f64,
-    /// Skew `s` (K[0][1]), pixels; zero for every modern sensor.
+    /// Skew `s` (`K[0][1]`), pixels; zero for every modern sensor.
     #[serde(default)]
     pub skew: f64,
     /// Image width in pixels.

@@ -16,7 +16,7 @@
 //! derivatives of the spatial gradients": literally a Newton step to the stationary point of the
 //! *intensity* surface, which at an X-junction is its saddle point. [`SubpixelSurface::Intensity`]
 //! implements that reading (Sobel/8 gradients, Sobel/8 of those for the second derivatives); its
-//! reference [39] (quadratic interpolation of the Harris detector) can also be read as the same
+//! reference \[39\] (quadratic interpolation of the Harris detector) can also be read as the same
 //! step on the *response* `Γ`, which [`SubpixelSurface::Response`] implements with central
 //! differences. The default is the literal reading. A step longer than one pixel on an axis (a
 //! non-saddle neighbourhood, e.g. a corner against the background) keeps the integer position.
