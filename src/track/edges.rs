@@ -36,15 +36,20 @@ const GAUSS_HERMITE: [(f64, f64); 8] = [
     (4.144_547_186_125_894, 0.000_112_614_538_375_367_77),
 ];
 
+/// The projection of a unit pixel square onto an edge normal `(nx, ny)`: the larger and smaller
+/// of `|nx|`, `|ny|` (`a >= b`), the trapezoid's half-width `h = (a + b) / 2` and its plateau's
+/// half-width `p = (a - b) / 2`.
+#[inline]
+fn trapezoid(nx: f64, ny: f64) -> (f64, f64, f64, f64) {
+    let (x, y) = (nx.abs(), ny.abs());
+    let (a, b) = if x >= y { (x, y) } else { (y, x) };
+    (a, b, 0.5 * (a + b), 0.5 * (a - b))
+}
+
 /// The fraction of a unit pixel square on the positive side of an edge at signed distance `d`
 /// from its centre, for an edge normal `(nx, ny)` of unit length.
 pub fn box_coverage(d: f64, nx: f64, ny: f64) -> f64 {
-    let (a, b) = {
-        let (x, y) = (nx.abs(), ny.abs());
-        if x >= y { (x, y) } else { (y, x) }
-    };
-    let h = 0.5 * (a + b);
-    let p = 0.5 * (a - b);
+    let (a, b, h, p) = trapezoid(nx, ny);
     let x = d.abs();
     let upper = if x >= h {
         1.0
@@ -58,12 +63,7 @@ pub fn box_coverage(d: f64, nx: f64, ny: f64) -> f64 {
 
 /// The derivative of [`box_coverage`] with respect to `d`: the trapezoid density.
 fn box_density(d: f64, nx: f64, ny: f64) -> f64 {
-    let (a, b) = {
-        let (x, y) = (nx.abs(), ny.abs());
-        if x >= y { (x, y) } else { (y, x) }
-    };
-    let h = 0.5 * (a + b);
-    let p = 0.5 * (a - b);
+    let (a, b, h, p) = trapezoid(nx, ny);
     let x = d.abs();
     if x >= h {
         0.0
@@ -454,6 +454,27 @@ mod tests {
             assert!(
                 (grid - exact).abs() < 2e-3,
                 "phi {phi} d {d}: {grid} vs {exact}"
+            );
+        }
+        // The density is its derivative (the fit's Jacobian), and the blurred pair likewise.
+        for &(phi, d) in &[(0.2, 0.1), (0.7, -0.6), (1.0, 0.33), (0.0, 0.2)] {
+            let (nx, ny) = (f64::cos(phi), f64::sin(phi));
+            let e = 1e-6;
+            let num = (box_coverage(d + e, nx, ny) - box_coverage(d - e, nx, ny)) / (2.0 * e);
+            assert!(
+                (num - box_density(d, nx, ny)).abs() < 1e-6,
+                "phi {phi} d {d}"
+            );
+            let (_, fd, fs) = blurred_coverage_grad(d, nx, ny, 0.4);
+            let num_d = (blurred_coverage(d + e, nx, ny, 0.4)
+                - blurred_coverage(d - e, nx, ny, 0.4))
+                / (2.0 * e);
+            let num_s = (blurred_coverage(d, nx, ny, 0.4 + e)
+                - blurred_coverage(d, nx, ny, 0.4 - e))
+                / (2.0 * e);
+            assert!(
+                (num_d - fd).abs() < 1e-6 && (num_s - fs).abs() < 1e-6,
+                "phi {phi} d {d}"
             );
         }
         assert_eq!(box_coverage(0.0, 0.6, 0.8), 0.5);
