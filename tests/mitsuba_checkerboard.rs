@@ -232,6 +232,19 @@ fn refined_method_on_mitsuba_frames() {
     assert!(rms(&displacement) < 0.012, "{}", rms(&displacement));
 }
 
+/// The fixture's seven frames drawn by our renderer with `options` (lazily: only the tiles the
+/// trackers read are rendered).
+fn roof7_frames(options: &RenderOptions) -> Vec<Frame> {
+    let (json, scene) = render_common::roof7_scene();
+    (0..fixture().frames.len())
+        .map(|fi| {
+            let motion = render_common::roof7_motion(&json, fi);
+            let r = Renderer::new(scene.clone(), motion, *options).unwrap();
+            Frame::new(Arc::new(r), fi as u64)
+        })
+        .collect()
+}
+
 /// Why symmetry centres alone miss 0.01 px on the Mitsuba frames, and what the line fit does:
 /// the same scene drawn by our renderer, noise-free (exact pixel areas, 8-bit sRGB, no noise),
 /// gives the same symmetry errors target by target, so neither the reference's Monte-Carlo
@@ -245,7 +258,6 @@ fn refined_method_on_mitsuba_frames() {
 #[test]
 fn refined_boards_on_our_render_of_the_mitsuba_scene() {
     let fx = fixture();
-    let (json, scene) = render_common::roof7_scene();
     let symmetry = CheckerboardOptions {
         method: Method::Refined,
         line_fit_max_sigma_px: None,
@@ -254,15 +266,6 @@ fn refined_boards_on_our_render_of_the_mitsuba_scene() {
     let default = CheckerboardOptions {
         method: Method::Refined,
         ..Default::default()
-    };
-    let draw = |options: &RenderOptions| -> Vec<Frame> {
-        (0..fx.frames.len())
-            .map(|fi| {
-                let motion = render_common::roof7_motion(&json, fi);
-                let r = Renderer::new(scene.clone(), motion, *options).unwrap();
-                Frame::new(Arc::new(r), fi as u64)
-            })
-            .collect()
     };
     let per_kind = |pools: &BTreeMap<String, Pool>| -> Vec<f64> {
         pools.values().map(|p| rms(&p.centre_track)).collect()
@@ -273,12 +276,12 @@ fn refined_boards_on_our_render_of_the_mitsuba_scene() {
             .flat_map(|p| p.centre_track.clone())
             .collect::<Vec<_>>())
     };
-    let ideal = draw(&RenderOptions::ideal());
+    let ideal = roof7_frames(&RenderOptions::ideal());
     let box_views: Vec<&dyn FrameView> = ideal.iter().map(|f| f as &dyn FrameView).collect();
     let mut blurred_options = RenderOptions::ideal();
     blurred_options.psf.enabled = true;
     blurred_options.psf.supersampling = 3;
-    let blurred = draw(&blurred_options);
+    let blurred = roof7_frames(&blurred_options);
     let psf_views: Vec<&dyn FrameView> = blurred.iter().map(|f| f as &dyn FrameView).collect();
     let mut results = Vec::new();
     for (name, o) in [("symmetry centres", &symmetry), ("default", &default)] {
@@ -336,7 +339,7 @@ fn refined_boards_on_our_render_of_the_mitsuba_scene() {
 #[ignore]
 fn line_fit_refined() {
     let fx = fixture();
-    for max in [None, Some(0.35), Some(10.0)] {
+    for max in [None, Some(0.35), Some(f64::INFINITY)] {
         let o = CheckerboardOptions {
             method: Method::Refined,
             line_fit_max_sigma_px: max,
@@ -345,26 +348,13 @@ fn line_fit_refined() {
         let pools = run(fx, &o, interior);
         print(&format!("refined, line fit below {max:?}"), &pools);
     }
-    let (json, scene) = render_common::roof7_scene();
-    let ours: Vec<Frame> = (0..fx.frames.len())
-        .map(|fi| {
-            let motion = render_common::roof7_motion(&json, fi);
-            let r = Renderer::new(scene.clone(), motion, RenderOptions::ideal()).unwrap();
-            Frame::new(Arc::new(r), fi as u64)
-        })
-        .collect();
+    let ours = roof7_frames(&RenderOptions::ideal());
     let mut po = RenderOptions::ideal();
     po.psf.enabled = true;
     po.psf.supersampling = 3;
-    let blurred: Vec<Frame> = (0..fx.frames.len())
-        .map(|fi| {
-            let motion = render_common::roof7_motion(&json, fi);
-            let r = Renderer::new(scene.clone(), motion, po).unwrap();
-            Frame::new(Arc::new(r), fi as u64)
-        })
-        .collect();
+    let blurred = roof7_frames(&po);
     let bviews: Vec<&dyn FrameView> = blurred.iter().map(|f| f as &dyn FrameView).collect();
-    for max in [None, Some(10.0)] {
+    for max in [None, Some(f64::INFINITY)] {
         let o = CheckerboardOptions {
             method: Method::Refined,
             line_fit_max_sigma_px: max,
