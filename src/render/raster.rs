@@ -221,16 +221,17 @@ struct CornerHit {
     on_plane: [DVec2; MAX_PLANES],
 }
 
-/// Undistorted corner grids keyed by region `(x0, y0, w, h, s)`.
-/// A region of [`Renderer::corner_normals`]: origin, size and sub-pixel factor.
+/// A region of [`Renderer::corner_normals`]: origin, size and sub-pixel factor
+/// `(x0, y0, w, h, s)`.
 type RegionKey = (i64, i64, usize, usize, u32);
 
 /// Undistorted corner grids by region, each with the last frame that used it.
 #[derive(Default)]
 struct CornerCache {
     regions: HashMap<RegionKey, (Arc<Vec<DVec2>>, u64)>,
-    /// The newest frame seen, and the frame of the last eviction pass.
+    /// The newest frame seen.
     newest: u64,
+    /// The newest frame at the last eviction pass.
     swept: u64,
 }
 
