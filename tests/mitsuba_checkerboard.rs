@@ -339,43 +339,37 @@ fn refined_boards_on_our_render_of_the_mitsuba_scene() {
 #[ignore]
 fn line_fit_refined() {
     let fx = fixture();
-    for max in [None, Some(0.35), Some(f64::INFINITY)] {
-        let o = CheckerboardOptions {
-            method: Method::Refined,
-            line_fit_max_sigma_px: max,
-            ..Default::default()
-        };
-        let pools = run(fx, &o, interior);
-        print(&format!("refined, line fit below {max:?}"), &pools);
-    }
-    let ours = roof7_frames(&RenderOptions::ideal());
+    let box_only = roof7_frames(&RenderOptions::ideal());
     let mut po = RenderOptions::ideal();
     po.psf.enabled = true;
     po.psf.supersampling = 3;
     let blurred = roof7_frames(&po);
-    let bviews: Vec<&dyn FrameView> = blurred.iter().map(|f| f as &dyn FrameView).collect();
-    for max in [None, Some(f64::INFINITY)] {
-        let o = CheckerboardOptions {
-            method: Method::Refined,
-            line_fit_max_sigma_px: max,
-            ..Default::default()
-        };
-        print(
-            &format!("ours PSF, line fit below {max:?}"),
-            &run_on(fx, &bviews, &o, interior),
-        );
-    }
-    let views: Vec<&dyn FrameView> = ours.iter().map(|f| f as &dyn FrameView).collect();
-    for max in [None, Some(0.35)] {
-        let o = CheckerboardOptions {
-            method: Method::Refined,
-            line_fit_max_sigma_px: max,
-            ..Default::default()
-        };
-        print(
-            &format!("ours box-only, line fit below {max:?}"),
-            &run_on(fx, &views, &o, interior),
-        );
+    let sets: [(&str, Vec<&dyn FrameView>); 3] = [
+        (
+            "Mitsuba",
+            fx.frames.iter().map(|f| f as &dyn FrameView).collect(),
+        ),
+        (
+            "ours box-only",
+            box_only.iter().map(|f| f as &dyn FrameView).collect(),
+        ),
+        (
+            "ours PSF",
+            blurred.iter().map(|f| f as &dyn FrameView).collect(),
+        ),
+    ];
+    for (name, frames) in &sets {
+        for max in [None, Some(0.35), Some(f64::INFINITY)] {
+            let o = CheckerboardOptions {
+                method: Method::Refined,
+                line_fit_max_sigma_px: max,
+                ..Default::default()
+            };
+            print(
+                &format!("{name}, line fit below {max:?}"),
+                &run_on(fx, frames, &o, interior),
+            );
+        }
     }
 }
 

@@ -106,7 +106,8 @@ pub fn blurred_coverage(d: f64, nx: f64, ny: f64, sigma: f64) -> f64 {
 pub struct LineFitOptions {
     /// Starting blur, pixels.
     pub sigma0_px: f64,
-    /// Gauss-Newton (Levenberg-Marquardt) iterations per line.
+    /// Levenberg-Marquardt iterations per line and pass (the pixels are selected again once, with
+    /// the fitted line and blur, and fitted again only if they changed).
     pub iterations: usize,
     /// Fewest pixels a line is fitted to.
     pub min_pixels: usize,
