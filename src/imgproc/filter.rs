@@ -51,24 +51,30 @@ pub fn separable_filter(img: &ImageF32, kx: &[f32], ky: &[f32]) -> ImageF32 {
     let xs: Vec<usize> = (-rx..w as isize + rx).map(|i| reflect101(i, w)).collect();
     let ys: Vec<usize> = (-ry..h as isize + ry).map(|i| reflect101(i, h)).collect();
     let mut tmp = ImageF32::new(w, h, 0.0);
+    let kl = kx.len();
+    let r = rx as usize;
+    // Interior outputs `x` in `r..w + r - kl + 1` read contiguous taps. They are accumulated tap
+    // by tap across the row (each output sums the same products in the same order as a dot
+    // product per output would, so the values are identical; this order vectorises).
+    let interior = r..(w + r + 1).saturating_sub(kl).max(r);
     for y in 0..h {
         let row = img.row(y);
         let out = &mut tmp.data_mut()[y * w..(y + 1) * w];
-        let kl = kx.len();
-        for (x, o) in out.iter_mut().enumerate() {
-            let mut acc = 0.0f32;
-            if x >= rx as usize && x + kl - (rx as usize) <= w {
-                // Interior: contiguous taps, no index table (same products, same order).
-                let src = &row[x - rx as usize..x - rx as usize + kl];
-                for (&k, &v) in kx.iter().zip(src) {
-                    acc += k * v;
-                }
-            } else {
-                for (&k, &xx) in kx.iter().zip(&xs[x..x + kl]) {
-                    acc += k * row[xx];
+        if !interior.is_empty() {
+            let o = &mut out[interior.clone()];
+            for (i, &k) in kx.iter().enumerate() {
+                let src = &row[interior.start - r + i..interior.end - r + i];
+                for (d, &v) in o.iter_mut().zip(src) {
+                    *d += k * v;
                 }
             }
-            *o = acc;
+        }
+        for x in (0..interior.start.min(w)).chain(interior.end.min(w)..w) {
+            let mut acc = 0.0f32;
+            for (&k, &xx) in kx.iter().zip(&xs[x..x + kl]) {
+                acc += k * row[xx];
+            }
+            out[x] = acc;
         }
     }
     let mut out = ImageF32::new(w, h, 0.0);
@@ -142,5 +148,35 @@ mod tests {
         assert_eq!(gaussian_radius(1.0), 4);
         let k = gaussian_kernel(1.0, 4);
         assert!((k.iter().sum::<f32>() - 1.0).abs() < 1e-6);
+    }
+
+    #[test]
+    fn separable_filter_is_the_reflected_convolution_at_every_pixel() {
+        // Every output, interior and border, against a per-pixel dot product over reflected
+        // indices (rows first, taps summed in order: the filter promises these very values),
+        // on widths below, at and above the kernel's length.
+        let kx = gaussian_kernel(1.3, 4);
+        let ky = [0.25f32, 0.5, 0.25];
+        for (w, h) in [(3, 5), (9, 4), (10, 2), (37, 11)] {
+            let img = ImageF32::from_fn(w, h, |x, y| ((x * 7 + y * 13) % 11) as f32 * 0.1 - 0.3);
+            let got = separable_filter(&img, &kx, &ky);
+            let (rx, ry) = (kx.len() as isize / 2, ky.len() as isize / 2);
+            let row_pass = |x: usize, y: usize| {
+                let mut acc = 0.0f32;
+                for (i, &k) in kx.iter().enumerate() {
+                    acc += k * img.get(reflect101(x as isize + i as isize - rx, w), y);
+                }
+                acc
+            };
+            for y in 0..h {
+                for x in 0..w {
+                    let mut want = 0.0f32;
+                    for (j, &k) in ky.iter().enumerate() {
+                        want += k * row_pass(x, reflect101(y as isize + j as isize - ry, h));
+                    }
+                    assert_eq!(got.get(x, y), want, "({x}, {y}) of {w} x {h}");
+                }
+            }
+        }
     }
 }

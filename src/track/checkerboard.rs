@@ -621,7 +621,7 @@ impl SymmetryWindow {
     ) -> Option<(Point2, (f64, f64), Vec<(f32, f32, f32)>)> {
         let r = radius.max(1.5);
         let ri = r.ceil() as isize;
-        let mut offsets = Vec::new();
+        let mut offsets = Vec::with_capacity(((ri + 1) * (2 * ri + 1)) as usize);
         for dy in 0..=ri {
             for dx in -ri..=ri {
                 if dy == 0 && dx <= 0 {
@@ -636,6 +636,19 @@ impl SymmetryWindow {
         }
         let (ox, oy) = (self.origin.0 as f64, self.origin.1 as f64);
         let mut c = (start.x - ox, start.y - oy);
+        // The disk's bounding box, `(2 rb + 1)²` samples; the rows of the window the box's
+        // bicubic taps read, filtered horizontally (`side + 3` rows of `side`).
+        let rb = r.floor() as usize;
+        let side = 2 * rb + 1;
+        let (mut rows_v, mut rows_d) = (
+            vec![0.0f32; (side + 3) * side],
+            vec![0.0f32; (side + 3) * side],
+        );
+        let (mut val, mut grad_x, mut grad_y) = (
+            vec![0.0f32; side * side],
+            vec![0.0f32; side * side],
+            vec![0.0f32; side * side],
+        );
         for _ in 0..30 {
             let (cx, cy) = (c.0 as f32, c.1 as f32);
             if cx - r as f32 - 2.0 < 0.0
@@ -647,34 +660,56 @@ impl SymmetryWindow {
             }
             let (mut a11, mut a12, mut a22, mut b1, mut b2) = (0.0f64, 0.0, 0.0, 0.0, 0.0);
             // Every c ± d (integer d) has the phase of c: the bicubic weights and their
-            // derivatives are computed once per iteration, and each sample reads its 4 x 4 taps
-            // directly (the test above keeps them inside the window).
+            // derivatives are computed once per iteration, and the interpolant and its gradient
+            // at every c + d of the disk's bounding box are computed separably, rows first
+            // (the same products summed in the same order as 4 x 4 taps per sample; the test
+            // above keeps them inside the window).
             let (fx0, fy0) = (cx.floor(), cy.floor());
             let ((wx, dwx), (wy, dwy)) = (keys_weights(cx - fx0), keys_weights(cy - fy0));
-            let (ix, iy) = (fx0 as isize, fy0 as isize);
-            let stride = self.img.width() as isize;
+            let (ix, iy) = (fx0 as usize, fy0 as usize);
+            let stride = self.img.width();
             let data = self.img.data();
-            let tap = |x0: isize, y0: isize| {
-                let (mut v, mut gx, mut gy) = (0.0f32, 0.0f32, 0.0f32);
-                for j in 0..4 {
-                    let base = ((y0 + j as isize - 1) * stride + x0 - 1) as usize;
-                    let r = &data[base..base + 4];
-                    let row = wx[0] * r[0] + wx[1] * r[1] + wx[2] * r[2] + wx[3] * r[3];
-                    let rowd = dwx[0] * r[0] + dwx[1] * r[1] + dwx[2] * r[2] + dwx[3] * r[3];
-                    v += wy[j] * row;
-                    gx += wy[j] * rowd;
-                    gy += dwy[j] * row;
+            for q in 0..side + 3 {
+                let base = (iy + q - rb - 1) * stride + ix - rb - 1;
+                let src = &data[base..base + side + 3];
+                let (hv, hd) = (
+                    &mut rows_v[q * side..(q + 1) * side],
+                    &mut rows_d[q * side..(q + 1) * side],
+                );
+                for ((v, d), t) in hv.iter_mut().zip(hd.iter_mut()).zip(src.windows(4)) {
+                    *v = wx[0] * t[0] + wx[1] * t[1] + wx[2] * t[2] + wx[3] * t[3];
+                    *d = dwx[0] * t[0] + dwx[1] * t[1] + dwx[2] * t[2] + dwx[3] * t[3];
                 }
-                (v, gx, gy)
-            };
+            }
+            for s in 0..side {
+                let (v, gx, gy) = (
+                    &mut val[s * side..(s + 1) * side],
+                    &mut grad_x[s * side..(s + 1) * side],
+                    &mut grad_y[s * side..(s + 1) * side],
+                );
+                v.fill(0.0);
+                gx.fill(0.0);
+                gy.fill(0.0);
+                for j in 0..4 {
+                    let hv = &rows_v[(s + j) * side..(s + j + 1) * side];
+                    let hd = &rows_d[(s + j) * side..(s + j + 1) * side];
+                    for x in 0..side {
+                        v[x] += wy[j] * hv[x];
+                        gx[x] += wy[j] * hd[x];
+                        gy[x] += dwy[j] * hv[x];
+                    }
+                }
+            }
             for &(dx, dy, w) in &offsets {
                 let (ddx, ddy) = (dx as isize, dy as isize);
                 // Value and gradient of the same bicubic interpolant at both ends: the
                 // Jacobian of the residual is exact, so Gauss-Newton converges in a few steps.
-                let (vp, gxp, gyp) = tap(ix + ddx, iy + ddy);
-                let (vm, gxm, gym) = tap(ix - ddx, iy - ddy);
-                let res = vp - vm;
-                let (jx, jy) = (gxp - gxm, gyp - gym);
+                let at = |sx: isize, sy: isize| {
+                    ((sy + rb as isize) * side as isize + sx + rb as isize) as usize
+                };
+                let (p, m) = (at(ddx, ddy), at(-ddx, -ddy));
+                let res = val[p] - val[m];
+                let (jx, jy) = (grad_x[p] - grad_x[m], grad_y[p] - grad_y[m]);
                 let (w, res, jx, jy) = (w as f64, res as f64, jx as f64, jy as f64);
                 a11 += w * jx * jx;
                 a12 += w * jx * jy;
@@ -803,7 +838,21 @@ fn refine_on_lattice(
     indices: Option<&[(usize, usize)]>,
     o: &CheckerboardOptions,
 ) -> Result<(Vec<Point2>, Lattice), CheckerboardError> {
-    let pad = (tile_px * 2.0 + 6.0).ceil() as isize;
+    // A single corner (2 x 2 tiles): the whole target is symmetric about it, outline included.
+    let radius = if k == 1 {
+        1.5 * tile_px
+    } else {
+        o.symmetry_radius_tiles * tile_px
+    };
+    // Detection reads the outline around the corners for the grid orientation. Tracking reads
+    // only the fits' disks: a fit may end `radius / 2` from where it starts, reads 2 px past its
+    // disk for the bicubic taps, and the blur needs its own half-width (4 px at σ = 1) beyond
+    // that to see the frame rather than the window's reflected border.
+    let mut pad = (tile_px * 2.0 + 6.0).ceil() as isize;
+    if indices.is_some() {
+        let blur = crate::imgproc::gaussian_radius(o.symmetry_sigma) as f64;
+        pad = pad.min((1.5 * radius + 4.0 + blur).ceil() as isize);
+    }
     let (mut x0, mut y0, mut x1, mut y1) = (f64::MAX, f64::MAX, f64::MIN, f64::MIN);
     for p in start {
         x0 = x0.min(p.x);
@@ -816,12 +865,6 @@ fn refine_on_lattice(
     let w = (x1.ceil() as isize + pad - ox + 1) as usize;
     let h = (y1.ceil() as isize + pad - oy + 1) as usize;
     let win = SymmetryWindow::new(frame, (ox, oy), w, h, o.symmetry_sigma, indices.is_none());
-    // A single corner (2 x 2 tiles): the whole target is symmetric about it, outline included.
-    let radius = if k == 1 {
-        1.5 * tile_px
-    } else {
-        o.symmetry_radius_tiles * tile_px
-    };
     let fail = |r: f64| CheckerboardError::LatticeFit {
         residual_px: r,
         limit_px: o.max_lattice_residual_px,
@@ -1193,6 +1236,21 @@ fn ssd_at(t: &ImageF32, win: &ImageF32, sx: usize, sy: usize) -> f64 {
         .sum()
 }
 
+/// [`ssd_at`] when it is below `limit`, else `None`: rows are summed in the same order and the
+/// sum abandoned as soon as it reaches `limit`.
+#[inline]
+fn ssd_below(t: &ImageF32, win: &ImageF32, sx: usize, sy: usize, limit: f64) -> Option<f64> {
+    let tw = t.width();
+    let mut acc = 0.0f64;
+    for y in 0..t.height() {
+        acc += ssd_row(t.row(y), &win.row(y + sy)[sx..sx + tw]) as f64;
+        if acc >= limit {
+            return None;
+        }
+    }
+    Some(acc)
+}
+
 /// The result of a template search.
 struct TemplateMatch {
     /// Displacement from the reference frame, pixels.
@@ -1204,11 +1262,48 @@ struct TemplateMatch {
     contrast: f32,
 }
 
+/// The shift `(sx, sy)` in `0..n` x `0..n` that locally minimises the SSD between `t` and the
+/// window of `win` at that offset, by descent over single-pixel shifts from `start` until the
+/// best shift has all eight neighbours evaluated (or lies on the border). `ssd` caches the
+/// evaluated shifts (NaN: not yet), `n * n` long.
+fn descend_ssd(
+    t: &ImageF32,
+    win: &ImageF32,
+    n: usize,
+    start: (usize, usize),
+    ssd: &mut [f64],
+) -> (usize, usize) {
+    let mut eval = |sx: usize, sy: usize| {
+        let i = sy * n + sx;
+        if ssd[i].is_nan() {
+            ssd[i] = ssd_at(t, win, sx, sy);
+        }
+        ssd[i]
+    };
+    let (mut bx, mut by) = (start.0.min(n - 1), start.1.min(n - 1));
+    for _ in 0..2 * n {
+        let mut best = (eval(bx, by), bx, by);
+        for ny in by.saturating_sub(1)..=(by + 1).min(n - 1) {
+            for nx in bx.saturating_sub(1)..=(bx + 1).min(n - 1) {
+                let v = eval(nx, ny);
+                if v < best.0 {
+                    best = (v, nx, ny);
+                }
+            }
+        }
+        if (best.1, best.2) == (bx, by) {
+            break;
+        }
+        (bx, by) = (best.1, best.2);
+    }
+    (bx, by)
+}
+
 impl Template {
     /// The best integer shift (around the last displacement) by the sum of squared differences,
     /// refined by a parabola per axis. Coarse to fine: every even shift of the radius on 2 x 2
     /// box means, then a descent over single-pixel shifts at full resolution from the best one
-    /// until the best shift has all eight neighbours evaluated (or lies on the search border).
+    /// ([`descend_ssd`]).
     fn search(&self, frame: &dyn FrameView, radius: usize) -> TemplateMatch {
         let r = radius as isize;
         let (dx0, dy0) = (
@@ -1220,10 +1315,14 @@ impl Template {
         let wy = self.origin.1 + dy0 - r;
         let win = frame.crop(wx, wy, tw + 2 * radius, th + 2 * radius);
         let n = 2 * radius + 1;
-        // Coarse: shift 2s at full resolution is shift s of the half-resolution images.
+        // Coarse: shift 2s at full resolution is shift s of the half-resolution images. The
+        // predicted shift (the last displacement, the middle of the range) is evaluated first;
+        // the others stop summing rows once they exceed the best so far (they cannot win), so
+        // the minimum is the exhaustive search's.
         let win2 = half_resolution(&win);
         let (t2w, t2h) = (self.half.width(), self.half.height());
-        let mut coarse = (f64::MAX, 0usize, 0usize);
+        let m = radius / 2;
+        let mut coarse = (ssd_at(&self.half, &win2, m, m), 2 * m, 2 * m);
         for sy in 0..=radius {
             if sy + t2h > win2.height() {
                 break;
@@ -1232,37 +1331,16 @@ impl Template {
                 if sx + t2w > win2.width() {
                     break;
                 }
-                let v = ssd_at(&self.half, &win2, sx, sy);
-                if v < coarse.0 {
+                if (sx, sy) == (m, m) {
+                    continue;
+                }
+                if let Some(v) = ssd_below(&self.half, &win2, sx, sy, coarse.0) {
                     coarse = (v, 2 * sx, 2 * sy);
                 }
             }
         }
-        // Fine: descend over single-pixel shifts.
         let mut ssd = vec![f64::NAN; n * n];
-        let eval = |sx: usize, sy: usize, ssd: &mut Vec<f64>| {
-            let i = sy * n + sx;
-            if ssd[i].is_nan() {
-                ssd[i] = ssd_at(&self.img, &win, sx, sy);
-            }
-            ssd[i]
-        };
-        let (mut bx, mut by) = (coarse.1.min(n - 1), coarse.2.min(n - 1));
-        for _ in 0..2 * n {
-            let mut best = (eval(bx, by, &mut ssd), bx, by);
-            for ny in by.saturating_sub(1)..=(by + 1).min(n - 1) {
-                for nx in bx.saturating_sub(1)..=(bx + 1).min(n - 1) {
-                    let v = eval(nx, ny, &mut ssd);
-                    if v < best.0 {
-                        best = (v, nx, ny);
-                    }
-                }
-            }
-            if (best.1, best.2) == (bx, by) {
-                break;
-            }
-            (bx, by) = (best.1, best.2);
-        }
+        let (bx, by) = descend_ssd(&self.img, &win, n, (coarse.1, coarse.2), &mut ssd);
         let best = by * n + bx;
         let parabola = |m: f64, c: f64, p: f64| {
             let den = m - 2.0 * c + p;
@@ -1754,6 +1832,79 @@ mod tests {
             if x.fract() == 0.0 && y.fract() == 0.0 {
                 assert!((v - img.get(x as usize, y as usize)).abs() < 1e-6);
             }
+        }
+    }
+
+    #[test]
+    fn abandoned_ssd_sums_agree_with_the_full_ones() {
+        // `ssd_below` is `ssd_at` when that is under the limit and `None` otherwise, at every
+        // shift of a window and for limits on both sides of each value.
+        let t = ImageF32::from_fn(13, 9, |x, y| ((x * 5 + y * 3) % 7) as f32 * 0.1);
+        let win = ImageF32::from_fn(21, 17, |x, y| ((x * 3 + y * 5) % 9) as f32 * 0.08);
+        for sy in 0..=8 {
+            for sx in 0..=8 {
+                let full = ssd_at(&t, &win, sx, sy);
+                assert_eq!(ssd_below(&t, &win, sx, sy, full * 1.0001 + 1e-9), Some(full));
+                assert_eq!(ssd_below(&t, &win, sx, sy, full), None);
+                assert_eq!(ssd_below(&t, &win, sx, sy, 0.5 * full), None);
+            }
+        }
+    }
+
+    #[test]
+    fn symmetry_fit_sums_the_same_bicubic_samples_as_per_sample_taps() {
+        // The fit filters the disk's bounding box separably; each of its Gauss-Newton steps must
+        // equal the one summed from [`sample_cubic_grad`] at every c ± d, to the bit (same
+        // products, same order). A reference loop of such steps, on an asymmetric image so that
+        // every tap counts, and at radii whose boxes reach past the disk.
+        let img = ImageF32::from_fn(41, 37, |x, y| {
+            let (u, v) = (x as f64 - 19.6, y as f64 - 17.3);
+            let (a, b) = (0.8 * u + 0.6 * v, -0.6 * u + 0.8 * v);
+            (0.5 + 0.4 * (a / 2.5).tanh() * (b / 3.5).tanh() + 0.002 * u * v.abs()) as f32
+        });
+        let win = SymmetryWindow {
+            origin: (0, 0),
+            img: img.clone(),
+            grads: None,
+        };
+        for (start, radius) in [
+            ((20.3, 16.9), 5.0),
+            ((19.1, 17.8), 6.6),
+            ((20.0, 17.0), 3.2),
+        ] {
+            let (p, _, offsets) = win.fit(Point2::new(start.0, start.1), radius).expect("fit");
+            let mut c = start;
+            for _ in 0..30 {
+                let (cx, cy) = (c.0 as f32, c.1 as f32);
+                let (mut a11, mut a12, mut a22, mut b1, mut b2) = (0.0f64, 0.0, 0.0, 0.0, 0.0);
+                for &(dx, dy, w) in &offsets {
+                    let (vp, gxp, gyp) = sample_cubic_grad(
+                        &img,
+                        cx.floor() + dx + (cx - cx.floor()),
+                        cy.floor() + dy + (cy - cy.floor()),
+                    );
+                    let (vm, gxm, gym) = sample_cubic_grad(
+                        &img,
+                        cx.floor() - dx + (cx - cx.floor()),
+                        cy.floor() - dy + (cy - cy.floor()),
+                    );
+                    let (w, res) = (w as f64, (vp - vm) as f64);
+                    let (jx, jy) = ((gxp - gxm) as f64, (gyp - gym) as f64);
+                    a11 += w * jx * jx;
+                    a12 += w * jx * jy;
+                    a22 += w * jy * jy;
+                    b1 += w * jx * res;
+                    b2 += w * jy * res;
+                }
+                let det = a11 * a22 - a12 * a12;
+                let step = (-(a22 * b1 - a12 * b2) / det, -(a11 * b2 - a12 * b1) / det);
+                let step = (step.0.clamp(-1.0, 1.0), step.1.clamp(-1.0, 1.0));
+                c = (c.0 + step.0, c.1 + step.1);
+                if step.0 * step.0 + step.1 * step.1 < 1e-8 {
+                    break;
+                }
+            }
+            assert_eq!((p.x, p.y), c, "start {start:?}, radius {radius}");
         }
     }
 
