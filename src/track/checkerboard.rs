@@ -1165,7 +1165,8 @@ pub struct CheckerboardTracker {
     options: CheckerboardOptions,
     reference: CheckerboardDetection,
     frame: usize,
-    prev: KltPyramid,
+    /// Article: the last frame's pyramid (the refined method matches the reference template).
+    prev: Option<KltPyramid>,
     points: Vec<Point2>,
     valid: Vec<bool>,
     /// Article: the centre in the last tracked frame.
@@ -1384,9 +1385,11 @@ impl CheckerboardTracker {
             Method::Article => detect_article(frame, roi_centre, n_corners, &options)?,
             Method::Refined => detect_refined(frame, roi_centre, n_corners, &options)?,
         };
-        let (origin, w, h) =
-            pyramid_window(&det.corners, options.read_margin(), options.klt.levels);
-        let prev = KltPyramid::from_frame(frame, origin, w, h, options.klt.levels);
+        let prev = (options.method == Method::Article).then(|| {
+            let (origin, w, h) =
+                pyramid_window(&det.corners, options.read_margin(), options.klt.levels);
+            KltPyramid::from_frame(frame, origin, w, h, options.klt.levels)
+        });
         let template = (options.method == Method::Refined).then(|| {
             // The target with a tile of margin around its corners (the whole board for k = 1).
             let (to, tw, th) = window_around(&det.corners, (1.5 * det.tile_px).ceil() as usize + 1);
@@ -1496,7 +1499,8 @@ impl CheckerboardTracker {
         if c < self.options.min_contrast {
             return self.lose(LostReason::LowContrast { contrast: c });
         }
-        let tracked = track_points(&self.prev, &next, &self.points, None, &self.options.klt);
+        let prev = self.prev.as_ref().expect("the article's tracker keeps its last pyramid");
+        let tracked = track_points(prev, &next, &self.points, None, &self.options.klt);
         let n = self.points.len();
         let required = (self.options.min_tracked_fraction * n as f64)
             .ceil()
@@ -1545,7 +1549,7 @@ impl CheckerboardTracker {
         }
         self.points = new_points.clone();
         self.centre = centre;
-        self.prev = next;
+        self.prev = Some(next);
         CheckerboardFrame {
             frame: self.frame,
             centre,

@@ -282,20 +282,26 @@ fn direct_fit(pts: &[[f64; 2]]) -> Option<Ellipse> {
     })
 }
 
-/// Damped Gauss-Newton on the orthogonal distances of `pts` to the ellipse.
-fn geometric_refine(mut e: Ellipse, pts: &[[f64; 2]], iterations: usize) -> Ellipse {
-    let cost = |e: &Ellipse| {
+/// A foot point: [`Ellipse::foot`]'s `(cos t, sin t)`, signed distance, unit normal and foot point.
+type Foot = ([f64; 2], f64, [f64; 2], [f64; 2]);
+
+/// Damped Gauss-Newton on the orthogonal distances of `pts` to the ellipse; the ellipse and the
+/// signed distances of `pts` to it. The foot points of the current ellipse are kept from the cost
+/// evaluation that accepted it, so each candidate costs one pass over the points.
+fn geometric_refine(mut e: Ellipse, pts: &[[f64; 2]], iterations: usize) -> (Ellipse, Vec<f64>) {
+    let feet = |e: &Ellipse| -> Vec<Foot> {
         let sc = e.angle.sin_cos();
-        pts.iter().map(|p| e.foot(*p, sc).1.powi(2)).sum::<f64>()
+        pts.iter().map(|p| e.foot(*p, sc)).collect()
     };
-    let mut c0 = cost(&e);
+    let cost = |f: &[Foot]| f.iter().map(|f| f.1.powi(2)).sum::<f64>();
+    let mut cur = feet(&e);
+    let mut c0 = cost(&cur);
     let mut lambda = 1e-6;
     for _ in 0..iterations {
         let (sphi, cphi) = e.angle.sin_cos();
         let mut jtj = Matrix5::<f64>::zeros();
         let mut jtr = Vector5::<f64>::zeros();
-        for p in pts {
-            let ([ct, st], d, n, q) = e.foot(*p, (sphi, cphi));
+        for &([ct, st], d, n, q) in &cur {
             let nw = [cphi * n[0] - sphi * n[1], sphi * n[0] + cphi * n[1]];
             let j = Vector5::new(
                 -nw[0],
@@ -330,11 +336,13 @@ fn geometric_refine(mut e: Ellipse, pts: &[[f64; 2]], iterations: usize) -> Elli
                 lambda *= 10.0;
                 continue;
             }
-            let c1 = cost(&cand);
+            let cand_feet = feet(&cand);
+            let c1 = cost(&cand_feet);
             if c1 <= c0 {
                 // Keep iterating only while the cost still falls noticeably.
                 improved = c0 - c1 > 1e-6 * c0;
                 e = cand;
+                cur = cand_feet;
                 c0 = c1;
                 lambda = (lambda * 0.1).max(1e-9);
                 break;
@@ -345,7 +353,7 @@ fn geometric_refine(mut e: Ellipse, pts: &[[f64; 2]], iterations: usize) -> Elli
             break;
         }
     }
-    e
+    (e, cur.iter().map(|f| f.1).collect())
 }
 
 /// Robust ellipse fit to points: direct algebraic fit, geometric Gauss-Newton, outlier rejection.
@@ -355,9 +363,14 @@ pub fn fit_ellipse(points: &[[f64; 2]], options: &EllipseFitOptions) -> Option<E
         return None;
     }
     let mut inl: Vec<[f64; 2]> = points.to_vec();
-    let mut e = geometric_refine(direct_fit(&inl)?, &inl, options.iterations);
+    // `dist`: the signed distances of `inl` to `e`.
+    let (mut e, mut dist) = geometric_refine(direct_fit(&inl)?, &inl, options.iterations);
     for _ in 0..options.rounds {
-        let mut r: Vec<f64> = points.iter().map(|p| e.distance(*p).abs()).collect();
+        let mut r: Vec<f64> = if inl.len() == points.len() {
+            dist.iter().map(|d| d.abs()).collect()
+        } else {
+            points.iter().map(|p| e.distance(*p).abs()).collect()
+        };
         let mut sorted = r.clone();
         sorted.sort_by(f64::total_cmp);
         let mad = 1.4826 * sorted[sorted.len() / 2];
@@ -372,9 +385,9 @@ pub fn fit_ellipse(points: &[[f64; 2]], options: &EllipseFitOptions) -> Option<E
             break;
         }
         inl = next;
-        e = geometric_refine(e, &inl, options.iterations);
+        (e, dist) = geometric_refine(e, &inl, options.iterations);
     }
-    let rms = (inl.iter().map(|p| e.distance(*p).powi(2)).sum::<f64>() / inl.len() as f64).sqrt();
+    let rms = (dist.iter().map(|d| d.powi(2)).sum::<f64>() / inl.len() as f64).sqrt();
     Some(EllipseFit {
         ellipse: e,
         rms,

@@ -922,6 +922,19 @@ fn roi_contrast(img: &ImageF32) -> f32 {
     hi - lo
 }
 
+/// `x.round()` (half away from zero) as an index when it lies in `0..n`, without the library
+/// call `f64::round` is on baseline x86-64: inside `(-0.5, n - 0.5)` the rounded value is the
+/// truncation, one up when the fraction (exact: `x - trunc(x)`) is at least a half.
+#[inline]
+fn round_index(x: f64, n: usize) -> Option<usize> {
+    if x > -0.5 && x < n as f64 - 0.5 {
+        let t = x as i64;
+        Some((t + (x - t as f64 >= 0.5) as i64) as usize)
+    } else {
+        None
+    }
+}
+
 /// A coarse centre: every edge point votes along its gradient line (both ways) at the expected
 /// radii ± 1 px into a 1-px grid; the peak, refined by a 3 x 3 vote centroid.
 fn coarse_centre(edges: &[EdgePoint], radii: &[f64], size: usize) -> Option<[f64; 2]> {
@@ -932,10 +945,10 @@ fn coarse_centre(edges: &[EdgePoint], radii: &[f64], size: usize) -> Option<[f64
             let mut t = r - 1.0;
             while t <= r + 1.0 + 1e-9 {
                 for s in [-1.0, 1.0] {
-                    let a = (p.position[0] + s * t * p.direction[0]).round();
-                    let b = (p.position[1] + s * t * p.direction[1]).round();
-                    if a >= 0.0 && b >= 0.0 && (a as usize) < n && (b as usize) < n {
-                        acc[b as usize * n + a as usize] += 1.0;
+                    let a = round_index(p.position[0] + s * t * p.direction[0], n);
+                    let b = round_index(p.position[1] + s * t * p.direction[1], n);
+                    if let (Some(a), Some(b)) = (a, b) {
+                        acc[b * n + a] += 1.0;
                     }
                 }
                 t += 0.5;
@@ -984,6 +997,19 @@ mod tests {
         RingOptions {
             method,
             ..Default::default()
+        }
+    }
+
+    #[test]
+    fn round_index_is_round_within_the_range() {
+        let n = 51;
+        let mut xs = vec![-0.5, -0.4999999999999999, -0.0, 0.0, 0.5, 0.49999999999999994, 50.5];
+        xs.extend([50.49999999999999, 49.5, 2.5, 3.5, f64::NAN, f64::INFINITY, -1e300]);
+        xs.extend((0..20_000).map(|i| i as f64 * 0.002_713 - 2.0));
+        for x in xs {
+            let r = x.round();
+            let want = (r >= 0.0 && r < n as f64).then_some(r as usize);
+            assert_eq!(round_index(x, n), want, "{x}");
         }
     }
 
