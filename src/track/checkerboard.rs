@@ -310,14 +310,18 @@ pub struct CheckerboardDetection {
 /// Contrast of a window: the range (max − min) of its 3 x 3 box means, 8-bit units (the box
 /// mean keeps single noisy pixels from counting as contrast).
 pub fn contrast(img: &ImageF32) -> f32 {
-    let (w, h) = (img.width(), img.height());
+    contrast_in(img, 0, 0, img.width(), img.height())
+}
+
+/// [`contrast`] of the `w x h` region of `img` at `(x0, y0)` (inside it), without copying it.
+fn contrast_in(img: &ImageF32, x0: usize, y0: usize, w: usize, h: usize) -> f32 {
     if w < 3 || h < 3 {
         return 0.0;
     }
     // Horizontal 3-sums of every row, then vertical sums of three of them.
     let mut hs = vec![0.0f32; w * h];
     for y in 0..h {
-        let r = img.row(y);
+        let r = &img.row(y0 + y)[x0..x0 + w];
         let o = &mut hs[y * w..(y + 1) * w];
         for x in 1..w - 1 {
             o[x] = r[x - 1] + r[x] + r[x + 1];
@@ -1266,29 +1270,40 @@ struct TemplateMatch {
 /// The shift `(sx, sy)` in `0..n` x `0..n` that locally minimises the SSD between `t` and the
 /// window of `win` at that offset, by descent over single-pixel shifts from `start` until the
 /// best shift has all eight neighbours evaluated (or lies on the border). `ssd` caches the
-/// evaluated shifts (NaN: not yet), `n * n` long.
+/// evaluated shifts, `n * n` long: NaN not yet evaluated, `Exact(v)` or `AtLeast(v)` (a sum
+/// abandoned once it reached the best so far, which only falls, so such a shift never wins).
+/// The best shift's four neighbours are exact on return, for the parabola.
 fn descend_ssd(
     t: &ImageF32,
     win: &ImageF32,
     n: usize,
     start: (usize, usize),
-    ssd: &mut [f64],
+    ssd: &mut [Ssd],
 ) -> (usize, usize) {
-    let mut eval = |sx: usize, sy: usize| {
+    let eval = |sx: usize, sy: usize, limit: f64, ssd: &mut [Ssd]| {
         let i = sy * n + sx;
-        if ssd[i].is_nan() {
-            ssd[i] = ssd_at(t, win, sx, sy);
-        }
-        ssd[i]
+        let v = match ssd[i] {
+            Ssd::Unknown => match ssd_below(t, win, sx, sy, limit) {
+                Some(v) => Ssd::Exact(v),
+                None => Ssd::AtLeast(limit),
+            },
+            known => known,
+        };
+        ssd[i] = v;
+        v
     };
     let (mut bx, mut by) = (start.0.min(n - 1), start.1.min(n - 1));
     for _ in 0..2 * n {
-        let mut best = (eval(bx, by), bx, by);
+        let Ssd::Exact(c) = eval(bx, by, f64::INFINITY, ssd) else {
+            unreachable!("a sum below infinity is exact")
+        };
+        let mut best = (c, bx, by);
         for ny in by.saturating_sub(1)..=(by + 1).min(n - 1) {
             for nx in bx.saturating_sub(1)..=(bx + 1).min(n - 1) {
-                let v = eval(nx, ny);
-                if v < best.0 {
-                    best = (v, nx, ny);
+                if let Ssd::Exact(v) = eval(nx, ny, best.0, ssd) {
+                    if v < best.0 {
+                        best = (v, nx, ny);
+                    }
                 }
             }
         }
@@ -1297,7 +1312,37 @@ fn descend_ssd(
         }
         (bx, by) = (best.1, best.2);
     }
+    for (x, y) in [
+        (bx.wrapping_sub(1), by),
+        (bx + 1, by),
+        (bx, by.wrapping_sub(1)),
+        (bx, by + 1),
+    ] {
+        if x < n && y < n {
+            if let Ssd::AtLeast(_) = ssd[y * n + x] {
+                ssd[y * n + x] = Ssd::Exact(ssd_at(t, win, x, y));
+            }
+        }
+    }
     (bx, by)
+}
+
+/// A cached sum of squared differences of [`descend_ssd`].
+#[derive(Debug, Clone, Copy, PartialEq)]
+enum Ssd {
+    Unknown,
+    Exact(f64),
+    AtLeast(f64),
+}
+
+impl Ssd {
+    /// The exact value (the descent makes the best shift's neighbours exact).
+    fn exact(self) -> f64 {
+        match self {
+            Ssd::Exact(v) => v,
+            other => unreachable!("an SSD the parabola needs is {other:?}"),
+        }
+    }
 }
 
 impl Template {
@@ -1340,7 +1385,7 @@ impl Template {
                 }
             }
         }
-        let mut ssd = vec![f64::NAN; n * n];
+        let mut ssd = vec![Ssd::Unknown; n * n];
         let (bx, by) = descend_ssd(&self.img, &win, n, (coarse.1, coarse.2), &mut ssd);
         let best = by * n + bx;
         let parabola = |m: f64, c: f64, p: f64| {
@@ -1351,22 +1396,23 @@ impl Template {
                 0.0
             }
         };
+        let at = |x: usize, y: usize| ssd[y * n + x].exact();
         let fx = if bx > 0 && bx + 1 < n {
-            parabola(ssd[by * n + bx - 1], ssd[best], ssd[by * n + bx + 1])
+            parabola(at(bx - 1, by), at(bx, by), at(bx + 1, by))
         } else {
             0.0
         };
         let fy = if by > 0 && by + 1 < n {
-            parabola(ssd[(by - 1) * n + bx], ssd[best], ssd[(by + 1) * n + bx])
+            parabola(at(bx, by - 1), at(bx, by), at(bx, by + 1))
         } else {
             0.0
         };
-        let rms = (ssd[best] / (tw * th) as f64).sqrt() as f32;
+        let rms = (ssd[best].exact() / (tw * th) as f64).sqrt() as f32;
         TemplateMatch {
             dx: (dx0 - r + bx as isize) as f64 + fx,
             dy: (dy0 - r + by as isize) as f64 + fy,
             rms,
-            contrast: contrast(&win.crop(bx as isize, by as isize, tw, th)),
+            contrast: contrast_in(&win, bx, by, tw, th),
         }
     }
 }
@@ -1499,7 +1545,10 @@ impl CheckerboardTracker {
         if c < self.options.min_contrast {
             return self.lose(LostReason::LowContrast { contrast: c });
         }
-        let prev = self.prev.as_ref().expect("the article's tracker keeps its last pyramid");
+        let prev = self
+            .prev
+            .as_ref()
+            .expect("the article's tracker keeps its last pyramid");
         let tracked = track_points(prev, &next, &self.points, None, &self.options.klt);
         let n = self.points.len();
         let required = (self.options.min_tracked_fraction * n as f64)
@@ -1848,7 +1897,10 @@ mod tests {
         for sy in 0..=8 {
             for sx in 0..=8 {
                 let full = ssd_at(&t, &win, sx, sy);
-                assert_eq!(ssd_below(&t, &win, sx, sy, full * 1.0001 + 1e-9), Some(full));
+                assert_eq!(
+                    ssd_below(&t, &win, sx, sy, full * 1.0001 + 1e-9),
+                    Some(full)
+                );
                 assert_eq!(ssd_below(&t, &win, sx, sy, full), None);
                 assert_eq!(ssd_below(&t, &win, sx, sy, 0.5 * full), None);
             }

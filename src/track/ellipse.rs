@@ -372,8 +372,8 @@ pub fn fit_ellipse(points: &[[f64; 2]], options: &EllipseFitOptions) -> Option<E
             points.iter().map(|p| e.distance(*p).abs()).collect()
         };
         let mut sorted = r.clone();
-        sorted.sort_by(f64::total_cmp);
-        let mad = 1.4826 * sorted[sorted.len() / 2];
+        let half = sorted.len() / 2;
+        let mad = 1.4826 * *sorted.select_nth_unstable_by(half, f64::total_cmp).1;
         let thr = (options.outlier_k * mad).max(options.min_outlier_px);
         let next: Vec<[f64; 2]> = points
             .iter()

@@ -1003,8 +1003,24 @@ mod tests {
     #[test]
     fn round_index_is_round_within_the_range() {
         let n = 51;
-        let mut xs = vec![-0.5, -0.4999999999999999, -0.0, 0.0, 0.5, 0.49999999999999994, 50.5];
-        xs.extend([50.49999999999999, 49.5, 2.5, 3.5, f64::NAN, f64::INFINITY, -1e300]);
+        let mut xs = vec![
+            -0.5,
+            -0.4999999999999999,
+            -0.0,
+            0.0,
+            0.5,
+            0.49999999999999994,
+            50.5,
+        ];
+        xs.extend([
+            50.49999999999999,
+            49.5,
+            2.5,
+            3.5,
+            f64::NAN,
+            f64::INFINITY,
+            -1e300,
+        ]);
         xs.extend((0..20_000).map(|i| i as f64 * 0.002_713 - 2.0));
         for x in xs {
             let r = x.round();
