@@ -91,6 +91,39 @@ pub fn separable_filter(img: &ImageF32, kx: &[f32], ky: &[f32]) -> ImageF32 {
     out
 }
 
+/// The part of [`separable_filter`] that needs no border: the `(w - 2 rx) x (h - 2 ry)` outputs
+/// whose taps all lie inside `img` (output `(x, y)` is input `(x + rx, y + ry)`), with the same
+/// values, at the cost of those outputs only. Empty when `img` is no larger than the kernel.
+pub fn separable_filter_valid(img: &ImageF32, kx: &[f32], ky: &[f32]) -> ImageF32 {
+    let (w, h) = (img.width(), img.height());
+    let (kl, ml) = (kx.len(), ky.len());
+    if w < kl || h < ml {
+        return ImageF32::new(0, 0, 0.0);
+    }
+    let (ow, oh) = (w + 1 - kl, h + 1 - ml);
+    let mut tmp = ImageF32::new(ow, h, 0.0);
+    for y in 0..h {
+        let row = img.row(y);
+        let o = &mut tmp.data_mut()[y * ow..(y + 1) * ow];
+        for (i, &k) in kx.iter().enumerate() {
+            for (d, &v) in o.iter_mut().zip(&row[i..i + ow]) {
+                *d += k * v;
+            }
+        }
+    }
+    let mut out = ImageF32::new(ow, oh, 0.0);
+    for y in 0..oh {
+        for (i, &k) in ky.iter().enumerate() {
+            let src = &tmp.data()[(y + i) * ow..(y + i + 1) * ow];
+            let dst = &mut out.data_mut()[y * ow..(y + 1) * ow];
+            for (d, s) in dst.iter_mut().zip(src) {
+                *d += k * s;
+            }
+        }
+    }
+    out
+}
+
 /// Gaussian smoothing with standard deviation `sigma` pixels (OpenCV's kernel size for `sigma`).
 pub fn gaussian_blur(img: &ImageF32, sigma: f64) -> ImageF32 {
     if sigma <= 0.0 {
@@ -98,6 +131,17 @@ pub fn gaussian_blur(img: &ImageF32, sigma: f64) -> ImageF32 {
     }
     let k = gaussian_kernel(sigma, gaussian_radius(sigma));
     separable_filter(img, &k, &k)
+}
+
+/// [`gaussian_blur`] without the border: the outputs at least the kernel's half-width
+/// ([`gaussian_radius`]) inside `img`, shifted by it, with the same values
+/// ([`separable_filter_valid`]).
+pub fn gaussian_blur_valid(img: &ImageF32, sigma: f64) -> ImageF32 {
+    if sigma <= 0.0 {
+        return img.clone();
+    }
+    let k = gaussian_kernel(sigma, gaussian_radius(sigma));
+    separable_filter_valid(img, &k, &k)
 }
 
 /// The 3 x 3 Sobel derivatives `(∂I/∂x, ∂I/∂y)`, unnormalised as in OpenCV
@@ -178,5 +222,26 @@ mod tests {
                 }
             }
         }
+    }
+
+    #[test]
+    fn the_valid_filter_is_the_interior_of_the_full_one() {
+        let kx = gaussian_kernel(1.0, 4);
+        let ky = [0.2f32, 0.3, 0.5];
+        for (w, h) in [(9, 3), (10, 7), (37, 11)] {
+            let img = ImageF32::from_fn(w, h, |x, y| ((x * 5 + y * 11) % 13) as f32 * 0.07);
+            let full = separable_filter(&img, &kx, &ky);
+            let valid = separable_filter_valid(&img, &kx, &ky);
+            assert_eq!((valid.width(), valid.height()), (w - 8, h - 2));
+            for y in 0..h - 2 {
+                for x in 0..w - 8 {
+                    assert_eq!(valid.get(x, y), full.get(x + 4, y + 1), "({x}, {y})");
+                }
+            }
+        }
+        assert_eq!(
+            separable_filter_valid(&ImageF32::new(8, 8, 1.0), &kx, &ky).width(),
+            0
+        );
     }
 }

@@ -16,7 +16,8 @@ pub(crate) use canny::tests as canny_test_support;
 pub use canny::{CannyEdges, CannyOptions, CannyThresholds, EdgePoint, SubpixelMode, canny};
 pub use components::{connected_components, remove_small_components};
 pub use filter::{
-    gaussian_blur, gaussian_kernel, gaussian_radius, reflect101, separable_filter, sobel,
+    gaussian_blur, gaussian_blur_valid, gaussian_kernel, gaussian_radius, reflect101,
+    separable_filter, sobel,
 };
 pub use gray::{
     GrayConversion, ImageLoadError, gray_from_rgb8, load_gray, rgb_to_gray, srgb_to_linear,

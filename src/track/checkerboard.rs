@@ -64,15 +64,15 @@
 //! [`CheckerboardOptions::min_tracked_fraction`] or whose lattice fit fails is `Lost` from that
 //! frame on: NaN positions and a warning, never a frozen or extrapolated value.
 
-use nalgebra::{DMatrix, Matrix3, Vector3};
+use nalgebra::{Matrix3, Vector3};
 
 use super::klt::{KltOptions, KltPyramid, PointStatus, track_points};
 use super::{LostReason, Method, TrackStatus};
 use crate::geometry::Point2;
 use crate::imgproc::{
-    FrameView, ImageF32, binarize, gaussian_blur, harris_response, harris_response_gaussian,
-    local_maxima_3x3, newton_offset, otsu_threshold, quadratic_peak_offset,
-    remove_small_components, sobel,
+    FrameView, ImageF32, binarize, gaussian_blur, gaussian_blur_valid, harris_response,
+    harris_response_gaussian, local_maxima_3x3, newton_offset, otsu_threshold,
+    quadratic_peak_offset, remove_small_components, sobel,
 };
 
 /// Which surface the quadratic sub-pixel step of Eq. (3) is taken on (see the module docs).
@@ -582,12 +582,21 @@ impl SymmetryWindow {
         sigma: f64,
         with_gradients: bool,
     ) -> Self {
-        let img = gaussian_blur(&frame.crop(origin.0, origin.1, w, h), sigma);
-        let grads = with_gradients.then(|| {
+        let crop = frame.crop(origin.0, origin.1, w, h);
+        if with_gradients {
+            let img = gaussian_blur(&crop, sigma);
             let (gx, gy) = sobel(&img);
-            (scaled(&gx, 0.125), scaled(&gy, 0.125))
-        });
-        SymmetryWindow { origin, img, grads }
+            let grads = Some((scaled(&gx, 0.125), scaled(&gy, 0.125)));
+            return SymmetryWindow { origin, img, grads };
+        }
+        // Without gradients (tracking) only the pixels the blur takes from the frame: the
+        // window loses the blur's half-width on every side.
+        let r = crate::imgproc::gaussian_radius(sigma) as isize * (sigma > 0.0) as isize;
+        SymmetryWindow {
+            origin: (origin.0 + r, origin.1 + r),
+            img: gaussian_blur_valid(&crop, sigma),
+            grads: None,
+        }
     }
 
     /// The centre of point symmetry near `start` (frame pixels) over a disk of `radius` pixels;
@@ -644,15 +653,32 @@ impl SymmetryWindow {
         // bicubic taps read, filtered horizontally (`side + 3` rows of `side`).
         let rb = r.floor() as usize;
         let side = 2 * rb + 1;
-        let (mut rows_v, mut rows_d) = (
-            vec![0.0f32; (side + 3) * side],
-            vec![0.0f32; (side + 3) * side],
-        );
-        let (mut val, mut grad_x, mut grad_y) = (
-            vec![0.0f32; side * side],
-            vec![0.0f32; side * side],
-            vec![0.0f32; side * side],
-        );
+        // One allocation for the five scratch planes.
+        let (rows, plane) = ((side + 3) * side, side * side);
+        let mut scratch = vec![0.0f32; 2 * rows + 3 * plane];
+        let (rows_v, rest) = scratch.split_at_mut(rows);
+        let (rows_d, rest) = rest.split_at_mut(rows);
+        let (val, rest) = rest.split_at_mut(plane);
+        let (grad_x, grad_y) = rest.split_at_mut(plane);
+        // The disk's half-width in each box row (`dx² + dy² <= r²`, as for the offsets), and
+        // the columns each filtered row is needed for (it feeds box rows `q - 3 ..= q`).
+        let half_width: Vec<usize> = (0..side)
+            .map(|s| {
+                let dy = s as f64 - rb as f64;
+                (0..=rb)
+                    .rev()
+                    .find(|&dx| (dx * dx) as f64 + dy * dy <= r * r)
+                    .unwrap_or(0)
+            })
+            .collect();
+        let row_width: Vec<usize> = (0..side + 3)
+            .map(|q| {
+                (q.saturating_sub(3)..=q.min(side - 1))
+                    .map(|s| half_width[s])
+                    .max()
+                    .unwrap_or(0)
+            })
+            .collect();
         for _ in 0..30 {
             let (cx, cy) = (c.0 as f32, c.1 as f32);
             if cx - r as f32 - 2.0 < 0.0
@@ -674,30 +700,29 @@ impl SymmetryWindow {
             let stride = self.img.width();
             let data = self.img.data();
             for q in 0..side + 3 {
+                let (lo, hi) = (rb - row_width[q], rb + row_width[q] + 1);
                 let base = (iy + q - rb - 1) * stride + ix - rb - 1;
-                let src = &data[base..base + side + 3];
+                let src = &data[base + lo..base + hi + 3];
                 let (hv, hd) = (
-                    &mut rows_v[q * side..(q + 1) * side],
-                    &mut rows_d[q * side..(q + 1) * side],
+                    &mut rows_v[q * side + lo..q * side + hi],
+                    &mut rows_d[q * side + lo..q * side + hi],
                 );
                 for ((v, d), t) in hv.iter_mut().zip(hd.iter_mut()).zip(src.windows(4)) {
                     *v = wx[0] * t[0] + wx[1] * t[1] + wx[2] * t[2] + wx[3] * t[3];
                     *d = dwx[0] * t[0] + dwx[1] * t[1] + dwx[2] * t[2] + dwx[3] * t[3];
                 }
             }
-            for s in 0..side {
-                let (v, gx, gy) = (
-                    &mut val[s * side..(s + 1) * side],
-                    &mut grad_x[s * side..(s + 1) * side],
-                    &mut grad_y[s * side..(s + 1) * side],
-                );
+            for (s, &hw) in half_width.iter().enumerate() {
+                // Only the disk's samples of the row (the offsets read no others).
+                let (lo, hi) = (s * side + rb - hw, s * side + rb + hw + 1);
+                let (v, gx, gy) = (&mut val[lo..hi], &mut grad_x[lo..hi], &mut grad_y[lo..hi]);
                 v.fill(0.0);
                 gx.fill(0.0);
                 gy.fill(0.0);
                 for j in 0..4 {
-                    let hv = &rows_v[(s + j) * side..(s + j + 1) * side];
-                    let hd = &rows_d[(s + j) * side..(s + j + 1) * side];
-                    for x in 0..side {
+                    let (a, b) = (lo + j * side, hi + j * side);
+                    let (hv, hd) = (&rows_v[a..b], &rows_d[a..b]);
+                    for x in 0..hi - lo {
                         v[x] += wy[j] * hv[x];
                         gx[x] += wy[j] * hd[x];
                         gy[x] += dwy[j] * hv[x];
@@ -800,20 +825,17 @@ pub fn fit_homography(src: &[Point2], dst: &[Point2]) -> Option<Matrix3<f64>> {
         Matrix3::new(s, 0.0, -s * m.x, 0.0, s, -s * m.y, 0.0, 0.0, 1.0)
     };
     let (ts, td) = (norm(src), norm(dst));
-    let mut a = DMatrix::<f64>::zeros(2 * n, 9);
+    // AᵀA of the 2n x 9 DLT system, accumulated row by row (no heap matrix).
+    let mut ata = nalgebra::SMatrix::<f64, 9, 9>::zeros();
     for i in 0..n {
         let p = ts * Vector3::new(src[i].x, src[i].y, 1.0);
         let q = td * Vector3::new(dst[i].x, dst[i].y, 1.0);
         let (x, y, u, v) = (p.x, p.y, q.x, q.y);
-        let r1 = [-x, -y, -1.0, 0.0, 0.0, 0.0, u * x, u * y, u];
-        let r2 = [0.0, 0.0, 0.0, -x, -y, -1.0, v * x, v * y, v];
-        for j in 0..9 {
-            a[(2 * i, j)] = r1[j];
-            a[(2 * i + 1, j)] = r2[j];
-        }
+        let r1 = nalgebra::SVector::<f64, 9>::from([-x, -y, -1.0, 0.0, 0.0, 0.0, u * x, u * y, u]);
+        let r2 = nalgebra::SVector::<f64, 9>::from([0.0, 0.0, 0.0, -x, -y, -1.0, v * x, v * y, v]);
+        ata += r1 * r1.transpose() + r2 * r2.transpose();
     }
     // The null vector of A: the eigenvector of AᵀA with the smallest eigenvalue.
-    let ata = a.transpose() * &a;
     let eig = nalgebra::SymmetricEigen::new(ata);
     let (imin, _) = eig
         .eigenvalues
@@ -1183,13 +1205,14 @@ pub struct CheckerboardTracker {
     template: Option<Template>,
 }
 
-/// The reference frame's window around a refined target, searched for in later frames.
+/// The reference frame's window around a refined target, searched for in later frames (the
+/// images never change after the reference frame: clones of a tracker share them).
 #[derive(Debug, Clone)]
 struct Template {
     origin: (isize, isize),
-    img: ImageF32,
+    img: std::sync::Arc<ImageF32>,
     /// `img` at half resolution ([`half_resolution`]) for the coarse search.
-    half: ImageF32,
+    half: std::sync::Arc<ImageF32>,
     contrast: f32,
     /// Displacement of the target from the reference frame in the last tracked frame.
     displacement: (f64, f64),
@@ -1248,6 +1271,27 @@ fn ssd_below(t: &ImageF32, win: &ImageF32, sx: usize, sy: usize, limit: f64) -> 
     let tw = t.width();
     let mut acc = 0.0f64;
     for y in 0..t.height() {
+        acc += ssd_row(t.row(y), &win.row(y + sy)[sx..sx + tw]) as f64;
+        if acc >= limit {
+            return None;
+        }
+    }
+    Some(acc)
+}
+
+/// [`ssd_below`] summing the template's rows in `order` (a permutation of its rows).
+#[inline]
+fn ssd_below_in_order(
+    t: &ImageF32,
+    win: &ImageF32,
+    sx: usize,
+    sy: usize,
+    limit: f64,
+    order: &[usize],
+) -> Option<f64> {
+    let tw = t.width();
+    let mut acc = 0.0f64;
+    for &y in order {
         acc += ssd_row(t.row(y), &win.row(y + sy)[sx..sx + tw]) as f64;
         if acc >= limit {
             return None;
@@ -1368,7 +1412,17 @@ impl Template {
         let win2 = half_resolution(&win);
         let (t2w, t2h) = (self.half.width(), self.half.height());
         let m = radius / 2;
-        let mut coarse = (ssd_at(&self.half, &win2, m, m), 2 * m, 2 * m);
+        // Rows from the middle out: the board's rows first, where a wrong shift differs most,
+        // the margin's last (the same order for every shift, so the comparison is fair).
+        let mid = t2h / 2;
+        let mut order: Vec<usize> = (0..t2h).collect();
+        order.sort_by_key(|&y| (y.abs_diff(mid), y));
+        let mut coarse = (
+            ssd_below_in_order(&self.half, &win2, m, m, f64::INFINITY, &order)
+                .expect("a sum below infinity"),
+            2 * m,
+            2 * m,
+        );
         for sy in 0..=radius {
             if sy + t2h > win2.height() {
                 break;
@@ -1380,7 +1434,7 @@ impl Template {
                 if (sx, sy) == (m, m) {
                     continue;
                 }
-                if let Some(v) = ssd_below(&self.half, &win2, sx, sy, coarse.0) {
+                if let Some(v) = ssd_below_in_order(&self.half, &win2, sx, sy, coarse.0, &order) {
                     coarse = (v, 2 * sx, 2 * sy);
                 }
             }
@@ -1443,8 +1497,8 @@ impl CheckerboardTracker {
             Template {
                 origin: to,
                 contrast: contrast(&img),
-                half: half_resolution(&img),
-                img,
+                half: std::sync::Arc::new(half_resolution(&img)),
+                img: std::sync::Arc::new(img),
                 displacement: (0.0, 0.0),
             }
         });

@@ -380,8 +380,9 @@ impl RingTracker {
         }
         let roi = if self.options.method == Method::Refined && self.options.linearize_srgb {
             let mut r = roi;
+            let table = SrgbTable::get();
             for v in r.data_mut() {
-                *v = srgb_to_linear(*v);
+                *v = table.decode(*v);
             }
             r
         } else {
@@ -665,11 +666,14 @@ impl RingTracker {
         offset: [f64; 2],
     ) -> Result<(Vec<Option<CircleEstimate>>, [f64; 2]), LostReason> {
         let nring = self.radii.len();
-        let coarse = coarse_centre(edges, &self.radii, size).ok_or(LostReason::TooFewFeatures {
-            required: self.options.min_rings,
-            found: 0,
-        })?;
         let learn = self.frame == 0;
+        let polarity = (!learn).then_some(self.polarity.as_slice());
+        let coarse = coarse_centre(edges, &self.radii, polarity, size).ok_or(
+            LostReason::TooFewFeatures {
+                required: self.options.min_rings,
+                found: 0,
+            },
+        )?;
         let mut centre = coarse;
         let mut circles: Vec<Option<CircleEstimate>> = vec![None; nring];
         let grad = (self.options.ring_fit == RingFit::DualConic).then(|| {
@@ -758,7 +762,19 @@ impl RingTracker {
                 if pts.len() < need.max(self.options.ellipse.min_points) {
                     continue;
                 }
-                let Some(fit) = fit_ellipse(&pts, &self.options.ellipse) else {
+                // The first pass only centres the second's narrower bands: its direct fit is
+                // enough for that (within a few hundredths of a pixel), and the robust
+                // geometric fit is the second pass's.
+                let eopts = if pass == 0 {
+                    EllipseFitOptions {
+                        iterations: 0,
+                        rounds: 0,
+                        ..self.options.ellipse
+                    }
+                } else {
+                    self.options.ellipse
+                };
+                let Some(fit) = fit_ellipse(&pts, &eopts) else {
                     continue;
                 };
                 let e = fit.ellipse;
@@ -890,6 +906,46 @@ fn ring_gradient_samples(
     out
 }
 
+/// [`srgb_to_linear`] by linear interpolation in a table of 4097 exact values, for decoding
+/// whole ROIs without a `powf` per pixel: within 3e-7 of the curve (the interpolation error is
+/// at most `h² max|f''| / 8 = 2.3e-8`, the rest is `f32` rounding near 1; an 8-bit level is
+/// 4e-3).
+struct SrgbTable(Vec<f32>);
+
+impl SrgbTable {
+    const STEPS: usize = 4096;
+
+    fn get() -> &'static SrgbTable {
+        static TABLE: std::sync::OnceLock<SrgbTable> = std::sync::OnceLock::new();
+        TABLE.get_or_init(|| {
+            SrgbTable(
+                (0..=Self::STEPS)
+                    .map(|i| {
+                        let v = i as f64 / Self::STEPS as f64;
+                        let l = if v <= 0.04045 {
+                            v / 12.92
+                        } else {
+                            ((v + 0.055) / 1.055).powf(2.4)
+                        };
+                        l as f32
+                    })
+                    .collect(),
+            )
+        })
+    }
+
+    #[inline]
+    fn decode(&self, v: f32) -> f32 {
+        // NaN stays NaN (the clamp keeps it; the index of NaN is 0).
+        let x = v.clamp(0.0, 1.0) * Self::STEPS as f32;
+        let i = (x as usize).min(Self::STEPS - 1);
+        let f = x - i as f32;
+        let (a, b) = (self.0[i], self.0[i + 1]);
+        let out = a + f * (b - a);
+        if v.is_nan() { v } else { out }
+    }
+}
+
 /// The sRGB decoding curve (IEC 61966-2-1), input clamped to [0, 1].
 pub fn srgb_to_linear(v: f32) -> f32 {
     let v = v.clamp(0.0, 1.0);
@@ -937,14 +993,26 @@ fn round_index(x: f64, n: usize) -> Option<usize> {
 
 /// A coarse centre: every edge point votes along its gradient line (both ways) at the expected
 /// radii ± 1 px into a 1-px grid; the peak, refined by a 3 x 3 vote centroid.
-fn coarse_centre(edges: &[EdgePoint], radii: &[f64], size: usize) -> Option<[f64; 2]> {
+/// `polarity`: each ring's learned edge polarity (`+1`: gradient outward), after which a point
+/// votes for radius `rᵢ` only on the side where a ring of that polarity has its centre.
+fn coarse_centre(
+    edges: &[EdgePoint],
+    radii: &[f64],
+    polarity: Option<&[f64]>,
+    size: usize,
+) -> Option<[f64; 2]> {
     let n = size;
     let mut acc = vec![0.0f32; n * n];
     for p in edges {
-        for &r in radii {
+        for (i, &r) in radii.iter().enumerate() {
+            let sides: &[f64] = match polarity.map(|pol| pol[i]) {
+                Some(q) if q > 0.0 => &[-1.0],
+                Some(q) if q < 0.0 => &[1.0],
+                _ => &[-1.0, 1.0],
+            };
             let mut t = r - 1.0;
             while t <= r + 1.0 + 1e-9 {
-                for s in [-1.0, 1.0] {
+                for &s in sides {
                     let a = round_index(p.position[0] + s * t * p.direction[0], n);
                     let b = round_index(p.position[1] + s * t * p.direction[1], n);
                     if let (Some(a), Some(b)) = (a, b) {
@@ -998,6 +1066,22 @@ mod tests {
             method,
             ..Default::default()
         }
+    }
+
+    #[test]
+    fn the_srgb_table_follows_the_curve() {
+        let t = SrgbTable::get();
+        let mut worst = 0.0f32;
+        for i in 0..=200_000 {
+            let v = i as f32 / 200_000.0;
+            worst = worst.max((t.decode(v) - srgb_to_linear(v)).abs());
+        }
+        assert!(worst < 3e-7, "worst {worst:e}");
+        assert_eq!(t.decode(0.0), 0.0);
+        assert_eq!(t.decode(1.0), 1.0);
+        assert_eq!(t.decode(-0.5), 0.0);
+        assert_eq!(t.decode(7.0), 1.0);
+        assert!(t.decode(f32::NAN).is_nan());
     }
 
     #[test]
