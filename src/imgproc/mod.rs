@@ -17,7 +17,7 @@ pub use canny::{CannyEdges, CannyOptions, CannyThresholds, EdgePoint, SubpixelMo
 pub use components::{connected_components, remove_small_components};
 pub use filter::{
     gaussian_blur, gaussian_blur_valid, gaussian_kernel, gaussian_radius, reflect101,
-    separable_filter, sobel,
+    separable_filter, separable_filter_valid, sobel,
 };
 pub use gray::{
     GrayConversion, ImageLoadError, gray_from_rgb8, load_gray, rgb_to_gray, srgb_to_linear,

@@ -26,7 +26,7 @@
 //!
 //! # `Method::Refined`
 //! The ROI (at least 51 x 51, centred on the previous centre) is first mapped through the sRGB
-//! decoding curve (`linearize_srgb`: an edge pixel's value is then linear in the area each side
+//! decoding curve (a table, within 3e-7 of it; `linearize_srgb`: an edge pixel's value is then linear in the area each side
 //! covers, which makes the edge profile symmetric and cuts the pixel-phase bias of sub-pixel
 //! edges; on the Mitsuba frames it took the RMS from 0.0091 to 0.0071 px with the pencil
 //! correction). A coarse centre comes
@@ -42,7 +42,10 @@
 //! without it, the line is recovered from the concentric ellipses themselves
 //! ([`super::ellipse::concentric_centre`], exact but noisier). The per-ring centres are averaged
 //! with weights from their fit uncertainty. Assignment and fit are repeated once from the fitted
-//! centre. No error propagates from frame to frame beyond the ROI placement.
+//! centre, in a band of at most 1 px; the first pass only places that band, so its ellipses are
+//! the direct fits alone. After the reference frame an edge point votes for the coarse centre
+//! only on the side of it where a ring of the learned polarity has its centre. No error
+//! propagates from frame to frame beyond the ROI placement.
 //!
 //! # Lost targets
 //! A target whose ROI leaves the frame ([`LostReason::OutOfFrame`]), whose ROI contrast
