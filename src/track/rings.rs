@@ -26,10 +26,10 @@
 //!
 //! # `Method::Refined`
 //! The ROI (at least 51 x 51, centred on the previous centre) is first mapped through the sRGB
-//! decoding curve (a table, within 3e-7 of it; `linearize_srgb`: an edge pixel's value is then linear in the area each side
-//! covers, which makes the edge profile symmetric and cuts the pixel-phase bias of sub-pixel
-//! edges; on the Mitsuba frames it took the RMS from 0.0091 to 0.0071 px with the pencil
-//! correction). A coarse centre comes
+//! decoding curve (by a table, within 3e-7 of it; `linearize_srgb`: an edge pixel's value is
+//! then linear in the area each side covers, which makes the edge profile symmetric and cuts the
+//! pixel-phase bias of sub-pixel edges; on the Mitsuba frames it took the RMS from 0.0091 to
+//! 0.0071 px with the pencil correction). A coarse centre comes
 //! from a gradient-directed Hough vote (every Canny edge point votes along its gradient line at the
 //! expected radii); sub-pixel Canny edge points are assigned to the rings by their distance from
 //! that centre, a mostly radial gradient and the ring's gradient polarity (learned in the reference
@@ -994,10 +994,10 @@ fn round_index(x: f64, n: usize) -> Option<usize> {
     }
 }
 
-/// A coarse centre: every edge point votes along its gradient line (both ways) at the expected
-/// radii ± 1 px into a 1-px grid; the peak, refined by a 3 x 3 vote centroid.
-/// `polarity`: each ring's learned edge polarity (`+1`: gradient outward), after which a point
-/// votes for radius `rᵢ` only on the side where a ring of that polarity has its centre.
+/// A coarse centre: every edge point votes along its gradient line at the expected radii ± 1 px
+/// into a 1-px grid; the peak, refined by a 3 x 3 vote centroid. A point votes both ways until
+/// `polarity` (each ring's learned edge polarity, `+1`: gradient outward) is known, then for
+/// radius `rᵢ` only on the side where a ring of that polarity has its centre.
 fn coarse_centre(
     edges: &[EdgePoint],
     radii: &[f64],
