@@ -1264,34 +1264,21 @@ fn ssd_at(t: &ImageF32, win: &ImageF32, sx: usize, sy: usize) -> f64 {
         .sum()
 }
 
-/// [`ssd_at`] when it is below `limit`, else `None`: rows are summed in the same order and the
-/// sum abandoned as soon as it reaches `limit`.
+/// [`ssd_at`] when it is below `limit`, else `None`: the template's rows are summed in the
+/// order `rows` gives (all of them, each once) and the sum abandoned as soon as it reaches
+/// `limit`. In row order the value is [`ssd_at`]'s to the bit.
 #[inline]
-fn ssd_below(t: &ImageF32, win: &ImageF32, sx: usize, sy: usize, limit: f64) -> Option<f64> {
-    let tw = t.width();
-    let mut acc = 0.0f64;
-    for y in 0..t.height() {
-        acc += ssd_row(t.row(y), &win.row(y + sy)[sx..sx + tw]) as f64;
-        if acc >= limit {
-            return None;
-        }
-    }
-    Some(acc)
-}
-
-/// [`ssd_below`] summing the template's rows in `order` (a permutation of its rows).
-#[inline]
-fn ssd_below_in_order(
+fn ssd_below(
     t: &ImageF32,
     win: &ImageF32,
     sx: usize,
     sy: usize,
     limit: f64,
-    order: &[usize],
+    rows: impl IntoIterator<Item = usize>,
 ) -> Option<f64> {
     let tw = t.width();
     let mut acc = 0.0f64;
-    for &y in order {
+    for y in rows {
         acc += ssd_row(t.row(y), &win.row(y + sy)[sx..sx + tw]) as f64;
         if acc >= limit {
             return None;
@@ -1327,7 +1314,7 @@ fn descend_ssd(
     let eval = |sx: usize, sy: usize, limit: f64, ssd: &mut [Ssd]| {
         let i = sy * n + sx;
         let v = match ssd[i] {
-            Ssd::Unknown => match ssd_below(t, win, sx, sy, limit) {
+            Ssd::Unknown => match ssd_below(t, win, sx, sy, limit, 0..t.height()) {
                 Some(v) => Ssd::Exact(v),
                 None => Ssd::AtLeast(limit),
             },
@@ -1418,8 +1405,15 @@ impl Template {
         let mut order: Vec<usize> = (0..t2h).collect();
         order.sort_by_key(|&y| (y.abs_diff(mid), y));
         let mut coarse = (
-            ssd_below_in_order(&self.half, &win2, m, m, f64::INFINITY, &order)
-                .expect("a sum below infinity"),
+            ssd_below(
+                &self.half,
+                &win2,
+                m,
+                m,
+                f64::INFINITY,
+                order.iter().copied(),
+            )
+            .expect("a sum below infinity"),
             2 * m,
             2 * m,
         );
@@ -1434,7 +1428,9 @@ impl Template {
                 if (sx, sy) == (m, m) {
                     continue;
                 }
-                if let Some(v) = ssd_below_in_order(&self.half, &win2, sx, sy, coarse.0, &order) {
+                if let Some(v) =
+                    ssd_below(&self.half, &win2, sx, sy, coarse.0, order.iter().copied())
+                {
                     coarse = (v, 2 * sx, 2 * sy);
                 }
             }
@@ -1952,11 +1948,11 @@ mod tests {
             for sx in 0..=8 {
                 let full = ssd_at(&t, &win, sx, sy);
                 assert_eq!(
-                    ssd_below(&t, &win, sx, sy, full * 1.0001 + 1e-9),
+                    ssd_below(&t, &win, sx, sy, full * 1.0001 + 1e-9, 0..9),
                     Some(full)
                 );
-                assert_eq!(ssd_below(&t, &win, sx, sy, full), None);
-                assert_eq!(ssd_below(&t, &win, sx, sy, 0.5 * full), None);
+                assert_eq!(ssd_below(&t, &win, sx, sy, full, 0..9), None);
+                assert_eq!(ssd_below(&t, &win, sx, sy, 0.5 * full, 0..9), None);
             }
         }
     }
