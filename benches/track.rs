@@ -117,16 +117,26 @@ struct Trackers {
     rings: Vec<RingTracker>,
 }
 
-fn trackers(s: &Setup, o: &CheckerboardOptions, ro: RingOptions) -> Trackers {
+/// The initialised trackers of the targets a group tracks (the boards, the rings or both; only
+/// these are cloned for each iteration).
+fn trackers(
+    s: &Setup,
+    o: &CheckerboardOptions,
+    ro: RingOptions,
+    boards: bool,
+    rings: bool,
+) -> Trackers {
     Trackers {
         boards: s
             .boards
             .iter()
+            .filter(|_| boards)
             .map(|&(c, n)| CheckerboardTracker::init(&s.frames[0], c, n, o.clone()).unwrap())
             .collect(),
         rings: s
             .rings
             .iter()
+            .filter(|_| rings)
             .map(|r| {
                 let mut t = RingTracker::init(&s.frames[0], r.click, &r.radii, ro).unwrap();
                 if ro.method == Method::Refined {
@@ -191,7 +201,7 @@ fn bench(c: &mut Criterion) {
     ] {
         let mut g = c.benchmark_group(group);
         for (name, o, ro) in configurations() {
-            let base = trackers(&s, &o, ro);
+            let base = trackers(&s, &o, ro, boards, rings);
             g.bench_function(name, |b| {
                 b.iter_batched(
                     || base.clone(),
@@ -265,7 +275,7 @@ mod opencv_side {
             // The same windows our article tracker reads: corners' box + 40 px.
             let o = CheckerboardOptions::default();
             let mut boards = Vec::new();
-            for t in trackers(s, &o, RingOptions::default()).boards {
+            for t in trackers(s, &o, RingOptions::default(), true, false).boards {
                 let pts = &t.reference().corners;
                 let (x0, y0) = pts
                     .iter()
@@ -457,7 +467,7 @@ fn cpu_time_mode(seconds: f64) {
             if std::env::var("TRACK_ONLY").is_ok_and(|f| !key.contains(&f)) {
                 continue;
             }
-            let base = trackers(&s, &o, ro);
+            let base = trackers(&s, &o, ro, boards, rings);
             let s = &s;
             jobs.push((
                 key,

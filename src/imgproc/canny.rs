@@ -136,12 +136,14 @@ pub fn canny(img: &ImageF32, options: &CannyOptions) -> CannyEdges {
     } else {
         img
     };
-    let (gx, gy) = sobel(src);
-    let gx: Vec<f32> = gx.data().iter().map(|v| v * 0.125).collect();
-    let gy: Vec<f32> = gy.data().iter().map(|v| v * 0.125).collect();
+    let (mut gx, mut gy) = sobel(src);
+    for v in gx.data_mut().iter_mut().chain(gy.data_mut().iter_mut()) {
+        *v *= 0.125;
+    }
+    let (gx, gy) = (gx.data(), gy.data());
     let mag: Vec<f32> = gx
         .iter()
-        .zip(&gy)
+        .zip(gy)
         .map(|(a, b)| (a * a + b * b).sqrt())
         .collect();
 
@@ -158,8 +160,10 @@ pub fn canny(img: &ImageF32, options: &CannyOptions) -> CannyEdges {
         }
     };
 
-    let magimg = ImageF32::from_vec(w, h, mag.clone()).expect("sizes agree");
-    // Non-maximum suppression; `offset[i]` is the sub-pixel offset found for pixel i.
+    // Only the gradient-parabola mode samples the magnitude between pixels.
+    let magimg = (options.subpixel == SubpixelMode::GradientParabola)
+        .then(|| ImageF32::from_vec(w, h, mag.clone()).expect("sizes agree"));
+    // Non-maximum suppression; `sub[i]` is the sub-pixel offset found for pixel i.
     let mut keep = vec![false; w * h];
     let mut sub = vec![[0.0f64; 2]; w * h];
     for y in 1..h - 1 {
@@ -179,6 +183,7 @@ pub fn canny(img: &ImageF32, options: &CannyOptions) -> CannyEdges {
                     }
                 }
                 SubpixelMode::GradientParabola => {
+                    let magimg = magimg.as_ref().expect("made for this mode");
                     let (nx, ny) = (ax / m, ay / m);
                     let (xf, yf) = (x as f32, y as f32);
                     (

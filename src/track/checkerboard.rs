@@ -64,7 +64,7 @@
 //! [`CheckerboardOptions::min_tracked_fraction`] or whose lattice fit fails is `Lost` from that
 //! frame on: NaN positions and a warning, never a frozen or extrapolated value.
 
-use nalgebra::{Matrix3, Vector3};
+use nalgebra::{Matrix3, Vector2, Vector3};
 
 use super::klt::{KltOptions, KltPyramid, PointStatus, track_points};
 use super::{LostReason, Method, TrackStatus};
@@ -601,17 +601,19 @@ impl SymmetryWindow {
 
     /// The centre of point symmetry near `start` (frame pixels) over a disk of `radius` pixels;
     /// `None` when the fit is degenerate or wanders more than `radius / 2` away.
+    #[cfg(test)]
     fn centre(&self, start: Point2, radius: f64) -> Option<Point2> {
-        self.fit(start, radius).map(|(p, _, _)| p)
+        let disk = SymmetryDisk::new(radius);
+        self.fit(start, &disk, &mut Vec::new()).map(|(p, _)| p)
     }
 
     /// [`Self::centre`] and its asymmetry: `Σ w r² / Σ w (I − Ī)²` at the solution (0 for a
     /// perfectly point-symmetric neighbourhood, about 2 for an unrelated one).
-    fn centre_with_quality(&self, start: Point2, radius: f64) -> Option<(Point2, f64)> {
-        let (p, c, offsets) = self.fit(start, radius)?;
+    fn centre_with_quality(&self, start: Point2, disk: &SymmetryDisk) -> Option<(Point2, f64)> {
+        let (p, c) = self.fit(start, disk, &mut Vec::new())?;
         let (cx, cy) = (c.0 as f32, c.1 as f32);
         let (mut sr, mut sw, mut s1, mut s2) = (0.0f64, 0.0f64, 0.0f64, 0.0f64);
-        for &(dx, dy, w) in &offsets {
+        for &(dx, dy, w) in &disk.offsets {
             let a = sample_cubic(&self.img, cx + dx, cy + dy) as f64;
             let b = sample_cubic(&self.img, cx - dx, cy - dy) as f64;
             let w = w as f64;
@@ -624,61 +626,33 @@ impl SymmetryWindow {
         (var > 0.0).then(|| (p, sr / var))
     }
 
-    /// The symmetry fit: the centre in frame pixels, in window pixels, and the half-disk
-    /// offsets `(dx, dy, weight)` it used.
-    #[allow(clippy::type_complexity)]
+    /// The symmetry fit over `disk`: the centre in frame pixels and in window pixels.
+    /// `scratch` is working memory (any contents; reused between calls).
     fn fit(
         &self,
         start: Point2,
-        radius: f64,
-    ) -> Option<(Point2, (f64, f64), Vec<(f32, f32, f32)>)> {
-        let r = radius.max(1.5);
-        let ri = r.ceil() as isize;
-        let mut offsets = Vec::with_capacity(((ri + 1) * (2 * ri + 1)) as usize);
-        for dy in 0..=ri {
-            for dx in -ri..=ri {
-                if dy == 0 && dx <= 0 {
-                    continue;
-                }
-                let d2 = (dx * dx + dy * dy) as f64;
-                if d2 <= r * r {
-                    let w = (1.0 - d2 / (r * r)).powi(2);
-                    offsets.push((dx as f32, dy as f32, w as f32));
-                }
-            }
-        }
+        disk: &SymmetryDisk,
+        scratch: &mut Vec<f32>,
+    ) -> Option<(Point2, (f64, f64))> {
+        let SymmetryDisk {
+            r,
+            rb,
+            side,
+            ref offsets,
+            ref half_width,
+            ref row_width,
+        } = *disk;
         let (ox, oy) = (self.origin.0 as f64, self.origin.1 as f64);
         let mut c = (start.x - ox, start.y - oy);
-        // The disk's bounding box, `(2 rb + 1)²` samples; the rows of the window the box's
-        // bicubic taps read, filtered horizontally (`side + 3` rows of `side`).
-        let rb = r.floor() as usize;
-        let side = 2 * rb + 1;
-        // One allocation for the five scratch planes.
+        // Five scratch planes: the rows of the window the box's bicubic taps read, filtered
+        // horizontally (`side + 3` rows of `side`, values and derivatives), and the box's values
+        // and gradients. Every element read is written first in the same iteration.
         let (rows, plane) = ((side + 3) * side, side * side);
-        let mut scratch = vec![0.0f32; 2 * rows + 3 * plane];
+        scratch.resize(2 * rows + 3 * plane, 0.0);
         let (rows_v, rest) = scratch.split_at_mut(rows);
         let (rows_d, rest) = rest.split_at_mut(rows);
         let (val, rest) = rest.split_at_mut(plane);
         let (grad_x, grad_y) = rest.split_at_mut(plane);
-        // The disk's half-width in each box row (`dx² + dy² <= r²`, as for the offsets), and
-        // the columns each filtered row is needed for (it feeds box rows `q - 3 ..= q`).
-        let half_width: Vec<usize> = (0..side)
-            .map(|s| {
-                let dy = s as f64 - rb as f64;
-                (0..=rb)
-                    .rev()
-                    .find(|&dx| (dx * dx) as f64 + dy * dy <= r * r)
-                    .unwrap_or(0)
-            })
-            .collect();
-        let row_width: Vec<usize> = (0..side + 3)
-            .map(|q| {
-                (q.saturating_sub(3)..=q.min(side - 1))
-                    .map(|s| half_width[s])
-                    .max()
-                    .unwrap_or(0)
-            })
-            .collect();
         for _ in 0..30 {
             let (cx, cy) = (c.0 as f32, c.1 as f32);
             if cx - r as f32 - 2.0 < 0.0
@@ -715,21 +689,24 @@ impl SymmetryWindow {
             for (s, &hw) in half_width.iter().enumerate() {
                 // Only the disk's samples of the row (the offsets read no others).
                 let (lo, hi) = (s * side + rb - hw, s * side + rb + hw + 1);
+                let n = hi - lo;
                 let (v, gx, gy) = (&mut val[lo..hi], &mut grad_x[lo..hi], &mut grad_y[lo..hi]);
-                v.fill(0.0);
-                gx.fill(0.0);
-                gy.fill(0.0);
-                for j in 0..4 {
-                    let (a, b) = (lo + j * side, hi + j * side);
-                    let (hv, hd) = (&rows_v[a..b], &rows_d[a..b]);
-                    for x in 0..hi - lo {
-                        v[x] += wy[j] * hv[x];
-                        gx[x] += wy[j] * hd[x];
-                        gy[x] += dwy[j] * hv[x];
+                let hv: [&[f32]; 4] = std::array::from_fn(|j| &rows_v[lo + j * side..][..n]);
+                let hd: [&[f32]; 4] = std::array::from_fn(|j| &rows_d[lo + j * side..][..n]);
+                // Summed from zero in tap order, in registers.
+                for x in 0..n {
+                    let (mut a, mut b, mut c) = (0.0f32, 0.0f32, 0.0f32);
+                    for j in 0..4 {
+                        a += wy[j] * hv[j][x];
+                        b += wy[j] * hd[j][x];
+                        c += dwy[j] * hv[j][x];
                     }
+                    v[x] = a;
+                    gx[x] = b;
+                    gy[x] = c;
                 }
             }
-            for &(dx, dy, w) in &offsets {
+            for &(dx, dy, w) in offsets {
                 let (ddx, ddy) = (dx as isize, dy as isize);
                 // Value and gradient of the same bicubic interpolant at both ends: the
                 // Jacobian of the residual is exact, so Gauss-Newton converges in a few steps.
@@ -761,7 +738,68 @@ impl SymmetryWindow {
         if (p - start).norm() > r * 0.5 {
             return None;
         }
-        Some((p, c, offsets))
+        Some((p, c))
+    }
+}
+
+/// The sample pattern of a symmetry fit of radius `r` (at least 1.5 px), the same for every
+/// corner of a board: the half-disk offsets `(dx, dy, weight)` (the other half is their
+/// reflection), the disk's bounding box `side = 2 rb + 1`, the disk's half-width in each box
+/// row (`dx² + dy² <= r²`, as for the offsets) and the columns each horizontally filtered row is
+/// needed for (it feeds box rows `q - 3 ..= q`).
+struct SymmetryDisk {
+    r: f64,
+    rb: usize,
+    side: usize,
+    offsets: Vec<(f32, f32, f32)>,
+    half_width: Vec<usize>,
+    row_width: Vec<usize>,
+}
+
+impl SymmetryDisk {
+    fn new(radius: f64) -> SymmetryDisk {
+        let r = radius.max(1.5);
+        let ri = r.ceil() as isize;
+        let mut offsets = Vec::with_capacity(((ri + 1) * (2 * ri + 1)) as usize);
+        for dy in 0..=ri {
+            for dx in -ri..=ri {
+                if dy == 0 && dx <= 0 {
+                    continue;
+                }
+                let d2 = (dx * dx + dy * dy) as f64;
+                if d2 <= r * r {
+                    let w = (1.0 - d2 / (r * r)).powi(2);
+                    offsets.push((dx as f32, dy as f32, w as f32));
+                }
+            }
+        }
+        let rb = r.floor() as usize;
+        let side = 2 * rb + 1;
+        let half_width: Vec<usize> = (0..side)
+            .map(|s| {
+                let dy = s as f64 - rb as f64;
+                (0..=rb)
+                    .rev()
+                    .find(|&dx| (dx * dx) as f64 + dy * dy <= r * r)
+                    .unwrap_or(0)
+            })
+            .collect();
+        let row_width: Vec<usize> = (0..side + 3)
+            .map(|q| {
+                (q.saturating_sub(3)..=q.min(side - 1))
+                    .map(|s| half_width[s])
+                    .max()
+                    .unwrap_or(0)
+            })
+            .collect();
+        SymmetryDisk {
+            r,
+            rb,
+            side,
+            offsets,
+            half_width,
+            row_width,
+        }
     }
 }
 
@@ -835,17 +873,55 @@ pub fn fit_homography(src: &[Point2], dst: &[Point2]) -> Option<Matrix3<f64>> {
         let r2 = nalgebra::SVector::<f64, 9>::from([0.0, 0.0, 0.0, -x, -y, -1.0, v * x, v * y, v]);
         ata += r1 * r1.transpose() + r2 * r2.transpose();
     }
-    // The null vector of A: the eigenvector of AᵀA with the smallest eigenvalue.
-    let eig = nalgebra::SymmetricEigen::new(ata);
-    let (imin, _) = eig
-        .eigenvalues
-        .iter()
-        .enumerate()
-        .min_by(|a, b| a.1.total_cmp(b.1))?;
-    let h = eig.eigenvectors.column(imin);
+    let h = smallest_eigenvector(&ata)?;
     let hn = Matrix3::new(h[0], h[1], h[2], h[3], h[4], h[5], h[6], h[7], h[8]);
     let hm = td.try_inverse()? * hn * ts;
     (hm[(2, 2)].abs() > 0.0).then(|| hm / hm[(2, 2)])
+}
+
+/// The unit eigenvector of the symmetric positive semi-definite `m` with the smallest
+/// eigenvalue (sign arbitrary). Inverse iteration on `m + δ I` (`δ` = 1e-12 of the mean
+/// eigenvalue, so that an exactly singular `m` factorises): a DLT system's null vector is
+/// separated from the rest of the spectrum by many orders of magnitude, so each step shrinks the
+/// other components by that ratio and two or three reach rounding; the full symmetric
+/// eigendecomposition when the factorisation fails or the iteration does not settle.
+fn smallest_eigenvector(m: &nalgebra::SMatrix<f64, 9, 9>) -> Option<nalgebra::SVector<f64, 9>> {
+    let full = || {
+        let eig = nalgebra::SymmetricEigen::new(*m);
+        let (imin, _) = eig
+            .eigenvalues
+            .iter()
+            .enumerate()
+            .min_by(|a, b| a.1.total_cmp(b.1))?;
+        Some(eig.eigenvectors.column(imin).into_owned())
+    };
+    let delta = 1e-12 * m.trace() / 9.0;
+    if delta.is_nan() || delta <= 0.0 {
+        return full();
+    }
+    let Some(ch) = (m + nalgebra::SMatrix::<f64, 9, 9>::identity() * delta).cholesky() else {
+        return full();
+    };
+    // A start with a component along every eigenvector of a generic matrix.
+    let mut x = nalgebra::SVector::<f64, 9>::from([1.0, 0.7, -0.4, 0.6, 0.9, 0.3, -0.5, 0.2, 0.8]);
+    x.normalize_mut();
+    for _ in 0..8 {
+        let mut y = ch.solve(&x);
+        let n = y.norm();
+        if !n.is_finite() || n <= 0.0 {
+            return full();
+        }
+        y /= n;
+        if y.dot(&x) < 0.0 {
+            y = -y;
+        }
+        let change = (y - x).norm();
+        x = y;
+        if change < 1e-14 {
+            return Some(x);
+        }
+    }
+    full()
 }
 
 /// Applies a homography to a point.
@@ -855,13 +931,15 @@ pub fn apply_homography(h: &Matrix3<f64>, p: Point2) -> Point2 {
 }
 
 /// Symmetry refinement of `start` corners and the lattice fit. `indices` are the lattice
-/// indices of the starting corners (computed when `None`).
+/// indices of the starting corners (computed when `None`); `warm_start`: `start` is a tracking
+/// prediction (see below).
 fn refine_on_lattice(
     frame: &dyn FrameView,
     start: &[Point2],
     k: usize,
     tile_px: f64,
     indices: Option<&[(usize, usize)]>,
+    warm_start: bool,
     o: &CheckerboardOptions,
 ) -> Result<(Vec<Point2>, Lattice), CheckerboardError> {
     // A single corner (2 x 2 tiles): the whole target is symmetric about it, outline included.
@@ -895,9 +973,27 @@ fn refine_on_lattice(
         residual_px: r,
         limit_px: o.max_lattice_residual_px,
     };
+    let disk = SymmetryDisk::new(radius);
+    let mut scratch = Vec::new();
+    // Tracking: the predicted corners' errors are mostly common to the board (the template
+    // search's sub-pixel error), so each fit starts from its corner moved by the mean
+    // correction of those fitted before it (when that is under a quarter of the radius), which
+    // saves most fits one Gauss-Newton step; the fits converge to the same centres (within
+    // their tolerance). Not at detection, whose starting corners are independent guesses.
     let mut measured = Vec::with_capacity(start.len());
-    for &p in start {
-        measured.push(win.centre(p, radius).ok_or_else(|| fail(f64::NAN))?);
+    let mut correction = Vector2::zeros();
+    for (i, &p) in start.iter().enumerate() {
+        let mean = correction / i.max(1) as f64;
+        let from = if warm_start && mean.norm() < 0.25 * radius {
+            p + mean
+        } else {
+            p
+        };
+        let (q, _) = win
+            .fit(from, &disk, &mut scratch)
+            .ok_or_else(|| fail(f64::NAN))?;
+        correction += q - p;
+        measured.push(q);
     }
     if k == 1 {
         let c = measured[0];
@@ -1055,9 +1151,10 @@ pub fn detect_refined(
         o.symmetry_radius_tiles * tile_px
     };
     // Symmetry centres of the candidates, merged within a third of a tile.
+    let disk = SymmetryDisk::new(radius);
     let mut found: Vec<(Point2, f64, f32)> = Vec::new();
     for (p, &resp) in det.corners.iter().zip(&det.responses) {
-        if let Some((q, asym)) = win.centre_with_quality(*p, radius) {
+        if let Some((q, asym)) = win.centre_with_quality(*p, &disk) {
             if let Some(f) = found.iter_mut().find(|f| (f.0 - q).norm() < tile_px / 3.0) {
                 if asym < f.1 {
                     *f = (q, asym, resp);
@@ -1129,7 +1226,7 @@ pub fn detect_refined(
             .collect()
     };
     let (mut corners, mut lattice) =
-        refine_on_lattice(frame, &start, k, tile_px, Some(&idx_all), o)?;
+        refine_on_lattice(frame, &start, k, tile_px, Some(&idx_all), false, o)?;
     // The fitted lattice gives the tile side better than the ROI: measure again with it.
     let mut tile_px = tile_px;
     if k >= 2 {
@@ -1138,7 +1235,8 @@ pub fn detect_refined(
         let p = |u: f64, v: f64| apply_homography(h, Point2::new(u, v));
         tile_px =
             0.5 * ((p(c + 0.5, c) - p(c - 0.5, c)).norm() + (p(c, c + 0.5) - p(c, c - 0.5)).norm());
-        (corners, lattice) = refine_on_lattice(frame, &corners, k, tile_px, Some(&idx_all), o)?;
+        (corners, lattice) =
+            refine_on_lattice(frame, &corners, k, tile_px, Some(&idx_all), false, o)?;
     }
     det.responses = cells
         .iter()
@@ -1742,6 +1840,7 @@ impl CheckerboardTracker {
             k,
             self.reference.tile_px,
             Some(&indices),
+            true,
             &self.options,
         ) {
             Ok((corners, l)) => {
@@ -1978,12 +2077,18 @@ mod tests {
             ((19.1, 17.8), 6.6),
             ((20.0, 17.0), 3.2),
         ] {
-            let (p, _, offsets) = win.fit(Point2::new(start.0, start.1), radius).expect("fit");
+            let disk = SymmetryDisk::new(radius);
+            // Scratch memory left dirty by another fit must not matter.
+            let mut scratch = vec![f32::NAN; 4096];
+            let (p, _) = win
+                .fit(Point2::new(start.0, start.1), &disk, &mut scratch)
+                .expect("fit");
+            let offsets = &disk.offsets;
             let mut c = start;
             for _ in 0..30 {
                 let (cx, cy) = (c.0 as f32, c.1 as f32);
                 let (mut a11, mut a12, mut a22, mut b1, mut b2) = (0.0f64, 0.0, 0.0, 0.0, 0.0);
-                for &(dx, dy, w) in &offsets {
+                for &(dx, dy, w) in offsets {
                     let (vp, gxp, gyp) = sample_cubic_grad(
                         &img,
                         cx.floor() + dx + (cx - cx.floor()),
@@ -2011,6 +2116,51 @@ mod tests {
                 }
             }
             assert_eq!((p.x, p.y), c, "start {start:?}, radius {radius}");
+        }
+    }
+
+    #[test]
+    fn warm_started_tracking_fits_converge_to_the_cold_ones() {
+        // A smooth 4 x 4 lattice of X-junctions (tile 10 px, turned by 0.2 rad), point-symmetric
+        // about each junction; the predicted corners share an error of (0.35, -0.25) px plus a
+        // little of their own. Starting each fit from the mean correction of the earlier ones
+        // must end where the fits from the predictions end (within the fits' tolerance: their
+        // last step is under 1e-4 px), and on the junctions.
+        let (t, th) = (10.0f64, 0.2f64);
+        let (c, s) = (th.cos(), th.sin());
+        let o = (31.3, 29.6);
+        let img = ImageF32::from_fn(90, 90, |x, y| {
+            let (dx, dy) = (x as f64 - o.0, y as f64 - o.1);
+            let (u, v) = (c * dx + s * dy, -s * dx + c * dy);
+            let f = |a: f64| (2.5 * (std::f64::consts::PI * a / t).sin()).tanh();
+            (0.5 + 0.4 * f(u) * f(v)) as f32
+        });
+        let k = 4;
+        let idx: Vec<(usize, usize)> = (0..k * k).map(|i| (i % k, i / k)).collect();
+        let truth: Vec<Point2> = idx
+            .iter()
+            .map(|&(i, j)| {
+                let (u, v) = (i as f64 * t, j as f64 * t);
+                Point2::new(o.0 + c * u - s * v, o.1 + s * u + c * v)
+            })
+            .collect();
+        let start: Vec<Point2> = truth
+            .iter()
+            .enumerate()
+            .map(|(n, p)| {
+                let e = 0.02 * ((n * 37 % 11) as f64 / 5.0 - 1.0);
+                Point2::new(p.x + 0.35 + e, p.y - 0.25 - e)
+            })
+            .collect();
+        let o = CheckerboardOptions {
+            method: Method::Refined,
+            ..Default::default()
+        };
+        let (cold, _) = refine_on_lattice(&img, &start, k, t, Some(&idx), false, &o).unwrap();
+        let (warm, _) = refine_on_lattice(&img, &start, k, t, Some(&idx), true, &o).unwrap();
+        for ((a, b), p) in cold.iter().zip(&warm).zip(&truth) {
+            assert!((a - b).norm() < 1e-5, "{a} {b}");
+            assert!((a - p).norm() < 0.02, "{a} {p}");
         }
     }
 
@@ -2051,6 +2201,67 @@ mod tests {
         for (g, p) in grid.iter().zip(&img) {
             assert!((apply_homography(&fit, *g) - p).norm() < 1e-9);
         }
+    }
+
+    #[test]
+    fn smallest_eigenvector_matches_the_full_decomposition() {
+        // Noisy DLT systems (the lattice fits' case), an exact one (a singular matrix) and a
+        // matrix whose two smallest eigenvalues are close (the fallback's case).
+        let h = Matrix3::new(5.2, -0.7, 100.3, 0.9, 4.8, 50.1, 1e-3, -2e-3, 1.0);
+        for noise in [0.0, 1e-3, 0.05] {
+            let mut ata = nalgebra::SMatrix::<f64, 9, 9>::zeros();
+            for i in 0..16 {
+                let g = Point2::new((i % 4) as f64 / 3.0, (i / 4) as f64 / 3.0);
+                let mut q = apply_homography(&h, g) / 50.0;
+                q.x += noise * ((i * 7919 % 13) as f64 / 6.0 - 1.0);
+                q.y += noise * ((i * 104729 % 11) as f64 / 5.0 - 1.0);
+                let r1 = nalgebra::SVector::<f64, 9>::from([
+                    -g.x,
+                    -g.y,
+                    -1.0,
+                    0.0,
+                    0.0,
+                    0.0,
+                    q.x * g.x,
+                    q.x * g.y,
+                    q.x,
+                ]);
+                let r2 = nalgebra::SVector::<f64, 9>::from([
+                    0.0,
+                    0.0,
+                    0.0,
+                    -g.x,
+                    -g.y,
+                    -1.0,
+                    q.y * g.x,
+                    q.y * g.y,
+                    q.y,
+                ]);
+                ata += r1 * r1.transpose() + r2 * r2.transpose();
+            }
+            let eig = nalgebra::SymmetricEigen::new(ata);
+            let imin = (0..9)
+                .min_by(|&a, &b| eig.eigenvalues[a].total_cmp(&eig.eigenvalues[b]))
+                .unwrap();
+            let want = eig.eigenvectors.column(imin);
+            let got = smallest_eigenvector(&ata).unwrap();
+            let d = (got - want).norm().min((got + want).norm());
+            assert!(d < 1e-9, "noise {noise}: {d}");
+        }
+        let m =
+            nalgebra::SMatrix::<f64, 9, 9>::from_diagonal(&nalgebra::SVector::<f64, 9>::from([
+                3.0,
+                2.0,
+                1.0,
+                1.0 + 1e-9,
+                5.0,
+                6.0,
+                7.0,
+                8.0,
+                9.0,
+            ]));
+        let got = smallest_eigenvector(&m).unwrap();
+        assert!((got[2].abs() - 1.0).abs() < 1e-12, "{got}");
     }
 
     #[test]
