@@ -393,11 +393,15 @@ fn renderer_frames_are_read_through_windows() {
 
 /// The refined detector finds every board at every yaw from 0 to 45° (a 4 x 4 board turned
 /// 40-45° was missed while its cells were placed from the ROI alone: the ROI loses a tile when
-/// the outline's corner tiles melt into the background), each within 0.08 px of its true centre
-/// on ideal frames (the single-corner 10 cm board is the least accurate).
+/// the outline's corner tiles melt into the background), each within 0.01 px of its true centre
+/// on ideal frames but the single-corner 10 cm board, whose symmetry centre is within 0.025 px.
+/// (A 4 x 4 board at 35° had been 0.034 px off: a homography predicted its missing cells from
+/// filled ones three of which lay in a row, sent two rows of starts to one junction, and the
+/// collapsed lattice still fitted; the cells are now predicted by an affine map and a lattice
+/// whose corners coincide is rejected.)
 #[test]
 fn refined_detection_over_yaw() {
-    let (mut worst, mut failures) = (0.0f64, Vec::new());
+    let (mut worst, mut worst_10cm, mut failures) = (0.0f64, 0.0f64, Vec::new());
     for yaw_deg in (0..=45).step_by(5) {
         let seq = Sequence::with_targets(
             RenderOptions::ideal(),
@@ -419,7 +423,11 @@ fn refined_detection_over_yaw() {
             line += &match r {
                 Ok(t) => {
                     let e = (t.reference().centre - c0).norm();
-                    worst = worst.max(e);
+                    if kind == "cb2_bw_10" {
+                        worst_10cm = worst_10cm.max(e);
+                    } else {
+                        worst = worst.max(e);
+                    }
                     format!(" {kind} {e:.4}")
                 }
                 Err(e) => {
@@ -431,7 +439,11 @@ fn refined_detection_over_yaw() {
         println!("{line}");
     }
     assert!(failures.is_empty(), "{failures:?}");
-    assert!(worst < 0.08, "worst centre error {worst:.4} px");
+    assert!(worst < 0.01, "worst centre error {worst:.4} px");
+    assert!(
+        worst_10cm < 0.025,
+        "worst centre error, 10 cm board {worst_10cm:.4} px"
+    );
 }
 
 /// A 45.7 cm board on the roof (about 50 px, 71 px across its diagonal) does not fit the

@@ -244,6 +244,17 @@ pub enum CheckerboardError {
         /// The N given.
         n_corners: usize,
     },
+    /// Two of the symmetry fits converged onto the same junction (a degenerate lattice, which a
+    /// homography can still fit closely).
+    #[error("corners {first} and {second} of the lattice coincide ({distance_px:.2} px apart)")]
+    CoincidentCorners {
+        /// Index of the earlier corner (row-major over the lattice).
+        first: usize,
+        /// Index of the later corner.
+        second: usize,
+        /// Their distance, pixels.
+        distance_px: f64,
+    },
     /// The lattice fit failed or its residual is too large.
     #[error("lattice fit residual {residual_px:.3} px exceeds {limit_px:.3} px")]
     LatticeFit {
@@ -924,6 +935,40 @@ fn smallest_eigenvector(m: &nalgebra::SMatrix<f64, 9, 9>) -> Option<nalgebra::SV
     full()
 }
 
+/// The least-squares affine map from lattice indices `g` to pixels `q`, or `None` when the
+/// indices lie (nearly) on one line.
+fn fit_affine(g: &[(f64, f64)], q: &[Point2]) -> Option<impl Fn(f64, f64) -> Point2> {
+    let n = g.len() as f64;
+    let (mu, mv) = g
+        .iter()
+        .fold((0.0, 0.0), |a, p| (a.0 + p.0 / n, a.1 + p.1 / n));
+    let mq = q.iter().fold(Vector2::zeros(), |a, p| a + p.coords / n);
+    // Centred normal equations of the two slopes.
+    let (mut suu, mut suv, mut svv) = (0.0, 0.0, 0.0);
+    let (mut sux, mut svx, mut suy, mut svy) = (0.0, 0.0, 0.0, 0.0);
+    for (&(u, v), p) in g.iter().zip(q) {
+        let (du, dv) = (u - mu, v - mv);
+        let d = p.coords - mq;
+        suu += du * du;
+        suv += du * dv;
+        svv += dv * dv;
+        sux += du * d.x;
+        svx += dv * d.x;
+        suy += du * d.y;
+        svy += dv * d.y;
+    }
+    let det = suu * svv - suv * suv;
+    if det <= 1e-6 * (suu + svv).powi(2) || det == 0.0 {
+        return None;
+    }
+    let (ax, bx) = ((svv * sux - suv * svx) / det, (suu * svx - suv * sux) / det);
+    let (ay, by) = ((svv * suy - suv * svy) / det, (suu * svy - suv * suy) / det);
+    Some(move |u: f64, v: f64| {
+        let (du, dv) = (u - mu, v - mv);
+        Point2::new(mq.x + ax * du + bx * dv, mq.y + ay * du + by * dv)
+    })
+}
+
 /// Applies a homography to a point.
 pub fn apply_homography(h: &Matrix3<f64>, p: Point2) -> Point2 {
     let q = h * Vector3::new(p.x, p.y, 1.0);
@@ -994,6 +1039,21 @@ fn refine_on_lattice(
             .ok_or_else(|| fail(f64::NAN))?;
         correction += q - p;
         measured.push(q);
+    }
+    // Fits that converged onto the same junction leave a degenerate lattice that a homography
+    // can still fit closely (a row mapped to one point): every corner must be its own.
+    for (i, a) in measured.iter().enumerate() {
+        if let Some((j, b)) = measured[..i]
+            .iter()
+            .enumerate()
+            .find(|(_, b)| (a - *b).norm() < 0.5 * tile_px)
+        {
+            return Err(CheckerboardError::CoincidentCorners {
+                first: j,
+                second: i,
+                distance_px: (a - b).norm(),
+            });
+        }
     }
     if k == 1 {
         let c = measured[0];
@@ -1206,23 +1266,29 @@ pub fn detect_refined(
             found: filled.len(),
         });
     }
-    // Missing cells are predicted from the lattice of the filled ones.
+    // Missing cells are predicted from an affine map of the filled ones (a homography from a
+    // few cells, three of them in a row, can be degenerate and send a whole row of starts to
+    // one point), or from the ROI's grid when the filled cells lie on one line.
     let idx_all: Vec<(usize, usize)> = (0..n).map(|c| (c % k, c / k)).collect();
     let start: Vec<Point2> = if filled.len() == n {
         cells.iter().map(|c| found[c.expect("filled")].0).collect()
     } else {
-        let g: Vec<Point2> = filled
+        let g: Vec<(f64, f64)> = filled
             .iter()
-            .map(|&(c, _)| Point2::new((c % k) as f64, (c / k) as f64))
+            .map(|&(c, _)| ((c % k) as f64, (c / k) as f64))
             .collect();
         let q: Vec<Point2> = filled.iter().map(|&(_, i)| found[i].0).collect();
-        let h = fit_homography(&g, &q).ok_or(CheckerboardError::LatticeFit {
-            residual_px: f64::NAN,
-            limit_px: o.max_lattice_residual_px,
-        })?;
+        let grid = |u: f64, v: f64| {
+            let (du, dv) = ((u - c0) * tile_px, (v - c0) * tile_px);
+            Point2::new(m.x + ca * du - sa * dv, m.y + sa * du + ca * dv)
+        };
+        let affine = fit_affine(&g, &q);
         idx_all
             .iter()
-            .map(|&(u, v)| apply_homography(&h, Point2::new(u as f64, v as f64)))
+            .map(|&(u, v)| {
+                let (u, v) = (u as f64, v as f64);
+                affine.as_ref().map_or_else(|| grid(u, v), |a| a(u, v))
+            })
             .collect()
     };
     let (mut corners, mut lattice) =
@@ -2162,6 +2228,59 @@ mod tests {
             assert!((a - b).norm() < 1e-5, "{a} {b}");
             assert!((a - p).norm() < 0.02, "{a} {p}");
         }
+    }
+
+    #[test]
+    fn affine_prediction_of_missing_cells() {
+        // Three cells in a row and one off it (where a homography from four cells is
+        // degenerate): the affine map is recovered exactly; cells on one line give none.
+        let map = |u: f64, v: f64| Point2::new(100.0 + 9.0 * u - 2.0 * v, 50.0 + 1.5 * u + 8.5 * v);
+        let g = [(0.0, 1.0), (1.0, 1.0), (2.0, 1.0), (1.0, 0.0)];
+        let q: Vec<Point2> = g.iter().map(|&(u, v)| map(u, v)).collect();
+        let a = fit_affine(&g, &q).expect("spans the plane");
+        for (u, v) in [(0.0, 0.0), (2.0, 2.0), (0.0, 2.0)] {
+            assert!((a(u, v) - map(u, v)).norm() < 1e-9);
+        }
+        assert!(fit_affine(&g[..3], &q[..3]).is_none());
+    }
+
+    #[test]
+    fn a_lattice_whose_corners_coincide_is_rejected() {
+        // A smooth 3 x 3 lattice of X-junctions with a little pixel noise (so that the middle
+        // row's fitted corners are not exactly collinear, as in a real frame); the starts of
+        // two rows all at one junction, where their fits converge. On a real frame a
+        // homography had fitted such corners to 0.016 px (rows 0 and 2 to one point); the
+        // lattice must be refused for what it is.
+        let t = 10.0f64;
+        let o = (31.3, 29.6);
+        let img = ImageF32::from_fn(80, 80, |x, y| {
+            let (u, v) = (x as f64 - o.0, y as f64 - o.1);
+            let f = |a: f64| (2.5 * (std::f64::consts::PI * a / t).sin()).tanh();
+            let h = (x as u64 * 73_856_093) ^ (y as u64 * 19_349_663);
+            let noise = (h % 1000) as f64 / 1000.0 - 0.5;
+            (0.5 + 0.4 * f(u) * f(v) + 0.01 * noise) as f32
+        });
+        let k = 3;
+        let idx: Vec<(usize, usize)> = (0..k * k).map(|i| (i % k, i / k)).collect();
+        let at = |i: usize, j: usize| Point2::new(o.0 + t * i as f64, o.1 + t * j as f64);
+        let good: Vec<Point2> = idx.iter().map(|&(i, j)| at(i, j)).collect();
+        let collapsed: Vec<Point2> = idx
+            .iter()
+            .map(|&(i, j)| if j == 1 { at(i, 1) } else { at(1, 0) })
+            .collect();
+        let opts = CheckerboardOptions {
+            method: Method::Refined,
+            ..Default::default()
+        };
+        assert!(refine_on_lattice(&img, &good, k, t, Some(&idx), false, &opts).is_ok());
+        assert!(matches!(
+            refine_on_lattice(&img, &collapsed, k, t, Some(&idx), false, &opts),
+            Err(CheckerboardError::CoincidentCorners {
+                first: 0,
+                second: 1,
+                ..
+            })
+        ));
     }
 
     #[test]
