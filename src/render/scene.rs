@@ -209,8 +209,12 @@ pub struct WaveBank {
 }
 
 impl WaveBank {
-    /// Waves evaluated side by side.
+    /// Waves evaluated side by side: the bank is padded to a multiple of this.
     pub const LANES: usize = 4;
+
+    /// Waves per batch of [`WaveBank::sum`] (a multiple of [`WaveBank::LANES`]; the procedural
+    /// textures have 6-10 waves, one batch).
+    pub const BATCH: usize = 16;
 
     /// The bank of a texture's waves.
     pub fn new(waves: &[Wave]) -> WaveBank {
@@ -242,84 +246,117 @@ impl WaveBank {
     }
 
     /// `Σ amplitude · cos(k·c + φ) · sinc(k·a/2) · sinc(k·b/2) · D(k·step/2)` with the Dirichlet
-    /// factor `D(d) = sinc(n d) / sinc(d)` (1 for `n = 1`), four waves at a time. Lanes whose
-    /// sinc arguments all lie within [`sinc_poly`]'s polynomial range take the branch-free
-    /// path; any other lane group is evaluated wave by wave as the reference does.
+    /// factor `D(d) = sinc(n d) / sinc(d)` (1 for `n = 1`), in groups of four waves. Groups whose
+    /// sinc arguments all lie within [`sinc_poly`]'s polynomial range take a branch-free path;
+    /// any other group is evaluated wave by wave as the reference does.
+    ///
+    /// The waves go in batches of [`WaveBank::BATCH`]: every wave's arguments first, then its
+    /// term, then the sum. When all of a batch's groups take the short series (pixel
+    /// footprints: all of them in `run`), its terms are one loop of independent lanes, which
+    /// the processor overlaps; one group at a time, each term waited for the one before through
+    /// the accumulator (1.26x slower). The terms and the order of the sum are the same either way.
     #[inline]
     fn sum(&self, c: DVec2, a: DVec2, b: DVec2, step: DVec2, nf: f64) -> f64 {
         const L: usize = WaveBank::LANES;
+        const B: usize = WaveBank::BATCH;
         let mut acc = [0.0f64; L];
         let n = self.kx.len();
-        let mut i = 0;
-        while i < n {
-            let kx: &[f64; L] = self.kx[i..i + L].try_into().expect("lane group");
-            let ky: &[f64; L] = self.ky[i..i + L].try_into().expect("lane group");
-            let amp: &[f64; L] = self.amplitude[i..i + L].try_into().expect("lane group");
-            let ph: &[f64; L] = self.phase[i..i + L].try_into().expect("lane group");
-            let mut x = Lanes::<L>::zero();
-            let mut big = 0.0f64;
-            for l in 0..L {
-                x.c[l] = kx[l] * c.x + ky[l] * c.y + ph[l];
-                x.a[l] = 0.5 * (kx[l] * a.x + ky[l] * a.y);
-                x.b[l] = 0.5 * (kx[l] * b.x + ky[l] * b.y);
-                x.d[l] = 0.5 * (kx[l] * step.x + ky[l] * step.y);
-                big = big
-                    .max(x.a[l].abs())
-                    .max(x.b[l].abs())
-                    .max((nf * x.d[l]).abs());
+        let mut start = 0;
+        while start < n {
+            let m = (n - start).min(B);
+            let kx = &self.kx[start..start + m];
+            let ky = &self.ky[start..start + m];
+            let ph = &self.phase[start..start + m];
+            let amp = &self.amplitude[start..start + m];
+            let mut x = Lanes::<B>::zero();
+            for j in 0..m {
+                x.c[j] = kx[j] * c.x + ky[j] * c.y + ph[j];
+                x.a[j] = 0.5 * (kx[j] * a.x + ky[j] * a.y);
+                x.b[j] = 0.5 * (kx[j] * b.x + ky[j] * b.y);
+                x.d[j] = 0.5 * (kx[j] * step.x + ky[j] * step.y);
             }
-            if big <= SINC_SHORT_RANGE {
+            // Each group's largest sinc argument picks its branch.
+            let mut branch = [0u8; B / L];
+            for (g, br) in branch.iter_mut().enumerate().take(m / L) {
+                let mut big = 0.0f64;
+                for j in g * L..(g + 1) * L {
+                    big = big
+                        .max(x.a[j].abs())
+                        .max(x.b[j].abs())
+                        .max((nf * x.d[j]).abs());
+                }
+                *br = if big <= SINC_SHORT_RANGE {
+                    0
+                } else if big <= SINC_POLY_RANGE {
+                    1
+                } else {
+                    2
+                };
+            }
+            let mut t = [0.0f64; B];
+            if branch[..m / L].iter().all(|&b| b == 0) {
                 // Pixel footprints: every argument is small, and the short series suffices.
-                x.accumulate(&mut acc, amp, nf, sin_select, sinc_short);
-            } else if big <= SINC_POLY_RANGE {
-                x.accumulate(&mut acc, amp, nf, sin_select, sinc_taylor);
+                x.terms(0..m, amp, nf, &mut t, sin_select, sinc_short);
             } else {
-                x.accumulate(&mut acc, amp, nf, fast_sin, sinc_poly);
+                for (g, &br) in branch[..m / L].iter().enumerate() {
+                    let r = g * L..(g + 1) * L;
+                    match br {
+                        0 => x.terms(r, amp, nf, &mut t, sin_select, sinc_short),
+                        1 => x.terms(r, amp, nf, &mut t, sin_select, sinc_taylor),
+                        _ => x.terms(r, amp, nf, &mut t, fast_sin, sinc_poly),
+                    }
+                }
             }
-            i += L;
+            for group in t[..m].chunks_exact(L) {
+                for (a, v) in acc.iter_mut().zip(group) {
+                    *a += v;
+                }
+            }
+            start += m;
         }
         (acc[0] + acc[1]) + (acc[2] + acc[3])
     }
 }
 
-/// The arguments of one lane group of [`WaveBank::sum`]: the phase `k·c + φ` and the half
-/// projections of the footprint's sides and of the sweep step.
-struct Lanes<const L: usize> {
-    c: [f64; L],
-    a: [f64; L],
-    b: [f64; L],
-    d: [f64; L],
+/// The arguments of one batch of [`WaveBank::sum`]: the phase `k·c + φ` and the half
+/// projections of the footprint's sides and of the sweep step, per wave.
+struct Lanes<const N: usize> {
+    c: [f64; N],
+    a: [f64; N],
+    b: [f64; N],
+    d: [f64; N],
 }
 
-impl<const L: usize> Lanes<L> {
+impl<const N: usize> Lanes<N> {
     fn zero() -> Self {
         Lanes {
-            c: [0.0; L],
-            a: [0.0; L],
-            b: [0.0; L],
-            d: [0.0; L],
+            c: [0.0; N],
+            a: [0.0; N],
+            b: [0.0; N],
+            d: [0.0; N],
         }
     }
 
-    /// `acc += amplitude · sin(c) · sinc(a) · sinc(b) · sinc(n d) / sinc(d)` lane by lane, with
-    /// the sine and sinc of one branch of [`WaveBank::sum`] (inlined, so each branch stays a
-    /// branch-free loop over the lanes).
+    /// `t[j] = amplitude · sin(c) · sinc(a) · sinc(b) · sinc(n d) / sinc(d)` for the waves
+    /// `lanes` of the batch, with the sine and sinc of one branch of [`WaveBank::sum`]
+    /// (inlined, so each branch stays a branch-free loop over independent lanes).
     #[inline(always)]
-    fn accumulate(
+    fn terms(
         &self,
-        acc: &mut [f64; L],
-        amp: &[f64; L],
+        lanes: std::ops::Range<usize>,
+        amp: &[f64],
         nf: f64,
+        t: &mut [f64; N],
         sin: impl Fn(f64) -> f64,
         sinc: impl Fn(f64) -> f64,
     ) {
-        for l in 0..L {
+        for j in lanes {
             let dirichlet = if nf == 1.0 {
                 1.0
             } else {
-                sinc(nf * self.d[l]) / sinc(self.d[l])
+                sinc(nf * self.d[j]) / sinc(self.d[j])
             };
-            acc[l] += amp[l] * sin(self.c[l]) * sinc(self.a[l]) * sinc(self.b[l]) * dirichlet;
+            t[j] = amp[j] * sin(self.c[j]) * sinc(self.a[j]) * sinc(self.b[j]) * dirichlet;
         }
     }
 }
