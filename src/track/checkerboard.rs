@@ -839,24 +839,6 @@ fn grid_orientation(win: &SymmetryWindow, around: Point2, half: f64) -> f64 {
     s.atan2(c) / 4.0
 }
 
-/// Lattice indices of `k × k` points from their projections on the grid axes at angle `theta`.
-fn assign_lattice(points: &[Point2], k: usize, theta: f64) -> Vec<(usize, usize)> {
-    let (ca, sa) = (theta.cos(), theta.sin());
-    let mut order: Vec<usize> = (0..points.len()).collect();
-    let v = |p: &Point2| -sa * p.x + ca * p.y;
-    let u = |p: &Point2| ca * p.x + sa * p.y;
-    order.sort_by(|&a, &b| v(&points[a]).total_cmp(&v(&points[b])));
-    let mut idx = vec![(0, 0); points.len()];
-    for (row, chunk) in order.chunks(k).enumerate() {
-        let mut c = chunk.to_vec();
-        c.sort_by(|&a, &b| u(&points[a]).total_cmp(&u(&points[b])));
-        for (col, &i) in c.iter().enumerate() {
-            idx[i] = (col, row);
-        }
-    }
-    idx
-}
-
 /// Normalised DLT homography from `src` to `dst` (at least 4 pairs, not collinear).
 pub fn fit_homography(src: &[Point2], dst: &[Point2]) -> Option<Matrix3<f64>> {
     let n = src.len();
@@ -976,14 +958,13 @@ pub fn apply_homography(h: &Matrix3<f64>, p: Point2) -> Point2 {
 }
 
 /// Symmetry refinement of `start` corners and the lattice fit. `indices` are the lattice
-/// indices of the starting corners (computed when `None`); `warm_start`: `start` is a tracking
-/// prediction (see below).
+/// indices of the starting corners; `warm_start`: `start` is a tracking prediction (see below).
 fn refine_on_lattice(
     frame: &dyn FrameView,
     start: &[Point2],
     k: usize,
     tile_px: f64,
-    indices: Option<&[(usize, usize)]>,
+    indices: &[(usize, usize)],
     warm_start: bool,
     o: &CheckerboardOptions,
 ) -> Result<(Vec<Point2>, Lattice), CheckerboardError> {
@@ -993,15 +974,12 @@ fn refine_on_lattice(
     } else {
         o.symmetry_radius_tiles * tile_px
     };
-    // Detection reads the outline around the corners for the grid orientation. Tracking reads
-    // only the fits' disks: a fit may end `radius / 2` from where it starts, reads 2 px past its
-    // disk for the bicubic taps, and the blur needs its own half-width (4 px at σ = 1) beyond
-    // that to see the frame rather than the window's reflected border.
-    let mut pad = (tile_px * 2.0 + 6.0).ceil() as isize;
-    if indices.is_some() {
-        let blur = crate::imgproc::gaussian_radius(o.symmetry_sigma) as f64;
-        pad = pad.min((1.5 * radius + 4.0 + blur).ceil() as isize);
-    }
+    // Only the fits' disks are read: a fit may end `radius / 2` from where it starts, reads 2 px
+    // past its disk for the bicubic taps, and the blur needs its own half-width (4 px at σ = 1)
+    // beyond that to see the frame rather than the window's reflected border.
+    let blur = crate::imgproc::gaussian_radius(o.symmetry_sigma) as f64;
+    let pad =
+        ((tile_px * 2.0 + 6.0).ceil() as isize).min((1.5 * radius + 4.0 + blur).ceil() as isize);
     let (mut x0, mut y0, mut x1, mut y1) = (f64::MAX, f64::MAX, f64::MIN, f64::MIN);
     for p in start {
         x0 = x0.min(p.x);
@@ -1013,7 +991,7 @@ fn refine_on_lattice(
     let oy = y0.floor() as isize - pad;
     let w = (x1.ceil() as isize + pad - ox + 1) as usize;
     let h = (y1.ceil() as isize + pad - oy + 1) as usize;
-    let win = SymmetryWindow::new(frame, (ox, oy), w, h, o.symmetry_sigma, indices.is_none());
+    let win = SymmetryWindow::new(frame, (ox, oy), w, h, o.symmetry_sigma, false);
     let fail = |r: f64| CheckerboardError::LatticeFit {
         residual_px: r,
         limit_px: o.max_lattice_residual_px,
@@ -1069,15 +1047,7 @@ fn refine_on_lattice(
             },
         ));
     }
-    let idx: Vec<(usize, usize)> = match indices {
-        Some(i) => i.to_vec(),
-        None => {
-            let m = mean(&measured);
-            let theta = grid_orientation(&win, m, tile_px * (k as f64 + 1.0) / 2.0);
-            assign_lattice(&measured, k, theta)
-        }
-    };
-    let grid: Vec<Point2> = idx
+    let grid: Vec<Point2> = indices
         .iter()
         .map(|&(i, j)| Point2::new(i as f64, j as f64))
         .collect();
@@ -1097,7 +1067,7 @@ fn refine_on_lattice(
         fitted,
         Lattice {
             k,
-            indices: idx,
+            indices: indices.to_vec(),
             homography: hmat,
             residual_px: rms,
             line_blur_px: None,
@@ -1292,7 +1262,7 @@ pub fn detect_refined(
             .collect()
     };
     let (mut corners, mut lattice) =
-        refine_on_lattice(frame, &start, k, tile_px, Some(&idx_all), false, o)?;
+        refine_on_lattice(frame, &start, k, tile_px, &idx_all, false, o)?;
     // The fitted lattice gives the tile side better than the ROI: measure again with it.
     let mut tile_px = tile_px;
     if k >= 2 {
@@ -1301,8 +1271,7 @@ pub fn detect_refined(
         let p = |u: f64, v: f64| apply_homography(h, Point2::new(u, v));
         tile_px =
             0.5 * ((p(c + 0.5, c) - p(c - 0.5, c)).norm() + (p(c, c + 0.5) - p(c, c - 0.5)).norm());
-        (corners, lattice) =
-            refine_on_lattice(frame, &corners, k, tile_px, Some(&idx_all), false, o)?;
+        (corners, lattice) = refine_on_lattice(frame, &corners, k, tile_px, &idx_all, false, o)?;
     }
     det.responses = cells
         .iter()
@@ -1905,7 +1874,7 @@ impl CheckerboardTracker {
             &predicted,
             k,
             self.reference.tile_px,
-            Some(&indices),
+            &indices,
             true,
             &self.options,
         ) {
@@ -2222,8 +2191,8 @@ mod tests {
             method: Method::Refined,
             ..Default::default()
         };
-        let (cold, _) = refine_on_lattice(&img, &start, k, t, Some(&idx), false, &o).unwrap();
-        let (warm, _) = refine_on_lattice(&img, &start, k, t, Some(&idx), true, &o).unwrap();
+        let (cold, _) = refine_on_lattice(&img, &start, k, t, &idx, false, &o).unwrap();
+        let (warm, _) = refine_on_lattice(&img, &start, k, t, &idx, true, &o).unwrap();
         for ((a, b), p) in cold.iter().zip(&warm).zip(&truth) {
             assert!((a - b).norm() < 1e-5, "{a} {b}");
             assert!((a - p).norm() < 0.02, "{a} {p}");
@@ -2272,9 +2241,9 @@ mod tests {
             method: Method::Refined,
             ..Default::default()
         };
-        assert!(refine_on_lattice(&img, &good, k, t, Some(&idx), false, &opts).is_ok());
+        assert!(refine_on_lattice(&img, &good, k, t, &idx, false, &opts).is_ok());
         assert!(matches!(
-            refine_on_lattice(&img, &collapsed, k, t, Some(&idx), false, &opts),
+            refine_on_lattice(&img, &collapsed, k, t, &idx, false, &opts),
             Err(CheckerboardError::CoincidentCorners {
                 first: 0,
                 second: 1,
@@ -2381,26 +2350,5 @@ mod tests {
             ]));
         let got = smallest_eigenvector(&m).unwrap();
         assert!((got[2].abs() - 1.0).abs() < 1e-12, "{got}");
-    }
-
-    #[test]
-    fn lattice_indices_follow_the_grid_axes() {
-        // A 3 x 3 lattice rotated by 20°, listed in scrambled order.
-        let th = 20f64.to_radians();
-        let order = [4usize, 0, 8, 2, 6, 1, 7, 3, 5];
-        let pts: Vec<Point2> = order
-            .iter()
-            .map(|&c| {
-                let (u, v) = ((c % 3) as f64 * 6.0, (c / 3) as f64 * 6.0);
-                Point2::new(
-                    50.0 + u * th.cos() - v * th.sin(),
-                    40.0 + u * th.sin() + v * th.cos(),
-                )
-            })
-            .collect();
-        let idx = assign_lattice(&pts, 3, th);
-        for (i, &c) in order.iter().enumerate() {
-            assert_eq!(idx[i], (c % 3, c / 3));
-        }
     }
 }
