@@ -258,63 +258,82 @@ impl WaveBank {
     #[inline]
     fn sum(&self, c: DVec2, a: DVec2, b: DVec2, step: DVec2, nf: f64) -> f64 {
         const L: usize = WaveBank::LANES;
-        const B: usize = WaveBank::BATCH;
         let mut acc = [0.0f64; L];
         let n = self.kx.len();
         let mut start = 0;
         while start < n {
-            let m = (n - start).min(B);
-            let kx = &self.kx[start..start + m];
-            let ky = &self.ky[start..start + m];
-            let ph = &self.phase[start..start + m];
-            let amp = &self.amplitude[start..start + m];
-            let mut x = Lanes::<B>::zero();
-            for j in 0..m {
-                x.c[j] = kx[j] * c.x + ky[j] * c.y + ph[j];
-                x.a[j] = 0.5 * (kx[j] * a.x + ky[j] * a.y);
-                x.b[j] = 0.5 * (kx[j] * b.x + ky[j] * b.y);
-                x.d[j] = 0.5 * (kx[j] * step.x + ky[j] * step.y);
-            }
-            // Each group's largest sinc argument picks its branch.
-            let mut branch = [0u8; B / L];
-            for (g, br) in branch.iter_mut().enumerate().take(m / L) {
-                let mut big = 0.0f64;
-                for j in g * L..(g + 1) * L {
-                    big = big
-                        .max(x.a[j].abs())
-                        .max(x.b[j].abs())
-                        .max((nf * x.d[j]).abs());
-                }
-                *br = if big <= SINC_SHORT_RANGE {
-                    0
-                } else if big <= SINC_POLY_RANGE {
-                    1
-                } else {
-                    2
-                };
-            }
-            let mut t = [0.0f64; B];
-            if branch[..m / L].iter().all(|&b| b == 0) {
-                // Pixel footprints: every argument is small, and the short series suffices.
-                x.terms(0..m, amp, nf, &mut t, sin_select, sinc_short);
-            } else {
-                for (g, &br) in branch[..m / L].iter().enumerate() {
-                    let r = g * L..(g + 1) * L;
-                    match br {
-                        0 => x.terms(r, amp, nf, &mut t, sin_select, sinc_short),
-                        1 => x.terms(r, amp, nf, &mut t, sin_select, sinc_taylor),
-                        _ => x.terms(r, amp, nf, &mut t, fast_sin, sinc_poly),
-                    }
-                }
-            }
-            for group in t[..m].chunks_exact(L) {
-                for (a, v) in acc.iter_mut().zip(group) {
-                    *a += v;
-                }
+            // Batches of a size known at compile time: their arrays are written whole, never
+            // zeroed first (n is a multiple of the lane count).
+            let m = (n - start).min(WaveBank::BATCH);
+            let args = (start, c, a, b, step, nf);
+            match m / L {
+                1 => self.batch::<{ L }>(args, &mut acc),
+                2 => self.batch::<{ 2 * L }>(args, &mut acc),
+                3 => self.batch::<{ 3 * L }>(args, &mut acc),
+                _ => self.batch::<{ 4 * L }>(args, &mut acc),
             }
             start += m;
         }
         (acc[0] + acc[1]) + (acc[2] + acc[3])
+    }
+
+    /// One batch of [`WaveBank::sum`]: waves `start..start + N` added to the lane sums `acc`.
+    #[inline(always)]
+    fn batch<const N: usize>(
+        &self,
+        (start, c, a, b, step, nf): (usize, DVec2, DVec2, DVec2, DVec2, f64),
+        acc: &mut [f64; WaveBank::LANES],
+    ) {
+        const L: usize = WaveBank::LANES;
+        let kx = &self.kx[start..start + N];
+        let ky = &self.ky[start..start + N];
+        let ph = &self.phase[start..start + N];
+        let amp = &self.amplitude[start..start + N];
+        let x = Lanes::<N> {
+            c: std::array::from_fn(|j| kx[j] * c.x + ky[j] * c.y + ph[j]),
+            a: std::array::from_fn(|j| 0.5 * (kx[j] * a.x + ky[j] * a.y)),
+            b: std::array::from_fn(|j| 0.5 * (kx[j] * b.x + ky[j] * b.y)),
+            d: std::array::from_fn(|j| 0.5 * (kx[j] * step.x + ky[j] * step.y)),
+        };
+        // Each group's largest sinc argument picks its branch.
+        let branch: [u8; 4] = std::array::from_fn(|g| {
+            if g >= N / L {
+                return 0;
+            }
+            let mut big = 0.0f64;
+            for j in g * L..(g + 1) * L {
+                big = big
+                    .max(x.a[j].abs())
+                    .max(x.b[j].abs())
+                    .max((nf * x.d[j]).abs());
+            }
+            if big <= SINC_SHORT_RANGE {
+                0
+            } else if big <= SINC_POLY_RANGE {
+                1
+            } else {
+                2
+            }
+        });
+        let mut t = [0.0f64; N];
+        if branch.iter().all(|&b| b == 0) {
+            // Pixel footprints: every argument is small, and the short series suffices.
+            x.terms(0..N, amp, nf, &mut t, sin_select, sinc_short);
+        } else {
+            for (g, &br) in branch[..N / L].iter().enumerate() {
+                let r = g * L..(g + 1) * L;
+                match br {
+                    0 => x.terms(r, amp, nf, &mut t, sin_select, sinc_short),
+                    1 => x.terms(r, amp, nf, &mut t, sin_select, sinc_taylor),
+                    _ => x.terms(r, amp, nf, &mut t, fast_sin, sinc_poly),
+                }
+            }
+        }
+        for group in t.chunks_exact(L) {
+            for (a, v) in acc.iter_mut().zip(group) {
+                *a += v;
+            }
+        }
     }
 }
 
@@ -328,15 +347,6 @@ struct Lanes<const N: usize> {
 }
 
 impl<const N: usize> Lanes<N> {
-    fn zero() -> Self {
-        Lanes {
-            c: [0.0; N],
-            a: [0.0; N],
-            b: [0.0; N],
-            d: [0.0; N],
-        }
-    }
-
     /// `t[j] = amplitude · sin(c) · sinc(a) · sinc(b) · sinc(n d) / sinc(d)` for the waves
     /// `lanes` of the batch, with the sine and sinc of one branch of [`WaveBank::sum`]
     /// (inlined, so each branch stays a branch-free loop over independent lanes).
