@@ -258,6 +258,42 @@ impl CornerCache {
     }
 }
 
+/// The box `(lo, hi)` of each row of `nw` corner normals. A row holding an undefined normal
+/// (NaN: a ray the lens model cannot undistort) gets an undefined box, so that no row box
+/// containing it is proven to see one plane ([`Renderer::box_surface`] refuses it).
+///
+/// Two interleaved pairs of bounds per row, each kept in registers: min and max are exact, so
+/// the box does not depend on the order of the corners (a running bound over a pixel row's
+/// whole band, spilled to the stack, had cost 9 % of `run`).
+fn corner_row_boxes(normals: &[DVec2], nw: usize) -> Vec<(DVec2, DVec2)> {
+    normals
+        .chunks_exact(nw)
+        .map(|row| {
+            let inf = DVec2::splat(f64::INFINITY);
+            let (mut lo, mut hi) = ([inf; 2], [-inf; 2]);
+            let mut nan = false;
+            let mut pairs = row.chunks_exact(2);
+            for p in &mut pairs {
+                for (j, n) in p.iter().enumerate() {
+                    lo[j] = lo[j].min(*n);
+                    hi[j] = hi[j].max(*n);
+                    nan |= n.is_nan();
+                }
+            }
+            for n in pairs.remainder() {
+                lo[0] = lo[0].min(*n);
+                hi[0] = hi[0].max(*n);
+                nan |= n.is_nan();
+            }
+            if nan {
+                (DVec2::NAN, DVec2::NAN)
+            } else {
+                (lo[0].min(lo[1]), hi[0].max(hi[1]))
+            }
+        })
+        .collect()
+}
+
 /// `x.floor() as i64` without libm's `floor` call (the x86-64 baseline has no `roundsd`):
 /// truncation, one less below zero when it truncated (exact for |x| < 2^63).
 #[inline(always)]
@@ -1110,14 +1146,20 @@ impl Renderer {
                 }
             }
         };
+        let row_boxes = corner_row_boxes(normals, nw);
         for py in 0..h {
             let times = self.row_times(frame, y0 + py as i64, n_time);
             let wt = 1.0 / times.len() as f64;
-            // The box of this row's corner normals (all sub-pixel corners).
+            // The box of this row's corner normals (all sub-pixel corners): the union of its
+            // corner rows' boxes.
             let (mut lo, mut hi) = (DVec2::splat(f64::INFINITY), DVec2::splat(f64::NEG_INFINITY));
-            for n in &normals[py * su * nw..((py + 1) * su + 1) * nw] {
-                lo = lo.min(*n);
-                hi = hi.max(*n);
+            for &(a, b) in &row_boxes[py * su..=(py + 1) * su] {
+                lo = lo.min(a);
+                hi = hi.max(b);
+                if a.is_nan() {
+                    (lo, hi) = (DVec2::NAN, DVec2::NAN);
+                    break;
+                }
             }
             let (ct, cb) = (py * su * nw, (py + 1) * su * nw);
             done.fill(false);
@@ -1536,8 +1578,42 @@ fn psf_pixels(
 mod tests {
     use super::*;
 
-    /// The pixel-level PSF equals the direct computation: blur the sub-pixel image with the
-    /// separable kernel, then average each pixel's sub-pixels.
+    /// The union of the corner rows' boxes is the box of the band's corners, whatever their
+    /// order; an undefined normal makes every box holding its row undefined.
+    #[test]
+    fn corner_row_boxes_bound_the_band() {
+        let r = |i: u64, k: u64| crate::random::uniform(crate::random::key(3, "row-box", &[i]), k);
+        for (nw, rows) in [(109usize, 10usize), (7, 4), (1, 3), (2, 2)] {
+            let mut normals: Vec<DVec2> = (0..nw * rows)
+                .map(|i| DVec2::new(r(i as u64, 0) - 0.5, r(i as u64, 1) - 0.5))
+                .collect();
+            // The last row's extremes at its first and last corners (the remainder of an odd row).
+            normals[nw * (rows - 1)] = DVec2::new(0.7, -0.8);
+            normals[nw * rows - 1] = DVec2::new(-0.9, 0.6);
+            let boxes = corner_row_boxes(&normals, nw);
+            assert_eq!(boxes.len(), rows);
+            for (row, &(lo, hi)) in boxes.iter().enumerate() {
+                let band = &normals[row * nw..(row + 1) * nw];
+                let want_lo = band.iter().fold(DVec2::INFINITY, |a, n| a.min(*n));
+                let want_hi = band.iter().rev().fold(-DVec2::INFINITY, |a, n| a.max(*n));
+                assert_eq!((lo, hi), (want_lo, want_hi), "nw {nw} row {row}");
+                assert!(band.iter().all(|n| n.cmpge(lo).all() && n.cmple(hi).all()));
+                assert!(band.iter().any(|n| n.x == lo.x) && band.iter().any(|n| n.y == hi.y));
+            }
+            // An undefined normal anywhere in a row, first, last or in between.
+            for at in [0, nw / 2, nw - 1] {
+                normals[nw + at] = DVec2::new(f64::NAN, 0.0);
+                let boxes = corner_row_boxes(&normals, nw);
+                assert!(
+                    boxes[1].0.is_nan() && boxes[1].1.is_nan(),
+                    "nw {nw} at {at}"
+                );
+                assert!((0..rows).all(|k| k == 1 || !(boxes[k].0.is_nan() || boxes[k].1.is_nan())));
+                normals[nw + at] = DVec2::ZERO;
+            }
+        }
+    }
+
     #[test]
     fn corner_cache_holds_the_recent_regions_only() {
         let mut c = CornerCache::default();
@@ -1563,6 +1639,8 @@ mod tests {
         assert!(c.get(&(32 * old, 0, 32, 32, 3), 999).is_none());
     }
 
+    /// The pixel-level PSF equals the direct computation: blur the sub-pixel image with the
+    /// separable kernel, then average each pixel's sub-pixels.
     #[test]
     fn pixel_level_psf_equals_blurring_the_sub_pixels() {
         let s = 3usize;
