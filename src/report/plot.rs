@@ -156,7 +156,22 @@ fn draw_xy<DB: DrawingBackend>(
     xr: (f64, f64),
     title_size: u32,
 ) -> Result<(), String> {
-    let yr = range_of(series.iter().flat_map(|s| s.y.iter().copied()));
+    let mut yr = range_of(series.iter().flat_map(|s| s.y.iter().copied()));
+    // Headroom for the legend (upper right, about 24 px per series): the data keep the lower
+    // part of the plot, so that no point hides behind it.
+    let (_, height) = area.dim_in_pixel();
+    let plot_px = f64::from(height).max(1.0) - 2.0 * 20.0 - 50.0 - 1.5 * f64::from(title_size);
+    let legend_px = 24.0 * series.len() as f64 + 16.0;
+    let keep = (1.0 - legend_px / plot_px.max(1.0)).clamp(0.4, 1.0);
+    yr.1 = yr.0 + (yr.1 - yr.0) / keep;
+    // An axis of whole numbers only (scene indices, counts): ticks at the whole numbers.
+    let xs = || {
+        series
+            .iter()
+            .flat_map(|s| s.x.iter().copied())
+            .filter(|x| x.is_finite())
+    };
+    let whole = xs().next().is_some() && xs().all(|x| x.fract() == 0.0) && xr.1 - xr.0 <= 40.0;
     let mut chart = ChartBuilder::on(area)
         .caption(&labels.title, ("sans-serif", title_size))
         .margin(20)
@@ -164,13 +179,22 @@ fn draw_xy<DB: DrawingBackend>(
         .y_label_area_size(90)
         .build_cartesian_2d(xr.0..xr.1, yr.0..yr.1)
         .map_err(|e| e.to_string())?;
-    chart
-        .configure_mesh()
-        .x_desc(&labels.x)
+    let whole_ticks = |x: &f64| {
+        if (x - x.round()).abs() < 1e-6 {
+            format!("{:.0}", x.round())
+        } else {
+            String::new()
+        }
+    };
+    let mut mesh = chart.configure_mesh();
+    mesh.x_desc(&labels.x)
         .y_desc(&labels.y)
-        .label_style(("sans-serif", 18))
-        .draw()
-        .map_err(|e| e.to_string())?;
+        .label_style(("sans-serif", 18));
+    if whole {
+        mesh.x_labels((xr.1 - xr.0).ceil() as usize + 1)
+            .x_label_formatter(&whole_ticks);
+    }
+    mesh.draw().map_err(|e| e.to_string())?;
     for (i, s) in series.iter().enumerate() {
         let colour = PALETTE[i % PALETTE.len()];
         let pts: Vec<(f64, f64)> = s.x.iter().copied().zip(s.y.iter().copied()).collect();
