@@ -212,9 +212,12 @@ impl WaveBank {
     /// Waves evaluated side by side: the bank is padded to a multiple of this.
     pub const LANES: usize = 4;
 
-    /// Waves per batch of [`WaveBank::sum`] (a multiple of [`WaveBank::LANES`]; the procedural
-    /// textures have 6-10 waves, one batch).
-    pub const BATCH: usize = 16;
+    /// Waves per batch of [`WaveBank::sum`]: four lane groups (the procedural textures have
+    /// 6-10 waves, one batch).
+    pub const BATCH: usize = 4 * Self::LANES;
+
+    /// Lane groups per batch.
+    const GROUPS: usize = Self::BATCH / Self::LANES;
 
     /// The bank of a texture's waves.
     pub fn new(waves: &[Wave]) -> WaveBank {
@@ -270,7 +273,7 @@ impl WaveBank {
                 1 => self.batch::<{ L }>(args, &mut acc),
                 2 => self.batch::<{ 2 * L }>(args, &mut acc),
                 3 => self.batch::<{ 3 * L }>(args, &mut acc),
-                _ => self.batch::<{ 4 * L }>(args, &mut acc),
+                _ => self.batch::<{ WaveBank::BATCH }>(args, &mut acc),
             }
             start += m;
         }
@@ -296,7 +299,7 @@ impl WaveBank {
             d: std::array::from_fn(|j| 0.5 * (kx[j] * step.x + ky[j] * step.y)),
         };
         // Each group's largest sinc argument picks its branch.
-        let branch: [u8; 4] = std::array::from_fn(|g| {
+        let branch: [u8; WaveBank::GROUPS] = std::array::from_fn(|g| {
             if g >= N / L {
                 return 0;
             }
