@@ -11,7 +11,8 @@ use criterion::{Criterion, criterion_group, criterion_main};
 use shaketrack::geometry::{Point3, Pose, Vector3};
 use shaketrack::imgproc::FrameView;
 use shaketrack::render::{
-    Frame, Mount, PlacedTarget, RenderOptions, RenderScene, Renderer, SceneMotion, TargetPattern,
+    Frame, Mount, PlacedTarget, RenderOptions, RenderScene, Renderer, SceneMotion, SurfaceTexture,
+    TargetPattern, TextureKind, WaveBank,
 };
 
 /// The CD Phase II layout in miniature: 28 roof targets, 8 ground, 2 tower tops.
@@ -125,6 +126,26 @@ fn windows(r: &Renderer, frame: u64) -> Vec<(isize, isize, usize, usize)> {
 fn bench(c: &mut Criterion) {
     let mut g = c.benchmark_group("render");
     g.sample_size(10);
+    // The texture's box filter over 1000 pixel footprints along a row (GSD 1.47 cm, the roof
+    // at 55 m), the renderer's innermost background sum.
+    for kind in [TextureKind::Concrete, TextureKind::TimberPanels] {
+        let tex = SurfaceTexture::procedural(kind, [0.3; 3], 5);
+        let bank = WaveBank::new(&tex.waves);
+        let (a, b) = (
+            glam::DVec2::new(0.0147, 0.0002),
+            glam::DVec2::new(-0.0001, 0.0149),
+        );
+        g.bench_function(format!("wave_bank_1000_footprints_{kind:?}"), |bch| {
+            bch.iter(|| {
+                (0..1000)
+                    .map(|i| {
+                        let c = glam::DVec2::new(3.0 + f64::from(i) * 0.0147, 2.0);
+                        bank.modulation_box(std::hint::black_box(c), a, b)
+                    })
+                    .sum::<f64>()
+            })
+        });
+    }
     {
         let r = Arc::new(Renderer::new(scene(), Arc::new(Shake), RenderOptions::ideal()).unwrap());
         let mut k = 0u64;

@@ -55,7 +55,7 @@ pub use pattern::{
 pub use raster::Renderer;
 pub use scene::{
     CloudShadow, Ground, Light, Mount, PlacedTarget, RenderScene, Roof, SceneMotion, Seams,
-    StaticMotion, SurfaceTexture, TextureKind, Tower, Wave, sinc,
+    StaticMotion, SurfaceTexture, TextureKind, Tower, Wave, WaveBank, sinc,
 };
 
 /// What can go wrong while rendering or writing frames.

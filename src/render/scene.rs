@@ -789,6 +789,40 @@ mod tests {
                 );
             }
         }
+        // More waves than one batch, not a multiple of the lanes (batches of 16, 16 and 8).
+        let key = random::key(9, "bank-test-many", &[]);
+        let many = SurfaceTexture {
+            base_rgb: [0.3; 3],
+            waves: (0..37u64)
+                .map(|i| Wave {
+                    k: DVec2::new(
+                        400.0 * (random::uniform(key, 3 * i) - 0.5),
+                        400.0 * (random::uniform(key, 3 * i + 1) - 0.5),
+                    ),
+                    amplitude: 0.01,
+                    phase: random::uniform(key, 3 * i + 2) * std::f64::consts::TAU,
+                })
+                .collect(),
+            seams: None,
+            seed: 0,
+        };
+        let bank = WaveBank::new(&many.waves);
+        for i in 0..3000u64 {
+            let c = DVec2::new(r(i, 0) * 80.0 - 40.0, r(i, 1) * 80.0 - 40.0);
+            let size = 0.001 * 30f64.powf(r(i, 2));
+            let a = DVec2::new(size, size * (r(i, 3) - 0.5));
+            let b = DVec2::new(size * (r(i, 4) - 0.5), size);
+            let step = DVec2::new(r(i, 5) - 0.5, r(i, 6) - 0.5) * 0.004;
+            let n = 1 + (r(i, 7) * 16.0) as u32;
+            let want = many.modulation_box(c, a, b);
+            assert!(
+                (bank.modulation_box(c, a, b) - want).abs() < 1e-8,
+                "{c} {a} {b}"
+            );
+            let want = many.modulation_sweep(c, a, b, step, n);
+            let got = bank.modulation_sweep(c, a, b, step, n);
+            assert!((got - want).abs() < 1e-8, "{c} {a} {b} {step} {n}");
+        }
         for x in [-1.5f64, -0.7, 0.0, 0.3, 1.5] {
             assert!((sinc_short(x) - sinc(x)).abs() < 3e-10, "{x}");
         }
