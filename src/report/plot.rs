@@ -156,11 +156,14 @@ fn draw_xy<DB: DrawingBackend>(
     xr: (f64, f64),
     title_size: u32,
 ) -> Result<(), String> {
+    const MARGIN: u32 = 20;
+    const X_LABELS: u32 = 50;
     let mut yr = range_of(series.iter().flat_map(|s| s.y.iter().copied()));
     // Headroom for the legend (upper right, about 24 px per series): the data keep the lower
     // part of the plot, so that no point hides behind it.
     let (_, height) = area.dim_in_pixel();
-    let plot_px = f64::from(height).max(1.0) - 2.0 * 20.0 - 50.0 - 1.5 * f64::from(title_size);
+    let plot_px =
+        f64::from(height) - f64::from(2 * MARGIN + X_LABELS) - 1.5 * f64::from(title_size);
     let legend_px = 24.0 * series.len() as f64 + 16.0;
     let keep = (1.0 - legend_px / plot_px.max(1.0)).clamp(0.4, 1.0);
     yr.1 = yr.0 + (yr.1 - yr.0) / keep;
@@ -174,8 +177,8 @@ fn draw_xy<DB: DrawingBackend>(
     let whole = xs().next().is_some() && xs().all(|x| x.fract() == 0.0) && xr.1 - xr.0 <= 40.0;
     let mut chart = ChartBuilder::on(area)
         .caption(&labels.title, ("sans-serif", title_size))
-        .margin(20)
-        .x_label_area_size(50)
+        .margin(MARGIN)
+        .x_label_area_size(X_LABELS)
         .y_label_area_size(90)
         .build_cartesian_2d(xr.0..xr.1, yr.0..yr.1)
         .map_err(|e| e.to_string())?;
