@@ -110,6 +110,31 @@ fn tiny_study_runs_resumes_aggregates_and_is_deterministic() {
         assert!(out.join("summary").join(f).is_file(), "{f}");
     }
     assert!(out.join("summary/compare-article/report.html").is_file());
+    // MID 7 carries its intensity (67 % MCE_R), so the article's four findings are written: one
+    // row per method and exposure (the two exposures are not pooled as seeds), with that run's
+    // own mean over its targets.
+    let s6: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("summary/section6.json")).unwrap())
+            .unwrap();
+    let rows = s6["tests"].as_array().unwrap();
+    assert_eq!(rows.len(), 4);
+    let row = rows
+        .iter()
+        .find(|t| t["method"] == "article" && t["variant"] == "duration_s=12.0, exp=0.001")
+        .unwrap_or_else(|| panic!("{rows:?}"));
+    assert_eq!(row["test"], "MID 7 (duration_s=12.0, exp=0.001)");
+    assert_eq!(row["seeds"], 1);
+    assert_eq!(row["mce_r_percent"], 67.0);
+    let scored: Vec<&shaketrack::validate::TargetScore> = metrics
+        .targets
+        .iter()
+        .filter(|t| t.direction == "X" && shaketrack::study::section6::tracked(t))
+        .collect();
+    let mean_x = scored.iter().map(|t| t.accel.value).sum::<f64>() / scored.len() as f64;
+    assert!((row["all_accel_m"][0].as_f64().unwrap() - mean_x).abs() < 1e-12);
+    assert_eq!(s6["methods"].as_array().unwrap().len(), 2);
+    let md = std::fs::read_to_string(out.join("summary/section6.md")).unwrap();
+    assert!(md.contains("1. Millimetre level (article)"), "{md}");
 
     // Resume: nothing is redone.
     let before = std::fs::read(run_dir(&out, &plan.runs[0]).join(DONE_MARKER)).unwrap();

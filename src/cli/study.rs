@@ -85,6 +85,23 @@ pub fn study(a: &StudyArgs) -> anyhow::Result<()> {
         summary.runs_total,
         out.join("summary").display()
     );
+    if let Some(s6) = &summary.section6 {
+        for m in &s6.methods {
+            let mm: Vec<String> = m
+                .millimetre
+                .iter()
+                .map(|c| format!("{} % {}", c.mce_r_percent, c.verdict))
+                .collect();
+            println!(
+                "the article's §6 findings ({}): 1 millimetre level: {}; 2 RMSE proportional to PIA: {}; 3 smaller tiles worse: {}; 4 rings noisier: {} (summary/section6.md)",
+                m.method,
+                mm.join(", "),
+                m.proportional.verdict,
+                m.tile_size.verdict,
+                m.rings.verdict
+            );
+        }
+    }
     if !failed.is_empty() {
         anyhow::bail!(
             "{} run(s) failed (left unfinished; rerun to retry):\n  {}",

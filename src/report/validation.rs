@@ -11,7 +11,7 @@ use crate::pipeline::StagedDir;
 use crate::validate::validation::SERIES_FILES;
 use crate::validate::{
     BoxStats, CsvTable, TestSummary, TileBin, TilePoint, ValidateError, Validation,
-    normalise_by_mce, tile_bins,
+    normalise_by_mce_per_seed, tile_bins,
 };
 
 /// Why a report could not be written.
@@ -836,13 +836,14 @@ pub fn render_comparison(dirs: &[PathBuf], out: &Path) -> Result<PathBuf, Report
     });
 
     // Figure 14.
-    let summaries: Vec<TestSummary> = tests.iter().map(|t| t.summary.clone()).collect();
-    let norm = normalise_by_mce(&summaries);
+    let seeded: Vec<(u64, TestSummary)> =
+        tests.iter().map(|t| (t.seed, t.summary.clone())).collect();
+    let norm = normalise_by_mce_per_seed(&seeded);
     let mut f14 = Section {
         heading: "RMSE against input intensity (Figure 14, Eq. 11-12)".into(),
         paragraphs: vec![
             "Each test's PIA and average RMSE per direction divided by those of the 100 % MCE_R \
-             test of the same event; events without a 100 % test are left out."
+             test of the same event (and seed); events without a 100 % test are left out."
                 .into(),
         ],
         tables: vec![Table {

@@ -18,6 +18,7 @@ use serde::{Deserialize, Serialize};
 use crate::track::Method;
 
 pub mod exec;
+pub mod section6;
 pub mod summary;
 
 pub use exec::{RunRecord, RunStatus, StudyOptions, execute_run, run_dir, run_study};

@@ -9,6 +9,8 @@
 //! - `targets.csv`: every run, method, target and direction;
 //! - `figures/`: per axis and method, RMSE against the axis value per pattern (X and Y panels);
 //!   per method, box plots of the RMSEs by pattern (Figure 15, all runs pooled);
+//! - `section6.md`, `section6.json`: the article's four findings with a verdict each, where the
+//!   runs carry an intensity (% MCE_R; see [`super::section6`]);
 //! - `compare-<method>/`: the cross-test report ([`render_comparison`]) over the runs;
 //! - `index.html`: the tables and figures on one self-contained page.
 
@@ -18,7 +20,8 @@ use std::path::{Path, PathBuf};
 
 use serde::{Deserialize, Serialize};
 
-use super::exec::{RunRecord, validation_dir_name};
+use super::exec::{RunRecord, SCENE_FILE, validation_dir_name};
+use super::section6::{self, RunScores};
 use super::{Plan, StudyError, is_done, run_dir};
 use crate::pipeline::StagedDir;
 use crate::pipeline::closed_loop::method_name;
@@ -73,6 +76,10 @@ pub struct Summary {
     pub label_names: Vec<String>,
     /// The table.
     pub findings: Vec<Finding>,
+    /// The article's four findings (`section6.json`; not part of `findings.json`), where the
+    /// runs carry an intensity.
+    #[serde(skip)]
+    pub section6: Option<section6::Section6>,
 }
 
 fn mean(v: &[f64]) -> f64 {
@@ -152,6 +159,7 @@ pub fn aggregate(plan: &Plan, out: &Path) -> Result<Summary, StudyError> {
     let mut done = 0;
     let mut valdirs: Vec<(String, PathBuf)> = Vec::new();
     let mut targets_csv = String::new();
+    let mut scored: Vec<RunScores> = Vec::new();
     let _ = writeln!(
         targets_csv,
         "run,{},seed,method,target,pattern,direction,rmse_accel_m,rmse_exact_m,peak_error_pct,peak_truth_m",
@@ -168,6 +176,7 @@ pub fn aggregate(plan: &Plan, out: &Path) -> Result<Summary, StudyError> {
             message,
         };
         let record = RunRecord::read(&dir).map_err(|e| fail(e.to_string()))?;
+        let pia_z_g = vertical_pia(&dir.join(SCENE_FILE));
         done += 1;
         let labels = plan.labels(run);
         let values: Vec<&str> = labels.iter().map(|(_, v)| v.as_str()).collect();
@@ -175,6 +184,19 @@ pub fn aggregate(plan: &Plan, out: &Path) -> Result<Summary, StudyError> {
             let vdir = dir.join(validation_dir_name(m));
             let v = Validation::read(&vdir).map_err(|e| fail(e.to_string()))?;
             valdirs.push((method_name(m).to_string(), vdir));
+            scored.push(RunScores {
+                variant: labels
+                    .iter()
+                    .skip(1)
+                    .map(|(n, v)| format!("{n}={v}"))
+                    .collect::<Vec<_>>()
+                    .join(", "),
+                seed: run.seed,
+                method: method_name(m).to_string(),
+                pia_z_g,
+                summary: v.summary.clone(),
+                targets: v.targets.clone(),
+            });
             let mut per_pattern: Vec<(String, Acc)> = Vec::new();
             for t in &v.targets {
                 let Some(d) = dir_index(&t.direction) else {
@@ -257,6 +279,11 @@ pub fn aggregate(plan: &Plan, out: &Path) -> Result<Summary, StudyError> {
         runs_missing: missing,
         label_names: label_names.clone(),
         findings,
+        // The article's four findings, where the runs carry an intensity (the CD Phase II tests).
+        section6: scored
+            .iter()
+            .any(|r| r.summary.mce_r_percent.is_some())
+            .then(|| section6::findings(&scored)),
     };
 
     let target = out.join(SUMMARY_DIR);
@@ -292,6 +319,16 @@ pub fn aggregate(plan: &Plan, out: &Path) -> Result<Summary, StudyError> {
         let _ = writeln!(md, "| {} |", r.join(" | "));
     }
     write("findings.md", &md)?;
+    if let Some(s6) = &summary.section6 {
+        write(
+            "section6.json",
+            &(serde_json::to_string_pretty(s6).expect("serialisable") + "\n"),
+        )?;
+        write(
+            "section6.md",
+            &section6::markdown(s6, &summary.study, scored.len()),
+        )?;
+    }
 
     // Figures.
     let figdir = sdir.join("figures");
@@ -457,6 +494,16 @@ pub fn aggregate(plan: &Plan, out: &Path) -> Result<Summary, StudyError> {
         tables: vec![table],
         figures: Vec::new(),
     }];
+    if let Some(s6) = &summary.section6 {
+        let (paragraphs, mut tables) = section6::describe(s6);
+        tables.insert(0, section6::tests_table(s6));
+        sections.push(Section {
+            heading: "The article's §6 findings".into(),
+            paragraphs,
+            tables,
+            figures: Vec::new(),
+        });
+    }
     let mut figs = Vec::new();
     for (p, caption) in &figures {
         figs.push(Figure::from_file(p, caption).map_err(|e| err(p, e))?);
@@ -479,6 +526,14 @@ pub fn aggregate(plan: &Plan, out: &Path) -> Result<Summary, StudyError> {
     report.write(&page).map_err(|e| err(&page, e))?;
     staged.commit().map_err(|e| err(&target, e))?;
     Ok(summary)
+}
+
+/// The vertical PIA (`ground_motion.pia_g.z`, g) of a run's resolved scene, if it has one.
+fn vertical_pia(scene: &Path) -> Option<f64> {
+    let text = std::fs::read_to_string(scene).ok()?;
+    let value: toml::Value = toml::from_str(&text).ok()?;
+    let z = value.get("ground_motion")?.get("pia_g")?.get("z")?;
+    z.as_float().or_else(|| z.as_integer().map(|i| i as f64))
 }
 
 fn sanitise(s: &str) -> String {

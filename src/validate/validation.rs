@@ -272,6 +272,30 @@ pub fn normalise_by_mce(tests: &[TestSummary]) -> Vec<MceNormalised> {
     out
 }
 
+/// [`normalise_by_mce`] over the tests of several seeds: each test against the 100 % MCE_R test
+/// of its own seed. With more than one seed each point's test name carries its seed
+/// (`"MID 7 (seed 2)"`).
+pub fn normalise_by_mce_per_seed(tests: &[(u64, TestSummary)]) -> Vec<MceNormalised> {
+    let mut seeds: Vec<u64> = tests.iter().map(|(s, _)| *s).collect();
+    seeds.sort_unstable();
+    seeds.dedup();
+    let mut out = Vec::new();
+    for &seed in &seeds {
+        let same: Vec<TestSummary> = tests
+            .iter()
+            .filter(|(s, _)| *s == seed)
+            .map(|(_, t)| t.clone())
+            .collect();
+        for mut n in normalise_by_mce(&same) {
+            if seeds.len() > 1 {
+                n.test = format!("{} (seed {seed})", n.test);
+            }
+            out.push(n);
+        }
+    }
+    out
+}
+
 /// The time-base and filter-phase checks of one region and direction.
 #[derive(Debug, Clone, Serialize, Deserialize)]
 pub struct RegionCheck {
@@ -1011,6 +1035,43 @@ mod tests {
         assert!((x12.normalised_rmse - 0.6).abs() < 1e-12);
         assert!((n[1].normalised_rmse - 0.5).abs() < 1e-12);
         assert_eq!((n[2].normalised_pia, n[2].normalised_rmse), (1.0, 1.0));
+    }
+
+    #[test]
+    fn eq_11_12_pairs_each_seed_with_its_own_100_percent_test() {
+        let tests = [
+            (
+                0,
+                summary("MID 15", "Ferndale", 100.0, [0.6, 0.6], [0.004, 0.004]),
+            ),
+            (
+                1,
+                summary("MID 15", "Ferndale", 100.0, [0.6, 0.6], [0.008, 0.008]),
+            ),
+            (
+                1,
+                summary("MID 12", "Ferndale", 67.0, [0.4, 0.4], [0.004, 0.004]),
+            ),
+            (
+                0,
+                summary("MID 12", "Ferndale", 67.0, [0.4, 0.4], [0.003, 0.003]),
+            ),
+        ];
+        let n = normalise_by_mce_per_seed(&tests);
+        let find = |test: &str| {
+            n.iter()
+                .find(|p| p.test == test && p.direction == "X")
+                .unwrap()
+        };
+        // Seed 0: 3 / 4 mm; seed 1: 4 / 8 mm (not 4 / 4 against seed 0's MID 15).
+        assert!((find("MID 12 (seed 0)").normalised_rmse - 0.75).abs() < 1e-12);
+        assert!((find("MID 12 (seed 1)").normalised_rmse - 0.5).abs() < 1e-12);
+        assert_eq!(find("MID 15 (seed 1)").normalised_rmse, 1.0);
+        // One seed: the names stay as they are.
+        let one = normalise_by_mce_per_seed(&tests[2..3]);
+        assert!(one.is_empty());
+        let one = normalise_by_mce_per_seed(&[tests[0].clone(), tests[3].clone()]);
+        assert_eq!(one[0].test, "MID 15");
     }
 
     #[test]
