@@ -294,13 +294,10 @@ fn command_writes_metrics_and_report_and_rejects_bad_input() {
         assert!(out.join(f).exists(), "{f}");
     }
     let v = Validation::read(&out).unwrap();
-    assert_eq!((v.seed, v.version.as_str()), (0, env!("CARGO_PKG_VERSION")));
+    assert_eq!((v.seed, v.version.as_str()), (0, shaketrack::VERSION));
     assert_eq!(v.summary.mce_r_percent, Some(100.0));
     let csv = std::fs::read_to_string(out.join("metrics.csv")).unwrap();
-    assert!(csv.starts_with(&format!(
-        "# shaketrack {} seed 0",
-        env!("CARGO_PKG_VERSION")
-    )));
+    assert!(csv.starts_with(&format!("# shaketrack {} seed 0", shaketrack::VERSION)));
     assert_eq!(csv.lines().count(), 2 + 56);
     let html = std::fs::read_to_string(out.join("report.html")).unwrap();
     assert!(html.contains("data:image/png;base64,") && html.contains("Figure 15"));

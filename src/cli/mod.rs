@@ -19,7 +19,7 @@ mod validate;
 /// UAV vision-based earthquake displacement monitoring of buildings from reference targets,
 /// with a simulator that knows the exact answer.
 #[derive(Debug, Parser)]
-#[command(name = "shaketrack", version, about)]
+#[command(name = "shaketrack", version = shaketrack::VERSION, about)]
 pub struct Cli {
     /// What to do.
     #[command(subcommand)]

@@ -673,7 +673,7 @@ pub fn write_truth(
         .collect();
     let summary = Summary {
         tool: "shaketrack",
-        version: env!("CARGO_PKG_VERSION"),
+        version: crate::VERSION,
         scene: scene.file.display().to_string(),
         name: &scene.name,
         description: &scene.ground_motion.description,

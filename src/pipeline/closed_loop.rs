@@ -193,7 +193,7 @@ pub fn run_scene(
     let p = staged.path().join("budget.json");
     let j = BudgetJson {
         tool: "shaketrack",
-        version: env!("CARGO_PKG_VERSION"),
+        version: crate::VERSION,
         scene: scene.file.display().to_string(),
         seed: scene.seed,
         frames,
@@ -342,7 +342,7 @@ fn write_run_report(
     let report = Report {
         title: format!("shaketrack run: {}", scene.name),
         provenance: vec![
-            format!("shaketrack {}", env!("CARGO_PKG_VERSION")),
+            format!("shaketrack {}", crate::VERSION),
             format!("scene {} (seed {})", scene.file.display(), scene.seed),
             format!(
                 "{frames} frames at {:.2} fps ({:.1} s)",

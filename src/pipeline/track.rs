@@ -316,7 +316,7 @@ impl Job {
         self.rms.sort_by(f64::total_cmp);
         let summary = TrackSummary {
             tool: "shaketrack",
-            version: env!("CARGO_PKG_VERSION"),
+            version: crate::VERSION,
             method: self.method,
             plane: self.plane,
             survey: self.survey_path,

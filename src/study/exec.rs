@@ -189,7 +189,7 @@ pub fn execute_run(
     write(&output.dir.join(SCENE_FILE), text.as_bytes())?;
     let record = RunRecord {
         tool: "shaketrack".into(),
-        version: env!("CARGO_PKG_VERSION").into(),
+        version: crate::VERSION.into(),
         study: plan.spec.name.clone(),
         id: run.id.clone(),
         index: run.index,

@@ -272,7 +272,7 @@ pub fn aggregate(plan: &Plan, out: &Path) -> Result<Summary, StudyError> {
         .collect();
     let summary = Summary {
         tool: "shaketrack".into(),
-        version: env!("CARGO_PKG_VERSION").into(),
+        version: crate::VERSION.into(),
         study: plan.spec.name.clone(),
         runs_total: plan.runs.len(),
         runs_done: done,

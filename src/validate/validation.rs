@@ -807,7 +807,7 @@ pub fn validate(
 
     let validation = Validation {
         tool: "shaketrack".into(),
-        version: env!("CARGO_PKG_VERSION").into(),
+        version: crate::VERSION.into(),
         seed: truth.info.seed,
         test,
         scene: truth.info.scene.clone(),
