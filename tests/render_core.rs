@@ -222,6 +222,13 @@ fn tiles_are_identical_however_rendered() {
     let f3 = Frame::new(r.clone(), 42);
     let alone = f3.tile_rgb(4, 2).to_vec();
     assert_eq!(f3.tiles_rendered(), 1);
+    // The renderer's totals: two whole frames of 5 x 4 tiles and the one tile; reading a
+    // cached tile again renders nothing.
+    let _ = f3.tile_rgb(4, 2);
+    let _ = f3.crop(130, 70, 2, 2);
+    let n = r.rendered();
+    assert_eq!(n.tiles, 2 * 20 + 1);
+    assert_eq!(n.tile_instants, n.tiles * u64::from(f3.time_samples()));
     let mut from_full = Vec::new();
     for y in 64..96 {
         for x in 128..160 {

@@ -64,9 +64,17 @@ fn closed_loop_outputs_are_complete_and_identical_on_any_thread_count() {
         "track-article/overlay_reference.png",
         "validation-article/metrics.json",
         "validation-refined/report.html",
+        "render.json",
     ] {
         assert!(out1.join(f).is_file(), "{f} missing");
     }
+    // Lazy: the trackers pulled in a small share of each frame's tiles, each frame's once.
+    let rs = &r1.render;
+    assert_eq!(rs.frames, 5);
+    assert!(rs.rendered.tiles > 0, "{rs:?}");
+    assert!(rs.frame_share < 0.15, "{rs:?}");
+    assert_eq!(rs.rendered.tiles as f64, rs.mean_tiles_per_frame * 5.0);
+    assert!(rs.mean_instants_per_tile >= 1.0, "{rs:?}");
     for (_, rows) in &r1.budgets {
         let exact = rows.iter().find(|r| r.variant == "all_exact").unwrap();
         assert!(exact.rmse_x_m < 1e-9 && exact.rmse_y_m < 1e-9, "{exact:?}");

@@ -61,6 +61,15 @@ pub fn run(a: &RunArgs) -> anyhow::Result<()> {
         test_s / wall,
         scene.seed
     );
+    let r = &result.render;
+    println!(
+        "lazy rendering: {:.0} of {} tiles of {} px per frame ({:.1} % of each frame), {:.2} instants per tile (render.json)",
+        r.mean_tiles_per_frame,
+        r.tiles_per_frame,
+        r.tile_size,
+        r.frame_share * 100.0,
+        r.mean_instants_per_tile
+    );
     for ((t, (m, budget)), v) in result
         .tracks
         .iter()

@@ -23,7 +23,7 @@ use super::source::Rendered;
 use super::track::{TrackError, TrackOptions, TrackOutput, track_many};
 use crate::motion::truth::{TRUTH_DIR, Truth, TruthError, write_truth};
 use crate::reconstruct::PlaneMode;
-use crate::render::{RenderError, render_options, scene_renderer};
+use crate::render::{RenderCount, RenderError, Renderer, render_options, scene_renderer};
 use crate::report::render_validation;
 use crate::scene::Scene;
 use crate::survey::survey_from_scene;
@@ -106,6 +106,60 @@ pub struct RunOutput {
     pub validations: Vec<Validation>,
     /// Frames analysed.
     pub frames: usize,
+    /// What the lazy renderer rendered for the analysis (`render.json`).
+    pub render: RenderSummary,
+}
+
+/// The file of [`RenderSummary`] in a run folder.
+pub const RENDER_FILE: &str = "render.json";
+
+/// What the lazy renderer rendered in a run: the tiles the trackers' reads pulled in.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct RenderSummary {
+    /// Frames rendered (from the reference frame on).
+    pub frames: usize,
+    /// Tile side, px.
+    pub tile_size: usize,
+    /// Tiles in a whole frame.
+    pub tiles_per_frame: usize,
+    /// Tiles and tile-instants rendered in all.
+    pub rendered: RenderCount,
+    /// Mean tiles rendered per frame.
+    pub mean_tiles_per_frame: f64,
+    /// That as a share of the frame.
+    pub frame_share: f64,
+    /// Mean instants per rendered tile (1 when nothing moves within an exposure).
+    pub mean_instants_per_tile: f64,
+}
+
+impl RenderSummary {
+    /// The summary of what `renderer` rendered over `frames` frames.
+    pub fn new(renderer: &Renderer, frames: usize) -> RenderSummary {
+        let tile = renderer.options().tile_size as usize;
+        let cam = &renderer.scene().camera;
+        let grid = (cam.width as usize).div_ceil(tile) * (cam.height as usize).div_ceil(tile);
+        let rendered = renderer.rendered();
+        let mean = rendered.tiles as f64 / frames.max(1) as f64;
+        RenderSummary {
+            frames,
+            tile_size: tile,
+            tiles_per_frame: grid,
+            rendered,
+            mean_tiles_per_frame: mean,
+            frame_share: mean / grid as f64,
+            mean_instants_per_tile: rendered.tile_instants as f64 / rendered.tiles.max(1) as f64,
+        }
+    }
+}
+
+#[derive(Serialize)]
+struct RenderJson {
+    tool: &'static str,
+    version: &'static str,
+    scene: String,
+    seed: u64,
+    #[serde(flatten)]
+    render: RenderSummary,
 }
 
 /// The folder name of a method's analysis inside a run folder.
@@ -158,8 +212,23 @@ pub fn run_scene(
             )
         })
         .collect();
-    let source = Rendered::new(renderer, survey.reference_frame..frames);
+    let source = Rendered::new(renderer.clone(), survey.reference_frame..frames);
     let mut tracks = track_many(source, &survey, &jobs, true, progress)?;
+    let render = RenderSummary::new(&renderer, frames.saturating_sub(survey.reference_frame));
+    let p = staged.path().join(RENDER_FILE);
+    std::fs::write(
+        &p,
+        serde_json::to_string_pretty(&RenderJson {
+            tool: "shaketrack",
+            version: crate::VERSION,
+            scene: scene.file.display().to_string(),
+            seed: scene.seed,
+            render,
+        })
+        .expect("serialisable")
+            + "\n",
+    )
+    .map_err(io(&p))?;
     // The budget, per method.
     let mut budgets = Vec::new();
     for (t, (o, _)) in tracks.iter_mut().zip(&jobs) {
@@ -245,6 +314,7 @@ pub fn run_scene(
         budgets,
         validations,
         frames,
+        render,
     })
 }
 

@@ -151,6 +151,13 @@ impl Frame {
 
     fn render_tile(&self, tx: usize, ty: usize) -> Box<[u8]> {
         let r = &self.renderer;
+        {
+            use std::sync::atomic::Ordering::Relaxed;
+            r.counters.tiles.fetch_add(1, Relaxed);
+            r.counters
+                .tile_instants
+                .fetch_add(u64::from(self.time_samples), Relaxed);
+        }
         let o = r.options();
         let t = self.tile;
         let (x0, y0) = ((tx * t) as i64, (ty * t) as i64);

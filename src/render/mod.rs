@@ -52,7 +52,7 @@ pub use pattern::{
     Coverage, TargetPattern, clip_half_plane, clip_rect, disc_polygon_area, polygon_area,
     signed_area,
 };
-pub use raster::Renderer;
+pub use raster::{RenderCount, Renderer};
 pub use scene::{
     CloudShadow, Ground, Light, Mount, PlacedTarget, RenderScene, Roof, SceneMotion, Seams,
     StaticMotion, SurfaceTexture, TextureKind, Tower, Wave, WaveBank, sinc,

@@ -317,6 +317,25 @@ pub struct Renderer {
     /// Camera and roof states by time (the bits of `t`): the rows of neighbouring tiles share
     /// their instants, and each costs the drift's and the building's sums of sinusoids.
     instant_cache: Mutex<HashMap<u64, Instant>>,
+    /// What has been rendered, for [`Renderer::rendered`].
+    pub(crate) counters: RenderCounters,
+}
+
+/// Running totals of what a renderer has rendered (every [`super::Frame`] of it together).
+#[derive(Debug, Default)]
+pub(crate) struct RenderCounters {
+    pub(crate) tiles: std::sync::atomic::AtomicU64,
+    pub(crate) tile_instants: std::sync::atomic::AtomicU64,
+}
+
+/// What a renderer has rendered so far ([`Renderer::rendered`]).
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, serde::Serialize)]
+pub struct RenderCount {
+    /// Tiles rendered (each once per frame: a frame caches its tiles).
+    pub tiles: u64,
+    /// The sum over those tiles of the instants their frame's exposure averages (the shading
+    /// work scales with it).
+    pub tile_instants: u64,
 }
 
 /// Instants held before [`Renderer::instant`]'s cache is emptied (a few frames' rows).
@@ -456,12 +475,23 @@ impl Renderer {
             targets,
             corner_cache: Mutex::new(CornerCache::default()),
             instant_cache: Mutex::new(HashMap::new()),
+            counters: RenderCounters::default(),
         })
     }
 
     /// The scene.
     pub fn scene(&self) -> &RenderScene {
         &self.scene
+    }
+
+    /// What the frames of this renderer have rendered so far. The counts depend only on which
+    /// tiles were read, not on the threads or the order.
+    pub fn rendered(&self) -> RenderCount {
+        use std::sync::atomic::Ordering::Relaxed;
+        RenderCount {
+            tiles: self.counters.tiles.load(Relaxed),
+            tile_instants: self.counters.tile_instants.load(Relaxed),
+        }
     }
 
     /// The options.
