@@ -102,6 +102,8 @@ pub struct TestRow {
     pub rings_accel_m: [f64; 2],
     /// The same over all scored targets.
     pub all_accel_m: [f64; 2],
+    /// The sample standard deviation over the seeds of that (NaN for one seed), X and Y, m.
+    pub all_accel_sd_m: [f64; 2],
     /// Mean RMSE of the checkerboards against the exact truth, X and Y, m.
     pub boards_exact_m: [f64; 2],
     /// The same for the rings.
@@ -233,6 +235,15 @@ fn mean(v: &[f64]) -> f64 {
     } else {
         f.iter().sum::<f64>() / f.len() as f64
     }
+}
+
+fn sample_sd(v: &[f64]) -> f64 {
+    let f: Vec<f64> = v.iter().copied().filter(|x| x.is_finite()).collect();
+    if f.len() < 2 {
+        return f64::NAN;
+    }
+    let m = mean(&f);
+    (f.iter().map(|x| (x - m) * (x - m)).sum::<f64>() / (f.len() - 1) as f64).sqrt()
 }
 
 fn median(v: &[f64]) -> f64 {
@@ -413,6 +424,8 @@ pub fn findings(runs: &[RunScores]) -> Section6 {
                 boards_accel_m: avg2(&|m| m.boards_accel),
                 rings_accel_m: avg2(&|m| m.rings_accel),
                 all_accel_m: avg2(&|m| m.all_accel),
+                all_accel_sd_m: [0, 1]
+                    .map(|d| sample_sd(&means.iter().map(|m| m.all_accel[d]).collect::<Vec<_>>())),
                 boards_exact_m: avg2(&|m| m.boards_exact),
                 rings_exact_m: avg2(&|m| m.rings_exact),
                 all_exact_m: avg2(&|m| m.all_exact),
@@ -703,6 +716,7 @@ pub fn tests_table(s: &Section6) -> Table {
             "checkerboards X / Y (mm)",
             "rings X / Y (mm)",
             "all X / Y (mm)",
+            "sd over seeds X / Y (mm)",
             "exact truth, all X / Y (mm)",
             "truth gap X / Y (mm)",
         ]
@@ -729,6 +743,7 @@ pub fn tests_table(s: &Section6) -> Table {
                     pair_mm(t.boards_accel_m),
                     pair_mm(t.rings_accel_m),
                     pair_mm(t.all_accel_m),
+                    pair_mm(t.all_accel_sd_m),
                     pair_mm(t.all_exact_m),
                     pair_mm(t.truth_gap_m),
                 ]
@@ -988,6 +1003,9 @@ mod tests {
         // Rings Y: 4 and 4.8 mm -> 4.4 mm; all Y: (2 + 3 + 4) / 3 x 1.1 = 3.3 mm.
         assert!((t100.rings_accel_m[1] - 4.4e-3).abs() < 1e-12);
         assert!((t100.all_accel_m[1] - 3.3e-3).abs() < 1e-12);
+        // Its spread over the two seeds: 3 and 3.6 mm, sd 0.6 / √2 mm; one seed: undefined.
+        assert!((t100.all_accel_sd_m[1] - 0.6e-3 / 2f64.sqrt()).abs() < 1e-12);
+        assert!(s.tests[1].all_accel_sd_m[1].is_nan());
         assert!((t100.all_exact_m[1] - 1.65e-3).abs() < 1e-12);
         assert!((t100.truth_gap_m[0] - 6.6e-3 / 3.0).abs() < 1e-12);
         // Sizes: Type 3_S over X and Y: (6 + 3) / 2 x 1.1 = 4.95 mm; Type 3 3.3 mm; no 3_M.
