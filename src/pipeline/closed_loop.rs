@@ -7,8 +7,9 @@
 //! analysis was given), one `track-<method>/` folder per method (as `track`), and
 //! `budget-<method>.csv` / `budget.json` (the error budget, [`super::budget`]) and one
 //! `validation-<method>/` folder per method (as `validate`: metrics against the exact and the
-//! accelerometer-derived truth, series, figures, `report.html`). Everything is written
-//! atomically and is a pure function of the scene and its seed.
+//! accelerometer-derived truth, series, figures, `report.html`), and `render.json` (what the lazy
+//! renderer rendered, [`RenderSummary`]). Everything is written atomically and is a pure function
+//! of the scene and its seed.
 
 use std::io::Write;
 use std::path::{Path, PathBuf};
