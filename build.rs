@@ -33,15 +33,18 @@ fn main() {
     };
     println!("cargo:rustc-env=SHAKETRACK_COMMIT={value}");
     // A new commit moves HEAD or the branch it names; an edit changes src/ (scanned whole).
-    for p in [
-        ".git/HEAD",
-        ".git/refs/heads",
-        ".git/packed-refs",
-        "src",
-        "build.rs",
-        "Cargo.toml",
-        "Cargo.lock",
-    ] {
-        println!("cargo:rerun-if-changed={p}");
+    // Only paths that exist: cargo reruns a build script for a missing one on every build.
+    let mut watch: Vec<String> = ["src", "build.rs", "Cargo.toml", "Cargo.lock"]
+        .map(String::from)
+        .to_vec();
+    if let Some(dir) = git(&["rev-parse", "--git-dir"]) {
+        for f in ["HEAD", "refs/heads", "packed-refs"] {
+            watch.push(format!("{dir}/{f}"));
+        }
+    }
+    for p in watch {
+        if std::path::Path::new(&p).exists() {
+            println!("cargo:rerun-if-changed={p}");
+        }
     }
 }
