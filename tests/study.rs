@@ -135,6 +135,12 @@ fn tiny_study_runs_resumes_aggregates_and_is_deterministic() {
     assert_eq!(s6["methods"].as_array().unwrap().len(), 2);
     let md = std::fs::read_to_string(out.join("summary/section6.md")).unwrap();
     assert!(md.contains("1. Millimetre level (article)"), "{md}");
+    for m in ["article", "refined"] {
+        assert!(
+            out.join(format!("summary/figures/section6-{m}.png"))
+                .is_file()
+        );
+    }
 
     // Resume: nothing is redone.
     let before = std::fs::read(run_dir(&out, &plan.runs[0]).join(DONE_MARKER)).unwrap();

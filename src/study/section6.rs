@@ -904,6 +904,106 @@ pub fn describe(s: &Section6) -> (Vec<String>, Vec<Table>) {
     (paragraphs, tables)
 }
 
+/// Per method, Figure 14 (the Eq. 11-12 points, seeds averaged, beside y = x) and Figure 16
+/// (the median normalised RMSE per bin of D / peak) as two panels, `<dir>/section6-<method>`
+/// (`.png` and `.svg`); returns each figure's SVG path and caption.
+pub fn figures(
+    s: &Section6,
+    dir: &std::path::Path,
+) -> Result<Vec<(std::path::PathBuf, String)>, crate::report::PlotError> {
+    use crate::report::{Labels, Mark, Panel, Series, xy_panels};
+    let mut out = Vec::new();
+    for m in &s.methods {
+        let pr = &m.proportional;
+        let mut f14: Vec<Series> = ["X", "Y"]
+            .iter()
+            .map(|d| {
+                let p: Vec<&NormalisedPoint> =
+                    pr.points.iter().filter(|p| p.direction == *d).collect();
+                Series {
+                    label: format!("{d} direction"),
+                    x: p.iter().map(|p| p.pia).collect(),
+                    y: p.iter().map(|p| p.rmse).collect(),
+                    mark: Mark::Points,
+                }
+            })
+            .collect();
+        let hi = pr
+            .points
+            .iter()
+            .flat_map(|p| [p.pia, p.rmse])
+            .filter(|v| v.is_finite())
+            .fold(1.2f64, f64::max);
+        f14.push(Series {
+            label: "proportional (y = x)".into(),
+            x: vec![0.0, hi],
+            y: vec![0.0, hi],
+            mark: Mark::Line,
+        });
+        // Empty bins between the first and the last break the line (NaN).
+        let f16: Vec<Series> = (0..2)
+            .map(|d| {
+                let bins = &m.tile_size.bins[d];
+                let index = |lo: f64| (lo / BIN_WIDTH).round() as usize;
+                let (first, last) = match (bins.first(), bins.last()) {
+                    (Some(f), Some(l)) => (index(f.0), index(l.0)),
+                    _ => (1, 0),
+                };
+                let (x, y) = (first..=last)
+                    .map(|i| {
+                        let med = bins
+                            .iter()
+                            .find(|b| index(b.0) == i)
+                            .map_or(f64::NAN, |b| b.2);
+                        ((i as f64 + 0.5) * BIN_WIDTH * 100.0, med * 100.0)
+                    })
+                    .unzip();
+                Series {
+                    label: format!("{} direction", ["X", "Y"][d]),
+                    x,
+                    y,
+                    mark: Mark::Line,
+                }
+            })
+            .collect();
+        let panels = [
+            Panel {
+                labels: Labels {
+                    title: format!("Figure 14 (Eq. 11-12): {}", pr.verdict),
+                    x: "PIA / PIA at 100 % MCE_R".into(),
+                    y: "average RMSE / that at 100 % MCE_R".into(),
+                },
+                series: f14,
+            },
+            Panel {
+                labels: Labels {
+                    title: format!(
+                        "Figure 16: black-and-white boards, median per 10 % bin ({})",
+                        m.tile_size.verdict
+                    ),
+                    x: "D / peak displacement, bin centre [%]".into(),
+                    y: "RMSE / peak displacement [%]".into(),
+                },
+                series: f16,
+            },
+        ];
+        let stem = dir.join(format!("section6-{}", m.method));
+        xy_panels(
+            &stem,
+            &format!("The article's §6 findings 2 and 3 ({})", m.method),
+            &panels,
+        )?;
+        out.push((
+            stem.with_extension("svg"),
+            format!(
+                "Findings 2 and 3 ({}): each test's normalised average RMSE against its normalised PIA (seed means), and the median normalised RMSE of the black-and-white boards per 10 % bin of D / peak (every run pooled).",
+                m.method
+            ),
+        ));
+    }
+    Ok(out)
+}
+
 /// `section6.md`: the verdicts, the per-test table and the findings' tables.
 pub fn markdown(s: &Section6, study: &str, runs: usize) -> String {
     let mut md = format!(

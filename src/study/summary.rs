@@ -497,11 +497,15 @@ pub fn aggregate(plan: &Plan, out: &Path) -> Result<Summary, StudyError> {
     if let Some(s6) = &summary.section6 {
         let (paragraphs, mut tables) = section6::describe(s6);
         tables.insert(0, section6::tests_table(s6));
+        let mut figs = Vec::new();
+        for (p, caption) in section6::figures(s6, &figdir).map_err(|e| err(&figdir, e))? {
+            figs.push(Figure::from_file(&p, &caption).map_err(|e| err(&p, e))?);
+        }
         sections.push(Section {
             heading: "The article's §6 findings".into(),
             paragraphs,
             tables,
-            figures: Vec::new(),
+            figures: figs,
         });
     }
     let mut figs = Vec::new();
