@@ -4,13 +4,29 @@ use std::collections::BTreeMap;
 use std::io::Write;
 use std::path::Path;
 
+use shaketrack::motion::building::STANDARD_GRAVITY;
+use shaketrack::motion::truth::Truth;
 use shaketrack::scene::{Mount, Scene};
 
 /// Loads and checks a scene, then prints the summary to stdout.
 pub fn check(file: &Path) -> anyhow::Result<()> {
     let scene = Scene::load(file)?;
+    // The platen's processed input (the records or synthetics, filtered, integrated and scaled
+    // to the scene's PIA): its peak displacements are what the table would have to stroke.
+    let truth = Truth::from_scene(&scene)?;
     let mut out = std::io::stdout().lock();
     write_summary(&scene, &mut out)?;
+    let t = &truth.table;
+    writeln!(
+        out,
+        "\ntable input (as the simulator plays it): peak acceleration X {:.3} Y {:.3} Z {:.3} g, peak displacement (stroke) X {:.3} Y {:.3} Z {:.3} m",
+        t.peak_acc_m_s2[0] / STANDARD_GRAVITY,
+        t.peak_acc_m_s2[1] / STANDARD_GRAVITY,
+        t.peak_acc_m_s2[2] / STANDARD_GRAVITY,
+        t.peak_stroke_m[0],
+        t.peak_stroke_m[1],
+        t.peak_stroke_m[2]
+    )?;
     Ok(())
 }
 
