@@ -31,6 +31,7 @@ use std::fmt::Write as _;
 
 use serde::Serialize;
 
+use super::summary::{mean, sd};
 use crate::report::Table;
 use crate::validate::{TargetScore, TestSummary, bin_index};
 
@@ -228,24 +229,6 @@ pub struct Section6 {
     pub methods: Vec<MethodFindings>,
 }
 
-fn mean(v: &[f64]) -> f64 {
-    let f: Vec<f64> = v.iter().copied().filter(|x| x.is_finite()).collect();
-    if f.is_empty() {
-        f64::NAN
-    } else {
-        f.iter().sum::<f64>() / f.len() as f64
-    }
-}
-
-fn sample_sd(v: &[f64]) -> f64 {
-    let f: Vec<f64> = v.iter().copied().filter(|x| x.is_finite()).collect();
-    if f.len() < 2 {
-        return f64::NAN;
-    }
-    let m = mean(&f);
-    (f.iter().map(|x| (x - m) * (x - m)).sum::<f64>() / (f.len() - 1) as f64).sqrt()
-}
-
 fn median(v: &[f64]) -> f64 {
     crate::validate::box_stats(v).map_or(f64::NAN, |b| b.median)
 }
@@ -425,7 +408,7 @@ pub fn findings(runs: &[RunScores]) -> Section6 {
                 rings_accel_m: avg2(&|m| m.rings_accel),
                 all_accel_m: avg2(&|m| m.all_accel),
                 all_accel_sd_m: [0, 1]
-                    .map(|d| sample_sd(&means.iter().map(|m| m.all_accel[d]).collect::<Vec<_>>())),
+                    .map(|d| sd(&means.iter().map(|m| m.all_accel[d]).collect::<Vec<_>>())),
                 boards_exact_m: avg2(&|m| m.boards_exact),
                 rings_exact_m: avg2(&|m| m.rings_exact),
                 all_exact_m: avg2(&|m| m.all_exact),

@@ -82,7 +82,8 @@ pub struct Summary {
     pub section6: Option<section6::Section6>,
 }
 
-fn mean(v: &[f64]) -> f64 {
+/// The mean of the finite values (NaN when there is none).
+pub(super) fn mean(v: &[f64]) -> f64 {
     let f: Vec<f64> = v.iter().copied().filter(|x| x.is_finite()).collect();
     if f.is_empty() {
         f64::NAN
@@ -91,7 +92,8 @@ fn mean(v: &[f64]) -> f64 {
     }
 }
 
-fn sd(v: &[f64]) -> f64 {
+/// The sample standard deviation of the finite values (NaN for fewer than two).
+pub(super) fn sd(v: &[f64]) -> f64 {
     let f: Vec<f64> = v.iter().copied().filter(|x| x.is_finite()).collect();
     if f.len() < 2 {
         return f64::NAN;
