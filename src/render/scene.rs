@@ -757,41 +757,45 @@ mod tests {
         }
     }
 
+    /// The bank of `tex` against `tex` wave by wave on 3000 random footprints from a tenth of
+    /// a pixel to several pixels (the long series and the fallback are both reached), and
+    /// sweeps of up to 16 instants.
+    fn assert_bank_matches(tex: &SurfaceTexture) {
+        let r = |i: u64, k: u64| random::uniform(random::key(77, "bank-test", &[i]), k);
+        let bank = WaveBank::new(&tex.waves);
+        for i in 0..3000u64 {
+            let c = DVec2::new(r(i, 0) * 80.0 - 40.0, r(i, 1) * 80.0 - 40.0);
+            let size = 0.001 * 30f64.powf(r(i, 2));
+            let a = DVec2::new(size, size * (r(i, 3) - 0.5));
+            let b = DVec2::new(size * (r(i, 4) - 0.5), size);
+            let step = DVec2::new(r(i, 5) - 0.5, r(i, 6) - 0.5) * 0.004;
+            let n = 1 + (r(i, 7) * 16.0) as u32;
+            let want = tex.modulation_box(c, a, b);
+            assert!(
+                (bank.modulation_box(c, a, b) - want).abs() < 1e-8,
+                "{c} {a} {b}"
+            );
+            let want = tex.modulation_sweep(c, a, b, step, n);
+            let got = bank.modulation_sweep(c, a, b, step, n);
+            assert!(
+                (got - want).abs() < 1e-8,
+                "{c} {a} {b} {step} {n}: {got} vs {want}"
+            );
+        }
+    }
+
     #[test]
     fn wave_bank_matches_the_texture_wave_by_wave() {
-        let r = |i: u64, k: u64| random::uniform(random::key(77, "bank-test", &[i]), k);
         for kind in [
             TextureKind::Concrete,
             TextureKind::Asphalt,
             TextureKind::TimberPanels,
         ] {
-            let tex = SurfaceTexture::procedural(kind, [0.3; 3], 5);
-            let bank = WaveBank::new(&tex.waves);
-            for i in 0..3000u64 {
-                let c = DVec2::new(r(i, 0) * 80.0 - 40.0, r(i, 1) * 80.0 - 40.0);
-                // Footprints from a tenth of a pixel to several pixels (the long series and the
-                // fallback are both reached), and sweeps of up to 16 instants.
-                let size = 0.001 * 30f64.powf(r(i, 2));
-                let a = DVec2::new(size, size * (r(i, 3) - 0.5));
-                let b = DVec2::new(size * (r(i, 4) - 0.5), size);
-                let step = DVec2::new(r(i, 5) - 0.5, r(i, 6) - 0.5) * 0.004;
-                let n = 1 + (r(i, 7) * 16.0) as u32;
-                let want = tex.modulation_box(c, a, b);
-                assert!(
-                    (bank.modulation_box(c, a, b) - want).abs() < 1e-8,
-                    "{c} {a} {b}"
-                );
-                let want = tex.modulation_sweep(c, a, b, step, n);
-                let got = bank.modulation_sweep(c, a, b, step, n);
-                assert!(
-                    (got - want).abs() < 1e-8,
-                    "{c} {a} {b} {step} {n}: {got} vs {want}"
-                );
-            }
+            assert_bank_matches(&SurfaceTexture::procedural(kind, [0.3; 3], 5));
         }
         // More waves than one batch, not a multiple of the lanes (batches of 16, 16 and 8).
         let key = random::key(9, "bank-test-many", &[]);
-        let many = SurfaceTexture {
+        assert_bank_matches(&SurfaceTexture {
             base_rgb: [0.3; 3],
             waves: (0..37u64)
                 .map(|i| Wave {
@@ -805,24 +809,7 @@ mod tests {
                 .collect(),
             seams: None,
             seed: 0,
-        };
-        let bank = WaveBank::new(&many.waves);
-        for i in 0..3000u64 {
-            let c = DVec2::new(r(i, 0) * 80.0 - 40.0, r(i, 1) * 80.0 - 40.0);
-            let size = 0.001 * 30f64.powf(r(i, 2));
-            let a = DVec2::new(size, size * (r(i, 3) - 0.5));
-            let b = DVec2::new(size * (r(i, 4) - 0.5), size);
-            let step = DVec2::new(r(i, 5) - 0.5, r(i, 6) - 0.5) * 0.004;
-            let n = 1 + (r(i, 7) * 16.0) as u32;
-            let want = many.modulation_box(c, a, b);
-            assert!(
-                (bank.modulation_box(c, a, b) - want).abs() < 1e-8,
-                "{c} {a} {b}"
-            );
-            let want = many.modulation_sweep(c, a, b, step, n);
-            let got = bank.modulation_sweep(c, a, b, step, n);
-            assert!((got - want).abs() < 1e-8, "{c} {a} {b} {step} {n}");
-        }
+        });
         for x in [-1.5f64, -0.7, 0.0, 0.3, 1.5] {
             assert!((sinc_short(x) - sinc(x)).abs() < 3e-10, "{x}");
         }
