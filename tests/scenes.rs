@@ -159,6 +159,8 @@ fn tests_of_table1_and_table5() {
                 assert!((got - want * g).abs() < 1e-12, "MID {mid} {axis:?}");
             }
         }
+        // The layout limits the vertical stroke (LHPOST6's vertical actuators), nothing else.
+        assert_eq!(s.ground_motion.stroke_limit_m, [None, None, Some(0.127)]);
         let plan = &s.ground_motion.comparison;
         assert_eq!(plan.len(), 5);
         for (region, x) in [(2, xs[0]), (3, xs[1]), (5, xs[2])] {
@@ -389,6 +391,51 @@ fn comparison_plan_is_checked() {
     let text = "extends = \"layout.toml\"\n[ground_motion]\ncomparison = [\n  { region = 2, x = \"122\", y = \"122\" },\n]\n";
     let msg = expect_invalid(text, "bad.toml", 4, "ground_motion.comparison");
     assert!(msg.contains("measures y, not x"), "{msg}");
+}
+
+#[test]
+fn stroke_limit_is_checked() {
+    let text = "extends = \"layout.toml\"\n[ground_motion]\nstroke_limit_m = { z = -0.1 }\n";
+    let msg = expect_invalid(text, "bad.toml", 3, "ground_motion.stroke_limit_m.z");
+    assert!(msg.contains("must be positive"), "{msg}");
+    let msg = expect_parse(
+        "extends = \"layout.toml\"\n[ground_motion]\nstroke_limit_m = { w = 0.1 }\n",
+        3,
+        "ground_motion.stroke_limit_m.w",
+    );
+    assert!(msg.contains("unknown field"), "{msg}");
+}
+
+#[test]
+fn scene_check_shows_a_vertical_synthetic_fitted_to_the_stroke() {
+    // MID 7's vertical is a Boore synthetic; at seed 0 its 0.45 g would ask a stroke of about
+    // 0.38 m, beyond the layout's 0.127 m, so the check reports a raised high-pass corner.
+    let out = std::process::Command::new(env!("CARGO_BIN_EXE_shaketrack"))
+        .args([
+            "scene",
+            "check",
+            &format!("{SCENES}/cd-phase2/mid07.toml"),
+            "--seed",
+            "0",
+        ])
+        .output()
+        .unwrap();
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    assert!(out.status.success(), "{stdout}");
+    assert!(stdout.contains("seed 0"), "{stdout}");
+    let line = stdout
+        .lines()
+        .find(|l| l.starts_with("table input"))
+        .unwrap();
+    let z: f64 = line
+        .rsplit("Z ")
+        .next()
+        .and_then(|t| t.trim_end_matches(" m").parse().ok())
+        .unwrap_or_else(|| panic!("{line}"));
+    assert!(z <= 0.127 && z > 0.05, "{line}");
+    let zl = stdout.lines().find(|l| l.trim_start().starts_with("Z: stroke limit"));
+    let zl = zl.unwrap_or_else(|| panic!("{stdout}"));
+    assert!(zl.contains("raised to fit the stroke"), "{zl}");
 }
 
 #[test]

@@ -95,7 +95,7 @@ fn check_consistency(m: &TableMotion) {
             let fd_vel = (c.disp[k] - a.disp[k]) / (2.0 * h);
             worst = worst.max((fd_acc - b.acc[k]).abs() / pa);
             assert!(
-                (fd_vel - b.vel[k]).abs() < 5e-4 * pv,
+                (fd_vel - b.vel[k]).abs() <= 5e-4 * pv,
                 "axis {k} t {t}: {fd_vel} vs {}",
                 b.vel[k]
             );
@@ -240,4 +240,113 @@ fn synthetic_motion_scaled_to_mid15() {
         "beyond the LHPOST6 stroke"
     );
     check_consistency(&m);
+}
+
+/// A long-period pulse (0.15 Hz, large stroke) under a 3 Hz one that sets the peak acceleration.
+fn two_band_component(dt: f64, n: usize) -> Component {
+    let pulse = |t: f64, f: f64, amp: f64, tc: f64, sigma: f64| {
+        let w = 2.0 * PI * f;
+        let u = (t - tc) / sigma;
+        let g = (-u * u).exp();
+        let g1 = -2.0 * u / sigma * g;
+        let g2 = (4.0 * u * u - 2.0) / (sigma * sigma) * g;
+        let (s, c) = (w * t).sin_cos();
+        amp * (g2 * s + 2.0 * g1 * w * c - g * w * w * s)
+    };
+    let acc = (0..n)
+        .map(|i| {
+            let t = i as f64 * dt;
+            pulse(t, 0.15, 0.4, 30.0, 8.0) + pulse(t, 3.0, 0.01, 30.0, 3.0)
+        })
+        .collect();
+    Component {
+        name: "two bands".into(),
+        dt_s: dt,
+        acc_m_s2: acc,
+        header_peak_m_s2: None,
+        header_peak_resolution_m_s2: None,
+        data_line: 1,
+    }
+}
+
+#[test]
+fn a_stroke_limit_high_passes_the_axis_until_it_fits() {
+    // Fine enough for check_consistency's central differences of the 3 Hz content.
+    let dt = 1.0 / 512.0;
+    let c = two_band_component(dt, 60 * 512 + 1);
+    let base = InputOptions {
+        dt_s: dt,
+        target_peak_g: [None, None, Some(0.5)],
+        ..Default::default()
+    };
+    let free = table_motion([None, None, Some(&c)], &base).unwrap();
+    assert_eq!(free.highpass_hz[2], base.highpass_hz);
+    // The 3 Hz pulse scaled to 0.5 g strokes about 0.5 g / (2π 3 Hz)² ≈ 14 mm; the long pulse
+    // adds far more.
+    let hf_stroke = 0.5 * G / (2.0 * PI * 3.0_f64).powi(2);
+    assert!(free.peak_stroke_m[2] > 5.0 * hf_stroke, "{}", free.peak_stroke_m[2]);
+    let limit = 3.0 * hf_stroke;
+    let limited = table_motion(
+        [None, None, Some(&c)],
+        &InputOptions {
+            stroke_limit_m: [None, None, Some(limit)],
+            ..base.clone()
+        },
+    )
+    .unwrap();
+    let corner = limited.highpass_hz[2];
+    assert!(corner > base.highpass_hz && corner < 1.0, "corner {corner}");
+    assert!(limited.peak_stroke_m[2] <= limit);
+    // The peak acceleration is still met exactly and the motion stays consistent.
+    assert!((limited.peak_acc_m_s2[2] - 0.5 * G).abs() < 1e-9);
+    check_consistency(&limited);
+    // The same as processing at that corner without a limit, and the next lower corner of the
+    // 2^(1/8) ladder would not have fitted.
+    let at = |hz: f64| {
+        table_motion(
+            [None, None, Some(&c)],
+            &InputOptions {
+                highpass_hz: hz,
+                ..base.clone()
+            },
+        )
+        .unwrap()
+    };
+    assert_eq!(at(corner).disp[2], limited.disp[2]);
+    assert!(at(corner / 2f64.powf(0.125)).peak_stroke_m[2] > limit);
+    // A limit the input already fits changes nothing.
+    let loose = table_motion(
+        [None, None, Some(&c)],
+        &InputOptions {
+            stroke_limit_m: [Some(1e-6), Some(1e-6), Some(10.0)],
+            ..base.clone()
+        },
+    )
+    .unwrap();
+    assert_eq!(loose.disp, free.disp);
+}
+
+#[test]
+fn an_unreachable_or_invalid_stroke_limit_is_an_error() {
+    let dt = 1.0 / 128.0;
+    let c = two_band_component(dt, 60 * 128 + 1);
+    let opt = |limit: f64| InputOptions {
+        dt_s: dt,
+        target_peak_g: [None, None, Some(0.5)],
+        stroke_limit_m: [None, None, Some(limit)],
+        ..Default::default()
+    };
+    // The 3 Hz pulse alone strokes ~14 mm: 1 mm cannot be reached by high-passing below 1 Hz.
+    let err = table_motion([None, None, Some(&c)], &opt(1e-3)).unwrap_err();
+    let msg = err.to_string();
+    assert!(
+        msg.contains("axis 2") && msg.contains("0.001 m") && msg.contains("Hz"),
+        "{msg}"
+    );
+    for bad in [0.0, -1.0, f64::NAN] {
+        let msg = table_motion([None, None, Some(&c)], &opt(bad))
+            .unwrap_err()
+            .to_string();
+        assert!(msg.contains("stroke_limit_m"), "{msg}");
+    }
 }

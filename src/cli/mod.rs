@@ -241,6 +241,9 @@ pub enum SceneCommand {
     Check {
         /// The scene file (TOML).
         file: PathBuf,
+        /// Override the scene's seed (a study's seeds draw other synthetic inputs).
+        #[arg(long)]
+        seed: Option<u64>,
     },
 }
 
@@ -259,8 +262,8 @@ pub fn parse() -> Cli {
 /// Runs a parsed command; errors go to stderr with their causes, and the exit code is 1.
 pub fn run(cli: Cli) -> ExitCode {
     let result = match cli.command {
-        Command::Scene(SceneCommand::Check { file }) => {
-            scene::check(&file).with_context(|| format!("scene check {}", file.display()))
+        Command::Scene(SceneCommand::Check { file, seed }) => {
+            scene::check(&file, seed).with_context(|| format!("scene check {}", file.display()))
         }
         Command::Simulate {
             scene,

@@ -5,12 +5,16 @@ use std::io::Write;
 use std::path::Path;
 
 use shaketrack::motion::building::STANDARD_GRAVITY;
+use shaketrack::motion::input::InputOptions;
 use shaketrack::motion::truth::Truth;
 use shaketrack::scene::{Mount, Scene};
 
 /// Loads and checks a scene, then prints the summary to stdout.
-pub fn check(file: &Path) -> anyhow::Result<()> {
-    let scene = Scene::load(file)?;
+pub fn check(file: &Path, seed: Option<u64>) -> anyhow::Result<()> {
+    let mut scene = Scene::load(file)?;
+    if let Some(seed) = seed {
+        scene.seed = seed;
+    }
     // The platen's processed input (the records or synthetics, filtered, integrated and scaled
     // to the scene's PIA): its peak displacements are what the table would have to stroke.
     let truth = Truth::from_scene(&scene)?;
@@ -27,6 +31,23 @@ pub fn check(file: &Path) -> anyhow::Result<()> {
         t.peak_stroke_m[1],
         t.peak_stroke_m[2]
     )?;
+    let limits = scene.ground_motion.stroke_limit_m;
+    for (k, name) in ["X", "Y", "Z"].iter().enumerate() {
+        if let Some(limit) = limits[k]
+            && scene.ground_motion.components[k].is_some()
+        {
+            writeln!(
+                out,
+                "  {name}: stroke limit {limit:.3} m, high-passed at {:.3} Hz{}",
+                t.highpass_hz[k],
+                if t.highpass_hz[k] > InputOptions::default().highpass_hz {
+                    " (raised to fit the stroke)"
+                } else {
+                    ""
+                }
+            )?;
+        }
+    }
     Ok(())
 }
 

@@ -17,7 +17,14 @@
 //!    second derivative of the displacement the renderer sees; the high-pass and ramp change the
 //!    record's acceleration only below `highpass_hz` and in the padding;
 //! 5. scaling of each axis (displacement, velocity and acceleration together) so its peak
-//!    acceleration equals the target peak input acceleration (Table 1's PIA), if one is given.
+//!    acceleration equals the target peak input acceleration (Table 1's PIA), if one is given;
+//! 6. **stroke limit** (`stroke_limit_m`, per axis, optional): a real table cannot play a
+//!    displacement beyond its actuators' stroke, and a laboratory fits an input to it by
+//!    high-passing the command harder. If the scaled stroke of an axis exceeds its limit, steps
+//!    3-5 are repeated for that axis with the high-pass corner raised by factors of 2^(1/8)
+//!    (about 9 %) until the stroke fits; the corner used is reported per axis
+//!    ([`TableMotion::highpass_hz`]). The PIA is still met exactly; only content below the new
+//!    corner is removed. An input that still exceeds the limit at [`MAX_HIGHPASS_HZ`] is an error.
 //!
 //! [`TableMotion::at`] evaluates the motion at any instant by quintic Hermite interpolation of
 //! (displacement, velocity, acceleration) samples: C² in time, exact at the samples, and its
@@ -48,6 +55,21 @@ pub enum InputError {
         name: &'static str,
         /// Why.
         reason: String,
+    },
+    /// An axis exceeds its stroke limit even high-passed at [`MAX_HIGHPASS_HZ`].
+    #[error(
+        "axis {axis}: the input asks a stroke of {stroke_m:.3} m even high-passed at {corner_hz:.2} Hz, \
+         beyond the table's limit of {limit_m:.3} m (lower the peak acceleration or raise the limit)"
+    )]
+    StrokeUnreachable {
+        /// 0 = X, 1 = Y, 2 = Z.
+        axis: usize,
+        /// The limit, m.
+        limit_m: f64,
+        /// The stroke at the highest corner tried, m.
+        stroke_m: f64,
+        /// That corner, Hz.
+        corner_hz: f64,
     },
     /// A component is all zeros after processing and cannot be scaled.
     #[error("axis {axis}: the processed acceleration is zero and cannot be scaled to a peak")]
@@ -90,7 +112,18 @@ pub struct InputOptions {
     /// Target peak input acceleration per axis X, Y, Z in g (Table 1's PIA); `None` keeps the
     /// record's amplitude.
     pub target_peak_g: [Option<f64>; 3],
+    /// The table's stroke per axis X, Y, Z, m (`None`: unlimited). An axis whose scaled
+    /// displacement would exceed it is high-passed harder until it fits (module docs, step 6).
+    pub stroke_limit_m: [Option<f64>; 3],
 }
+
+/// The highest high-pass corner the stroke limit may raise an axis to, Hz. Above it the input
+/// would lose the band the building responds in (its first modes are near 1-2 Hz), so an input
+/// that still does not fit is refused rather than distorted.
+pub const MAX_HIGHPASS_HZ: f64 = 1.0;
+
+/// The factor by which the stroke limit raises the high-pass corner per step (2^(1/8)).
+const HIGHPASS_STEP: f64 = 1.090_507_732_665_257_7;
 
 impl Default for InputOptions {
     fn default() -> Self {
@@ -102,6 +135,7 @@ impl Default for InputOptions {
             highpass_hz: 0.1,
             highpass_order: 4,
             target_peak_g: [None; 3],
+            stroke_limit_m: [None; 3],
         }
     }
 }
@@ -126,6 +160,9 @@ pub struct TableMotion {
     pub peak_acc_m_s2: [f64; 3],
     /// Factor applied to each axis's record acceleration (1 without a target).
     pub scale: [f64; 3],
+    /// The high-pass corner each axis was processed with, Hz: `InputOptions::highpass_hz`, or
+    /// higher where the stroke limit raised it (0 for an axis without a component).
+    pub highpass_hz: [f64; 3],
 }
 
 /// Displacement, velocity and acceleration of the platen at one instant, per axis X, Y, Z.
@@ -251,11 +288,16 @@ pub fn table_motion(
     let longest = resampled.iter().map(Vec::len).max().unwrap_or(0);
     let pad = samples_in(options.pad_s, dt);
     let n = longest + 2 * pad;
-    let hp = butter(
-        options.highpass_order,
-        Band::HighPass(options.highpass_hz),
-        1.0 / dt,
-    )?;
+    for (k, limit) in options.stroke_limit_m.iter().enumerate() {
+        if let Some(l) = limit
+            && !(l.is_finite() && *l > 0.0)
+        {
+            return Err(InputError::InvalidOption {
+                name: "stroke_limit_m",
+                reason: format!("axis {k}: {l} (must be positive)"),
+            });
+        }
+    }
     let mut out = TableMotion {
         dt_s: dt,
         record_start_s: pad as f64 * dt,
@@ -265,6 +307,7 @@ pub fn table_motion(
         peak_stroke_m: [0.0; 3],
         peak_acc_m_s2: [0.0; 3],
         scale: [0.0; 3],
+        highpass_hz: [0.0; 3],
     };
     for k in 0..3 {
         if components[k].is_none() {
@@ -274,38 +317,89 @@ pub fn table_motion(
             continue;
         }
         let a = signal::zero_pad(&resampled[k], pad, n - pad - resampled[k].len());
-        let a = hp.filtfilt(&a)?;
-        let v = integrate_rk4(&a, dt, 0.0)?;
-        let v = hp.filtfilt(&v)?;
-        let mut d = integrate_rk4(&v, dt, 0.0)?;
-        // Ramp to rest over each padding interval.
-        for i in 0..pad {
-            let w = 0.5 * (1.0 - (std::f64::consts::PI * i as f64 / pad as f64).cos());
-            d[i] *= w;
-            d[n - 1 - i] *= w;
-        }
-        if pad == 0 {
-            d[0] = 0.0;
-            d[n - 1] = 0.0;
-        }
-        let vel = differentiate_spectral(&d, dt, 1);
-        let acc = differentiate_spectral(&d, dt, 2);
-        let peak = signal::peak_abs(&acc);
-        let scale = match options.target_peak_g[k] {
-            Some(t) => {
-                if peak == 0.0 {
-                    return Err(InputError::ZeroComponent { axis: k });
+        let mut corner = options.highpass_hz;
+        let axis = loop {
+            let axis = process_axis(&a, dt, pad, corner, options, k)?;
+            match options.stroke_limit_m[k] {
+                Some(limit) if axis.stroke > limit => {
+                    let next = corner * HIGHPASS_STEP;
+                    if next > MAX_HIGHPASS_HZ {
+                        return Err(InputError::StrokeUnreachable {
+                            axis: k,
+                            limit_m: limit,
+                            stroke_m: axis.stroke,
+                            corner_hz: corner,
+                        });
+                    }
+                    corner = next;
                 }
-                t * G / peak
+                _ => break axis,
             }
-            None => 1.0,
         };
-        out.scale[k] = scale;
-        out.disp[k] = d.iter().map(|x| x * scale).collect();
-        out.vel[k] = vel.iter().map(|x| x * scale).collect();
-        out.acc[k] = acc.iter().map(|x| x * scale).collect();
-        out.peak_stroke_m[k] = signal::peak_abs(&out.disp[k]);
-        out.peak_acc_m_s2[k] = signal::peak_abs(&out.acc[k]);
+        out.scale[k] = axis.scale;
+        out.peak_stroke_m[k] = axis.stroke;
+        out.peak_acc_m_s2[k] = signal::peak_abs(&axis.acc);
+        out.disp[k] = axis.disp;
+        out.vel[k] = axis.vel;
+        out.acc[k] = axis.acc;
+        out.highpass_hz[k] = corner;
     }
     Ok(out)
+}
+
+/// One axis after steps 3-5 of the module docs at one high-pass corner.
+struct Axis {
+    disp: Vec<f64>,
+    vel: Vec<f64>,
+    acc: Vec<f64>,
+    scale: f64,
+    stroke: f64,
+}
+
+/// Steps 3-5 for axis `k`: `a` is its resampled acceleration with `pad` zeros at both ends.
+fn process_axis(
+    a: &[f64],
+    dt: f64,
+    pad: usize,
+    corner_hz: f64,
+    options: &InputOptions,
+    k: usize,
+) -> Result<Axis, InputError> {
+    let n = a.len();
+    let hp = butter(options.highpass_order, Band::HighPass(corner_hz), 1.0 / dt)?;
+    let a = hp.filtfilt(a)?;
+    let v = integrate_rk4(&a, dt, 0.0)?;
+    let v = hp.filtfilt(&v)?;
+    let mut d = integrate_rk4(&v, dt, 0.0)?;
+    // Ramp to rest over each padding interval.
+    for i in 0..pad {
+        let w = 0.5 * (1.0 - (std::f64::consts::PI * i as f64 / pad as f64).cos());
+        d[i] *= w;
+        d[n - 1 - i] *= w;
+    }
+    if pad == 0 {
+        d[0] = 0.0;
+        d[n - 1] = 0.0;
+    }
+    let vel = differentiate_spectral(&d, dt, 1);
+    let acc = differentiate_spectral(&d, dt, 2);
+    let peak = signal::peak_abs(&acc);
+    let scale = match options.target_peak_g[k] {
+        Some(t) => {
+            if peak == 0.0 {
+                return Err(InputError::ZeroComponent { axis: k });
+            }
+            t * G / peak
+        }
+        None => 1.0,
+    };
+    let disp: Vec<f64> = d.iter().map(|x| x * scale).collect();
+    let stroke = signal::peak_abs(&disp);
+    Ok(Axis {
+        disp,
+        vel: vel.iter().map(|x| x * scale).collect(),
+        acc: acc.iter().map(|x| x * scale).collect(),
+        scale,
+        stroke,
+    })
 }

@@ -254,6 +254,7 @@ impl Truth {
             // The pre-event padding must cover the reference frames before shaking.
             pad_s: InputOptions::default().pad_s.max(scene.pre_event_s + 1.0),
             target_peak_g,
+            stroke_limit_m: scene.ground_motion.stroke_limit_m,
             ..InputOptions::default()
         };
         let table = input::table_motion(
@@ -624,6 +625,7 @@ pub fn write_truth(
         pre_event_s: f64,
         accelerometer_rate_hz: f64,
         peak_stroke_m: [f64; 3],
+        table_highpass_hz: [f64; 3],
         peak_input_acceleration_g: [f64; 3],
         peak_roof_displacement_m: [f64; 2],
         peak_roof_acceleration_g: [f64; 2],
@@ -687,6 +689,7 @@ pub fn write_truth(
         pre_event_s: scene.pre_event_s,
         accelerometer_rate_hz: acc.sample_rate,
         peak_stroke_m: truth.table.peak_stroke_m,
+        table_highpass_hz: truth.table.highpass_hz,
         peak_input_acceleration_g: truth.table.peak_acc_m_s2.map(|a| a / STANDARD_GRAVITY),
         peak_roof_displacement_m: truth.peak_roof_displacement(),
         peak_roof_acceleration_g: truth.peak_roof_acceleration_g(),

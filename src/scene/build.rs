@@ -231,6 +231,8 @@ pub struct GroundMotion {
     pub components: [Option<MotionComponent>; 3],
     /// Comparison plan, one entry per region.
     pub comparison: Vec<Comparison>,
+    /// The table's stroke per axis X, Y, Z, m (`None`: unlimited).
+    pub stroke_limit_m: [Option<f64>; 3],
 }
 
 /// A checked scene: everything the simulator and the analysis need.
@@ -1091,6 +1093,22 @@ fn build_ground_motion(
             None => {}
         }
     }
+    let mut stroke_limit_m = [None; 3];
+    if let Some(limit) = &g.stroke_limit_m {
+        let l = limit.get_ref();
+        for (axis, v) in [(Axis::X, l.x), (Axis::Y, l.y), (Axis::Z, l.z)] {
+            if let Some(v) = v
+                && !(v > 0.0 && v.is_finite())
+            {
+                return Err(cx.err(
+                    &limit.span(),
+                    format!("ground_motion.stroke_limit_m.{}", axis.name()),
+                    "must be positive",
+                ));
+            }
+            stroke_limit_m[axis.index()] = v;
+        }
+    }
     let mut comparison = Vec::new();
     let mut seen = BTreeSet::new();
     for c in &g.comparison {
@@ -1141,6 +1159,7 @@ fn build_ground_motion(
         description: g.description,
         components,
         comparison,
+        stroke_limit_m,
     })
 }
 

@@ -521,6 +521,21 @@ pub struct PerAxisG {
     pub z: Option<f64>,
 }
 
+/// A length per axis, m (the table's stroke).
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct PerAxisM {
+    /// Along X, m.
+    #[serde(default)]
+    pub x: Option<f64>,
+    /// Along Y, m.
+    #[serde(default)]
+    pub y: Option<f64>,
+    /// Along Z, m.
+    #[serde(default)]
+    pub z: Option<f64>,
+}
+
 /// One row of Table 5 for a test: which sensors are the truth for a region.
 #[derive(Debug, Clone, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -552,6 +567,10 @@ pub struct GroundMotionSpec {
     /// Target peak input acceleration per axis, g (Table 1); each driven axis is scaled to it.
     #[serde(default)]
     pub pia_g: Option<Spanned<PerAxisG>>,
+    /// The table's stroke per axis, m: an axis whose scaled input would move the platen further
+    /// is high-passed harder until it fits (`motion::input`, step 6). Unset axes are unlimited.
+    #[serde(default)]
+    pub stroke_limit_m: Option<Spanned<PerAxisM>>,
     /// The comparison plan of Table 5 for this test.
     #[serde(default)]
     pub comparison: Vec<Spanned<ComparisonSpec>>,
