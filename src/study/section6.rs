@@ -31,7 +31,7 @@ use std::fmt::Write as _;
 
 use serde::Serialize;
 
-use super::summary::{mean, sd};
+use super::summary::{mean, num, sd};
 use crate::report::Table;
 use crate::validate::{TargetScore, TestSummary, bin_index};
 
@@ -664,14 +664,6 @@ fn mm(v: f64) -> String {
 
 fn pair_mm(v: [f64; 2]) -> String {
     format!("{} / {}", mm(v[0]), mm(v[1]))
-}
-
-fn num(v: f64, digits: usize) -> String {
-    if v.is_finite() {
-        format!("{v:.digits$}")
-    } else {
-        "n/a".into()
-    }
 }
 
 fn pct(v: f64) -> String {

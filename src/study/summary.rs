@@ -138,7 +138,8 @@ fn mm(v: f64) -> String {
     }
 }
 
-fn num(v: f64, digits: usize) -> String {
+/// `v` to `digits` decimals, or `n/a` when it is not finite (a table cell).
+pub(super) fn num(v: f64, digits: usize) -> String {
     if v.is_finite() {
         format!("{v:.digits$}")
     } else {
