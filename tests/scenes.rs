@@ -433,7 +433,9 @@ fn scene_check_shows_a_vertical_synthetic_fitted_to_the_stroke() {
         .and_then(|t| t.trim_end_matches(" m").parse().ok())
         .unwrap_or_else(|| panic!("{line}"));
     assert!(z <= 0.127 && z > 0.05, "{line}");
-    let zl = stdout.lines().find(|l| l.trim_start().starts_with("Z: stroke limit"));
+    let zl = stdout
+        .lines()
+        .find(|l| l.trim_start().starts_with("Z: stroke limit"));
     let zl = zl.unwrap_or_else(|| panic!("{stdout}"));
     assert!(zl.contains("raised to fit the stroke"), "{zl}");
 }

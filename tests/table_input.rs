@@ -284,7 +284,11 @@ fn a_stroke_limit_high_passes_the_axis_until_it_fits() {
     // The 3 Hz pulse scaled to 0.5 g strokes about 0.5 g / (2π 3 Hz)² ≈ 14 mm; the long pulse
     // adds far more.
     let hf_stroke = 0.5 * G / (2.0 * PI * 3.0_f64).powi(2);
-    assert!(free.peak_stroke_m[2] > 5.0 * hf_stroke, "{}", free.peak_stroke_m[2]);
+    assert!(
+        free.peak_stroke_m[2] > 5.0 * hf_stroke,
+        "{}",
+        free.peak_stroke_m[2]
+    );
     let limit = 3.0 * hf_stroke;
     let limited = table_motion(
         [None, None, Some(&c)],
