@@ -4,7 +4,7 @@
 //! The population is the article's: the roof targets of each run, scored per direction against
 //! the accelerometer-derived truth (§5.1.1, Table 5 sensors), each test averaged over its seeds.
 //! A target is scored only if it was tracked in at least [`MIN_TRACKED`] of the compared frames
-//! (the others are counted as lost). The four findings and what "reproduced" means here (the
+//! in both directions (the others are counted as lost, and left out of every table and figure). The four findings and what "reproduced" means here (the
 //! article gives numbers for 1 and 3, a trend for 2 and 4; the thresholds are ours):
 //!
 //! 1. **Millimetre level** (§6.1, "consistently less than 8 mm for the 67 % MCE_R tests and less
@@ -278,17 +278,26 @@ struct RunMeans {
     over: (usize, usize),
 }
 
-fn run_means(r: &RunScores) -> RunMeans {
-    let mut names: Vec<&str> = Vec::new();
+/// The targets of a run lost in either direction: they are left out of every table and figure
+/// whole, so that a target's X and Y always count together.
+fn lost_targets(r: &RunScores) -> Vec<&str> {
     let mut lost: Vec<&str> = Vec::new();
     for t in &r.targets {
-        if !names.contains(&t.target.as_str()) {
-            names.push(&t.target);
-        }
         if !tracked(t) && !lost.contains(&t.target.as_str()) {
             lost.push(&t.target);
         }
     }
+    lost
+}
+
+fn run_means(r: &RunScores) -> RunMeans {
+    let mut names: Vec<&str> = Vec::new();
+    for t in &r.targets {
+        if !names.contains(&t.target.as_str()) {
+            names.push(&t.target);
+        }
+    }
+    let lost = lost_targets(r);
     let scored: Vec<&TargetScore> = r
         .targets
         .iter()
@@ -573,11 +582,15 @@ fn tile_size(rows: &[&TestRow], runs: &[&RunScores]) -> TileSize {
     // Figure 16's population: black-and-white boards, every run.
     let mut pts: [Vec<(f64, f64)>; 2] = [Vec::new(), Vec::new()];
     for r in runs {
+        let lost = lost_targets(r);
         for t in &r.targets {
             let (Some(d), Some(tile)) = (dir_index(&t.direction), t.tile_m) else {
                 continue;
             };
-            if !t.black_and_white || !tracked(t) || t.peak_truth_m.is_nan() || t.peak_truth_m <= 0.0
+            if !t.black_and_white
+                || lost.contains(&t.target.as_str())
+                || t.peak_truth_m.is_nan()
+                || t.peak_truth_m <= 0.0
             {
                 continue;
             }
@@ -1151,6 +1164,22 @@ mod tests {
         assert!((t.all_accel_m[0] - 5e-3).abs() < 1e-12);
         assert_eq!(t.over_limit, (0, 4));
         assert_eq!(s.methods[0].rings.verdict, "n/a");
+
+        // A board lost in Y only leaves Figure 16 in X too (boards a and b: two points per
+        // direction, then only a's).
+        let mut r = run("T100", 100.0, [0.6, 0.8], 0, 1.0);
+        let points = |s: &Section6| -> [usize; 2] {
+            [0, 1].map(|d| s.methods[0].tile_size.bins[d].iter().map(|b| b.1).sum())
+        };
+        assert_eq!(points(&findings(std::slice::from_ref(&r))), [2, 2]);
+        let b_y = r
+            .targets
+            .iter_mut()
+            .find(|t| t.target == "b" && t.direction == "Y")
+            .unwrap();
+        b_y.exact.valid = 90;
+        b_y.exact.missing = 10;
+        assert_eq!(points(&findings(&[r])), [1, 1]);
     }
 
     #[test]
