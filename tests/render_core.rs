@@ -239,6 +239,27 @@ fn tiles_are_identical_however_rendered() {
     let g = f3.crop(130, 70, 8, 8);
     let p = full.get_pixel(133, 72).0;
     assert_eq!(g.get(3, 2), shaketrack::render::rgb2gray(p));
+    // Crops render their missing tiles as regions: a window over 4 x 3 tiles (one region),
+    // then one that overlaps it (the missing tiles of each tile row as runs), then the rest.
+    let f4 = Frame::new(r.clone(), 42);
+    let before = r.rendered().tiles;
+    let a = f4.crop_rgb(20, 10, 100, 60);
+    assert_eq!(f4.tiles_rendered(), 12);
+    assert_eq!(r.rendered().tiles - before, 12);
+    let b = f4.crop_rgb(90, 40, 60, 80);
+    assert_eq!(f4.tiles_rendered(), 12 + 5);
+    for (x0, y0, w, crop) in [(20usize, 10usize, 100usize, &a), (90, 40, 60, &b)] {
+        for (i, px) in crop.iter().enumerate() {
+            let (x, y) = (x0 + i % w, y0 + i / w);
+            assert_eq!(
+                *px,
+                full.get_pixel(x as u32, y as u32).0,
+                "pixel ({x}, {y})"
+            );
+        }
+    }
+    assert_eq!(fnv(f4.rgb8().as_raw()), fnv(full.as_raw()));
+    assert_eq!(r.rendered().tiles - before, 20);
     // Another frame or another seed gives other bytes; the same seed on a new renderer the same.
     let other = Frame::new(r.clone(), 43).rgb8();
     assert_ne!(fnv(other.as_raw()), fnv(full.as_raw()));

@@ -123,10 +123,48 @@ impl Frame {
         [data[i], data[i + 1], data[i + 2]]
     }
 
+    /// Renders the tiles of columns `txa..=txb` and rows `tya..=tyb` that are not cached yet,
+    /// in as few regions as it can: the whole rectangle when none of it is cached, else each
+    /// row's runs of missing tiles. A region pays the PSF margin and the demosaic border once,
+    /// not once per tile, and gives each tile the bytes it would have alone (every pixel is a
+    /// function of its own position).
+    fn ensure_tiles(&self, txa: usize, txb: usize, tya: usize, tyb: usize) {
+        let missing = |tx: usize, ty: usize| self.tiles[ty * self.tiles_x + tx].get().is_none();
+        let all = (tya..=tyb).all(|ty| (txa..=txb).all(|tx| missing(tx, ty)));
+        if all {
+            self.render_region(txa, tya, txb - txa + 1, tyb - tya + 1);
+            return;
+        }
+        for ty in tya..=tyb {
+            let mut tx = txa;
+            while tx <= txb {
+                if !missing(tx, ty) {
+                    tx += 1;
+                    continue;
+                }
+                let start = tx;
+                while tx <= txb && missing(tx, ty) {
+                    tx += 1;
+                }
+                self.render_region(start, ty, tx - start, 1);
+            }
+        }
+    }
+
     /// The 8-bit RGB window at `(x0, y0)` of size `w x h` (border replicated outside the frame).
     pub fn crop_rgb(&self, x0: isize, y0: isize, w: usize, h: usize) -> Vec<[u8; 3]> {
         let (fw, fh) = (self.width() as isize, self.height() as isize);
         let t = self.tile;
+        if w > 0 && h > 0 {
+            let tx = |x: isize| x.clamp(0, fw - 1) as usize / t;
+            let ty = |y: isize| y.clamp(0, fh - 1) as usize / t;
+            self.ensure_tiles(
+                tx(x0),
+                tx(x0 + w as isize - 1),
+                ty(y0),
+                ty(y0 + h as isize - 1),
+            );
+        }
         let mut out = Vec::with_capacity(w * h);
         for y in 0..h as isize {
             let yy = (y0 + y).clamp(0, fh - 1) as usize;
@@ -150,26 +188,55 @@ impl Frame {
     }
 
     fn render_tile(&self, tx: usize, ty: usize) -> Box<[u8]> {
+        self.render_pixels(tx, ty, 1, 1).into_boxed_slice()
+    }
+
+    /// Renders tiles `tx0..tx0 + ntx` x `ty0..ty0 + nty` as one region and caches each (a tile
+    /// another thread cached meanwhile keeps its bytes, which are the same).
+    fn render_region(&self, tx0: usize, ty0: usize, ntx: usize, nty: usize) {
+        if ntx == 1 && nty == 1 {
+            let _ = self.tile_rgb(tx0, ty0);
+            return;
+        }
+        let t = self.tile;
+        let rgb = self.render_pixels(tx0, ty0, ntx, nty);
+        let w = ntx * t;
+        for j in 0..nty {
+            for i in 0..ntx {
+                let mut tile = Vec::with_capacity(t * t * 3);
+                for y in 0..t {
+                    let row = (j * t + y) * w + i * t;
+                    tile.extend_from_slice(&rgb[row * 3..(row + t) * 3]);
+                }
+                let _ = self.tiles[(ty0 + j) * self.tiles_x + tx0 + i].set(tile.into_boxed_slice());
+            }
+        }
+    }
+
+    /// The RGB8 bytes of the `ntx x nty` tiles from `(tx0, ty0)`, row-major over the region.
+    fn render_pixels(&self, tx0: usize, ty0: usize, ntx: usize, nty: usize) -> Vec<u8> {
         let r = &self.renderer;
         {
             use std::sync::atomic::Ordering::Relaxed;
-            r.counters.tiles.fetch_add(1, Relaxed);
+            let n = (ntx * nty) as u64;
+            r.counters.tiles.fetch_add(n, Relaxed);
             r.counters
                 .tile_instants
-                .fetch_add(u64::from(self.time_samples), Relaxed);
+                .fetch_add(n * u64::from(self.time_samples), Relaxed);
         }
         let o = r.options();
         let t = self.tile;
-        let (x0, y0) = ((tx * t) as i64, (ty * t) as i64);
-        // The sensor's Bayer demosaic needs one pixel around the tile.
+        let (x0, y0) = ((tx0 * t) as i64, (ty0 * t) as i64);
+        let (w, h) = (ntx * t, nty * t);
+        // The sensor's Bayer demosaic needs one pixel around the region.
         let b = usize::from(o.sensor.bayer);
         let irr = r.sensor_irradiance(
             self.index,
             self.time_samples,
             x0 - b as i64,
             y0 - b as i64,
-            t + 2 * b,
-            t + 2 * b,
+            w + 2 * b,
+            h + 2 * b,
         );
         let key = frame_noise_key(o.seed, self.index);
         let lin = apply_sensor(
@@ -178,8 +245,8 @@ impl Frame {
             &irr,
             x0 - b as i64,
             y0 - b as i64,
-            t + 2 * b,
-            t + 2 * b,
+            w + 2 * b,
+            h + 2 * b,
         );
         let mut rgb: Vec<u8> = lin
             .iter()
@@ -190,9 +257,9 @@ impl Frame {
             chroma_420,
         } = o.compression
         {
-            jpeg_roundtrip(&mut rgb, t, t, quality, chroma_420);
+            jpeg_roundtrip(&mut rgb, w, h, quality, chroma_420);
         }
-        rgb.into_boxed_slice()
+        rgb
     }
 }
 

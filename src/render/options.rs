@@ -177,7 +177,7 @@ impl Default for RenderOptions {
             seed: 0,
             frame_rate_hz: 59.94,
             start_time_s: 0.0,
-            tile_size: 32,
+            tile_size: 16,
             exposure_time_s: 1.0 / 500.0,
             motion_blur: true,
             time_samples: 4,

@@ -221,40 +221,47 @@ struct CornerHit {
     on_plane: [DVec2; MAX_PLANES],
 }
 
-/// A region of [`Renderer::corner_normals`]: origin, size and sub-pixel factor
-/// `(x0, y0, w, h, s)`.
-type RegionKey = (i64, i64, usize, usize, u32);
+/// A block of [`Renderer::corner_normals`]' cache: block column, block row and sub-pixel
+/// factor `s`. Block `(bx, by, s)` holds the sub-pixel corners `(I, J)` (at pixel coordinates
+/// `(I / s − ½, J / s − ½)`) with `bx · B ≤ I < (bx + 1) · B` and the same in `J`, where
+/// `B = CORNER_BLOCK_PX · s`.
+type BlockKey = (i64, i64, u32);
 
-/// Undistorted corner grids by region, each with the last frame that used it.
+/// Side of a corner block, pixels.
+const CORNER_BLOCK_PX: i64 = 32;
+
+/// Undistorted corner blocks, each with the last frame that used it. The corners are a
+/// function of the pixel position alone (the lens), so any region's grid is assembled from the
+/// blocks it overlaps, whatever its origin and size.
 #[derive(Default)]
 struct CornerCache {
-    regions: HashMap<RegionKey, (Arc<Vec<DVec2>>, u64)>,
+    blocks: HashMap<BlockKey, (Arc<Vec<DVec2>>, u64)>,
     /// The newest frame seen.
     newest: u64,
     /// The newest frame at the last eviction pass.
     swept: u64,
 }
 
-/// Corner grids unused for this many frames are dropped: the lazy frames of a test read the
-/// same tiles frame after frame, and the camera's drift moves that set slowly, so the cache
+/// Corner blocks unused for this many frames are dropped: the lazy frames of a test read the
+/// same pixels frame after frame, and the camera's drift moves that set slowly, so the cache
 /// holds about a second of video's working set whatever the duration.
 const CORNER_CACHE_FRAMES: u64 = 64;
 
 impl CornerCache {
-    fn get(&mut self, key: &RegionKey, frame: u64) -> Option<Arc<Vec<DVec2>>> {
-        let e = self.regions.get_mut(key)?;
+    fn get(&mut self, key: &BlockKey, frame: u64) -> Option<Arc<Vec<DVec2>>> {
+        let e = self.blocks.get_mut(key)?;
         e.1 = e.1.max(frame);
         Some(e.0.clone())
     }
 
-    fn insert(&mut self, key: RegionKey, v: Arc<Vec<DVec2>>, frame: u64) {
+    fn insert(&mut self, key: BlockKey, v: Arc<Vec<DVec2>>, frame: u64) {
         self.newest = self.newest.max(frame);
         if self.newest >= self.swept + CORNER_CACHE_FRAMES {
             let keep = self.newest.saturating_sub(CORNER_CACHE_FRAMES);
-            self.regions.retain(|_, e| e.1 >= keep);
+            self.blocks.retain(|_, e| e.1 >= keep);
             self.swept = self.newest;
         }
-        self.regions.insert(key, (v, frame));
+        self.blocks.insert(key, (v, frame));
     }
 }
 
@@ -630,44 +637,80 @@ impl Renderer {
         let cam = &self.scene.camera;
         let nw = w * s as usize + 1;
         let nh = h * s as usize + 1;
-        let plain = cam.distortion.is_none();
-        let compute = || {
+        let si = i64::from(s);
+        let sf = f64::from(s);
+        // Corner (I, J) in absolute sub-pixel corner indices, so that its value does not depend
+        // on the region that asks for it.
+        let corner = |ci: i64, cj: i64| {
+            let p = Point2::new(ci as f64 / sf - 0.5, cj as f64 / sf - 0.5);
+            let n = cam.pixel_to_normalized(p);
+            let u = if cam.distortion.is_none() {
+                n
+            } else {
+                cam.distortion
+                    .undistort(n)
+                    .unwrap_or(Point2::new(f64::NAN, f64::NAN))
+            };
+            DVec2::new(u.x, u.y)
+        };
+        let (i0, j0) = (x0 * si, y0 * si);
+        if cam.distortion.is_none() {
             let mut v = Vec::with_capacity(nw * nh);
-            for j in 0..nh {
-                let py = y0 as f64 - 0.5 + j as f64 / f64::from(s);
-                for i in 0..nw {
-                    let px = x0 as f64 - 0.5 + i as f64 / f64::from(s);
-                    let n = cam.pixel_to_normalized(Point2::new(px, py));
-                    let u = if plain {
-                        n
-                    } else {
-                        cam.distortion
-                            .undistort(n)
-                            .unwrap_or(Point2::new(f64::NAN, f64::NAN))
-                    };
-                    v.push(DVec2::new(u.x, u.y));
+            for j in 0..nh as i64 {
+                for i in 0..nw as i64 {
+                    v.push(corner(i0 + i, j0 + j));
                 }
             }
-            Arc::new(v)
+            return Arc::new(v);
+        }
+        let b = CORNER_BLOCK_PX * si;
+        let (i1, j1) = (i0 + nw as i64 - 1, j0 + nh as i64 - 1);
+        let (bx0, bx1) = (i0.div_euclid(b), i1.div_euclid(b));
+        let (by0, by1) = (j0.div_euclid(b), j1.div_euclid(b));
+        let keys: Vec<BlockKey> = (by0..=by1)
+            .flat_map(|by| (bx0..=bx1).map(move |bx| (bx, by, s)))
+            .collect();
+        let mut blocks: Vec<Option<Arc<Vec<DVec2>>>> = {
+            let mut c = self.corner_cache.lock().expect("cache lock");
+            keys.iter().map(|k| c.get(k, frame)).collect()
         };
-        if cam.distortion.is_none() {
-            return compute();
+        let mut fresh = Vec::new();
+        for (k, slot) in keys.iter().zip(blocks.iter_mut()) {
+            if slot.is_none() {
+                let (bx, by, _) = *k;
+                let mut v = Vec::with_capacity((b * b) as usize);
+                for j in 0..b {
+                    for i in 0..b {
+                        v.push(corner(bx * b + i, by * b + j));
+                    }
+                }
+                let v = Arc::new(v);
+                fresh.push((*k, v.clone()));
+                *slot = Some(v);
+            }
         }
-        let key = (x0, y0, w, h, s);
-        if let Some(v) = self
-            .corner_cache
-            .lock()
-            .expect("cache lock")
-            .get(&key, frame)
-        {
-            return v;
+        if !fresh.is_empty() {
+            let mut c = self.corner_cache.lock().expect("cache lock");
+            for (k, v) in fresh {
+                c.insert(k, v, frame);
+            }
         }
-        let v = compute();
-        self.corner_cache
-            .lock()
-            .expect("cache lock")
-            .insert(key, v.clone(), frame);
-        v
+        let ncols = (bx1 - bx0 + 1) as usize;
+        let mut v = Vec::with_capacity(nw * nh);
+        for cj in j0..=j1 {
+            let by = cj.div_euclid(b);
+            let row = (cj - by * b) as usize * b as usize;
+            for bx in bx0..=bx1 {
+                let block = blocks[(by - by0) as usize * ncols + (bx - bx0) as usize]
+                    .as_ref()
+                    .expect("every block is filled");
+                let lo = i0.max(bx * b);
+                let hi = i1.min(bx * b + b - 1);
+                let (a, z) = ((lo - bx * b) as usize, (hi - bx * b) as usize);
+                v.extend_from_slice(&block[row + a..=row + z]);
+            }
+        }
+        Arc::new(v)
     }
 
     /// Where the ray with camera-frame direction `(n.x, n.y, 1)` meets every plane, and which
@@ -1645,28 +1688,75 @@ mod tests {
     }
 
     #[test]
-    fn corner_cache_holds_the_recent_regions_only() {
+    fn corner_cache_holds_the_recent_blocks_only() {
         let mut c = CornerCache::default();
         let grid = Arc::new(vec![DVec2::ZERO; 4]);
-        // One region read every frame, and a new one each frame (a drifting window).
-        let steady = (0, 0, 32, 32, 3);
+        // One block read every frame, and a new one each frame (a drifting window).
+        let steady = (0, 0, 3);
         for f in 0..1000u64 {
             if c.get(&steady, f).is_none() {
-                assert_eq!(f, 0, "the steady region was dropped at frame {f}");
+                assert_eq!(f, 0, "the steady block was dropped at frame {f}");
                 c.insert(steady, grid.clone(), f);
             }
-            c.insert((32 * f as i64, 0, 32, 32, 3), grid.clone(), f);
+            c.insert((f as i64 + 1, 0, 3), grid.clone(), f);
             assert!(
-                c.regions.len() <= 2 * CORNER_CACHE_FRAMES as usize + 1,
-                "{} regions at frame {f}",
-                c.regions.len()
+                c.blocks.len() <= 2 * CORNER_CACHE_FRAMES as usize + 1,
+                "{} blocks at frame {f}",
+                c.blocks.len()
             );
         }
-        // A region read within the window survives; one unread for twice as long is gone
-        // (stale regions are swept every `CORNER_CACHE_FRAMES` frames).
-        assert!(c.get(&(32 * 990, 0, 32, 32, 3), 999).is_some());
+        // A block read within the window survives; one unread for twice as long is gone
+        // (stale blocks are swept every `CORNER_CACHE_FRAMES` frames).
+        assert!(c.get(&(991, 0, 3), 999).is_some());
         let old = 999 - 2 * CORNER_CACHE_FRAMES as i64;
-        assert!(c.get(&(32 * old, 0, 32, 32, 3), 999).is_none());
+        assert!(c.get(&(old + 1, 0, 3), 999).is_none());
+    }
+
+    /// A region's corner grid assembled from cached blocks equals the grid computed corner by
+    /// corner, for regions at any origin (negative ones included) and across block edges.
+    #[test]
+    fn corner_grids_from_blocks_equal_direct_grids() {
+        let mut scene = crate::render::RenderScene::cd_phase2_empty(1);
+        scene.camera.distortion = crate::geometry::Distortion {
+            k1: -0.08,
+            k2: 0.05,
+            p1: 1e-4,
+            ..Default::default()
+        };
+        let motion = crate::render::StaticMotion {
+            camera_from_world: crate::geometry::Pose::identity(),
+            world_from_roof: crate::geometry::Pose::identity(),
+        };
+        let r = Renderer::new(scene, Arc::new(motion), RenderOptions::default()).unwrap();
+        let cam = &r.scene.camera;
+        for (x0, y0, w, h, s) in [
+            (-2i64, -2i64, 36usize, 36usize, 3u32),
+            (30, 62, 100, 7, 3),
+            (1000, 500, 5, 70, 1),
+            (3838, 2150, 6, 14, 3),
+        ] {
+            // Twice: the second time every block comes from the cache.
+            for pass in 0..2 {
+                let got = r.corner_normals(pass, x0, y0, w, h, s);
+                let (nw, nh) = (w * s as usize + 1, h * s as usize + 1);
+                assert_eq!(got.len(), nw * nh);
+                for j in 0..nh {
+                    for i in 0..nw {
+                        let ci = x0 * i64::from(s) + i as i64;
+                        let cj = y0 * i64::from(s) + j as i64;
+                        let p = Point2::new(
+                            ci as f64 / f64::from(s) - 0.5,
+                            cj as f64 / f64::from(s) - 0.5,
+                        );
+                        let u = cam
+                            .distortion
+                            .undistort(cam.pixel_to_normalized(p))
+                            .unwrap();
+                        assert_eq!(got[j * nw + i], DVec2::new(u.x, u.y), "({i}, {j})");
+                    }
+                }
+            }
+        }
     }
 
     /// The pixel-level PSF equals the direct computation: blur the sub-pixel image with the

@@ -611,7 +611,8 @@ pub enum VignettingModel {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct RenderParams {
-    /// Side of the lazily rendered tiles, pixels, a multiple of 16 (default 32).
+    /// Side of the lazily rendered tiles, pixels, a multiple of 16 (default 16: a window renders
+    /// its missing tiles as one region, so small tiles cost no extra margins).
     pub tile_size_px: u32,
     /// Integrate motion during the exposure (default true).
     pub motion_blur: bool,
@@ -709,7 +710,7 @@ pub struct RenderParams {
 impl Default for RenderParams {
     fn default() -> RenderParams {
         RenderParams {
-            tile_size_px: 32,
+            tile_size_px: 16,
             motion_blur: true,
             temporal_samples: 4,
             time_sample_step_px: 0.02,
