@@ -86,7 +86,22 @@ impl Frame {
 
     /// The RGB8 bytes of tile `(tx, ty)` (`tile x tile x 3`, row-major), rendering it if needed.
     pub fn tile_rgb(&self, tx: usize, ty: usize) -> &[u8] {
-        self.tiles[ty * self.tiles_x + tx].get_or_init(|| self.render_tile(tx, ty))
+        self.tiles[ty * self.tiles_x + tx].get_or_init(|| {
+            self.count_cached(1);
+            self.render_tile(tx, ty)
+        })
+    }
+
+    /// Counts `n` tiles cached in this frame (the renderer's [`Renderer::rendered`]). Tiles
+    /// are counted once each when they enter the cache, not each time they are computed: two
+    /// threads reading overlapping windows may both render a tile, and the count must not
+    /// depend on the thread count.
+    fn count_cached(&self, n: u64) {
+        use std::sync::atomic::Ordering::Relaxed;
+        let c = &self.renderer.counters;
+        c.tiles.fetch_add(n, Relaxed);
+        c.tile_instants
+            .fetch_add(n * u64::from(self.time_samples), Relaxed);
     }
 
     /// Renders every tile in parallel (rayon).
@@ -208,7 +223,10 @@ impl Frame {
                     let row = (j * t + y) * w + i * t;
                     tile.extend_from_slice(&rgb[row * 3..(row + t) * 3]);
                 }
-                let _ = self.tiles[(ty0 + j) * self.tiles_x + tx0 + i].set(tile.into_boxed_slice());
+                let cell = &self.tiles[(ty0 + j) * self.tiles_x + tx0 + i];
+                if cell.set(tile.into_boxed_slice()).is_ok() {
+                    self.count_cached(1);
+                }
             }
         }
     }
@@ -216,14 +234,6 @@ impl Frame {
     /// The RGB8 bytes of the `ntx x nty` tiles from `(tx0, ty0)`, row-major over the region.
     fn render_pixels(&self, tx0: usize, ty0: usize, ntx: usize, nty: usize) -> Vec<u8> {
         let r = &self.renderer;
-        {
-            use std::sync::atomic::Ordering::Relaxed;
-            let n = (ntx * nty) as u64;
-            r.counters.tiles.fetch_add(n, Relaxed);
-            r.counters
-                .tile_instants
-                .fetch_add(n * u64::from(self.time_samples), Relaxed);
-        }
         let o = r.options();
         let t = self.tile;
         let (x0, y0) = ((tx0 * t) as i64, (ty0 * t) as i64);
