@@ -19,6 +19,9 @@ pub fn rgb2gray(p: [u8; 3]) -> f32 {
     rgb_to_gray(p[0], p[1], p[2], GrayConversion::Rec601Gamma)
 }
 
+/// Side of the regions a whole frame is rendered in, pixels.
+const FULL_FRAME_REGION_PX: usize = 128;
+
 /// One frame of the rendered video, rendered tile by tile as it is read.
 pub struct Frame {
     renderer: Arc<Renderer>,
@@ -104,10 +107,19 @@ impl Frame {
             .fetch_add(n * u64::from(self.time_samples), Relaxed);
     }
 
-    /// Renders every tile in parallel (rayon).
+    /// Renders every tile in parallel (rayon), in regions of about 128 x 128 pixels (so the
+    /// PSF margin costs about 6 % more pixels, whatever the tile size).
     pub fn render_all(&self) {
-        (0..self.tiles.len()).into_par_iter().for_each(|i| {
-            let _ = self.tile_rgb(i % self.tiles_x, i / self.tiles_x);
+        let n = (FULL_FRAME_REGION_PX / self.tile).max(1);
+        let (bx, by) = (self.tiles_x.div_ceil(n), self.tiles_y.div_ceil(n));
+        (0..bx * by).into_par_iter().for_each(|b| {
+            let (tx, ty) = ((b % bx) * n, (b / bx) * n);
+            self.ensure_tiles(
+                tx,
+                (tx + n).min(self.tiles_x) - 1,
+                ty,
+                (ty + n).min(self.tiles_y) - 1,
+            );
         });
     }
 
