@@ -506,32 +506,17 @@ pub struct ComponentSpec {
     pub synthetic: Option<SyntheticSpec>,
 }
 
-/// Peak input acceleration per axis, g.
+/// A value per table axis (the key that holds it gives the unit); an axis left out has none.
 #[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
-pub struct PerAxisG {
-    /// Along X, g.
+pub struct PerAxis {
+    /// Along X.
     #[serde(default)]
     pub x: Option<f64>,
-    /// Along Y, g.
+    /// Along Y.
     #[serde(default)]
     pub y: Option<f64>,
-    /// Along Z, g.
-    #[serde(default)]
-    pub z: Option<f64>,
-}
-
-/// A length per axis, m (the table's stroke).
-#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct PerAxisM {
-    /// Along X, m.
-    #[serde(default)]
-    pub x: Option<f64>,
-    /// Along Y, m.
-    #[serde(default)]
-    pub y: Option<f64>,
-    /// Along Z, m.
+    /// Along Z.
     #[serde(default)]
     pub z: Option<f64>,
 }
@@ -566,11 +551,11 @@ pub struct GroundMotionSpec {
     pub z: Option<Spanned<ComponentSpec>>,
     /// Target peak input acceleration per axis, g (Table 1); each driven axis is scaled to it.
     #[serde(default)]
-    pub pia_g: Option<Spanned<PerAxisG>>,
+    pub pia_g: Option<Spanned<PerAxis>>,
     /// The table's stroke per axis, m: an axis whose scaled input would move the platen further
     /// is high-passed harder until it fits (`motion::input`, step 6). Unset axes are unlimited.
     #[serde(default)]
-    pub stroke_limit_m: Option<Spanned<PerAxisM>>,
+    pub stroke_limit_m: Option<Spanned<PerAxis>>,
     /// The comparison plan of Table 5 for this test.
     #[serde(default)]
     pub comparison: Vec<Spanned<ComparisonSpec>>,

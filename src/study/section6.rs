@@ -1145,17 +1145,22 @@ mod tests {
         assert_eq!(m.tile_size.verdict, "partly reproduced");
     }
 
+    /// Marks target `name` in `dir` as tracked in `valid` of 100 frames.
+    fn track_only(r: &mut RunScores, name: &str, dir: &str, valid: usize) {
+        let t = r
+            .targets
+            .iter_mut()
+            .find(|t| t.target == name && t.direction == dir)
+            .unwrap();
+        t.exact.valid = valid;
+        t.exact.missing = 100 - valid;
+    }
+
     #[test]
     fn a_target_lost_in_one_direction_is_left_out_and_counted() {
         let mut r = run("T100", 100.0, [0.6, 0.8], 0, 1.0);
         // The ring tracked in 94 of 100 frames in Y.
-        let ring_y = r
-            .targets
-            .iter_mut()
-            .find(|t| t.target == "c" && t.direction == "Y")
-            .unwrap();
-        ring_y.exact.valid = 94;
-        ring_y.exact.missing = 6;
+        track_only(&mut r, "c", "Y", 94);
         let s = findings(&[r]);
         let t = &s.tests[0];
         assert_eq!((t.lost, t.targets), (1, 3));
@@ -1172,13 +1177,7 @@ mod tests {
             [0, 1].map(|d| s.methods[0].tile_size.bins[d].iter().map(|b| b.1).sum())
         };
         assert_eq!(points(&findings(std::slice::from_ref(&r))), [2, 2]);
-        let b_y = r
-            .targets
-            .iter_mut()
-            .find(|t| t.target == "b" && t.direction == "Y")
-            .unwrap();
-        b_y.exact.valid = 90;
-        b_y.exact.missing = 10;
+        track_only(&mut r, "b", "Y", 90);
         assert_eq!(points(&findings(&[r])), [1, 1]);
     }
 
