@@ -90,21 +90,21 @@ impl Frame {
     /// The RGB8 bytes of tile `(tx, ty)` (`tile x tile x 3`, row-major), rendering it if needed.
     pub fn tile_rgb(&self, tx: usize, ty: usize) -> &[u8] {
         self.tiles[ty * self.tiles_x + tx].get_or_init(|| {
-            self.count_cached(1);
+            self.count_cached();
             self.render_tile(tx, ty)
         })
     }
 
-    /// Counts `n` tiles cached in this frame (the renderer's [`Renderer::rendered`]). Tiles
-    /// are counted once each when they enter the cache, not each time they are computed: two
+    /// Counts a tile cached in this frame (the renderer's [`Renderer::rendered`]). Tiles are
+    /// counted once each when they enter the cache, not each time they are computed: two
     /// threads reading overlapping windows may both render a tile, and the count must not
     /// depend on the thread count.
-    fn count_cached(&self, n: u64) {
+    fn count_cached(&self) {
         use std::sync::atomic::Ordering::Relaxed;
         let c = &self.renderer.counters;
-        c.tiles.fetch_add(n, Relaxed);
+        c.tiles.fetch_add(1, Relaxed);
         c.tile_instants
-            .fetch_add(n * u64::from(self.time_samples), Relaxed);
+            .fetch_add(u64::from(self.time_samples), Relaxed);
     }
 
     /// Renders every tile in parallel (rayon), in regions of about 128 x 128 pixels (so the
@@ -237,7 +237,7 @@ impl Frame {
                 }
                 let cell = &self.tiles[(ty0 + j) * self.tiles_x + tx0 + i];
                 if cell.set(tile.into_boxed_slice()).is_ok() {
-                    self.count_cached(1);
+                    self.count_cached();
                 }
             }
         }
