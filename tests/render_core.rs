@@ -269,6 +269,56 @@ fn tiles_are_identical_however_rendered() {
     assert_ne!(fnv(reseeded.as_raw()), fnv(full.as_raw()));
 }
 
+#[test]
+fn pixels_read_counts_the_union_of_the_reads() {
+    let r = busy_renderer(7);
+    let f = Frame::new(r.clone(), 3);
+    let _ = f.crop_rgb(20, 10, 100, 60);
+    assert_eq!(f.pixels_read(), 100 * 60);
+    // Overlapping the first in x 90..120, y 40..70.
+    let _ = f.crop_rgb(90, 40, 60, 80);
+    assert_eq!(f.pixels_read(), 6000 + 4800 - 30 * 30);
+    // Outside the frame the border is replicated: the window reads x 0..5 of row 0.
+    let _ = f.crop(-5, -3, 10, 4);
+    assert_eq!(f.pixels_read(), 9900 + 5);
+    // Pixels read again count once; the far corner is new.
+    let _ = f.crop_rgb(20, 10, 100, 60);
+    let _ = f.pixel(0, 0);
+    let _ = f.pixel(159, 127);
+    assert_eq!(f.pixels_read(), 9906);
+    // The renderer counts a frame's reads when the frame is dropped.
+    assert_eq!(r.rendered().pixels_read, 0);
+    drop(f);
+    assert_eq!(r.rendered().pixels_read, 9906);
+    // A whole frame reads every pixel; windows read from several threads count their union.
+    let _ = Frame::new(r.clone(), 4).rgb8();
+    assert_eq!(r.rendered().pixels_read, 9906 + 160 * 128);
+    let g = Frame::new(r.clone(), 5);
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(3)
+        .build()
+        .unwrap();
+    pool.install(|| {
+        use rayon::prelude::*;
+        (0..40).into_par_iter().for_each(|i| {
+            let _ = g.crop_rgb(3 * i, 2 * i, 17, 9);
+        });
+    });
+    // Window i covers x 3i..3i+17, y 2i..2i+9: rows y hold the union of the windows with
+    // 2i <= y < 2i + 9, counted here by brute force.
+    let mut union = 0;
+    for y in 0..128isize {
+        for x in 0..160isize {
+            if (0..40isize)
+                .any(|i| (3 * i..3 * i + 17).contains(&x) && (2 * i..2 * i + 9).contains(&y))
+            {
+                union += 1;
+            }
+        }
+    }
+    assert_eq!(g.pixels_read(), union);
+}
+
 /// The roof moving at constant velocity along X.
 struct Glide {
     v: f64,

@@ -63,12 +63,14 @@ pub fn run(a: &RunArgs) -> anyhow::Result<()> {
     );
     let r = &result.render;
     println!(
-        "lazy rendering: {:.0} of {} tiles of {} px per frame ({:.1} % of each frame), {:.2} instants per tile (render.json)",
+        "lazy rendering: {:.0} of {} tiles of {} px per frame ({:.1} % of each frame), {:.2} instants per tile, {:.0} pixels read per frame ({:.1} % of the tiles' pixels) (render.json)",
         r.mean_tiles_per_frame,
         r.tiles_per_frame,
         r.tile_size,
         r.frame_share * 100.0,
-        r.mean_instants_per_tile
+        r.mean_instants_per_tile,
+        r.mean_pixels_read_per_frame,
+        r.read_share_of_tiles * 100.0
     );
     for ((t, (m, budget)), v) in result
         .tracks

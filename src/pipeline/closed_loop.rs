@@ -131,6 +131,11 @@ pub struct RenderSummary {
     pub frame_share: f64,
     /// Mean instants per rendered tile (1 when nothing moves within an exposure).
     pub mean_instants_per_tile: f64,
+    /// Mean distinct pixels the trackers read per frame.
+    pub mean_pixels_read_per_frame: f64,
+    /// The pixels read as a share of the pixels of the tiles rendered (the rest were rendered
+    /// because they share a tile with a pixel that was read).
+    pub read_share_of_tiles: f64,
 }
 
 impl RenderSummary {
@@ -149,6 +154,9 @@ impl RenderSummary {
             mean_tiles_per_frame: mean,
             frame_share: mean / grid as f64,
             mean_instants_per_tile: rendered.tile_instants as f64 / rendered.tiles.max(1) as f64,
+            mean_pixels_read_per_frame: rendered.pixels_read as f64 / frames.max(1) as f64,
+            read_share_of_tiles: rendered.pixels_read as f64
+                / (rendered.tiles.max(1) * (tile * tile) as u64) as f64,
         }
     }
 }

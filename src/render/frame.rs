@@ -1,6 +1,7 @@
 //! Lazy frames: fixed tiles rendered on demand, cached, thread-safe, and identical whichever
 //! way they are computed.
 
+use std::sync::atomic::{AtomicU64, Ordering::Relaxed};
 use std::sync::{Arc, OnceLock};
 
 use rayon::prelude::*;
@@ -31,6 +32,9 @@ pub struct Frame {
     tiles_x: usize,
     tiles_y: usize,
     tiles: Vec<OnceLock<Box<[u8]>>>,
+    /// One bit per pixel of the frame (row-major), set when the pixel is read: counted into
+    /// [`super::RenderCount::pixels_read`] when the frame is dropped.
+    read: Vec<AtomicU64>,
 }
 
 impl std::fmt::Debug for Frame {
@@ -51,6 +55,7 @@ impl Frame {
         let tiles_x = (cam.width as usize).div_ceil(tile);
         let tiles_y = (cam.height as usize).div_ceil(tile);
         let time_samples = renderer.time_samples_for_frame(index);
+        let pixels = cam.width as usize * cam.height as usize;
         Frame {
             renderer,
             index,
@@ -59,6 +64,32 @@ impl Frame {
             tiles_x,
             tiles_y,
             tiles: (0..tiles_x * tiles_y).map(|_| OnceLock::new()).collect(),
+            read: (0..pixels.div_ceil(64))
+                .map(|_| AtomicU64::new(0))
+                .collect(),
+        }
+    }
+
+    /// How many distinct pixels of this frame have been read so far (through
+    /// [`Frame::crop_rgb`], [`Frame::pixel`], [`Frame::rgb8`] or [`FrameView::crop`]).
+    pub fn pixels_read(&self) -> u64 {
+        self.read
+            .iter()
+            .map(|w| u64::from(w.load(Relaxed).count_ones()))
+            .sum()
+    }
+
+    /// Marks the pixels of columns `xa..=xb` and rows `ya..=yb` (inside the frame) as read.
+    fn mark_read(&self, xa: usize, xb: usize, ya: usize, yb: usize) {
+        let w = self.width();
+        for y in ya..=yb {
+            let (a, b) = (y * w + xa, y * w + xb);
+            for word in a / 64..=b / 64 {
+                let lo = if word == a / 64 { a % 64 } else { 0 };
+                let hi = if word == b / 64 { b % 64 } else { 63 };
+                let mask = (u64::MAX >> (63 - hi)) & (u64::MAX << lo);
+                self.read[word].fetch_or(mask, Relaxed);
+            }
         }
     }
 
@@ -100,7 +131,6 @@ impl Frame {
     /// threads reading overlapping windows may both render a tile, and the count must not
     /// depend on the thread count.
     fn count_cached(&self) {
-        use std::sync::atomic::Ordering::Relaxed;
         let c = &self.renderer.counters;
         c.tiles.fetch_add(1, Relaxed);
         c.tile_instants
@@ -127,6 +157,7 @@ impl Frame {
     pub fn rgb8(&self) -> image::RgbImage {
         self.render_all();
         let (w, h) = (self.width(), self.height());
+        self.mark_read(0, w - 1, 0, h - 1);
         let t = self.tile;
         let mut buf = vec![0u8; w * h * 3];
         for y in 0..h {
@@ -144,6 +175,7 @@ impl Frame {
 
     /// The 8-bit RGB of pixel `(x, y)` (inside the frame), rendering its tile if needed.
     pub fn pixel(&self, x: usize, y: usize) -> [u8; 3] {
+        self.mark_read(x, x, y, y);
         let t = self.tile;
         let data = self.tile_rgb(x / t, y / t);
         let i = ((y % t) * t + x % t) * 3;
@@ -183,14 +215,13 @@ impl Frame {
         let (fw, fh) = (self.width() as isize, self.height() as isize);
         let t = self.tile;
         if w > 0 && h > 0 {
-            let tx = |x: isize| x.clamp(0, fw - 1) as usize / t;
-            let ty = |y: isize| y.clamp(0, fh - 1) as usize / t;
-            self.ensure_tiles(
-                tx(x0),
-                tx(x0 + w as isize - 1),
-                ty(y0),
-                ty(y0 + h as isize - 1),
-            );
+            let cx = |x: isize| x.clamp(0, fw - 1) as usize;
+            let cy = |y: isize| y.clamp(0, fh - 1) as usize;
+            let (xa, xb) = (cx(x0), cx(x0 + w as isize - 1));
+            let (ya, yb) = (cy(y0), cy(y0 + h as isize - 1));
+            self.ensure_tiles(xa / t, xb / t, ya / t, yb / t);
+            // Outside the frame the border is replicated: those reads are of the clamped pixels.
+            self.mark_read(xa, xb, ya, yb);
         }
         let mut out = Vec::with_capacity(w * h);
         for y in 0..h as isize {
@@ -282,6 +313,15 @@ impl Frame {
             jpeg_roundtrip(&mut rgb, w, h, quality, chroma_420);
         }
         rgb
+    }
+}
+
+impl Drop for Frame {
+    /// Adds the pixels this frame had read to its renderer's count (a union of windows, so the
+    /// same whatever the threads and the order of the reads).
+    fn drop(&mut self) {
+        let n = self.pixels_read();
+        self.renderer.counters.pixels_read.fetch_add(n, Relaxed);
     }
 }
 

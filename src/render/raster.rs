@@ -333,6 +333,7 @@ pub struct Renderer {
 pub(crate) struct RenderCounters {
     pub(crate) tiles: std::sync::atomic::AtomicU64,
     pub(crate) tile_instants: std::sync::atomic::AtomicU64,
+    pub(crate) pixels_read: std::sync::atomic::AtomicU64,
 }
 
 /// What a renderer has rendered so far ([`Renderer::rendered`]).
@@ -343,6 +344,9 @@ pub struct RenderCount {
     /// The sum over those tiles of the instants their frame's exposure averages (the shading
     /// work scales with it).
     pub tile_instants: u64,
+    /// Distinct pixels read from the frames that have been dropped (each frame counts the
+    /// union of its reads once, when it is dropped).
+    pub pixels_read: u64,
 }
 
 /// Instants held before [`Renderer::instant`]'s cache is emptied (a few frames' rows).
@@ -498,6 +502,7 @@ impl Renderer {
         RenderCount {
             tiles: self.counters.tiles.load(Relaxed),
             tile_instants: self.counters.tile_instants.load(Relaxed),
+            pixels_read: self.counters.pixels_read.load(Relaxed),
         }
     }
 
