@@ -1,5 +1,9 @@
 //! Renderer speed: a full 3840 x 2160 frame, and lazy rendering of only the tiles around the 38
 //! targets that the analysis reads. `cargo bench --bench render -- --quick`.
+//!
+//! The `mitsuba` group renders the same full frame with Mitsuba 3 (llvm, 16 spp) beside ours,
+//! when `python3` can import `mitsuba` and its llvm variant finds an LLVM library (see
+//! `render/README.md`); otherwise it says why and is skipped.
 
 #[path = "../tests/render_support/mod.rs"]
 mod common;
@@ -212,5 +216,99 @@ fn bench(c: &mut Criterion) {
     g.finish();
 }
 
-criterion_group!(benches, bench);
+/// The LLVM library the Mitsuba llvm variant needs: `DRJIT_LIBLLVM_PATH` if set, else the one
+/// Debian's `libllvm19` installs.
+fn llvm_library() -> Option<String> {
+    std::env::var("DRJIT_LIBLLVM_PATH").ok().or_else(|| {
+        let p = "/usr/lib/x86_64-linux-gnu/libLLVM.so.19.1";
+        std::path::Path::new(p).exists().then(|| p.to_string())
+    })
+}
+
+/// Renders `scene.json` with `render/export_mitsuba.py` and returns Mitsuba's own render time
+/// (scene loading excluded), or why it could not.
+fn mitsuba_render_s(
+    scene_json: &std::path::Path,
+    out: &std::path::Path,
+    spp: u32,
+    llvm: &str,
+) -> Result<f64, String> {
+    let script = concat!(env!("CARGO_MANIFEST_DIR"), "/render/export_mitsuba.py");
+    let o = std::process::Command::new("python3")
+        .arg(script)
+        .arg(scene_json)
+        .arg(out)
+        .args(["--variant", "llvm_ad_rgb", "--spp", &spp.to_string()])
+        .env("DRJIT_LIBLLVM_PATH", llvm)
+        .output()
+        .map_err(|e| format!("python3: {e}"))?;
+    if !o.status.success() {
+        let err = String::from_utf8_lossy(&o.stderr);
+        return Err(err.lines().last().unwrap_or("no message").to_string());
+    }
+    let stdout = String::from_utf8_lossy(&o.stdout);
+    let info: serde_json::Value = stdout
+        .lines()
+        .last()
+        .and_then(|l| serde_json::from_str(l).ok())
+        .ok_or_else(|| format!("no timing line in {stdout:?}"))?;
+    info["render_s"]
+        .as_f64()
+        .ok_or_else(|| "no render_s".to_string())
+}
+
+/// A full 4K frame of the bench scene (ideal options: no texture, PSF, blur or noise, what the
+/// Mitsuba export carries), ours beside Mitsuba 3 llvm at 16 spp.
+fn bench_mitsuba(c: &mut Criterion) {
+    let Some(llvm) = llvm_library() else {
+        eprintln!(
+            "mitsuba group skipped: no LLVM library (apt-get install libllvm19, or set DRJIT_LIBLLVM_PATH)"
+        );
+        return;
+    };
+    let r = Arc::new(Renderer::new(scene(), Arc::new(Shake), RenderOptions::ideal()).unwrap());
+    let cam = r.scene().camera;
+    // Frame 1's instant (no rolling shutter, no motion blur).
+    let t = r.options().row_start_time(1, 0.0, cam.height);
+    let dir = std::env::temp_dir().join(format!("shaketrack-bench-mitsuba-{}", std::process::id()));
+    let scene_json = shaketrack::render::mitsuba::export_scene(
+        r.scene(),
+        &r.motion().camera_from_world(t),
+        &r.motion().world_from_roof(t),
+        [0, 0, cam.width, cam.height],
+        16,
+        1024,
+        &dir,
+    )
+    .unwrap();
+    let out = dir.join("mitsuba.png");
+    if let Err(e) = mitsuba_render_s(&scene_json, &out, 16, &llvm) {
+        eprintln!(
+            "mitsuba group skipped: Mitsuba 3 llvm did not render ({e}); pip install mitsuba"
+        );
+        let _ = std::fs::remove_dir_all(&dir);
+        return;
+    }
+    let mut g = c.benchmark_group("mitsuba");
+    g.sample_size(10);
+    // One render a sample: ten renders of each.
+    g.sampling_mode(criterion::SamplingMode::Flat);
+    g.measurement_time(std::time::Duration::from_secs(1));
+    g.warm_up_time(std::time::Duration::from_millis(100));
+    g.bench_function("ours_full_4k_ideal", |b| {
+        b.iter(|| Frame::new(r.clone(), 1).rgb8())
+    });
+    g.bench_function("mitsuba_llvm_full_4k_16spp", |b| {
+        b.iter_custom(|iters| {
+            let s: f64 = (0..iters)
+                .map(|_| mitsuba_render_s(&scene_json, &out, 16, &llvm).unwrap())
+                .sum();
+            std::time::Duration::from_secs_f64(s)
+        })
+    });
+    g.finish();
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+criterion_group!(benches, bench, bench_mitsuba);
 criterion_main!(benches);

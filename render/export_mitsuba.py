@@ -100,6 +100,11 @@ def main():
     scene = mi.load_dict(scene_dict)
     t1 = time.time()
     img = mi.render(scene, spp=spp)
+    # Dr.Jit evaluates lazily: force the render (and wait for it) before taking the time.
+    import drjit as dr
+
+    dr.eval(img)
+    dr.sync_thread()
     t2 = time.time()
     bmp = mi.Bitmap(img).convert(mi.Bitmap.PixelFormat.RGB, mi.Struct.Type.UInt16, srgb_gamma=False)
     bmp.write(a.out)
