@@ -278,12 +278,31 @@ fn committed_studies_expand() {
     let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes/studies");
     let s6 = Plan::read(&root.join("article-section6.toml")).unwrap();
     assert_eq!(s6.runs.len(), 9 * 5);
-    for name in ["target-size", "contrast", "intensity"] {
+    for name in [
+        "target-size",
+        "contrast",
+        "intensity",
+        "altitude",
+        "drift",
+        "noise",
+        "codec",
+    ] {
         let p = Plan::read(&root.join(format!("{name}.toml"))).unwrap();
         assert!(!p.runs.is_empty());
         for r in &p.runs {
             // Every run's scene resolves and its patches apply.
-            shaketrack::study::resolve_scene(&p.scene_path(r), &r.patches, r.seed).unwrap();
+            let doc =
+                shaketrack::study::resolve_scene(&p.scene_path(r), &r.patches, r.seed).unwrap();
+            // And passes the scene check (targets and ROIs in the frame and apart, channels,
+            // values in range), once per combination of the axes.
+            if r.seed == 0 {
+                let dir = tempfile::tempdir().unwrap();
+                let path = dir.path().join("scene.toml");
+                std::fs::write(&path, toml::to_string(&doc).unwrap()).unwrap();
+                if let Err(e) = shaketrack::scene::Scene::load(&path) {
+                    panic!("{name}: run {}: {e}", r.id);
+                }
+            }
         }
     }
 }

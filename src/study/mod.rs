@@ -165,12 +165,24 @@ pub struct Plan {
     pub runs: Vec<Run>,
 }
 
+/// A value as it stands in run ids and tables: a string as itself, an inline table as its
+/// `key-value` pairs and an array as its elements, joined by `_` (`{ gain = 4.0 }` is
+/// `gain-4.0`), every character other than ASCII letters, digits and `._-` replaced by `_`.
 fn value_label(v: &toml::Value) -> String {
-    let s = match v {
-        toml::Value::String(s) => s.clone(),
-        other => other.to_string(),
-    };
-    s.chars()
+    fn plain(v: &toml::Value) -> String {
+        match v {
+            toml::Value::String(s) => s.clone(),
+            toml::Value::Table(t) => t
+                .iter()
+                .map(|(k, v)| format!("{k}-{}", plain(v)))
+                .collect::<Vec<_>>()
+                .join("_"),
+            toml::Value::Array(a) => a.iter().map(plain).collect::<Vec<_>>().join("_"),
+            other => other.to_string(),
+        }
+    }
+    plain(v)
+        .chars()
         .map(|c| {
             if c.is_ascii_alphanumeric() || "._-".contains(c) {
                 c
@@ -516,6 +528,25 @@ values = ["3", "3_M", "3_S"]
         );
         let ids: std::collections::BTreeSet<_> = plan.runs.iter().map(|r| &r.id).collect();
         assert_eq!(ids.len(), plan.runs.len(), "ids are unique");
+    }
+
+    #[test]
+    fn values_label_tables_and_arrays_by_their_parts() {
+        let v = |s: &str| -> toml::Value {
+            toml::from_str::<toml::Table>(&format!("v = {s}")).unwrap()["v"].clone()
+        };
+        assert_eq!(value_label(&v("\"3_S\"")), "3_S");
+        assert_eq!(value_label(&v("57.5")), "57.5");
+        assert_eq!(
+            value_label(&v("{ exposure_scale = 0.25, gain = 4.0 }")),
+            "exposure_scale-0.25_gain-4.0"
+        );
+        assert_eq!(
+            value_label(&v("{ x = 0.59, y = 0.63, z = 1.16 }")),
+            "x-0.59_y-0.63_z-1.16"
+        );
+        assert_eq!(value_label(&v("[0.0, 0.0, 55.0]")), "0.0_0.0_55.0");
+        assert_eq!(value_label(&v("\"a b/c\"")), "a_b_c");
     }
 
     #[test]
