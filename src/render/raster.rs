@@ -495,8 +495,8 @@ impl Renderer {
         &self.scene
     }
 
-    /// What the frames of this renderer have rendered so far. The counts depend only on which
-    /// tiles were read, not on the threads or the order.
+    /// What the frames of this renderer have rendered and read so far. The counts depend only
+    /// on which pixels were read, not on the threads or the order.
     pub fn rendered(&self) -> RenderCount {
         use std::sync::atomic::Ordering::Relaxed;
         RenderCount {
