@@ -278,15 +278,30 @@ fn committed_studies_expand() {
     let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes/studies");
     let s6 = Plan::read(&root.join("article-section6.toml")).unwrap();
     assert_eq!(s6.runs.len(), 9 * 5);
-    for name in [
-        "target-size",
-        "contrast",
-        "intensity",
-        "altitude",
-        "drift",
-        "noise",
-        "codec",
-    ] {
+    // Every other study file in the folder, found by listing it (the §6 studies patch nothing:
+    // their scenes are the cd-phase2 files, which tests/scenes.rs loads).
+    let mut names: Vec<String> = std::fs::read_dir(&root)
+        .unwrap()
+        .filter_map(|e| {
+            let name = e.unwrap().file_name().to_string_lossy().to_string();
+            let stem = name.strip_suffix(".toml")?.to_string();
+            (!stem.starts_with("article-section6")).then_some(stem)
+        })
+        .collect();
+    names.sort();
+    assert_eq!(
+        names,
+        [
+            "altitude",
+            "codec",
+            "contrast",
+            "drift",
+            "intensity",
+            "noise",
+            "target-size"
+        ]
+    );
+    for name in &names {
         let p = Plan::read(&root.join(format!("{name}.toml"))).unwrap();
         assert!(!p.runs.is_empty());
         for r in &p.runs {
