@@ -162,3 +162,29 @@ fn tracker_noise_of_known_size_appears_where_pixels_are_used() {
     );
     assert!(e.rmse_x_m < 0.2 * expected);
 }
+
+#[test]
+fn a_target_never_measured_has_no_rmse_not_a_zero_one() {
+    let s = scene();
+    let truth = Truth::from_scene(&s).unwrap();
+    let survey = exact_survey(&s);
+    let mut frames = pixels(&truth, &survey, 0..40, |_, _| (0.0, 0.0));
+    // Moving target 3 not found in the reference frame: NaN in every frame.
+    for f in &mut frames {
+        f.moving[3] = Point2::new(f64::NAN, f64::NAN);
+    }
+    let rows = error_budget(&truth, &survey, &frames, &PoseOptions::default()).unwrap();
+    let m = row(&rows, "measured");
+    let id = &survey.moving[3].id;
+    let (_, x, y) = m.per_target.iter().find(|(t, _, _)| t == id).unwrap();
+    assert!(x.is_nan() && y.is_nan(), "{id}: {x} {y}");
+    assert_eq!(m.samples, 27 * 40);
+    assert!(m.rmse_x_m.is_finite());
+    // With exact pixels it is measured again.
+    let (_, x, _) = row(&rows, "exact_pixels")
+        .per_target
+        .iter()
+        .find(|(t, _, _)| t == id)
+        .unwrap();
+    assert!(x.is_finite());
+}

@@ -63,7 +63,7 @@ pub struct BudgetRow {
     pub rmse_x_m: f64,
     /// The same in Y.
     pub rmse_y_m: f64,
-    /// Per moving target: id, RMSE X, RMSE Y (m).
+    /// Per moving target: id, RMSE X, RMSE Y (m); NaN for a target never measured.
     pub per_target: Vec<(String, f64, f64)>,
     /// Target-frames that could be evaluated.
     pub samples: usize,
@@ -252,19 +252,24 @@ pub fn error_budget(
             sx += tx;
             sy += ty;
             n += tn;
-            per_target.push((
-                survey.moving[j].id.clone(),
-                (tx / tn.max(1) as f64).sqrt(),
-                (ty / tn.max(1) as f64).sqrt(),
-            ));
+            per_target.push((survey.moving[j].id.clone(), rms(tx, tn), rms(ty, tn)));
         }
         rows.push(BudgetRow {
             variant,
-            rmse_x_m: (sx / n.max(1) as f64).sqrt(),
-            rmse_y_m: (sy / n.max(1) as f64).sqrt(),
+            rmse_x_m: rms(sx, n),
+            rmse_y_m: rms(sy, n),
             per_target,
             samples: n,
         });
     }
     Ok(rows)
+}
+
+/// √(sum / n); NaN when there is no sample (never 0: nothing was measured).
+fn rms(sum: f64, n: usize) -> f64 {
+    if n == 0 {
+        f64::NAN
+    } else {
+        (sum / n as f64).sqrt()
+    }
 }
