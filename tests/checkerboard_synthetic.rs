@@ -224,6 +224,61 @@ fn the_first_frame_reports_why_it_cannot_start() {
     assert!(e.to_string().contains("N = 8"), "{e}");
 }
 
+/// A dark square on the grey ground and a light square on a black one (pixel areas integrated on
+/// a 16 x 16 grid per pixel, plus a little fixed pseudo-random noise, as every real frame has,
+/// for the article's Harris step to find candidates in) are as point-symmetric about their
+/// centres as a 2 x 2 board is about its junction, but they are no board: the refined method
+/// refuses them for their saddle contrast, and takes a real board of the same size at the same
+/// place with the same noise.
+#[test]
+fn a_symmetric_blob_is_not_a_board() {
+    // ±1.5 8-bit levels from a hash of the pixel (SplitMix64's finaliser).
+    let noise = |x: usize, y: usize| {
+        let mut z = (y * 1000 + x) as u64 ^ 0x9E37_79B9_7F4A_7C15;
+        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+        z ^= z >> 31;
+        ((z >> 11) as f64 / (1u64 << 53) as f64 - 0.5) as f32 * 3.0 / 255.0
+    };
+    let shape = |inside: &dyn Fn(f64, f64) -> Option<f64>, ground: f64| {
+        ImageF32::from_fn(120, 120, |x, y| {
+            let mut v = 0.0;
+            for j in 0..16 {
+                for i in 0..16 {
+                    let (px, py) = (
+                        x as f64 - 0.5 + (i as f64 + 0.5) / 16.0,
+                        y as f64 - 0.5 + (j as f64 + 0.5) / 16.0,
+                    );
+                    v += inside(px - 60.3, py - 59.6).unwrap_or(ground);
+                }
+            }
+            (v / 256.0) as f32 + noise(x, y)
+        })
+    };
+    let square =
+        |colour: f64| move |dx: f64, dy: f64| (dx.abs() < 9.0 && dy.abs() < 9.0).then_some(colour);
+    for (name, img) in [
+        ("dark square", shape(&square(BLACK), BACKGROUND)),
+        ("light square", shape(&square(WHITE), BLACK)),
+    ] {
+        let e =
+            CheckerboardTracker::init(&img, Point2::new(60.0, 60.0), 1, options(Method::Refined))
+                .map(|t| t.reference().centre)
+                .unwrap_err();
+        assert!(e.to_string().contains("saddle contrast"), "{name}: {e}");
+    }
+    let mut board = render(120, 120, (60.3, 59.6), 9.0, 2);
+    for y in 0..120 {
+        for x in 0..120 {
+            let v = board.get(x, y) + noise(x, y);
+            board.set(x, y, v);
+        }
+    }
+    let t = CheckerboardTracker::init(&board, Point2::new(60.0, 60.0), 1, options(Method::Refined))
+        .unwrap();
+    assert!((t.reference().centre - Point2::new(60.3, 59.6)).norm() < 0.01);
+}
+
 /// Diagnostic (`--ignored`): the symmetry fit's bias on an even board against smoothing and
 /// radius; every corner carries the same phase-dependent offset.
 #[test]

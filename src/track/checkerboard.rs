@@ -163,6 +163,10 @@ pub struct CheckerboardOptions {
     /// fits lines; `Some(f64::INFINITY)` always does. Default 0.35 px: our renderer's default
     /// optics (σ = 0.52 px) keep the symmetry fit, which is within 0.005 px there.
     pub line_fit_max_sigma_px: Option<f64>,
+    /// Refined: least saddle contrast of a detected board, as a fraction of its window's
+    /// contrast ([`saddle_contrast`]): the point-symmetry fit alone also settles on the centre
+    /// of a plain square or a blob, which is symmetric but no checkerboard junction.
+    pub min_saddle_contrast: f64,
 }
 
 impl CheckerboardOptions {
@@ -203,6 +207,7 @@ impl Default for CheckerboardOptions {
             search_radius_px: 12,
             max_template_residual: 0.25,
             line_fit_max_sigma_px: Some(0.35),
+            min_saddle_contrast: 0.25,
         }
     }
 }
@@ -237,6 +242,16 @@ pub enum CheckerboardError {
         required: usize,
         /// Found.
         found: usize,
+    },
+    /// Refined: the fitted junctions are no checkerboard saddles (a plain square, a blob).
+    #[error(
+        "no checkerboard junction: saddle contrast {ratio:.2} of the window's contrast, at least {minimum:.2} required"
+    )]
+    NotASaddle {
+        /// [`saddle_contrast`] of the detection.
+        ratio: f64,
+        /// Required.
+        minimum: f64,
     },
     /// The refined method needs a square `k × k` lattice of interior corners.
     #[error("the refined method needs N = k^2 interior corners, got N = {n_corners}")]
@@ -1287,6 +1302,13 @@ pub fn detect_refined(
         h[(1, 0)] = tile_px * s;
         h[(1, 1)] = tile_px * c;
     }
+    let ratio = saddle_contrast(&win, &lattice);
+    if ratio.is_nan() || ratio < o.min_saddle_contrast {
+        return Err(CheckerboardError::NotASaddle {
+            ratio,
+            minimum: o.min_saddle_contrast,
+        });
+    }
     det.centre = lattice_centre(&lattice);
     if let Some(max_sigma) = o.line_fit_max_sigma_px
         && let Some((c, sigma)) = centre_from_lines(frame, &lattice.homography, &lattice, None)
@@ -1299,6 +1321,38 @@ pub fn detect_refined(
     det.lattice = Some(lattice);
     det.tile_px = tile_px;
     Ok(det)
+}
+
+/// How much a fitted lattice looks like a checkerboard's junctions: at each corner `(u, v)` the
+/// smoothed window is read at the centres of its four tiles, `H(u ± ½, v ± ½)`; a junction's
+/// diagonal tiles share a colour and its neighbours differ, so half the difference of the two
+/// diagonal sums is the tile contrast there. Returned: the mean of its magnitude over the corners
+/// over the window's [`contrast`] (about 1 for a board on a background darker than its light
+/// tiles, about 0 for a plain square or a blob, which are as point-symmetric as a junction);
+/// NaN for a window without contrast.
+fn saddle_contrast(win: &SymmetryWindow, lattice: &Lattice) -> f64 {
+    let range = contrast(&win.img) as f64;
+    let h = &lattice.homography;
+    let at = |u: f64, v: f64| {
+        let p = apply_homography(h, Point2::new(u, v));
+        sample_cubic(
+            &win.img,
+            (p.x - win.origin.0 as f64) as f32,
+            (p.y - win.origin.1 as f64) as f32,
+        ) as f64
+    };
+    let mut sum = 0.0;
+    for &(u, v) in &lattice.indices {
+        let (u, v) = (u as f64, v as f64);
+        let diagonal = at(u + 0.5, v + 0.5) + at(u - 0.5, v - 0.5);
+        let anti = at(u + 0.5, v - 0.5) + at(u - 0.5, v + 0.5);
+        sum += 0.5 * (diagonal - anti).abs();
+    }
+    if range > 0.0 && !lattice.indices.is_empty() {
+        sum / lattice.indices.len() as f64 / range
+    } else {
+        f64::NAN
+    }
 }
 
 /// What a tracker reports for one frame.
