@@ -273,6 +273,84 @@ fn failures_name_the_run_and_leave_it_unfinished() {
     );
 }
 
+/// A roof board made undetectable (a 2 x 2 board whose dark tiles are white): without
+/// `allow_missing` its run fails naming it; with it the run completes, the board is lost from
+/// the reference frame and counted as not measured, and the other boards are measured.
+#[test]
+fn allow_missing_keeps_a_run_with_an_undetectable_target() {
+    let layout = Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes/cd-phase2/layout.toml");
+    let doc: toml::Table = toml::from_str(&std::fs::read_to_string(layout).unwrap()).unwrap();
+    let targets = doc["targets"].as_array().unwrap();
+    let i = targets
+        .iter()
+        .position(|t| t["id"].as_str() == Some("r4-t3s"))
+        .unwrap();
+    let t = &targets[i];
+    let blank = format!(
+        "{{ id = \"r4-t3s\", mount = \"roof\", position_m = {}, pattern = {{ checkerboard = \
+         {{ rows = 2, cols = 2, tile_m = 0.05, dark = \"white\", light = \"white\" }} }} }}",
+        t["position_m"]
+    );
+    let axes = format!(
+        "seeds = 1\n[[axis]]\nkey = \"duration_s\"\nvalues = [12.0]\n\
+         [[axis]]\nkey = \"targets.{i}\"\nname = \"blank\"\nvalues = [{blank}]\n"
+    );
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("out");
+    let plan = Plan::read(&study_file(dir.path(), &axes)).unwrap();
+    let statuses = run_study(&plan, &options(&out), &|_, _| {}).unwrap();
+    let RunStatus::Failed(e) = &statuses[0].1 else {
+        panic!("{:?}", statuses[0].1)
+    };
+    assert!(
+        e.to_string()
+            .contains("target r4-t3s: not found in the reference frame"),
+        "{e}"
+    );
+
+    let plan = Plan::read(&study_file(
+        dir.path(),
+        &format!("allow_missing = true\n{axes}"),
+    ))
+    .unwrap();
+    let statuses = run_study(&plan, &options(&out), &|_, _| {}).unwrap();
+    assert!(
+        matches!(statuses[0].1, RunStatus::Done(_)),
+        "{:?}",
+        statuses[0].1
+    );
+    let summary = aggregate(&plan, &out).unwrap();
+    for method in ["article", "refined"] {
+        let rows: Vec<_> = summary
+            .findings
+            .iter()
+            .filter(|f| f.method == method)
+            .collect();
+        let blank = rows
+            .iter()
+            .find(|f| f.pattern == "checkerboard 2x2")
+            .unwrap();
+        assert_eq!((blank.targets, blank.not_measured), (1, 1), "{method}");
+        assert!(blank.rmse_exact_m[0].is_nan() && blank.rmse_accel_m[1].is_nan());
+        for f in rows.iter().filter(|f| f.pattern != "checkerboard 2x2") {
+            assert_eq!(f.not_measured, 0, "{method} {}", f.pattern);
+            assert!(f.rmse_exact_m[0].is_finite(), "{method} {}", f.pattern);
+        }
+        let disp = std::fs::read_to_string(
+            run_dir(&out, &plan.runs[0]).join(format!("track-{method}/displacements.csv")),
+        )
+        .unwrap();
+        let statuses: Vec<&str> = disp
+            .lines()
+            .filter(|l| l.split(',').nth(2) == Some("r4-t3s"))
+            .map(|l| l.rsplit(',').next().unwrap())
+            .collect();
+        assert_eq!(statuses, ["lost:not_detected"; FRAMES], "{method}");
+    }
+    let md = std::fs::read_to_string(out.join("summary/findings.md")).unwrap();
+    assert!(md.contains("| not measured |"), "{md}");
+}
+
 #[test]
 fn committed_studies_expand() {
     let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes/studies");

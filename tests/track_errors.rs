@@ -230,6 +230,139 @@ fn a_wrong_roi_names_the_target_and_too_few_stationary_targets_are_refused() {
     assert!(!dir.path().join("out").exists());
 }
 
+/// The rows of `displacements.csv` (after the header) whose target is not `id`.
+fn rows_without(disp: &str, id: &str) -> Vec<String> {
+    disp.lines()
+        .skip(1)
+        .filter(|l| l.split(',').nth(2) != Some(id))
+        .map(String::from)
+        .collect()
+}
+
+#[test]
+fn with_allow_missing_a_target_not_found_is_lost_from_the_reference_frame_and_the_rest_unchanged() {
+    let fx = fixture();
+    let dir = tempfile::tempdir().unwrap();
+    let run = |survey_text: String, frames: &Path, allow_missing: bool, name: &str| {
+        let sp = dir.path().join(format!("{name}.toml"));
+        std::fs::write(&sp, survey_text).unwrap();
+        let s = Survey::read(&sp).unwrap();
+        let mut options = options(&sp);
+        options.analysis.allow_missing = allow_missing;
+        let mut seen = Vec::new();
+        track(
+            ImageFolder::open(frames, None).unwrap(),
+            &s,
+            &options,
+            &dir.path().join(name),
+            |k, w| seen.push((k, w.to_vec())),
+        )
+        .map(|(written, summary)| (written, summary, seen))
+    };
+    let (base, _, _) = run(survey(&fx, 8, &[]), &fixture_dir(), false, "base").unwrap();
+    let base_disp = std::fs::read_to_string(base.join("displacements.csv")).unwrap();
+
+    // A moving board whose ROI holds nothing of it: lost from frame 0, NaN in every frame,
+    // and every other target's rows exactly as without it (fixed plane: targets independent).
+    let (out, summary, seen) = run(
+        survey(&fx, 8, &[("R05", 60.0)]),
+        &fixture_dir(),
+        true,
+        "moving",
+    )
+    .unwrap();
+    assert_eq!(summary.lost.len(), 1, "{:?}", summary.lost);
+    assert_eq!(
+        (summary.lost[0].id.as_str(), summary.lost[0].frame),
+        ("R05", 0)
+    );
+    assert_eq!(summary.lost[0].reason, "not_detected");
+    assert!(
+        seen[0]
+            .1
+            .iter()
+            .any(|w| w.contains("target R05 not found at its ROI") && w.contains("frame 0")),
+        "{:?}",
+        seen[0]
+    );
+    // Reported once, not again in every later frame.
+    assert!(seen[1..].iter().all(|(_, w)| w.is_empty()), "{seen:?}");
+    let disp = std::fs::read_to_string(out.join("displacements.csv")).unwrap();
+    let r05: Vec<&str> = disp
+        .lines()
+        .filter(|l| l.split(',').nth(2) == Some("R05"))
+        .collect();
+    assert_eq!(r05.len(), 7);
+    for l in &r05 {
+        let c: Vec<&str> = l.split(',').collect();
+        assert_eq!(
+            (c[3], c[4], c[5]),
+            ("NaN", "NaN", "lost:not_detected"),
+            "{l}"
+        );
+    }
+    assert_eq!(rows_without(&disp, "R05"), rows_without(&base_disp, "R05"));
+    let overlay = out.join("overlay_reference.png");
+    assert!(overlay.exists(), "{}", overlay.display());
+
+    // A ground target covered in the reference frame: the pose comes from the other seven.
+    let frames = dir.path().join("frames");
+    copy_frames(&frames, |k, img| {
+        if k == 0 {
+            hide(img, &fx["frames"][0]["targets"]["G03"]["centre_px"], 40);
+        }
+    });
+    let e = run(survey(&fx, 8, &[]), &frames, false, "strict")
+        .map(|_| ())
+        .unwrap_err()
+        .to_string();
+    assert!(
+        e.contains("target G03") && e.contains("reference frame 0"),
+        "{e}"
+    );
+    let (out, summary, _) = run(survey(&fx, 8, &[]), &frames, true, "ground").unwrap();
+    assert_eq!(summary.no_pose_frames, 0);
+    assert_eq!(
+        summary
+            .lost
+            .iter()
+            .map(|l| l.id.as_str())
+            .collect::<Vec<_>>(),
+        ["G03"]
+    );
+    let cam = std::fs::read_to_string(out.join("camera.csv")).unwrap();
+    for line in cam.lines().skip(1) {
+        let c: Vec<&str> = line.split(',').collect();
+        // Seven stationary inliers in the reference frame, eight later.
+        assert_eq!(c[10], "ok", "{line}");
+    }
+    assert_eq!(
+        cam.lines().nth(1).unwrap().split(',').nth(9),
+        Some("7"),
+        "{cam}"
+    );
+
+    // Five of eight covered: too few for the reference pose, an error naming them.
+    copy_frames(&frames, |k, img| {
+        if k == 0 {
+            for id in ["G00", "G01", "G02", "G03", "G04"] {
+                hide(img, &fx["frames"][0]["targets"][id]["centre_px"], 40);
+            }
+        }
+    });
+    let e = run(survey(&fx, 8, &[]), &frames, true, "too-few")
+        .map(|_| ())
+        .unwrap_err()
+        .to_string();
+    assert!(
+        e.contains("reference frame 0")
+            && e.contains("no camera pose")
+            && e.contains("not found: G00, G01, G02, G03, G04"),
+        "{e}"
+    );
+    assert!(!dir.path().join("too-few").exists());
+}
+
 #[test]
 fn the_command_line_tracks_an_image_folder_and_explains_failures() {
     let fx = fixture();

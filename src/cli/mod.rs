@@ -71,6 +71,10 @@ pub enum Command {
         /// Override the scene's seed.
         #[arg(long)]
         seed: Option<u64>,
+        /// A target not found at its ROI in the reference frame is reported lost from it on
+        /// (NaN, status `lost:not_detected`, a warning) instead of ending the analysis.
+        #[arg(long)]
+        allow_missing: bool,
     },
     /// Measure displacements from footage: track the targets, estimate each frame's camera pose
     /// from the stationary ones and reconstruct the moving ones on the roof.
@@ -97,6 +101,10 @@ pub enum Command {
         /// reference frame.
         #[arg(long, value_parser = parse_range)]
         range: Option<std::ops::Range<usize>>,
+        /// A target not found at its ROI in the reference frame is reported lost from it on
+        /// (NaN, status `lost:not_detected`, a warning) instead of ending the analysis.
+        #[arg(long)]
+        allow_missing: bool,
     },
     /// Score a `track` output against a truth folder (exact and accelerometer-derived as §5.1.1
     /// of the article) and write metrics (CSV, JSON), series and an HTML report.
@@ -291,6 +299,7 @@ pub fn run(cli: Cli) -> ExitCode {
             plane,
             max_frames,
             seed,
+            allow_missing,
         } => run::run(&run::RunArgs {
             scene: &scene,
             out: out.as_deref(),
@@ -305,6 +314,7 @@ pub fn run(cli: Cli) -> ExitCode {
             plane: plane_mode(plane),
             max_frames,
             seed,
+            allow_missing,
         })
         .with_context(|| format!("run {}", scene.display())),
         Command::Track {
@@ -315,6 +325,7 @@ pub fn run(cli: Cli) -> ExitCode {
             method,
             plane,
             range,
+            allow_missing,
         } => track::run(&track::TrackArgs {
             frames: frames.as_deref(),
             video: video.as_deref(),
@@ -326,6 +337,7 @@ pub fn run(cli: Cli) -> ExitCode {
             },
             plane: plane_mode(plane),
             range,
+            allow_missing,
         })
         .with_context(|| format!("track with survey {}", survey.display())),
         Command::Validate {

@@ -25,6 +25,8 @@ pub struct RunArgs<'a> {
     pub max_frames: Option<usize>,
     /// Override the scene's seed.
     pub seed: Option<u64>,
+    /// Go on without a target not found in the reference frame.
+    pub allow_missing: bool,
 }
 
 /// Runs `run`.
@@ -42,6 +44,7 @@ pub fn run(a: &RunArgs) -> anyhow::Result<()> {
         methods: a.methods.clone(),
         plane: a.plane,
         max_frames: a.max_frames,
+        allow_missing: a.allow_missing,
     };
     let pb = progress_bar(frames, "run");
     let start = Instant::now();

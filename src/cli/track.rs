@@ -26,13 +26,18 @@ pub struct TrackArgs<'a> {
     pub plane: PlaneMode,
     /// Frames `start..end` of the source (start defaults to the survey's reference frame).
     pub range: Option<std::ops::Range<usize>>,
+    /// Go on without a target not found in the reference frame.
+    pub allow_missing: bool,
 }
 
 fn run_on<S: FrameSource>(source: S, survey: &Survey, a: &TrackArgs) -> anyhow::Result<()> {
     let total = source.len_hint().unwrap_or(0);
     let pb = progress_bar(total, "track");
     let options = TrackOptions {
-        analysis: AnalysisOptions::new(a.method, a.plane),
+        analysis: AnalysisOptions {
+            allow_missing: a.allow_missing,
+            ..AnalysisOptions::new(a.method, a.plane)
+        },
         survey_path: a.survey.to_path_buf(),
         roi_size_px: 51,
     };

@@ -5,7 +5,11 @@
 //!    its survey ROI; the camera pose of the reference frame follows from them (PnP + LM); with
 //!    that pose the expected ring radii in pixels of every ring target are known (the ROI's ray
 //!    meets the target's plane), so the ring targets, then the moving checkerboards, are detected.
-//!    A target that is not found there is an error naming it: its ROI in the survey is wrong.
+//!    A target that is not found there is an error naming it (its ROI in the survey is wrong),
+//!    unless [`AnalysisOptions::allow_missing`] is set: then it is lost from the reference frame
+//!    on (NaN in every frame, status `lost:not_detected`, a warning naming it), which is what a
+//!    study of target sizes or altitudes wants to record of a target too small to detect. The
+//!    pose still needs four stationary targets in the reference frame.
 //! 2. **Every later frame** ([`Analysis::step`]): each target is tracked (independently, in
 //!    parallel; the result does not depend on the thread count), the frame's pose is estimated
 //!    from the stationary targets' centres warm-started from the previous frame, with outlier
@@ -47,6 +51,9 @@ pub struct AnalysisOptions {
     pub pose: PoseOptions,
     /// Reconstruction (its `mode` is set per computation).
     pub reconstruct: ReconstructOptions,
+    /// A target not found at its ROI in the reference frame is lost from it on (`true`) instead
+    /// of ending the analysis with [`AnalysisError::NotDetected`] (`false`, the default).
+    pub allow_missing: bool,
 }
 
 impl AnalysisOptions {
@@ -65,6 +72,7 @@ impl AnalysisOptions {
             },
             pose: PoseOptions::default(),
             reconstruct: ReconstructOptions::default(),
+            allow_missing: false,
         }
     }
 }
@@ -165,6 +173,12 @@ impl FrameResult {
 enum Tracker {
     Checkerboard(Box<CheckerboardTracker>),
     Rings(Box<RingTracker>),
+    /// Not found in reference frame `frame` (only with [`AnalysisOptions::allow_missing`]):
+    /// lost in every frame.
+    Missing {
+        frame: usize,
+        detail: String,
+    },
 }
 
 struct TargetTrack {
@@ -195,6 +209,7 @@ impl TargetTrack {
         let (corners, ring_radii_px) = match &self.tracker {
             Tracker::Checkerboard(t) => (t.reference().corners.clone(), Vec::new()),
             Tracker::Rings(t) => (Vec::new(), t.radii().to_vec()),
+            Tracker::Missing { .. } => (Vec::new(), Vec::new()),
         };
         ReferenceMarks {
             id: self.id.clone(),
@@ -219,6 +234,23 @@ impl TargetTrack {
                     status: TrackStatus::Tracked,
                 }
             }
+            Tracker::Missing { .. } => self.missing(),
+        }
+    }
+
+    /// The observation of a [`Tracker::Missing`] target, in any frame.
+    fn missing(&self) -> Observation {
+        let Tracker::Missing { frame, detail } = &self.tracker else {
+            unreachable!("called for missing targets")
+        };
+        Observation {
+            pixel: Point2::new(f64::NAN, f64::NAN),
+            status: TrackStatus::Lost {
+                reason: LostReason::NotDetected {
+                    detail: detail.clone(),
+                },
+                frame: *frame,
+            },
         }
     }
 
@@ -238,6 +270,7 @@ impl TargetTrack {
                     status: r.status,
                 }
             }
+            Tracker::Missing { .. } => self.missing(),
         }
     }
 }
@@ -266,6 +299,7 @@ pub fn lost_reason_text(reason: &LostReason) -> String {
         }
         LostReason::LowContrast { contrast } => format!("low_contrast({contrast:.3})"),
         LostReason::TrackingFailure { .. } => "tracking_failure".into(),
+        LostReason::NotDetected { .. } => "not_detected".into(),
     }
 }
 
@@ -366,15 +400,44 @@ impl Analysis {
             })
         };
         let is_rings = |t: &SurveyTarget| matches!(t.pattern, Pattern::Rings(_));
+        // With `allow_missing`, a target not found is kept as lost from this frame on.
+        let allow_missing = options.allow_missing;
+        let tolerate = |t: &SurveyTarget, r: Result<TargetTrack, AnalysisError>| match r {
+            Err(AnalysisError::NotDetected { reason, .. }) if allow_missing => Ok(TargetTrack {
+                id: t.id.clone(),
+                tracker: Tracker::Missing {
+                    frame,
+                    detail: reason,
+                },
+                reported_lost: true,
+            }),
+            r => r,
+        };
         let checkerboard = &checkerboard;
         let rings = &rings;
+        let tolerate = &tolerate;
 
         // Stationary checkerboards first, in parallel; rings need the pose.
         let mut stationary: Vec<Option<TargetTrack>> = survey
             .stationary
             .par_iter()
-            .map(|t| (!is_rings(t)).then(|| checkerboard(t)).transpose())
+            .map(|t| {
+                (!is_rings(t))
+                    .then(|| tolerate(t, checkerboard(t)))
+                    .transpose()
+            })
             .collect::<Result<_, _>>()?;
+        let missing_ids = |tracks: &mut dyn Iterator<Item = &TargetTrack>| -> String {
+            let ids: Vec<&str> = tracks
+                .filter(|t| matches!(t.tracker, Tracker::Missing { .. }))
+                .map(|t| t.id.as_str())
+                .collect();
+            if ids.is_empty() {
+                String::new()
+            } else {
+                format!(" (not found: {})", ids.join(", "))
+            }
+        };
         let stationary_world: Vec<Point3> = survey
             .stationary
             .iter()
@@ -404,12 +467,19 @@ impl Analysis {
         let Some(pose0) = first.camera_from_world else {
             return Err(AnalysisError::NoReferencePose {
                 frame,
-                reason: format!("{:?}", first.status),
+                reason: format!(
+                    "{:?}{}",
+                    first.status,
+                    missing_ids(&mut stationary.iter().flatten())
+                ),
             });
         };
         for (slot, t) in stationary.iter_mut().zip(&survey.stationary) {
             if slot.is_none() {
-                *slot = Some(rings(t, &pose0, &t.world_m.expect("stationary"))?);
+                *slot = Some(tolerate(
+                    t,
+                    rings(t, &pose0, &t.world_m.expect("stationary")),
+                )?);
             }
         }
         let stationary: Vec<TargetTrack> =
@@ -419,15 +489,17 @@ impl Analysis {
             .moving
             .par_iter()
             .map(|t| {
-                if is_rings(t) {
+                let found = if is_rings(t) {
                     let z0 = t.z0_m.expect("moving targets have a plane");
-                    let centre = point_on_plane(&camera, &pose0, t.roi_px, z0).map_err(|_| {
-                        not_detected(t, "its ROI's ray does not meet its plane".into())
-                    })?;
-                    rings(t, &pose0, &centre)
+                    point_on_plane(&camera, &pose0, t.roi_px, z0)
+                        .map_err(|_| {
+                            not_detected(t, "its ROI's ray does not meet its plane".into())
+                        })
+                        .and_then(|centre| rings(t, &pose0, &centre))
                 } else {
                     checkerboard(t)
-                }
+                };
+                tolerate(t, found)
             })
             .collect::<Result<_, _>>()?;
 
@@ -463,7 +535,11 @@ impl Analysis {
             .camera_from_world
             .ok_or_else(|| AnalysisError::NoReferencePose {
                 frame,
-                reason: format!("{:?}", pose.status),
+                reason: format!(
+                    "{:?}{}",
+                    pose.status,
+                    missing_ids(&mut analysis.stationary.iter())
+                ),
             })?;
         let z0: Vec<f64> = survey
             .moving
@@ -473,7 +549,20 @@ impl Analysis {
         let moving_px: Vec<Point2> = moving_obs.iter().map(|o| o.pixel).collect();
         analysis.roof =
             RoofReference::from_frame(&camera, &pose_ref, &moving_px, &z0).expect("lengths match");
-        let result = analysis.finish_frame(frame, stationary_obs, moving_obs, pose, Vec::new());
+        let warnings: Vec<String> = analysis
+            .stationary
+            .iter()
+            .zip(&survey.stationary)
+            .chain(analysis.moving.iter().zip(&survey.moving))
+            .filter_map(|(t, s)| match &t.tracker {
+                Tracker::Missing { detail, .. } => Some(format!(
+                    "frame {frame}: target {} not found at its ROI ({:.1}, {:.1}) in the reference frame ({detail}); NaN in every frame",
+                    t.id, s.roi_px.x, s.roi_px.y
+                )),
+                _ => None,
+            })
+            .collect();
+        let result = analysis.finish_frame(frame, stationary_obs, moving_obs, pose, warnings);
         Ok((analysis, result))
     }
 

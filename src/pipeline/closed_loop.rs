@@ -42,6 +42,9 @@ pub struct RunOptions {
     pub plane: PlaneMode,
     /// Only the first N frames.
     pub max_frames: Option<usize>,
+    /// A target not found in the reference frame is lost from it on instead of failing the run
+    /// ([`AnalysisOptions::allow_missing`]).
+    pub allow_missing: bool,
 }
 
 impl Default for RunOptions {
@@ -50,6 +53,7 @@ impl Default for RunOptions {
             methods: vec![Method::Article, Method::Refined],
             plane: PlaneMode::Fixed,
             max_frames: None,
+            allow_missing: false,
         }
     }
 }
@@ -219,7 +223,10 @@ pub fn run_scene(
         .map(|&m| {
             (
                 TrackOptions {
-                    analysis: AnalysisOptions::new(m, options.plane),
+                    analysis: AnalysisOptions {
+                        allow_missing: options.allow_missing,
+                        ..AnalysisOptions::new(m, options.plane)
+                    },
                     survey_path: PathBuf::from("survey.toml"),
                     roi_size_px: scene.survey.roi_size_px as usize,
                 },

@@ -135,13 +135,12 @@ pub fn write_overlay<F: FrameView + ?Sized>(
                 (i % COLUMNS) * tile,
                 HEADER + (i / COLUMNS) * (tile + LABEL),
             );
-            let text = format!(
-                "{} {} ({:.1}, {:.1})",
-                m.id,
-                if m.stationary { "fixed" } else { "roof" },
-                m.centre.x,
-                m.centre.y
-            );
+            let role = if m.stationary { "fixed" } else { "roof" };
+            let text = if m.centre.x.is_finite() && m.centre.y.is_finite() {
+                format!("{} {role} ({:.1}, {:.1})", m.id, m.centre.x, m.centre.y)
+            } else {
+                format!("{} {role} NOT FOUND", m.id)
+            };
             root.draw_text(&text, &style, (ox as i32 + 4, oy as i32 + 3))
                 .map_err(|e| e.to_string())?;
         }

@@ -161,6 +161,7 @@ pub fn execute_run(
         methods: plan.spec.methods.clone(),
         plane: PlaneMode::Fixed,
         max_frames,
+        allow_missing: plan.spec.allow_missing,
     };
     let output =
         run_scene(&scene, staged.path(), &options, |_, _| {}).map_err(|e| fail(e.to_string()))?;

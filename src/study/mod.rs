@@ -126,6 +126,11 @@ pub struct StudySpec {
     /// Analyse only the first N frames of each run (`--max-frames` overrides it).
     #[serde(default)]
     pub max_frames: Option<usize>,
+    /// A target not found in a run's reference frame is lost from it on (NaN, counted in the
+    /// tables as not measured) instead of failing the run: for sweeps where a small or distant
+    /// target may not be detectable at all (default: false, the run fails naming it).
+    #[serde(default, skip_serializing_if = "std::ops::Not::not")]
+    pub allow_missing: bool,
     /// The swept parameters.
     #[serde(default, rename = "axis")]
     pub axes: Vec<Axis>,

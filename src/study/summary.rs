@@ -46,6 +46,11 @@ pub struct Finding {
     pub pattern: String,
     /// Runs (seeds) pooled.
     pub runs: usize,
+    /// Targets of the pattern summed over those runs (target x run pairs).
+    pub targets: usize,
+    /// Of those, the pairs where the target was never measured (not found in the reference
+    /// frame, or lost before the first scored sample): they are left out of every mean.
+    pub not_measured: usize,
     /// Mean over runs of the pattern's mean RMSE against the accelerometer truth, X and Y, m.
     pub rmse_accel_m: [f64; 2],
     /// Sample standard deviation of that over runs (NaN for one run), X and Y, m.
@@ -106,6 +111,8 @@ pub(super) fn sd(v: &[f64]) -> f64 {
 #[derive(Default)]
 struct Acc {
     runs: usize,
+    /// Per target id: whether any direction has a scored sample against either truth.
+    measured: Vec<(String, bool)>,
     /// Per direction: per-run pattern means.
     run_accel: [Vec<f64>; 2],
     run_exact: [Vec<f64>; 2],
@@ -231,6 +238,11 @@ pub fn aggregate(plan: &Plan, out: &Path) -> Result<Summary, StudyError> {
                     }
                 };
                 let a = &mut per_pattern[i].1;
+                let scored = t.accel.valid > 0 || t.exact.valid > 0;
+                match a.measured.iter_mut().find(|(id, _)| id == &t.target) {
+                    Some((_, m)) => *m |= scored,
+                    None => a.measured.push((t.target.clone(), scored)),
+                }
                 // Within one run: the targets' values (means taken below).
                 a.run_accel[d].push(t.accel.value);
                 a.run_exact[d].push(t.exact.value);
@@ -247,6 +259,7 @@ pub fn aggregate(plan: &Plan, out: &Path) -> Result<Summary, StudyError> {
                 }
                 let g = groups.entry(key).or_default();
                 g.runs += 1;
+                g.measured.extend(a.measured);
                 for d in 0..2 {
                     g.run_accel[d].push(mean(&a.run_accel[d]));
                     g.run_exact[d].push(mean(&a.run_exact[d]));
@@ -266,6 +279,8 @@ pub fn aggregate(plan: &Plan, out: &Path) -> Result<Summary, StudyError> {
                 method: k.1.clone(),
                 pattern: k.2.clone(),
                 runs: g.runs,
+                targets: g.measured.len(),
+                not_measured: g.measured.iter().filter(|(_, m)| !m).count(),
                 rmse_accel_m: [mean(&g.run_accel[0]), mean(&g.run_accel[1])],
                 rmse_accel_sd_m: [sd(&g.run_accel[0]), sd(&g.run_accel[1])],
                 rmse_exact_m: [mean(&g.run_exact[0]), mean(&g.run_exact[1])],
@@ -306,7 +321,7 @@ pub fn aggregate(plan: &Plan, out: &Path) -> Result<Summary, StudyError> {
     let mut csv = String::new();
     let _ = writeln!(
         csv,
-        "{},method,pattern,runs,rmse_accel_x_mm,rmse_accel_y_mm,rmse_accel_sd_x_mm,rmse_accel_sd_y_mm,rmse_exact_x_mm,rmse_exact_y_mm,peak_error_abs_x_pct,peak_error_abs_y_pct,normalised_rmse_x,normalised_rmse_y",
+        "{},method,pattern,runs,targets,not_measured,rmse_accel_x_mm,rmse_accel_y_mm,rmse_accel_sd_x_mm,rmse_accel_sd_y_mm,rmse_exact_x_mm,rmse_exact_y_mm,peak_error_abs_x_pct,peak_error_abs_y_pct,normalised_rmse_x,normalised_rmse_y",
         label_names.join(",")
     );
     for r in &table.rows {
@@ -314,7 +329,7 @@ pub fn aggregate(plan: &Plan, out: &Path) -> Result<Summary, StudyError> {
     }
     write("findings.csv", &csv)?;
     let mut md = format!(
-        "# Study {}: findings\n\n{} of {} runs finished. RMSE and peak errors against the accelerometer-derived truth (§5.1.1) unless marked exact; means over seeds (sd: spread over seeds); normalised RMSE = RMSE / Δ_GT,max.\n\n",
+        "# Study {}: findings\n\n{} of {} runs finished. RMSE and peak errors against the accelerometer-derived truth (§5.1.1) unless marked exact; means over seeds (sd: spread over seeds); normalised RMSE = RMSE / Δ_GT,max; targets: target x run pairs, of which not measured: never measured (not found in the reference frame, or lost before the first scored sample), left out of the means.\n\n",
         summary.study, summary.runs_done, summary.runs_total
     );
     let _ = writeln!(md, "| {} |", table.header.join(" | "));
@@ -486,7 +501,7 @@ pub fn aggregate(plan: &Plan, out: &Path) -> Result<Summary, StudyError> {
     let mut sections = vec![Section {
         heading: "Findings".into(),
         paragraphs: vec![format!(
-            "{} of {} runs finished{}. RMSE and peak errors against the accelerometer-derived truth (§5.1.1) unless marked exact; means over seeds (sd: spread over seeds); normalised RMSE = RMSE / Δ_GT,max.",
+            "{} of {} runs finished{}. RMSE and peak errors against the accelerometer-derived truth (§5.1.1) unless marked exact; means over seeds (sd: spread over seeds); normalised RMSE = RMSE / Δ_GT,max; targets: target x run pairs, of which not measured: never measured, left out of the means.",
             summary.runs_done,
             summary.runs_total,
             if summary.runs_missing.is_empty() {
@@ -558,6 +573,8 @@ pub fn findings_table(summary: &Summary) -> Table {
             "method",
             "pattern",
             "runs",
+            "targets",
+            "not measured",
             "RMSE X [mm]",
             "RMSE Y [mm]",
             "sd X [mm]",
@@ -580,6 +597,8 @@ pub fn findings_table(summary: &Summary) -> Table {
                 f.method.clone(),
                 f.pattern.clone(),
                 f.runs.to_string(),
+                f.targets.to_string(),
+                f.not_measured.to_string(),
                 mm(f.rmse_accel_m[0]),
                 mm(f.rmse_accel_m[1]),
                 mm(f.rmse_accel_sd_m[0]),

@@ -42,6 +42,12 @@ pub enum LostReason {
         /// What failed, for the log.
         detail: String,
     },
+    /// Not found at its ROI in the reference frame, so never tracked (the analysis reports this
+    /// only when told to go on without the target).
+    NotDetected {
+        /// What the detector said.
+        detail: String,
+    },
 }
 
 /// The state of one target in one frame.
