@@ -164,7 +164,7 @@ fn tracker_noise_of_known_size_appears_where_pixels_are_used() {
 }
 
 #[test]
-fn a_target_never_measured_has_no_rmse_not_a_zero_one() {
+fn a_target_never_measured_has_no_rmse_and_every_variant_scores_the_measured_samples() {
     let s = scene();
     let truth = Truth::from_scene(&s).unwrap();
     let survey = exact_survey(&s);
@@ -178,13 +178,19 @@ fn a_target_never_measured_has_no_rmse_not_a_zero_one() {
     let id = &survey.moving[3].id;
     let (_, x, y) = m.per_target.iter().find(|(t, _, _)| t == id).unwrap();
     assert!(x.is_nan() && y.is_nan(), "{id}: {x} {y}");
-    assert_eq!(m.samples, 27 * 40);
     assert!(m.rmse_x_m.is_finite());
-    // With exact pixels it is measured again.
-    let (_, x, _) = row(&rows, "exact_pixels")
-        .per_target
-        .iter()
-        .find(|(t, _, _)| t == id)
-        .unwrap();
-    assert!(x.is_finite());
+    // Every variant is scored on the measured chain's samples: the target counts in none,
+    // though exact pixels would have it.
+    for r in &rows {
+        assert_eq!(r.samples, 27 * 40, "{}", r.variant);
+        let (_, x, y) = r.per_target.iter().find(|(t, _, _)| t == id).unwrap();
+        assert!(x.is_nan() && y.is_nan(), "{}: {x} {y}", r.variant);
+    }
+    // Frames 10-19 of target 5 lost as well: 10 samples fewer in every row.
+    for f in &mut frames[10..20] {
+        f.moving[5] = Point2::new(f64::NAN, f64::NAN);
+    }
+    let rows = error_budget(&truth, &survey, &frames, &PoseOptions::default()).unwrap();
+    assert!(rows.iter().all(|r| r.samples == 27 * 40 - 10));
+    assert!(row(&rows, "all_exact").rmse_x_m < 1e-9);
 }

@@ -21,7 +21,9 @@
 //! roof); `only_rolling_shutter` is the pose error that a rolling shutter causes even with exact
 //! pixels (stationary targets on different rows are exposed at different instants of a drifting
 //! camera); `all_exact` must be zero to rounding (a check of the bookkeeping). "Exact pose" is the
-//! camera at the instant each target's centre was exposed.
+//! camera at the instant each target's centre was exposed. Every variant is scored on the
+//! target-frames that the measured chain has: a target it lost (or never found) and a frame
+//! without a pose count in no row, so that the rows compare the same samples.
 
 use serde::Serialize;
 
@@ -65,7 +67,8 @@ pub struct BudgetRow {
     pub rmse_y_m: f64,
     /// Per moving target: id, RMSE X, RMSE Y (m); NaN for a target never measured.
     pub per_target: Vec<(String, f64, f64)>,
-    /// Target-frames that could be evaluated.
+    /// Target-frames evaluated: those the measured chain has (a lost target or a frame without
+    /// a pose counts in no variant), where this variant has them too.
     pub samples: usize,
 }
 
@@ -173,6 +176,9 @@ pub fn error_budget(
         .collect();
     let nan3 = Point3::new(f64::NAN, f64::NAN, f64::NAN);
     let mut rows = Vec::new();
+    // Per target and frame: whether the measured chain has the sample (the first variant sets
+    // it). Every variant is scored on those samples only, so that the rows compare like with like.
+    let mut measured: Option<Vec<Vec<bool>>> = None;
     for variant in VARIANTS {
         let c = choice(variant);
         let camera: Camera = if c.exact_survey {
@@ -236,6 +242,7 @@ pub fn error_budget(
         }
         let (mut sx, mut sy, mut n) = (0.0, 0.0, 0usize);
         let mut per_target = Vec::new();
+        let mask = measured.get_or_insert_with(|| vec![vec![true; frames.len()]; positions.len()]);
         for (j, pos) in positions.iter().enumerate() {
             let (mut tx, mut ty, mut tn) = (0.0, 0.0, 0usize);
             let d0 = truths[0].moving[j].displacement;
@@ -243,7 +250,11 @@ pub fn error_budget(
                 let d = p - pos[0];
                 let t = truths[k].moving[j].displacement - d0;
                 let (ex, ey) = (d.x - t.x, d.y - t.y);
-                if ex.is_finite() && ey.is_finite() {
+                let has = ex.is_finite() && ey.is_finite();
+                if variant == VARIANTS[0] {
+                    mask[j][k] = has;
+                }
+                if has && mask[j][k] {
                     tx += ex * ex;
                     ty += ey * ey;
                     tn += 1;
