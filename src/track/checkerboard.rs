@@ -49,6 +49,10 @@
 //!   fourth-harmonic gradient direction, rows and columns by rank) and a homography from lattice
 //!   indices to pixels is fitted to all of them (normalised DLT); corners are reported on the
 //!   fitted lattice and the centre is the lattice centre `H((k − 1)/2, (k − 1)/2)`;
+//! - point symmetry does not make a checkerboard (a plain square, a blob are symmetric too): in
+//!   the reference frame the fitted lattice must show tile contrast around its junctions, the two
+//!   diagonal tile pairs differing by at least [`CheckerboardOptions::min_saddle_contrast`] of the
+//!   window's contrast (`saddle_contrast`), or the board is not found;
 //! - in every later frame KLT only predicts (the median displacement of the tracked corners), and
 //!   the corners are measured again by symmetry and the lattice refitted: each frame is an
 //!   absolute measurement, so error does not accumulate along the sequence;
