@@ -396,6 +396,36 @@ fn the_command_line_tracks_an_image_folder_and_explains_failures() {
     assert_eq!(summary["method"], "refined");
     assert_eq!(summary["plane"], "rigid");
 
+    // A wrong ROI: an error naming the target, or with --allow-missing the target lost.
+    let bad = dir.path().join("bad.toml");
+    std::fs::write(&bad, survey(&fx, 8, &[("R06", 60.0)])).unwrap();
+    let track_bad = |extra: &[&str], out: &Path| {
+        std::process::Command::new(bin)
+            .args(["track", "--frames"])
+            .arg(fixture_dir())
+            .arg("--survey")
+            .arg(&bad)
+            .arg("--out")
+            .arg(out)
+            .args(["--range", "0:2"])
+            .args(extra)
+            .env("CI", "1")
+            .output()
+            .unwrap()
+    };
+    let r = track_bad(&[], &dir.path().join("strict"));
+    assert!(!r.status.success());
+    let e = String::from_utf8_lossy(&r.stderr);
+    assert!(e.contains("target R06: not found"), "{e}");
+    let lenient = dir.path().join("lenient");
+    let r = track_bad(&["--allow-missing"], &lenient);
+    assert!(r.status.success(), "{}", String::from_utf8_lossy(&r.stderr));
+    let summary: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(lenient.join("summary.json")).unwrap())
+            .unwrap();
+    assert_eq!(summary["lost"][0]["id"], "R06");
+    assert_eq!(summary["lost"][0]["reason"], "not_detected");
+
     // A range that does not start at the reference frame, a missing survey, no source.
     let run = |args: &[&str]| {
         let r = std::process::Command::new(bin)
