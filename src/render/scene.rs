@@ -212,7 +212,7 @@ impl WaveBank {
     /// Waves evaluated side by side: the bank is padded to a multiple of this.
     pub const LANES: usize = 4;
 
-    /// Waves per batch of [`WaveBank::sum`]: four lane groups (the procedural textures have
+    /// Waves per batch of `WaveBank::sum`: four lane groups (the procedural textures have
     /// 6-10 waves, one batch).
     pub const BATCH: usize = 4 * Self::LANES;
 

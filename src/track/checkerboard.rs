@@ -168,7 +168,7 @@ pub struct CheckerboardOptions {
     /// optics (σ = 0.52 px) keep the symmetry fit, which is within 0.005 px there.
     pub line_fit_max_sigma_px: Option<f64>,
     /// Refined: least saddle contrast of a detected board, as a fraction of its window's
-    /// contrast ([`saddle_contrast`]): the point-symmetry fit alone also settles on the centre
+    /// contrast (`saddle_contrast`): the point-symmetry fit alone also settles on the centre
     /// of a plain square or a blob, which is symmetric but no checkerboard junction.
     pub min_saddle_contrast: f64,
 }
@@ -252,7 +252,7 @@ pub enum CheckerboardError {
         "no checkerboard junction: saddle contrast {ratio:.2} of the window's contrast, at least {minimum:.2} required"
     )]
     NotASaddle {
-        /// [`saddle_contrast`] of the detection.
+        /// `saddle_contrast` of the detection.
         ratio: f64,
         /// Required.
         minimum: f64,
