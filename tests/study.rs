@@ -237,6 +237,67 @@ fn tiny_study_runs_resumes_aggregates_and_is_deterministic() {
 }
 
 #[test]
+fn list_and_unfinished_show_which_runs_have_finished() {
+    let dir = tempfile::tempdir().unwrap();
+    let f = study_file(dir.path(), "seeds = 3\nfirst_seed = 0\n");
+    let plan = Plan::read(&f).unwrap();
+    assert_eq!(plan.runs.len(), 3);
+    let out = dir.path().join("out");
+    let study = |args: &[&str]| {
+        let o = std::process::Command::new(env!("CARGO_BIN_EXE_shaketrack"))
+            .arg("study")
+            .arg(&f)
+            .arg("--out")
+            .arg(&out)
+            .args(args)
+            .output()
+            .unwrap();
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        String::from_utf8(o.stdout).unwrap()
+    };
+    // Nothing run yet (the folder does not even exist).
+    assert_eq!(study(&["--unfinished"]), "0-2\n");
+    // Run 1 finished (its marker), run 2 only begun (a folder without one is redone).
+    let done = run_dir(&out, &plan.runs[1]);
+    std::fs::create_dir_all(&done).unwrap();
+    std::fs::write(done.join(DONE_MARKER), "{}").unwrap();
+    std::fs::create_dir_all(run_dir(&out, &plan.runs[2])).unwrap();
+    assert_eq!(study(&["--unfinished"]), "0,2\n");
+    let list = study(&["--list"]);
+    let lines: Vec<&str> = list.lines().collect();
+    assert_eq!(lines.len(), 4, "{list}");
+    for (line, run) in lines.iter().zip(&plan.runs) {
+        let done = run.index == 1;
+        assert!(
+            line.trim_start().starts_with(&run.index.to_string()),
+            "{line}"
+        );
+        assert!(line.ends_with(&run.id), "{line}");
+        assert_eq!(line.contains("finished"), done, "{line}");
+    }
+    assert!(
+        lines[3].starts_with("1 of 3 runs finished in ")
+            && lines[3].ends_with("unfinished run indices: 0,2"),
+        "{}",
+        lines[3]
+    );
+    // A shard lists its own runs only.
+    let shard = study(&["--list", "--shard", "1/2"]);
+    assert_eq!(shard.lines().count(), 2, "{shard}");
+    assert!(
+        shard
+            .lines()
+            .last()
+            .unwrap()
+            .starts_with("1 of 1 runs of shard 1/2 finished"),
+        "{shard}"
+    );
+    assert_eq!(study(&["--unfinished", "--shard", "0/2"]), "0,2\n");
+    // Listing wrote nothing.
+    assert!(!out.join("summary").exists());
+}
+
+#[test]
 fn failures_name_the_run_and_leave_it_unfinished() {
     let dir = tempfile::tempdir().unwrap();
     // A patch reaching a key the scene does not have, and a value the scene rejects.

@@ -13,6 +13,13 @@
 # The array size sets the shard count (45 runs in article-section6: one run per task; fewer
 # tasks give each several runs). afterany: the summary is drawn up even when some runs failed;
 # resubmitting the same array reruns only the unfinished runs (finished ones are skipped).
+# To submit only the unfinished runs, one task each, give the plan's size as SHARDS (the array
+# is then sparse, and its task count is not the shard count):
+#
+#   sbatch --array=$(target/release/shaketrack study $STUDY --out $OUT --unfinished) \
+#         --export=ALL,STUDY=$STUDY,OUT=$OUT,SHARDS=45 scenes/studies/slurm-array.sbatch
+#
+# (`study $STUDY --out $OUT --list` shows every run and whether it has finished.)
 # A 60 s test takes about 30 min on 2 cores at the current renderer speed; on 8 cores expect
 # a quarter of that.
 #SBATCH --job-name=shaketrack-study
@@ -32,4 +39,4 @@ if [[ -n "${AGGREGATE:-}" ]]; then
     exec "$BIN" study "$STUDY" --out "$OUT" --aggregate-only ${SCORES:+--export-scores "$SCORES"}
 fi
 exec "$BIN" study "$STUDY" --out "$OUT" \
-    --shard "${SLURM_ARRAY_TASK_ID}/${SLURM_ARRAY_TASK_COUNT}"
+    --shard "${SLURM_ARRAY_TASK_ID}/${SHARDS:-$SLURM_ARRAY_TASK_COUNT}"

@@ -164,6 +164,15 @@ pub enum Command {
         /// --aggregate-only` aggregates like the full one.
         #[arg(long, value_name = "DIR")]
         export_scores: Option<PathBuf>,
+        /// Run nothing: list the runs (of --shard, if given) with whether each has finished in
+        /// --out, and the unfinished ones' indices as a Slurm --array list.
+        #[arg(long, conflicts_with_all = ["jobs", "max_frames", "aggregate_only", "export_scores"])]
+        list: bool,
+        /// Run nothing: print only the unfinished runs' indices, as a Slurm --array list (to
+        /// resubmit just those: `--array=$(...)` with `SHARDS=<runs in the plan>`, see
+        /// scenes/studies/slurm-array.sbatch).
+        #[arg(long, conflicts_with_all = ["jobs", "max_frames", "aggregate_only", "export_scores", "list"])]
+        unfinished: bool,
     },
     /// Re-render the report of a scored folder; with several folders and --out, the
     /// cross-test report (Figures 13-16 over tests).
@@ -370,6 +379,8 @@ pub fn run(cli: Cli) -> ExitCode {
             max_frames,
             aggregate_only,
             export_scores,
+            list,
+            unfinished,
         } => study::study(&study::StudyArgs {
             file: &file,
             out: out.as_deref(),
@@ -378,6 +389,8 @@ pub fn run(cli: Cli) -> ExitCode {
             max_frames,
             aggregate_only,
             export_scores: export_scores.as_deref(),
+            list,
+            unfinished,
         })
         .with_context(|| format!("study {}", file.display())),
         Command::Report { dirs, out } => report::report(&dirs, out.as_deref()).context("report"),

@@ -1,12 +1,13 @@
 //! `shaketrack study STUDY.toml [--out DIR] [--shard I/N] [--jobs N] [--max-frames N]
-//! [--aggregate-only] [--export-scores DIR]`: argument handling only; the work is in
-//! `shaketrack::study`.
+//! [--aggregate-only] [--export-scores DIR] [--list | --unfinished]`: argument handling only;
+//! the work is in `shaketrack::study`.
 
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicUsize, Ordering};
 
 use shaketrack::study::{
-    Plan, RunStatus, Shard, StudyOptions, aggregate, export_scores, run_study,
+    Plan, RunStatus, Shard, StudyOptions, aggregate, export_scores, progress, run_study,
+    slurm_array_list,
 };
 
 /// Options of `study`.
@@ -25,6 +26,10 @@ pub struct StudyArgs<'a> {
     pub aggregate_only: bool,
     /// Copy the finished runs' scores here.
     pub export_scores: Option<&'a Path>,
+    /// Only list the runs and whether each has finished.
+    pub list: bool,
+    /// Only print the unfinished runs' indices as a Slurm `--array` list.
+    pub unfinished: bool,
 }
 
 /// Runs `study`.
@@ -38,6 +43,39 @@ pub fn study(a: &StudyArgs) -> anyhow::Result<()> {
         Some(s) => Shard::parse(s)?,
         None => Shard::ALL,
     };
+    if a.list || a.unfinished {
+        let runs = progress(&plan, &out, shard);
+        let open: Vec<usize> = runs
+            .iter()
+            .filter(|(_, done)| !done)
+            .map(|(r, _)| r.index)
+            .collect();
+        if a.unfinished {
+            println!("{}", slurm_array_list(&open));
+            return Ok(());
+        }
+        for (r, done) in &runs {
+            let status = if *done { "finished" } else { "-" };
+            println!("{:>5}  {status:<8}  {}", r.index, r.id);
+        }
+        println!(
+            "{} of {} runs{} finished in {}; unfinished run indices: {}",
+            runs.len() - open.len(),
+            runs.len(),
+            if shard == Shard::ALL {
+                String::new()
+            } else {
+                format!(" of shard {}/{}", shard.index, shard.count)
+            },
+            out.display(),
+            if open.is_empty() {
+                "none".to_string()
+            } else {
+                slurm_array_list(&open)
+            }
+        );
+        return Ok(());
+    }
     let mut failed = Vec::new();
     if !a.aggregate_only {
         let mine = plan.shard(shard).count();

@@ -49,6 +49,37 @@ pub fn run_dir(out: &Path, run: &Run) -> PathBuf {
     out.join(RUNS_DIR).join(&run.id)
 }
 
+/// The runs of `shard`, each with whether it has finished in the study folder `out` (its folder
+/// holds the completion marker), in plan order: what `study --list` prints.
+pub fn progress<'p>(plan: &'p Plan, out: &Path, shard: Shard) -> Vec<(&'p Run, bool)> {
+    plan.shard(shard)
+        .map(|r| (r, is_done(&run_dir(out, r))))
+        .collect()
+}
+
+/// Run indices as a Slurm `--array` list: consecutive indices as `a-b`, the rest joined by
+/// commas (`0-3,6,9-10`); empty for none. The indices are sorted and deduplicated first.
+pub fn slurm_array_list(indices: &[usize]) -> String {
+    let mut v = indices.to_vec();
+    v.sort_unstable();
+    v.dedup();
+    let mut parts: Vec<String> = Vec::new();
+    let mut i = 0;
+    while i < v.len() {
+        let mut j = i;
+        while j + 1 < v.len() && v[j + 1] == v[j] + 1 {
+            j += 1;
+        }
+        parts.push(if j == i {
+            v[i].to_string()
+        } else {
+            format!("{}-{}", v[i], v[j])
+        });
+        i = j + 1;
+    }
+    parts.join(",")
+}
+
 /// A finished run: the completion marker's content.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct RunRecord {
@@ -308,5 +339,19 @@ pub fn run_study<'p>(
         Ok(pool.install(|| runs.par_iter().map(|r| one(r)).collect()))
     } else {
         Ok(runs.into_iter().map(one).collect())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::slurm_array_list;
+
+    #[test]
+    fn slurm_array_lists_join_consecutive_indices() {
+        assert_eq!(slurm_array_list(&[]), "");
+        assert_eq!(slurm_array_list(&[7]), "7");
+        assert_eq!(slurm_array_list(&[0, 1, 2, 3, 6, 9, 10]), "0-3,6,9-10");
+        assert_eq!(slurm_array_list(&[10, 9, 3, 3, 1]), "1,3,9-10");
+        assert_eq!(slurm_array_list(&[4, 5]), "4-5");
     }
 }

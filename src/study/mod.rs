@@ -22,7 +22,8 @@ pub mod section6;
 pub mod summary;
 
 pub use exec::{
-    RunRecord, RunStatus, StudyOptions, execute_run, export_scores, run_dir, run_study,
+    RunRecord, RunStatus, StudyOptions, execute_run, export_scores, progress, run_dir, run_study,
+    slurm_array_list,
 };
 pub use summary::{Finding, Summary, aggregate};
 
