@@ -110,3 +110,53 @@ fn truth_files_are_byte_identical_on_any_thread_count() {
     let c = files(d2.path());
     assert!(c[3].1 != a[3].1, "targets.csv does not depend on the seed");
 }
+
+/// The accelerometer truth's own error, and its cause (README §6, "Where the truth gap comes
+/// from"): the §5.1.1 displacement of channel C048 (region 1, X) against the band-passed exact X
+/// displacement of board r1-t2, 0.55 m away, in MID 8 at seed 1. With the model's eccentricity
+/// the roof twists, the channel's axis turns with it and picks up the Y acceleration, and the
+/// gap is about 10 mm; with the centres of mass and stiffness made to coincide, the roof does not
+/// twist and the truth is within 2 mm (the sensor's noise, bias, gain error and tilt remain).
+#[test]
+fn the_accelerometer_truth_is_off_by_the_roofs_torsion() {
+    use shaketrack::signal::{GroundTruthOptions, acceleration_to_displacement};
+    use shaketrack::validate::truths::band_pass_like_truth;
+
+    let mut s = scene("scenes/cd-phase2/mid08.toml");
+    s.seed = 1;
+    let gap = |s: &Scene| -> f64 {
+        let t = Truth::from_scene(s).unwrap();
+        let rec = &t.accelerometers;
+        let ch = rec.channels.iter().find(|c| c.channel == "C048").unwrap();
+        let dt = 1.0 / rec.sample_rate;
+        let options = GroundTruthOptions::default();
+        let truth = acceleration_to_displacement(&ch.samples, dt, &options).unwrap();
+        let rest = s
+            .targets
+            .iter()
+            .find(|b| b.id == "r1-t2")
+            .unwrap()
+            .centre_in_world;
+        let times: Vec<f64> = (0..ch.samples.len()).map(|k| rec.time(k)).collect();
+        let exact: Vec<f64> = times
+            .iter()
+            .map(|&ts| {
+                t.response
+                    .roof_point(ts + t.time_offset_s, &rest)
+                    .position
+                    .x
+                    - rest.x
+            })
+            .collect();
+        let exact = band_pass_like_truth(&exact, &times, dt, &options, 3).unwrap();
+        let n = truth.len().min(exact.len());
+        let ss: f64 = (0..n).map(|i| (truth[i] - exact[i]).powi(2)).sum();
+        (ss / n as f64).sqrt()
+    };
+    let twisting = gap(&s);
+    s.building.eccentricity_m = [0.0, 0.0];
+    let straight = gap(&s);
+    println!("C048 against r1-t2: {twisting:.4} m with torsion, {straight:.4} m without");
+    assert!(twisting > 0.006 && twisting < 0.02, "{twisting}");
+    assert!(straight < 0.002, "{straight}");
+}
