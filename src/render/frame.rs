@@ -9,7 +9,7 @@ use rayon::prelude::*;
 use super::jpeg::jpeg_roundtrip;
 use super::options::Compression;
 use super::raster::Renderer;
-use super::sensor::{apply_sensor, frame_noise_key, quantize};
+use super::sensor::{Quantizer, apply_sensor, frame_noise_key};
 use crate::imgproc::{FrameView, GrayConversion, ImageF32, rgb_to_gray};
 
 /// Grey level of an 8-bit sRGB pixel as MATLAB's `rgb2gray` weighs it (0.2989 R' + 0.5870 G' +
@@ -301,10 +301,8 @@ impl Frame {
             w + 2 * b,
             h + 2 * b,
         );
-        let mut rgb: Vec<u8> = lin
-            .iter()
-            .flat_map(|p| p.map(|v| quantize(v, o.sensor.srgb)))
-            .collect();
+        let q = Quantizer::new(o.sensor.srgb);
+        let mut rgb: Vec<u8> = lin.iter().flat_map(|p| p.map(|v| q.quantize(v))).collect();
         if let Compression::Jpeg {
             quality,
             chroma_420,

@@ -54,8 +54,8 @@ pub use pattern::{
 };
 pub use raster::{RenderCount, Renderer};
 pub use scene::{
-    CloudShadow, Ground, Light, Mount, PlacedTarget, RenderScene, Roof, SceneMotion, Seams,
-    StaticMotion, SurfaceTexture, TextureKind, Tower, Wave, WaveBank, sinc,
+    CloudShadow, Ground, Light, LightTerms, Mount, PlacedTarget, RenderScene, Roof, SceneMotion,
+    Seams, StaticMotion, SurfaceTexture, TextureKind, Tower, Wave, WaveBank, sinc,
 };
 
 /// What can go wrong while rendering or writing frames.

@@ -9,7 +9,7 @@ use glam::{DMat3, DVec2, DVec3};
 use super::RenderError;
 use super::options::{RenderOptions, Vignetting};
 use super::pattern::{Coverage, clip_half_plane, polygon_area};
-use super::scene::{Mount, RenderScene, SceneMotion, SurfaceTexture, WaveBank};
+use super::scene::{LightTerms, Mount, RenderScene, SceneMotion, SurfaceTexture, WaveBank};
 use crate::geometry::{Point2, Pose};
 
 /// Index of the ground among the plane surfaces.
@@ -66,7 +66,9 @@ struct PreparedTarget {
 #[derive(Debug, Clone, Default)]
 struct TargetGrid {
     origin: DVec2,
-    cell: f64,
+    /// The reciprocal of the cell size (a power of two, so that multiplying by it is exactly
+    /// dividing by the cell size).
+    inv_cell: f64,
     nx: usize,
     ny: usize,
     cells: Vec<Vec<u32>>,
@@ -83,7 +85,7 @@ impl TargetGrid {
             lo = lo.min(*c - DVec2::splat(r + reach));
             hi = hi.max(*c + DVec2::splat(r + reach));
         }
-        let cell = 0.5;
+        let cell: f64 = 0.5;
         let nx = (((hi.x - lo.x) / cell).ceil() as usize).max(1);
         let ny = (((hi.y - lo.y) / cell).ceil() as usize).max(1);
         let mut cells = vec![Vec::new(); nx * ny];
@@ -98,7 +100,7 @@ impl TargetGrid {
         }
         TargetGrid {
             origin: lo,
-            cell,
+            inv_cell: 1.0 / cell,
             nx,
             ny,
             cells,
@@ -110,7 +112,7 @@ impl TargetGrid {
         if self.cells.is_empty() {
             return &[];
         }
-        let q = (p - self.origin) / self.cell;
+        let q = (p - self.origin) * self.inv_cell;
         if q.x < 0.0 || q.y < 0.0 {
             return &[];
         }
@@ -136,6 +138,9 @@ struct Instant {
     t_wr: DVec3,
     /// The camera centre in the roof's rest frame.
     ro: DVec3,
+    /// The light's terms on a fixed (horizontal) surface and on the moving roof.
+    light_fixed: LightTerms,
+    light_moving: LightTerms,
 }
 
 /// Where the world-frame ray `inst.centre + s d` meets plane `p` (in its rest frame): `(s, X, Y)`.
@@ -540,6 +545,7 @@ impl Renderer {
         let r_rw = r_wr.transpose();
         let t_rw = -(r_rw * t_wr);
         let ro = r_rw * centre + t_rw;
+        let light = &self.scene.light;
         Instant {
             t,
             r_wc,
@@ -548,6 +554,8 @@ impl Renderer {
             r_wr,
             t_wr,
             ro,
+            light_fixed: light.terms(DVec3::Z, t),
+            light_moving: light.terms(r_wr * DVec3::Z, t),
         }
     }
 
@@ -830,17 +838,7 @@ impl Renderer {
         } else {
             [0.0; 3]
         };
-        let world = if p.moving {
-            inst.r_wr * DVec3::new(c.x, c.y, p.z) + inst.t_wr
-        } else {
-            DVec3::new(c.x, c.y, p.z)
-        };
-        let normal = if p.moving {
-            inst.r_wr * DVec3::Z
-        } else {
-            DVec3::Z
-        };
-        let e = self.scene.light.irradiance(world, normal, inst.t);
+        let e = self.light_at(k, c, inst);
         [
             e * (acc[0] + unc * bg[0]),
             e * (acc[1] + unc * bg[1]),
@@ -1079,17 +1077,18 @@ impl Renderer {
     }
 
     /// The irradiance at the centre `c` (rest frame) of a footprint on plane `k` at `inst`.
+    #[inline]
     fn light_at(&self, k: usize, c: DVec2, inst: &Instant) -> f64 {
         let p = &self.planes[k];
-        let (world, normal) = if p.moving {
+        let (world, terms) = if p.moving {
             (
                 inst.r_wr * DVec3::new(c.x, c.y, p.z) + inst.t_wr,
-                inst.r_wr * DVec3::Z,
+                &inst.light_moving,
             )
         } else {
-            (DVec3::new(c.x, c.y, p.z), DVec3::Z)
+            (DVec3::new(c.x, c.y, p.z), &inst.light_fixed)
         };
-        self.scene.light.irradiance(world, normal, inst.t)
+        self.scene.light.irradiance_with(terms, world)
     }
 
     /// Linear RGB of a footprint that stays inside one target colour `rgb` through the exposure

@@ -632,27 +632,56 @@ impl Light {
 
     /// Irradiance (relative) at world point `p` on a surface of unit normal `n`, time `t`.
     pub fn irradiance(&self, p: DVec3, n: DVec3, t: f64) -> f64 {
+        self.irradiance_with(&self.terms(n, t), p)
+    }
+
+    /// The factors of [`Light::irradiance`] that depend on the normal and the time only, so that
+    /// a renderer evaluates them once per surface and instant rather than once per pixel.
+    #[inline]
+    pub fn terms(&self, n: DVec3, t: f64) -> LightTerms {
         let s = DVec3::from(self.to_sun);
-        let sun = self.sun_share * (n.dot(s).max(0.0) / s.z.max(1e-6));
+        LightTerms {
+            sun: self.sun_share * (n.dot(s).max(0.0) / s.z.max(1e-6)),
+            sky: (1.0 - self.sun_share) * 0.5 * (1.0 + n.z),
+            cloud_centre: self.cloud.map(|c| {
+                [
+                    c.centre0[0] + c.velocity[0] * t,
+                    c.centre0[1] + c.velocity[1] * t,
+                ]
+            }),
+        }
+    }
+
+    /// [`Light::irradiance`] at world point `p` from terms of [`Light::terms`]: the same
+    /// operations in the same order, so the same bits.
+    #[inline]
+    pub fn irradiance_with(&self, k: &LightTerms, p: DVec3) -> f64 {
         let mut shade = 1.0;
-        if let Some(c) = self.cloud {
+        if let (Some(c), Some([cx, cy])) = (self.cloud, k.cloud_centre) {
             // Shadow of the cloud projected along the sun direction onto the surface.
-            let cx = c.centre0[0] + c.velocity[0] * t;
-            let cy = c.centre0[1] + c.velocity[1] * t;
             let d = ((p.x - cx).powi(2) + (p.y - cy).powi(2)).sqrt();
             let e =
                 ((c.radius_m + 0.5 * c.softness_m - d) / c.softness_m.max(1e-9)).clamp(0.0, 1.0);
             let inside = e * e * (3.0 - 2.0 * e);
             shade = 1.0 - c.depth * inside;
         }
-        let sky = (1.0 - self.sun_share)
-            * 0.5
-            * (1.0 + n.z)
+        let sky = k.sky
             * (1.0
                 + self.sky_gradient_per_m[0] * (p.x - self.reference_xy[0])
                 + self.sky_gradient_per_m[1] * (p.y - self.reference_xy[1]));
-        sun * shade + sky
+        k.sun * shade + sky
     }
+}
+
+/// The per-surface, per-instant factors of [`Light::irradiance`] ([`Light::terms`]).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct LightTerms {
+    /// The direct share times the cosine ratio of the surface to the horizontal.
+    sun: f64,
+    /// The sky share times the sky view factor `(1 + n_z) / 2`.
+    sky: f64,
+    /// The cloud shadow's centre at the instant, if there is a cloud.
+    cloud_centre: Option<[f64; 2]>,
 }
 
 /// Everything the renderer draws.

@@ -30,13 +30,16 @@ pub fn srgb_decode(s: f64) -> f64 {
     }
 }
 
-/// The linear value at which `floor(255 · sRGB(v) + ½)` steps from `k - 1` to `k`, k = 1..=255.
-fn srgb_thresholds() -> &'static [f32; 256] {
-    static T: OnceLock<[f32; 256]> = OnceLock::new();
+/// The linear value at which `floor(255 · sRGB(v) + ½)` steps from `k - 1` to `k`, k = 1..=255;
+/// entry 0 is -inf and entry 256 NaN (so that one step from any `k` stays in bounds and no
+/// value, +inf included, steps past 255).
+fn srgb_thresholds() -> &'static [f32; 257] {
+    static T: OnceLock<[f32; 257]> = OnceLock::new();
     T.get_or_init(|| {
-        let mut t = [0.0f32; 256];
+        let mut t = [0.0f32; 257];
         t[0] = f32::NEG_INFINITY;
-        for (k, v) in t.iter_mut().enumerate().skip(1) {
+        t[256] = f32::NAN;
+        for (k, v) in t.iter_mut().enumerate().take(256).skip(1) {
             *v = srgb_decode((k as f64 - 0.5) / 255.0) as f32;
         }
         t
@@ -65,22 +68,45 @@ fn srgb_cell_table() -> &'static [u8; QCELLS + 1] {
     })
 }
 
-/// `floor(255 · sRGB(clip(v, 0, 1)) + ½)` from the exact thresholds (a table lookup then at
-/// most a step or two; the same answer as a binary search over them), or linear
-/// `floor(255 v + ½)` when `srgb` is false.
+/// The 8-bit quantiser of [`quantize`] with its tables fetched once (for loops over pixels).
+#[derive(Debug, Clone, Copy)]
+pub struct Quantizer {
+    srgb: bool,
+    thresholds: &'static [f32; 257],
+    cells: &'static [u8; QCELLS + 1],
+}
+
+impl Quantizer {
+    /// The sRGB (`srgb`) or linear quantiser.
+    pub fn new(srgb: bool) -> Quantizer {
+        Quantizer {
+            srgb,
+            thresholds: srgb_thresholds(),
+            cells: srgb_cell_table(),
+        }
+    }
+
+    /// `floor(255 · sRGB(clip(v, 0, 1)) + ½)` from the exact thresholds, or linear
+    /// `floor(255 v + ½)` when the quantiser is linear: a table lookup, then one branch-free
+    /// step (a cell holds at most one threshold); the same answer as a binary search over them.
+    #[inline]
+    pub fn quantize(&self, v: f32) -> u8 {
+        if !self.srgb {
+            return (v.clamp(0.0, 1.0) * 255.0 + 0.5).floor() as u8;
+        }
+        // `v · QCELLS` is exact (a power of two), so the cell's start is <= v; NaN and negative
+        // values go to cell 0, values from 1 up to the last cell (k = 255; entry 256 is NaN).
+        let cell = ((v * QCELLS as f32) as usize).min(QCELLS);
+        let k = self.cells[cell] as usize;
+        (k + usize::from(self.thresholds[k + 1] <= v)) as u8
+    }
+}
+
+/// `floor(255 · sRGB(clip(v, 0, 1)) + ½)` from the exact thresholds (see [`Quantizer`]), or
+/// linear `floor(255 v + ½)` when `srgb` is false.
 #[inline]
 pub fn quantize(v: f32, srgb: bool) -> u8 {
-    if !srgb {
-        return (v.clamp(0.0, 1.0) * 255.0 + 0.5).floor() as u8;
-    }
-    let t = srgb_thresholds();
-    // `v · QCELLS` is exact (a power of two), so the cell's start is <= v; NaN goes to cell 0.
-    let cell = ((v * QCELLS as f32) as usize).min(QCELLS);
-    let mut k = srgb_cell_table()[cell] as usize;
-    while k < 255 && t[k + 1] <= v {
-        k += 1;
-    }
-    k as u8
+    Quantizer::new(srgb).quantize(v)
 }
 
 /// The binary search over the exact thresholds that [`quantize`] shortcuts (for tests).
@@ -308,6 +334,17 @@ mod tests {
             }
         }
         assert_eq!(quantize(f32::NAN, true), quantize_search(f32::NAN));
+        // Either side of every cell boundary of the lookup table, and the infinities.
+        let q = Quantizer::new(true);
+        for i in 0..=QCELLS {
+            let x = i as f32 / QCELLS as f32;
+            for v in [x, f32::from_bits(x.to_bits() + 1), x.next_down()] {
+                assert_eq!(q.quantize(v), quantize_search(v), "{v}");
+            }
+        }
+        assert_eq!(q.quantize(f32::INFINITY), 255);
+        assert_eq!(q.quantize(f32::NEG_INFINITY), 0);
+        assert_eq!(q.quantize(f32::MAX), 255);
         // The three-channel path gives the single-channel values.
         let s = Sensor::default();
         let key = frame_noise_key(1, 2);
