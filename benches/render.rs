@@ -15,8 +15,8 @@ use criterion::{Criterion, criterion_group, criterion_main};
 use shaketrack::geometry::{Point3, Pose, Vector3};
 use shaketrack::imgproc::FrameView;
 use shaketrack::render::{
-    Frame, Mount, PlacedTarget, RenderOptions, RenderScene, Renderer, SceneMotion, SurfaceTexture,
-    TargetPattern, TextureKind, WaveBank,
+    Frame, Light, Mount, PlacedTarget, RenderOptions, RenderScene, Renderer, SceneMotion,
+    SurfaceTexture, TargetPattern, TextureKind, WaveBank,
 };
 
 /// The CD Phase II layout in miniature: 28 roof targets, 8 ground, 2 tower tops.
@@ -220,8 +220,16 @@ fn bench(c: &mut Criterion) {
 /// Debian's `libllvm19` installs.
 fn llvm_library() -> Option<String> {
     std::env::var("DRJIT_LIBLLVM_PATH").ok().or_else(|| {
-        let p = "/usr/lib/x86_64-linux-gnu/libLLVM.so.19.1";
-        std::path::Path::new(p).exists().then(|| p.to_string())
+        // Dr.Jit 1.5 did not run here with Debian 12's LLVM 14 or 15 (apt's libllvm19 works).
+        [
+            "/usr/lib/x86_64-linux-gnu/libLLVM.so.19.1",
+            "/usr/lib/x86_64-linux-gnu/libLLVM-18.so.1",
+            "/usr/lib/x86_64-linux-gnu/libLLVM-17.so.1",
+            "/usr/lib/x86_64-linux-gnu/libLLVM-16.so.1",
+        ]
+        .into_iter()
+        .find(|p| std::path::Path::new(p).exists())
+        .map(str::to_string)
     })
 }
 
@@ -239,6 +247,8 @@ fn mitsuba_render_s(
         .arg(scene_json)
         .arg(out)
         .args(["--variant", "llvm_ad_rgb", "--spp", &spp.to_string()])
+        // Passes of at most 16 samples: the llvm variant holds a pass's samples in memory.
+        .args(["--pass-spp", &spp.min(16).to_string()])
         .env("DRJIT_LIBLLVM_PATH", llvm)
         .output()
         .map_err(|e| format!("python3: {e}"))?;
@@ -257,19 +267,131 @@ fn mitsuba_render_s(
         .ok_or_else(|| "no render_s".to_string())
 }
 
-/// A full 4K frame of the bench scene (ideal options: no texture, PSF, blur or noise, what the
-/// Mitsuba export carries), ours beside Mitsuba 3 llvm at 16 spp.
+/// RMS difference of two linear RGB images over the pixels `keep` holds, in % of full scale.
+fn rms_percent(a: &[[f32; 3]], b: &[[f32; 3]], keep: &[bool]) -> f64 {
+    assert_eq!(a.len(), b.len());
+    let (mut se, mut n) = (0.0f64, 0usize);
+    for ((p, q), _) in a.iter().zip(b).zip(keep).filter(|(_, k)| **k) {
+        se += (0..3)
+            .map(|c| (f64::from(p[c]) - f64::from(q[c])).powi(2))
+            .sum::<f64>();
+        n += 3;
+    }
+    100.0 * (se / n as f64).sqrt()
+}
+
+/// Mitsuba's accuracy against its own `reference_spp` render of the frame at each of `spps`
+/// (RMS in % of full scale, and its render time), beside ours against the same reference; says
+/// the smallest sample count within 1 % RMS and within our RMS, for the time ratio.
+///
+/// Mitsuba's sun casts shadows (the floating roof's and tower tops' on the ground), ours does
+/// not (`shaketrack::render`'s module notes): the pixels the reference
+/// renders exactly black are those shadows (no exported material is black: the darkest albedo is
+/// 10/255); they and the pixels within 2 px of them (which the shadow's edge crosses) are left
+/// out of every RMS, and counted.
+fn mitsuba_accuracy(
+    r: &Renderer,
+    scene_json: &std::path::Path,
+    dir: &std::path::Path,
+    llvm: &str,
+    spps: &[u32],
+    reference_spp: u32,
+) {
+    let cam = r.scene().camera;
+    let (w, h) = (cam.width as usize, cam.height as usize);
+    let read = |spp: u32| -> (f64, Vec<[f32; 3]>) {
+        let png = dir.join(format!("mitsuba-{spp}spp.png"));
+        let s = mitsuba_render_s(scene_json, &png, spp, llvm).unwrap();
+        let (pw, ph, v) = shaketrack::render::output::read_png16(&png).unwrap();
+        assert_eq!((pw as usize, ph as usize), (w, h));
+        (s, v)
+    };
+    let (ref_s, reference) = read(reference_spp);
+    eprintln!(
+        "mitsuba accuracy (full {w} x {h} frame, RMS of linear RGB against Mitsuba at {reference_spp} spp, {ref_s:.1} s):"
+    );
+    // Ours: the best of three renders (the first also fills the renderer's caches).
+    let mut ours_s = f64::INFINITY;
+    let mut ours = Vec::new();
+    for _ in 0..3 {
+        let t0 = std::time::Instant::now();
+        ours = r.sensor_irradiance(1, 1, 0, 0, w, h);
+        ours_s = ours_s.min(t0.elapsed().as_secs_f64());
+    }
+    shaketrack::render::output::write_png16(&dir.join("ours.png"), w as u32, h as u32, &ours)
+        .unwrap();
+    // Mitsuba's shadows, and the pixels within 2 px of one (the shadow's edge crosses them).
+    let black: Vec<bool> = reference
+        .iter()
+        .map(|p| p.iter().all(|&v| v == 0.0))
+        .collect();
+    let keep: Vec<bool> = (0..w * h)
+        .map(|i| {
+            let (x, y) = ((i % w) as isize, (i / w) as isize);
+            !(-2..=2isize).any(|dy| {
+                (-2..=2isize).any(|dx| {
+                    let (u, v) = (x + dx, y + dy);
+                    u >= 0
+                        && v >= 0
+                        && u < w as isize
+                        && v < h as isize
+                        && black[v as usize * w + u as usize]
+                })
+            })
+        })
+        .collect();
+    let shadowed = keep.iter().filter(|k| !**k).count();
+    eprintln!(
+        "  left out: {shadowed} pixels in or within 2 px of Mitsuba's cast shadows ({:.2} % of the frame)",
+        100.0 * shadowed as f64 / keep.len() as f64
+    );
+    let ours_e = rms_percent(&ours, &reference, &keep);
+    eprintln!(
+        "  ours (one analytic sample a pixel): {ours_e:.4} % in {ours_s:.3} s (one region on one thread, linear irradiance, no sensor)"
+    );
+    let (mut within_1, mut within_ours) = (None, None);
+    for &spp in spps {
+        let (s, v) = read(spp);
+        let e = rms_percent(&v, &reference, &keep);
+        eprintln!("  mitsuba llvm {spp:>4} spp: {e:.4} % in {s:.2} s");
+        if e < 1.0 && within_1.is_none() {
+            within_1 = Some((spp, s));
+        }
+        if e <= ours_e && within_ours.is_none() {
+            within_ours = Some((spp, s));
+        }
+    }
+    for (what, found) in [("1 % RMS", within_1), ("our RMS", within_ours)] {
+        match found {
+            Some((spp, s)) => eprintln!(
+                "  {what}: Mitsuba at {spp} spp, {s:.2} s, {:.1}x our one-thread {ours_s:.3} s",
+                s / ours_s
+            ),
+            None => eprintln!("  {what}: no sample count of {spps:?} reaches it"),
+        }
+    }
+}
+
+/// A full 4K frame of the bench scene (ideal options: no texture, PSF, blur or noise; sun only:
+/// what the Mitsuba export carries), ours beside Mitsuba 3 llvm at 16 spp. With
+/// `MITSUBA_ACCURACY=1` it first measures Mitsuba's accuracy against its own 1024-spp render
+/// ([`mitsuba_accuracy`], sample counts from `MITSUBA_SPPS`, default 1,4,16,64, squares for the stratified sampler;
+/// about ten minutes; `MITSUBA_REF_SPP` sets the reference's count, `MITSUBA_KEEP=1` keeps the
+/// renders, ours as `ours.png`, in the temporary folder it prints).
 fn bench_mitsuba(c: &mut Criterion) {
     let Some(llvm) = llvm_library() else {
         eprintln!(
-            "mitsuba group skipped: no LLVM library (apt-get install libllvm19, or set DRJIT_LIBLLVM_PATH)"
+            "mitsuba group skipped: no LLVM library of version 16 or newer (apt-get install libllvm19, or set DRJIT_LIBLLVM_PATH)"
         );
         return;
     };
-    let r = Arc::new(Renderer::new(scene(), Arc::new(Shake), RenderOptions::ideal()).unwrap());
+    let mut sc = scene();
+    sc.light = Light::sun_only(sc.light.to_sun);
+    let r = Arc::new(Renderer::new(sc, Arc::new(Shake), RenderOptions::ideal()).unwrap());
     let cam = r.scene().camera;
-    // Frame 1's instant (no rolling shutter, no motion blur).
-    let t = r.options().row_start_time(1, 0.0, cam.height);
+    // The one instant ours renders frame 1 at (no rolling shutter, no motion blur: the middle
+    // of the exposure; the roof moves 2-3 mm in half an exposure, 0.15 px).
+    let t = r.row_times(1, 0, 1)[0];
     let dir = std::env::temp_dir().join(format!("shaketrack-bench-mitsuba-{}", std::process::id()));
     let scene_json = shaketrack::render::mitsuba::export_scene(
         r.scene(),
@@ -289,6 +411,21 @@ fn bench_mitsuba(c: &mut Criterion) {
         let _ = std::fs::remove_dir_all(&dir);
         return;
     }
+    if std::env::var("MITSUBA_ACCURACY").is_ok() {
+        let spps: Vec<u32> = std::env::var("MITSUBA_SPPS")
+            .unwrap_or_else(|_| "1,4,16,64".to_string())
+            .split(',')
+            .map(|v| {
+                v.trim()
+                    .parse()
+                    .expect("MITSUBA_SPPS: sample counts, comma-separated")
+            })
+            .collect();
+        let reference: u32 = std::env::var("MITSUBA_REF_SPP")
+            .map(|v| v.parse().expect("MITSUBA_REF_SPP: a sample count"))
+            .unwrap_or(1024);
+        mitsuba_accuracy(&r, &scene_json, &dir, &llvm, &spps, reference);
+    }
     let mut g = c.benchmark_group("mitsuba");
     g.sample_size(10);
     // One render a sample: ten renders of each.
@@ -307,7 +444,11 @@ fn bench_mitsuba(c: &mut Criterion) {
         })
     });
     g.finish();
-    let _ = std::fs::remove_dir_all(&dir);
+    if std::env::var("MITSUBA_KEEP").is_ok() {
+        eprintln!("mitsuba renders kept in {}", dir.display());
+    } else {
+        let _ = std::fs::remove_dir_all(&dir);
+    }
 }
 
 criterion_group!(benches, bench, bench_mitsuba);

@@ -8,7 +8,11 @@ fov_axis = "x" with fov = 2 atan(W / 2 fx); principal_point_offset = 0.5 - (c + 
 rows r0..r2 and centre C; rectangle textures' rows run with the rectangle's local +y.
 
 Usage: python3 render/export_mitsuba.py SCENE.json OUT.png [--variant scalar_rgb] [--spp N]
-Writes OUT.png as 16-bit *linear* RGB (round(65535 L)), the crop only.
+                                        [--pass-spp P]
+Writes OUT.png as 16-bit *linear* RGB (round(65535 L)), the crop only. With --pass-spp P < N
+it renders N / P passes of P samples (sampler seeds 0, 1, ...) and averages them: the llvm
+variant holds all of a pass's samples in memory (a full 4K frame at 1024 spp would need some
+34 GB); the time reported is the sum of the passes' render times.
 """
 import argparse
 import json
@@ -89,6 +93,7 @@ def main():
     ap.add_argument("out")
     ap.add_argument("--variant", default="scalar_rgb")
     ap.add_argument("--spp", type=int, default=None)
+    ap.add_argument("--pass-spp", type=int, default=None)
     a = ap.parse_args()
     import mitsuba as mi
 
@@ -99,16 +104,30 @@ def main():
     t0 = time.time()
     scene = mi.load_dict(scene_dict)
     t1 = time.time()
-    img = mi.render(scene, spp=spp)
-    # Dr.Jit evaluates lazily: force the render (and wait for it) before taking the time.
     import drjit as dr
 
-    dr.eval(img)
-    dr.sync_thread()
-    t2 = time.time()
+    per = a.pass_spp or spp
+    if spp % per != 0:
+        raise ValueError(f"--spp {spp} is not a multiple of --pass-spp {per}")
+    passes = spp // per
+    img = None
+    render_s = 0.0
+    for i in range(passes):
+        ta = time.time()
+        one = mi.render(scene, spp=per, seed=i)
+        # Dr.Jit evaluates lazily: force the render (and wait for it) before taking the time.
+        dr.eval(one)
+        dr.sync_thread()
+        render_s += time.time() - ta
+        img = one if img is None else img + one
+        dr.eval(img)
+    if passes > 1:
+        img = img / passes
+        dr.eval(img)
+    t2 = t1 + render_s
     bmp = mi.Bitmap(img).convert(mi.Bitmap.PixelFormat.RGB, mi.Struct.Type.UInt16, srgb_gamma=False)
     bmp.write(a.out)
-    info = {"mitsuba": mi.__version__, "variant": a.variant, "spp": spp, "load_s": t1 - t0, "render_s": t2 - t1}
+    info = {"mitsuba": mi.__version__, "variant": a.variant, "spp": spp, "passes": passes, "load_s": t1 - t0, "render_s": t2 - t1}
     print(json.dumps(info))
     return info
 

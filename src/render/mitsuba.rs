@@ -7,7 +7,10 @@
 //! linear texture whose texels are the pattern's exact coverage of each texel square, and the sun
 //! as a directional emitter of irradiance `π / to_sun.z` (a sun-lit horizontal diffuse surface then
 //! has radiance equal to its albedo). Procedural textures, the sky term, meshes and the sensor
-//! are not exported: the cross-check is of geometry, patterns and pixel integration.
+//! are not exported: the cross-check is of geometry, patterns and pixel integration. Mitsuba's
+//! sun casts shadows (the roof's and the tower tops' on the ground) where ours does not: compare
+//! crops outside them, or leave out the pixels Mitsuba renders black (as `benches/render.rs`
+//! does for the full frame).
 //!
 //! Texture rows run with the target's local +y (row 0 at y = -h), columns with +x.
 

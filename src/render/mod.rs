@@ -13,7 +13,9 @@
 //!    quadrilateral ([`TargetPattern::coverage`]): an analytic box filter. Background albedo is a
 //!    band-limited procedural texture whose box filter has a closed form.
 //! 3. **Light**: sun + sky with a smooth gradient and an optional moving cloud shadow
-//!    ([`Light`]); linear reflectances.
+//!    ([`Light`]); linear reflectances. No cast shadows: the roof and the tower tops do not
+//!    shade the ground (where the roof's shadow falls on stationary targets, real footage has
+//!    less contrast there than ours).
 //! 4. **Exposure**: the average over `n` instants of the exposure (motion blur), with each row's
 //!    own instants (rolling shutter: the camera and roof poses are evaluated per row).
 //! 5. **Optics**: Gaussian PSF (defocus and diffraction) on the sub-pixel grid, then pixel
