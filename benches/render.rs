@@ -390,7 +390,7 @@ fn bench_mitsuba(c: &mut Criterion) {
     let r = Arc::new(Renderer::new(sc, Arc::new(Shake), RenderOptions::ideal()).unwrap());
     let cam = r.scene().camera;
     // The one instant ours renders frame 1 at (no rolling shutter, no motion blur: the middle
-    // of the exposure; the roof moves 2-3 mm in half an exposure, 0.15 px).
+    // of the exposure; the roof moves up to 1.2 mm, 0.13 px, in half of its 2 ms).
     let t = r.row_times(1, 0, 1)[0];
     let dir = std::env::temp_dir().join(format!("shaketrack-bench-mitsuba-{}", std::process::id()));
     let scene_json = shaketrack::render::mitsuba::export_scene(

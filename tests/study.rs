@@ -293,6 +293,12 @@ fn list_and_unfinished_show_which_runs_have_finished() {
         "{shard}"
     );
     assert_eq!(study(&["--unfinished", "--shard", "0/2"]), "0,2\n");
+    // Every run finished: an empty standard output (not an empty line).
+    for r in [&plan.runs[0], &plan.runs[2]] {
+        std::fs::create_dir_all(run_dir(&out, r)).unwrap();
+        std::fs::write(run_dir(&out, r).join(DONE_MARKER), "{}").unwrap();
+    }
+    assert_eq!(study(&["--unfinished"]), "");
     // Listing wrote nothing.
     assert!(!out.join("summary").exists());
 }

@@ -170,7 +170,7 @@ pub enum Command {
         list: bool,
         /// Run nothing: print only the unfinished runs' indices, as a Slurm --array list (to
         /// resubmit just those: `--array=$(...)` with `SHARDS=<runs in the plan>`, see
-        /// scenes/studies/slurm-array.sbatch).
+        /// scenes/studies/slurm-array.sbatch); nothing on standard output when all have finished.
         #[arg(long, conflicts_with_all = ["jobs", "max_frames", "aggregate_only", "export_scores", "list"])]
         unfinished: bool,
     },

@@ -51,7 +51,13 @@ pub fn study(a: &StudyArgs) -> anyhow::Result<()> {
             .map(|(r, _)| r.index)
             .collect();
         if a.unfinished {
-            println!("{}", slurm_array_list(&open));
+            // Nothing on standard output when every run has finished, so that a script can
+            // test for an empty list before submitting `--array=$(...)`.
+            if open.is_empty() {
+                eprintln!("all {} runs finished in {}", runs.len(), out.display());
+            } else {
+                println!("{}", slurm_array_list(&open));
+            }
             return Ok(());
         }
         for (r, done) in &runs {
