@@ -366,6 +366,28 @@ fn render_and_output_values_are_checked() {
         "render.vignetting",
     );
     assert!(msg.contains("string") || msg.contains("variant"), "{msg}");
+    let msg = expect_invalid(
+        "extends = \"layout.toml\"\n[render]\nsun_angular_diameter_deg = 9.0\n",
+        "bad.toml",
+        2,
+        "render.sun_angular_diameter_deg",
+    );
+    assert!(msg.contains("0.533"), "{msg}");
+}
+
+#[test]
+fn cast_shadows_follow_the_render_keys() {
+    let s = load_text("extends = \"layout.toml\"\n").unwrap();
+    let light = shaketrack::render::bridge::light(&s);
+    assert!(light.cast_shadows);
+    assert!((light.sun_angular_radius_rad.to_degrees() - 0.2666).abs() < 1e-9);
+    let s = load_text(
+        "extends = \"layout.toml\"\n[render]\ncast_shadows = false\nsun_angular_diameter_deg = 0.0\n",
+    )
+    .unwrap();
+    let light = shaketrack::render::bridge::light(&s);
+    assert!(!light.cast_shadows);
+    assert_eq!(light.sun_angular_radius_rad, 0.0);
 }
 
 #[test]

@@ -95,6 +95,8 @@ pub fn light(scene: &Scene) -> Light {
             softness_m: r.cloud_softness_m,
             depth: r.cloud_depth,
         }),
+        cast_shadows: r.cast_shadows,
+        sun_angular_radius_rad: 0.5 * r.sun_angular_diameter_deg.to_radians(),
     }
 }
 
@@ -125,6 +127,7 @@ pub fn render_scene(scene: &Scene) -> RenderScene {
                 rgb(r.tower_albedo),
                 random::key(seed, "tower-texture", &[i as u64]),
             ),
+            solid: false,
         })
         .collect();
     let mut targets = Vec::with_capacity(scene.targets.len());
@@ -154,6 +157,7 @@ pub fn render_scene(scene: &Scene) -> RenderScene {
                         ground_rgb,
                         random::key(seed, "pad-texture", &[pads]),
                     ),
+                    solid: true,
                 });
                 pads += 1;
                 Mount::Tower(towers.len() - 1)

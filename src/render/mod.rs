@@ -13,9 +13,11 @@
 //!    quadrilateral ([`TargetPattern::coverage`]): an analytic box filter. Background albedo is a
 //!    band-limited procedural texture whose box filter has a closed form.
 //! 3. **Light**: sun + sky with a smooth gradient and an optional moving cloud shadow
-//!    ([`Light`]); linear reflectances. No cast shadows: the roof and the tower tops do not
-//!    shade the ground (where the roof's shadow falls on stationary targets, real footage has
-//!    less contrast there than ours).
+//!    ([`Light`]); linear reflectances. Cast shadows (`shadow`): the building (a solid under
+//!    the roof at each instant, so its shadow moves with the roof), the tower decks and the
+//!    target pads hide the share of the sun's disc they cover, exactly for a uniform disc in the
+//!    small-angle limit, so the penumbra is the real sun's; the sky light still reaches the
+//!    shade. The light is evaluated at each footprint's centre, like the cloud's shadow.
 //! 4. **Exposure**: the average over `n` instants of the exposure (motion blur), with each row's
 //!    own instants (rolling shutter: the camera and roof poses are evaluated per row).
 //! 5. **Optics**: Gaussian PSF (defocus and diffraction) on the sub-pixel grid, then pixel
@@ -43,6 +45,7 @@ mod pattern;
 mod raster;
 mod scene;
 pub mod sensor;
+mod shadow;
 
 pub use bridge::{
     render_options, render_scene, scene_renderer, video_codec, written_frame_options,
@@ -56,8 +59,9 @@ pub use pattern::{
 };
 pub use raster::{RenderCount, Renderer};
 pub use scene::{
-    CloudShadow, Ground, Light, LightTerms, Mount, PlacedTarget, RenderScene, Roof, SceneMotion,
-    Seams, StaticMotion, SurfaceTexture, TextureKind, Tower, Wave, WaveBank, sinc,
+    CloudShadow, Ground, Light, LightTerms, Mount, PlacedTarget, RenderScene, Roof,
+    SUN_ANGULAR_RADIUS_DEG, SceneMotion, Seams, StaticMotion, SurfaceTexture, TextureKind, Tower,
+    Wave, WaveBank, sinc,
 };
 
 /// What can go wrong while rendering or writing frames.

@@ -10,6 +10,7 @@ use super::RenderError;
 use super::options::{RenderOptions, Vignetting};
 use super::pattern::{Coverage, clip_half_plane, polygon_area};
 use super::scene::{LightTerms, Mount, RenderScene, SceneMotion, SurfaceTexture, WaveBank};
+use super::shadow::{Occluder, ShadowOutline, SunDisc};
 use crate::geometry::{Point2, Pose};
 
 /// Index of the ground among the plane surfaces.
@@ -124,8 +125,24 @@ impl TargetGrid {
     }
 }
 
+/// The cast shadows at one instant: every occluder, each with the plane whose top it is, and
+/// per receiver plane the outlines that can shade it, in a box of world X, Y outside which none
+/// does (an empty box when none can).
+#[derive(Debug, Clone)]
+struct InstantShadows {
+    occluders: Vec<(usize, Occluder)>,
+    planes: Vec<PlaneShadows>,
+}
+
+#[derive(Debug, Clone)]
+struct PlaneShadows {
+    lo: DVec2,
+    hi: DVec2,
+    outlines: Vec<ShadowOutline>,
+}
+
 /// Camera and roof state at one instant.
-#[derive(Debug, Clone, Copy)]
+#[derive(Debug, Clone)]
 struct Instant {
     t: f64,
     /// world_from_camera rotation and camera centre.
@@ -141,6 +158,8 @@ struct Instant {
     /// The light's terms on a fixed (horizontal) surface and on the moving roof.
     light_fixed: LightTerms,
     light_moving: LightTerms,
+    /// The cast shadows, when the light casts them.
+    shadows: Option<Arc<InstantShadows>>,
 }
 
 /// Where the world-frame ray `inst.centre + s d` meets plane `p` (in its rest frame): `(s, X, Y)`.
@@ -331,6 +350,8 @@ pub struct Renderer {
     instant_cache: Mutex<HashMap<u64, Instant>>,
     /// What has been rendered, for [`Renderer::rendered`].
     pub(crate) counters: RenderCounters,
+    /// The sun's disc, when the light casts shadows.
+    sun: Option<SunDisc>,
 }
 
 /// Running totals of what a renderer has rendered (every [`super::Frame`] of it together).
@@ -483,6 +504,18 @@ impl Renderer {
             // Footprints are at most a few centimetres across at the article's ranges.
             p.grid = TargetGrid::build(list, 0.25);
         }
+        let light = &scene.light;
+        let r = light.sun_angular_radius_rad;
+        if light.cast_shadows && !(r.is_finite() && (0.0..=0.05).contains(&r)) {
+            return bad(format!(
+                "the sun's angular radius {r} rad is outside 0-0.05 (the shadows' small-angle model)"
+            ));
+        }
+        let sun = if light.cast_shadows {
+            SunDisc::new(DVec3::from(light.to_sun), r)
+        } else {
+            None
+        };
         Ok(Renderer {
             scene,
             options,
@@ -492,6 +525,7 @@ impl Renderer {
             corner_cache: Mutex::new(CornerCache::default()),
             instant_cache: Mutex::new(HashMap::new()),
             counters: RenderCounters::default(),
+            sun,
         })
     }
 
@@ -524,14 +558,14 @@ impl Renderer {
     fn instant(&self, t: f64) -> Instant {
         let key = t.to_bits();
         if let Some(i) = self.instant_cache.lock().expect("cache lock").get(&key) {
-            return *i;
+            return i.clone();
         }
         let i = self.instant_uncached(t);
         let mut cache = self.instant_cache.lock().expect("cache lock");
         if cache.len() >= INSTANT_CACHE {
             cache.clear();
         }
-        cache.insert(key, i);
+        cache.insert(key, i.clone());
         i
     }
 
@@ -546,7 +580,7 @@ impl Renderer {
         let t_rw = -(r_rw * t_wr);
         let ro = r_rw * centre + t_rw;
         let light = &self.scene.light;
-        Instant {
+        let mut inst = Instant {
             t,
             r_wc,
             centre,
@@ -556,7 +590,107 @@ impl Renderer {
             ro,
             light_fixed: light.terms(DVec3::Z, t),
             light_moving: light.terms(r_wr * DVec3::Z, t),
+            shadows: None,
+        };
+        if let Some(sun) = &self.sun {
+            inst.shadows = Some(Arc::new(self.cast_shadows(&inst, sun)));
         }
+        inst
+    }
+
+    /// The instant's cast shadows: the building (the roof at the instant, on vertical walls
+    /// down to the ground), the tower decks (plates) and the pads (solids), and their outlines
+    /// on every plane.
+    fn cast_shadows(&self, inst: &Instant, sun: &SunDisc) -> InstantShadows {
+        let ground = self.planes[GROUND].z;
+        let mut occluders = Vec::new();
+        for (k, p) in self.planes.iter().enumerate().skip(1) {
+            if !(p.half.x > 0.0 && p.half.y > 0.0 && p.half.is_finite()) {
+                continue;
+            }
+            let local = [
+                DVec2::new(-p.half.x, -p.half.y),
+                DVec2::new(p.half.x, -p.half.y),
+                DVec2::new(p.half.x, p.half.y),
+                DVec2::new(-p.half.x, p.half.y),
+            ];
+            let rest = local.map(|v| {
+                p.centre + DVec2::new(p.cos * v.x - p.sin * v.y, p.sin * v.x + p.cos * v.y)
+            });
+            let (top, z_top, z_base) = if p.moving {
+                let w = rest.map(|v| inst.r_wr * DVec3::new(v.x, v.y, p.z) + inst.t_wr);
+                let z = 0.25 * (w[0].z + w[1].z + w[2].z + w[3].z);
+                (w.map(|v| DVec2::new(v.x, v.y)), z, ground)
+            } else {
+                let solid = self.scene.towers[k - 2].solid && p.z > ground;
+                (rest, p.z, if solid { ground } else { p.z })
+            };
+            occluders.push((k, Occluder { top, z_top, z_base }));
+        }
+        let planes = self
+            .planes
+            .iter()
+            .enumerate()
+            .map(|(k, p)| {
+                let z = if p.moving {
+                    (inst.r_wr * DVec3::new(p.centre.x, p.centre.y, p.z) + inst.t_wr).z
+                } else {
+                    p.z
+                };
+                let mut ps = PlaneShadows {
+                    lo: DVec2::splat(f64::INFINITY),
+                    hi: DVec2::splat(f64::NEG_INFINITY),
+                    outlines: Vec::new(),
+                };
+                for (j, o) in &occluders {
+                    if *j == k {
+                        continue;
+                    }
+                    if let (Some((a, b)), Some(outline)) =
+                        (o.shadow_box(sun, z), ShadowOutline::new(o, sun, z))
+                    {
+                        ps.lo = ps.lo.min(a);
+                        ps.hi = ps.hi.max(b);
+                        ps.outlines.push(outline);
+                    }
+                }
+                ps
+            })
+            .collect();
+        InstantShadows { occluders, planes }
+    }
+
+    /// The share of the sun's disc (0-1) that world point `p` sees past the cast shadows at
+    /// `inst`, on plane `k` with footprint `q` (the plane's rest frame), or on a mesh (`None`).
+    #[inline]
+    fn sun_visible(&self, on: Option<(usize, &[DVec2; 4])>, p: DVec3, inst: &Instant) -> f64 {
+        let (Some(sun), Some(sh)) = (&self.sun, &inst.shadows) else {
+            return 1.0;
+        };
+        let hidden: f64 = match on {
+            Some((k, q)) => {
+                let ps = &sh.planes[k];
+                if !(p.x >= ps.lo.x && p.x <= ps.hi.x && p.y >= ps.lo.y && p.y <= ps.hi.y) {
+                    return 1.0;
+                }
+                let pl = &self.planes[k];
+                let qw = if pl.moving {
+                    q.map(|v| {
+                        let w = inst.r_wr * DVec3::new(v.x, v.y, pl.z) + inst.t_wr;
+                        DVec2::new(w.x, w.y)
+                    })
+                } else {
+                    *q
+                };
+                ps.outlines.iter().map(|o| o.hidden(sun, p, &qw)).sum()
+            }
+            None => sh
+                .occluders
+                .iter()
+                .map(|(_, o)| o.hidden_share(sun, p))
+                .sum(),
+        };
+        (1.0 - hidden).max(0.0)
     }
 
     /// The instants averaged for pixel row `row` of frame `frame` with `n` samples.
@@ -838,7 +972,7 @@ impl Renderer {
         } else {
             [0.0; 3]
         };
-        let e = self.light_at(k, c, inst);
+        let e = self.light_at(k, c, q, inst);
         [
             e * (acc[0] + unc * bg[0]),
             e * (acc[1] + unc * bg[1]),
@@ -1076,9 +1210,11 @@ impl Renderer {
         class
     }
 
-    /// The irradiance at the centre `c` (rest frame) of a footprint on plane `k` at `inst`.
+    /// The irradiance at the centre `c` (rest frame) of a footprint `q` on plane `k` at `inst`,
+    /// with the share of the sun its cast shadows leave ([`Renderer::sun_visible`]; the
+    /// footprint is used only by a point sun's hard shadow edges).
     #[inline]
-    fn light_at(&self, k: usize, c: DVec2, inst: &Instant) -> f64 {
+    fn light_at(&self, k: usize, c: DVec2, q: &[DVec2; 4], inst: &Instant) -> f64 {
         let p = &self.planes[k];
         let (world, terms) = if p.moving {
             (
@@ -1088,7 +1224,8 @@ impl Renderer {
         } else {
             (DVec3::new(c.x, c.y, p.z), &inst.light_fixed)
         };
-        self.scene.light.irradiance_with(terms, world)
+        let vis = self.sun_visible(Some((k, q)), world, inst);
+        self.scene.light.irradiance_shaded(terms, world, vis)
     }
 
     /// Linear RGB of a footprint that stays inside one target colour `rgb` through the exposure
@@ -1103,7 +1240,8 @@ impl Renderer {
         mid: &Instant,
     ) -> [f64; 3] {
         let c = (c_of(q0) + c_of(q1)) * 0.5;
-        let e = self.light_at(k, c, mid);
+        let qm: [DVec2; 4] = std::array::from_fn(|j| (q0[j] + q1[j]) * 0.5);
+        let e = self.light_at(k, c, &qm, mid);
         [e * rgb[0], e * rgb[1], e * rgb[2]]
     }
 
@@ -1173,7 +1311,8 @@ impl Renderer {
                     tex.base_rgb[2] * f,
                 ]
             };
-        let e = self.light_at(k, c, mid);
+        let qm: [DVec2; 4] = std::array::from_fn(|j| (q0[j] + q1[j]) * 0.5);
+        let e = self.light_at(k, c, &qm, mid);
         Some([e * bg[0], e * bg[1], e * bg[2]])
     }
 
@@ -1429,7 +1568,10 @@ impl Renderer {
                         match mesh.intersect(inst.centre, d) {
                             Some(h) => {
                                 let p = inst.centre + h.t * d;
-                                let e = self.scene.light.irradiance(p, h.normal, inst.t);
+                                let light = &self.scene.light;
+                                let vis = self.sun_visible(None, p, inst);
+                                let e =
+                                    light.irradiance_shaded(&light.terms(h.normal, inst.t), p, vis);
                                 [
                                     e * mesh.albedo_rgb[0],
                                     e * mesh.albedo_rgb[1],

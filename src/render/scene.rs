@@ -528,6 +528,9 @@ pub struct Tower {
     pub yaw: f64,
     /// Albedo texture in the rectangle's frame.
     pub texture: SurfaceTexture,
+    /// Whether the rectangle tops a solid with walls down to the ground (a target's pad), or is
+    /// a deck on an open frame (a safety tower), of which only the deck casts a shadow.
+    pub solid: bool,
 }
 
 /// Where a target is fixed.
@@ -599,11 +602,21 @@ pub struct Light {
     pub reference_xy: [f64; 2],
     /// An optional moving cloud shadow.
     pub cloud: Option<CloudShadow>,
+    /// Whether the building, the tower decks and the target pads cast the sun's shadows.
+    pub cast_shadows: bool,
+    /// The sun's angular radius, radians: the penumbra of its shadows (0: a point sun, hard
+    /// shadows).
+    pub sun_angular_radius_rad: f64,
 }
+
+/// The sun's mean angular radius seen from the Earth, degrees (its mean angular diameter is
+/// 0.533°).
+pub const SUN_ANGULAR_RADIUS_DEG: f64 = 0.2666;
 
 impl Default for Light {
     /// Clear Southern-California daylight: sun 50° above the horizon from the south-west, 85 % of
-    /// the horizontal irradiance direct, a 0.2 %/m sky gradient, no cloud.
+    /// the horizontal irradiance direct, a 0.2 %/m sky gradient, no cloud, cast shadows with the
+    /// sun's real penumbra.
     fn default() -> Light {
         let elev = 50f64.to_radians();
         let az = 225f64.to_radians(); // from north, clockwise; world Y = north, X = east
@@ -613,12 +626,15 @@ impl Default for Light {
             sky_gradient_per_m: [0.002, -0.001],
             reference_xy: [0.0, 0.0],
             cloud: None,
+            cast_shadows: true,
+            sun_angular_radius_rad: SUN_ANGULAR_RADIUS_DEG.to_radians(),
         }
     }
 }
 
 impl Light {
-    /// Sun only, straight from `to_sun`, no sky: the lighting of the Mitsuba fixtures.
+    /// Sun only, straight from `to_sun`, no sky: the lighting of the Mitsuba fixtures (a
+    /// directional sun: hard cast shadows).
     pub fn sun_only(to_sun: [f64; 3]) -> Light {
         let s = DVec3::from(to_sun).normalize();
         Light {
@@ -627,10 +643,13 @@ impl Light {
             sky_gradient_per_m: [0.0, 0.0],
             reference_xy: [0.0, 0.0],
             cloud: None,
+            cast_shadows: true,
+            sun_angular_radius_rad: 0.0,
         }
     }
 
-    /// Irradiance (relative) at world point `p` on a surface of unit normal `n`, time `t`.
+    /// Irradiance (relative) at world point `p` on a surface of unit normal `n`, time `t`, in
+    /// full sun (no cast shadow: the renderer adds those, see [`Light::irradiance_shaded`]).
     pub fn irradiance(&self, p: DVec3, n: DVec3, t: f64) -> f64 {
         self.irradiance_with(&self.terms(n, t), p)
     }
@@ -656,6 +675,13 @@ impl Light {
     /// operations in the same order, so the same bits.
     #[inline]
     pub fn irradiance_with(&self, k: &LightTerms, p: DVec3) -> f64 {
+        self.irradiance_shaded(k, p, 1.0)
+    }
+
+    /// [`Light::irradiance_with`] with only the share `sun_visible` (0-1) of the sun's disc in
+    /// view past the cast shadows; `sun_visible = 1` gives the same bits.
+    #[inline]
+    pub fn irradiance_shaded(&self, k: &LightTerms, p: DVec3, sun_visible: f64) -> f64 {
         let mut shade = 1.0;
         if let (Some(c), Some([cx, cy])) = (self.cloud, k.cloud_centre) {
             // Shadow of the cloud projected along the sun direction onto the surface.
@@ -669,7 +695,7 @@ impl Light {
             * (1.0
                 + self.sky_gradient_per_m[0] * (p.x - self.reference_xy[0])
                 + self.sky_gradient_per_m[1] * (p.y - self.reference_xy[1]));
-        k.sun * shade + sky
+        k.sun * shade * sun_visible + sky
     }
 }
 
@@ -731,6 +757,7 @@ impl RenderScene {
                     size_m: [2.4, 2.4],
                     yaw: 0.0,
                     texture: SurfaceTexture::procedural(TextureKind::TowerTop, [0.3; 3], seed),
+                    solid: false,
                 },
                 Tower {
                     z_m: 15.0,
@@ -738,6 +765,7 @@ impl RenderScene {
                     size_m: [2.4, 2.4],
                     yaw: 0.0,
                     texture: SurfaceTexture::procedural(TextureKind::TowerTop, [0.3; 3], seed + 1),
+                    solid: false,
                 },
             ],
             targets: Vec::new(),

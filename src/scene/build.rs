@@ -635,6 +635,12 @@ fn check_render(cx: &Ctx, span: &Range<usize>, r: &RenderParams) -> Result<(), S
     if !r.sun_azimuth_deg.is_finite() {
         return bad("sun_azimuth_deg", "must be finite");
     }
+    if !(0.0..=5.0).contains(&r.sun_angular_diameter_deg) {
+        return bad(
+            "sun_angular_diameter_deg",
+            "must be in [0, 5] (the penumbra's small-angle model; the real sun: 0.533)",
+        );
+    }
     if !(0.0..=1.0).contains(&r.sky_fraction) {
         return bad("sky_fraction", "must be in [0, 1]");
     }

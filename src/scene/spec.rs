@@ -667,6 +667,12 @@ pub struct RenderParams {
     pub sun_elevation_deg: f64,
     /// Sun azimuth, degrees clockwise from north (default 225: south-west).
     pub sun_azimuth_deg: f64,
+    /// The building, the tower decks and the target pads cast the sun's shadows (default
+    /// true).
+    pub cast_shadows: bool,
+    /// The sun's angular diameter, degrees: the width of the shadows' penumbra (default 0.533,
+    /// the real sun's; 0: a point sun, hard shadows, as Mitsuba's directional emitter).
+    pub sun_angular_diameter_deg: f64,
     /// Share of a horizontal surface's irradiance that is diffuse sky light (default 0.15).
     pub sky_fraction: f64,
     /// Relative change of the sky irradiance per metre along world X and Y (default
@@ -726,6 +732,8 @@ impl Default for RenderParams {
             h264_crf: 18,
             sun_elevation_deg: 50.0,
             sun_azimuth_deg: 225.0,
+            cast_shadows: true,
+            sun_angular_diameter_deg: 2.0 * crate::render::SUN_ANGULAR_RADIUS_DEG,
             sky_fraction: 0.15,
             sky_gradient_per_m: [0.002, -0.001],
             cloud_shadows: false,
