@@ -284,11 +284,12 @@ fn rms_percent(a: &[[f32; 3]], b: &[[f32; 3]], keep: &[bool]) -> f64 {
 /// (RMS in % of full scale, and its render time), beside ours against the same reference; says
 /// the smallest sample count within 1 % RMS and within our RMS, for the time ratio.
 ///
-/// Mitsuba's sun casts shadows (the floating roof's and tower tops' on the ground), ours does
-/// not (`shaketrack::render`'s module notes): the pixels the reference
-/// renders exactly black are those shadows (no exported material is black: the darkest albedo is
-/// 10/255); they and the pixels within 2 px of them (which the shadow's edge crosses) are left
-/// out of every RMS, and counted.
+/// Both renderers cast the sun's shadows (the building's, as a solid to the ground, and the tower
+/// decks'), both hard (the bench's sun is a point, as Mitsuba's directional emitter). Ours lights
+/// a pixel at its footprint's centre, so a hard shadow's edge is either side of a pixel where
+/// Mitsuba integrates its area: every figure is over the whole frame, and ours is also given
+/// without the pixels within 2 px of a hard shadow edge (a black pixel of the reference beside a
+/// lit one: no exported material is black, the darkest albedo is 10/255).
 fn mitsuba_accuracy(
     r: &Renderer,
     scene_json: &std::path::Path,
@@ -320,12 +321,28 @@ fn mitsuba_accuracy(
     }
     shaketrack::render::output::write_png16(&dir.join("ours.png"), w as u32, h as u32, &ours)
         .unwrap();
-    // Mitsuba's shadows, and the pixels within 2 px of one (the shadow's edge crosses them).
+    // The hard shadows' edges: black reference pixels with a lit 4-neighbour.
     let black: Vec<bool> = reference
         .iter()
         .map(|p| p.iter().all(|&v| v == 0.0))
         .collect();
-    let keep: Vec<bool> = (0..w * h)
+    let edge: Vec<bool> = (0..w * h)
+        .map(|i| {
+            let (x, y) = (i % w, i / w);
+            black[i]
+                && [(0isize, -1isize), (0, 1), (-1, 0), (1, 0)]
+                    .iter()
+                    .any(|&(dx, dy)| {
+                        let (u, v) = (x as isize + dx, y as isize + dy);
+                        u >= 0
+                            && v >= 0
+                            && u < w as isize
+                            && v < h as isize
+                            && !black[v as usize * w + u as usize]
+                    })
+        })
+        .collect();
+    let off_edges: Vec<bool> = (0..w * h)
         .map(|i| {
             let (x, y) = ((i % w) as isize, (i / w) as isize);
             !(-2..=2isize).any(|dy| {
@@ -335,19 +352,28 @@ fn mitsuba_accuracy(
                         && v >= 0
                         && u < w as isize
                         && v < h as isize
-                        && black[v as usize * w + u as usize]
+                        && edge[v as usize * w + u as usize]
                 })
             })
         })
         .collect();
-    let shadowed = keep.iter().filter(|k| !**k).count();
+    let keep = vec![true; w * h];
+    let in_shadow = black.iter().filter(|b| **b).count();
+    let near_edges = off_edges.iter().filter(|k| !**k).count();
     eprintln!(
-        "  left out: {shadowed} pixels in or within 2 px of Mitsuba's cast shadows ({:.2} % of the frame)",
-        100.0 * shadowed as f64 / keep.len() as f64
+        "  cast shadows: {in_shadow} pixels black in the reference ({:.2} % of the frame), {near_edges} within 2 px of their edges ({:.2} %)",
+        100.0 * in_shadow as f64 / keep.len() as f64,
+        100.0 * near_edges as f64 / keep.len() as f64
     );
     let ours_e = rms_percent(&ours, &reference, &keep);
+    let ours_off = rms_percent(&ours, &reference, &off_edges);
+    let ours_black = ours
+        .iter()
+        .zip(&black)
+        .filter(|(p, b)| **b && p.iter().all(|&v| v == 0.0))
+        .count();
     eprintln!(
-        "  ours (one analytic sample a pixel): {ours_e:.4} % in {ours_s:.3} s (one region on one thread, linear irradiance, no sensor)"
+        "  ours (one analytic sample a pixel): {ours_e:.4} % over the frame, {ours_off:.4} % off the shadow edges, in {ours_s:.3} s (one region on one thread, linear irradiance, no sensor); {ours_black} of the reference's black pixels black in ours too"
     );
     let (mut within_1, mut within_ours) = (None, None);
     for &spp in spps {

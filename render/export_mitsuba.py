@@ -70,6 +70,13 @@ def build(desc, base_dir, mi, spp=None):
             "to_world": mi.ScalarTransform4f(p["to_world"]),
             "bsdf": {"type": "diffuse", "reflectance": {"type": "rgb", "value": p["albedo"]}},
         }
+    # Walls (vertical rectangles under the roof and solid towers): only their shadows are seen.
+    for w in desc.get("walls", []):
+        scene["wall_" + w["name"]] = {
+            "type": "rectangle",
+            "to_world": mi.ScalarTransform4f(w["to_world"]),
+            "bsdf": {"type": "diffuse", "reflectance": {"type": "rgb", "value": w["albedo"]}},
+        }
     for t in desc["targets"]:
         scene["target_" + t["id"]] = {
             "type": "rectangle",

@@ -7,10 +7,12 @@
 //! linear texture whose texels are the pattern's exact coverage of each texel square, and the sun
 //! as a directional emitter of irradiance `π / to_sun.z` (a sun-lit horizontal diffuse surface then
 //! has radiance equal to its albedo). Procedural textures, the sky term, meshes and the sensor
-//! are not exported: the cross-check is of geometry, patterns and pixel integration. Mitsuba's
-//! sun casts shadows (the roof's and the tower tops' on the ground) where ours does not: compare
-//! crops outside them, or leave out the pixels Mitsuba renders black (as `benches/render.rs`
-//! does for the full frame).
+//! are not exported: the cross-check is of geometry, patterns and pixel integration. The
+//! building's walls (vertical, from the ground to the roof's corners at the exported instant)
+//! and each solid tower's (a target's pad) are exported as rectangles too, so that Mitsuba's
+//! shadows are cast by the same solids as ours; the camera never sees them from above the
+//! roof. Mitsuba's directional sun is a point: compare with a scene whose
+//! `sun_angular_radius_rad` is 0, or only outside the shadows' penumbrae.
 //!
 //! Texture rows run with the target's local +y (row 0 at y = -h), columns with +x.
 
@@ -135,6 +137,62 @@ pub fn export_scene(
                 0.5 * tw.size_m[0], 0.5 * tw.size_m[1]),
         }));
     }
+    // Walls under the roof at its exported pose, and under every solid tower.
+    let mut walls = Vec::new();
+    let z_floor = scene.ground.z_m - BELOW;
+    let mut add_walls = |name: &str, corners: [[f64; 3]; 4]| {
+        for i in 0..4 {
+            let (a, b) = (corners[i], corners[(i + 1) % 4]);
+            let z_top = 0.5 * (a[2] + b[2]);
+            let (mx, my, mz) = (
+                0.5 * (a[0] + b[0]),
+                0.5 * (a[1] + b[1]),
+                0.5 * (z_top + z_floor),
+            );
+            let (ux, uy) = (0.5 * (b[0] - a[0]), 0.5 * (b[1] - a[1]));
+            let hz = 0.5 * (z_top - z_floor);
+            // Columns: the edge's half vector, the vertical half vector, the unit normal.
+            let l = (ux * ux + uy * uy).sqrt().max(1e-12);
+            let (nx, ny) = (uy / l, -ux / l);
+            walls.push(json!({
+                "name": format!("{name}_wall{i}"),
+                "albedo": scene.ground.texture.base_rgb,
+                "to_world": [[ux, 0.0, nx, mx], [uy, 0.0, ny, my], [0.0, hz, 0.0, mz], [0.0, 0.0, 0.0, 1.0]],
+            }));
+        }
+    };
+    let rect_corners = |rest: &Pose, c: [f64; 2], z: f64, yaw: f64, size: [f64; 2]| {
+        let (co, si) = (yaw.cos(), yaw.sin());
+        [(-1.0, -1.0), (1.0, -1.0), (1.0, 1.0), (-1.0, 1.0)].map(|(sx, sy)| {
+            let (lx, ly) = (0.5 * size[0] * sx, 0.5 * size[1] * sy);
+            let p = rest.transform_point(&crate::geometry::Point3::new(
+                c[0] + co * lx - si * ly,
+                c[1] + si * lx + co * ly,
+                z,
+            ));
+            [p.x, p.y, p.z]
+        })
+    };
+    if let Some(roof) = &scene.roof {
+        add_walls(
+            "roof",
+            rect_corners(
+                world_from_roof,
+                roof.centre,
+                roof.z_m - BELOW,
+                roof.yaw,
+                roof.size_m,
+            ),
+        );
+    }
+    for (k, tw) in scene.towers.iter().enumerate() {
+        if tw.solid && tw.z_m > scene.ground.z_m {
+            add_walls(
+                &format!("tower{k}"),
+                rect_corners(&ident, tw.centre, tw.z_m - BELOW, tw.yaw, tw.size_m),
+            );
+        }
+    }
     let mut targets = Vec::new();
     for tg in &scene.targets {
         let (rest, z, bg) = match tg.mount {
@@ -174,6 +232,7 @@ pub fn export_scene(
         "spp": spp,
         "sun": { "to_sun": s, "irradiance": std::f64::consts::PI / s[2] },
         "planes": planes,
+        "walls": walls,
         "targets": targets,
         "roof_pose": { "R": (0..3).map(|i| (0..3).map(|j| world_from_roof.rotation.matrix()[(i, j)]).collect::<Vec<_>>()).collect::<Vec<_>>(),
                         "t": [world_from_roof.translation.x, world_from_roof.translation.y, world_from_roof.translation.z] },
