@@ -1,6 +1,7 @@
 //! Our renderer against the independent Mitsuba 3 set in `../shared/fixtures/mitsuba-roof-7/`
 //! (7 4K frames, 64 spp stratified, box filter, sun only): the crops around all 38 targets.
-//! Checks RMS per pixel (fraction of full scale) and each target's intensity centroid.
+//! Checks RMS per pixel (fraction of full scale) and each target's intensity centroid, and the
+//! whole frames.
 
 #[path = "render_support/mod.rs"]
 mod common;
@@ -109,4 +110,49 @@ fn matches_the_independent_mitsuba_frames() {
         "systematic centroid offset ({bx}, {by}) px"
     );
     assert!(worst_c < 0.05, "worst centroid difference {worst_c} px");
+}
+
+/// Whole frames, not only the crops: the ground, the roof, its silhouette and wherever the
+/// building's shadow would show. The fixture's sun (78° up) throws the building's shadow 3.1 m
+/// north-west, under the roof in the image, and both renderers must agree that none of it shows.
+#[test]
+fn whole_frames_match_the_independent_mitsuba_frames() {
+    let (fx, scene) = roof7_scene();
+    for fi in [0usize, 6] {
+        let f = &fx["frames"][fi];
+        let motion = roof7_motion(&fx, fi);
+        let renderer =
+            Arc::new(Renderer::new(scene.clone(), motion, RenderOptions::ideal()).unwrap());
+        let ours = Frame::new(renderer, fi as u64).rgb8();
+        let theirs = image::open(format!("{ROOF7_DIR}/{}", f["file"].as_str().unwrap()))
+            .unwrap()
+            .to_rgb8();
+        assert_eq!(ours.dimensions(), theirs.dimensions());
+        let (mut se, mut n, mut far) = (0.0f64, 0usize, 0usize);
+        for (a, b) in ours.pixels().zip(theirs.pixels()) {
+            let mut worst = 0i32;
+            for c in 0..3 {
+                let d = i32::from(a.0[c]) - i32::from(b.0[c]);
+                se += (f64::from(d) / 255.0).powi(2);
+                worst = worst.max(d.abs());
+            }
+            n += 3;
+            if worst > 3 {
+                far += 1;
+            }
+        }
+        let rms = (se / n as f64).sqrt();
+        let share_far = far as f64 / (n / 3) as f64;
+        println!(
+            "frame {fi}: whole-frame rms {:.4} %, {far} pixels ({:.4} %) more than 3 levels apart",
+            100.0 * rms,
+            100.0 * share_far
+        );
+        // Measured 0.047 % and 0.036 % (the roof's silhouette pixels, split 4 x 4 in ours).
+        assert!(rms < 0.0008, "frame {fi}: rms {rms}");
+        assert!(
+            share_far < 0.0006,
+            "frame {fi}: {far} pixels more than 3 levels apart"
+        );
+    }
 }
