@@ -147,17 +147,27 @@ fn a_point_sun_puts_a_hard_edge_between_two_pixels() {
 
 #[test]
 fn a_point_sun_edge_inside_a_pixel_is_its_area_share() {
-    // Camera 0.3 px north of the edge: the edge projects to v = 127.8, so row 128 (covering
-    // 127.5-128.5) is lit over 0.3 of its height and shaded over the rest.
+    // The camera 0.3 px north of the edge: the edge projects to v = 127.8, so row 128 (covering
+    // 127.5-128.5) is lit over 0.3 of its height, its centre in the shade. 0.3 px south: the
+    // edge at v = 127.2, row 127 lit over 0.7, its centre in the sun, beyond the outline (the
+    // shadow's north edge is also its box's).
     let gsd = 60.0 / FX;
-    let (r, _, _) = renderer([0.0, edge_y() + 0.3 * gsd], true, 0.0);
-    let img = r.sensor_irradiance(0, 1, 120, 126, 8, 4);
     let (lit, umbra) = (GROUND_ALBEDO, GROUND_ALBEDO * (1.0 - SUN_SHARE));
-    for (v, share_lit) in [(126, 1.0), (127, 1.0), (128, 0.3), (129, 0.0)] {
-        let want = umbra + share_lit * (lit - umbra);
-        for x in 0..8 {
-            let got = f64::from(img[(v - 126) * 8 + x][0]);
-            assert!((got - want).abs() < 1e-6, "row {v}: {got} vs {want}");
+    for (shift, rows) in [
+        (0.3, [(126, 1.0), (127, 1.0), (128, 0.3), (129, 0.0)]),
+        (-0.3, [(126, 1.0), (127, 0.7), (128, 0.0), (129, 0.0)]),
+    ] {
+        let (r, _, _) = renderer([0.0, edge_y() + shift * gsd], true, 0.0);
+        let img = r.sensor_irradiance(0, 1, 120, 126, 8, 4);
+        for (v, share_lit) in rows {
+            let want = umbra + share_lit * (lit - umbra);
+            for x in 0..8 {
+                let got = f64::from(img[(v - 126) * 8 + x][0]);
+                assert!(
+                    (got - want).abs() < 1e-6,
+                    "shift {shift}, row {v}: {got} vs {want}"
+                );
+            }
         }
     }
 }

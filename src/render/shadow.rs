@@ -85,6 +85,10 @@ impl SunDisc {
     }
 }
 
+/// The largest pixel footprint, metres, that [`Occluder::shadow_box`] allows for: 1.5 cm at the
+/// article's 55 m, so this holds for any camera within about 900 m.
+pub(crate) const FOOTPRINT_M: f64 = 0.25;
+
 /// A horizontal convex top face casting a shadow: a plate, or the top of a solid with vertical
 /// walls down to `z_base`.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -99,14 +103,15 @@ pub(crate) struct Occluder {
 
 impl Occluder {
     /// The axis-aligned box of world X, Y outside which this occluder leaves a receiver at
-    /// height `z` in full sun, or `None` when it cannot shade that height.
+    /// height `z` in full sun, and a pixel footprint centred there (at most [`FOOTPRINT_M`]
+    /// across) outside a point sun's hard shadow; `None` when it cannot shade that height.
     pub(crate) fn shadow_box(&self, sun: &SunDisc, z: f64) -> Option<(DVec2, DVec2)> {
         let h = self.z_top - z;
         if h.is_nan() || h <= 1e-9 {
             return None;
         }
         let low = self.z_base.max(z) - z;
-        let pad = DVec2::splat(1.01 * sun.penumbra_m(h) + 1e-6);
+        let pad = DVec2::splat(1.01 * sun.penumbra_m(h) + FOOTPRINT_M);
         let (mut lo, mut hi) = (DVec2::splat(f64::INFINITY), DVec2::splat(f64::NEG_INFINITY));
         for c in self.top {
             for d in [h, low] {
