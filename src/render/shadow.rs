@@ -15,7 +15,7 @@
 //! `cot e` in elevation, and of the azimuth's arc). The share of the sun an occluder hides is
 //! the area of that ellipse inside the occluder's slope-space polygon over the ellipse's area:
 //! after the affine map that makes the ellipse a unit disc, an exact disc-polygon intersection
-//! ([`disc_polygon_area`]). A point sun (`α = 0`) gives hard shadows (a point-in-polygon test).
+//! (`render::pattern::disc_polygon_area`). A point sun (`α = 0`) gives hard shadows (a point-in-polygon test).
 //!
 //! Approximations, stated: the small-angle ellipse (its error is of order `α²`, 2e-5 for the
 //! real sun); a uniform disc (no limb darkening); several occluders hide the sum of their
@@ -26,6 +26,9 @@
 //! centre of each sub-footprint, `Renderer::shade_mixed`) but cast none.
 
 use glam::{DVec2, DVec3};
+
+use super::pattern::{clip_half_plane, disc_polygon_area, polygon_area};
+use crate::geometry::Point2;
 
 /// The sun's disc in slope space ([module docs](self)).
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -174,7 +177,7 @@ impl Occluder {
         for (u, v) in unit.iter_mut().zip(poly) {
             *u = sun.unit_coords(*v);
         }
-        (disc_polygon_area(&unit[..m]) / std::f64::consts::PI).clamp(0.0, 1.0)
+        (unit_disc_area(&unit[..m]) / std::f64::consts::PI).clamp(0.0, 1.0)
     }
 }
 
@@ -255,8 +258,6 @@ impl ShadowOutline {
             } else if d < -r {
                 1.0
             } else {
-                use super::pattern::{clip_half_plane, polygon_area};
-                use crate::geometry::Point2;
                 let quad: Vec<Point2> = q.iter().map(|v| Point2::new(v.x, v.y)).collect();
                 let total = polygon_area(&quad);
                 if total.is_nan() || total <= 0.0 {
@@ -316,41 +317,14 @@ fn inside_convex(poly: &[DVec2], q: DVec2) -> bool {
     })
 }
 
-/// The area of the intersection of the unit disc at the origin with the counter-clockwise
-/// polygon `poly` (exact: per edge, the signed area of the disc inside the triangle of the
-/// origin and the edge, as triangles where the edge is inside and circular sectors where not).
-pub(crate) fn disc_polygon_area(poly: &[DVec2]) -> f64 {
-    if poly.len() < 3 {
-        return 0.0;
+/// The area of the unit disc at the origin inside the polygon `poly` (the renderer's exact
+/// disc-polygon intersection, [`super::pattern::disc_polygon_area`]).
+fn unit_disc_area(poly: &[DVec2]) -> f64 {
+    let mut pts = [Point2::origin(); 16];
+    for (p, v) in pts.iter_mut().zip(poly) {
+        *p = Point2::new(v.x, v.y);
     }
-    let sector = |a: DVec2, b: DVec2| 0.5 * a.perp_dot(b).atan2(a.dot(b));
-    let tri = |a: DVec2, b: DVec2| 0.5 * a.perp_dot(b);
-    let mut area = 0.0;
-    for i in 0..poly.len() {
-        let (a, b) = (poly[i], poly[(i + 1) % poly.len()]);
-        let d = b - a;
-        let qa = d.dot(d);
-        if qa == 0.0 {
-            continue;
-        }
-        let qb = a.dot(d);
-        let qc = a.dot(a) - 1.0;
-        let disc = qb * qb - qa * qc;
-        if disc <= 0.0 {
-            area += sector(a, b);
-            continue;
-        }
-        let root = disc.sqrt();
-        let (t1, t2) = ((-qb - root) / qa, (-qb + root) / qa);
-        if t2 <= 0.0 || t1 >= 1.0 {
-            area += sector(a, b);
-            continue;
-        }
-        let p1 = a + d * t1.max(0.0);
-        let p2 = a + d * t2.min(1.0);
-        area += sector(a, p1) + tri(p1, p2) + sector(p2, b);
-    }
-    area
+    disc_polygon_area(&pts[..poly.len()], 1.0)
 }
 
 #[cfg(test)]
@@ -409,27 +383,7 @@ mod tests {
     }
 
     #[test]
-    fn disc_polygon_area_analytic_cases() {
-        let big = rect(DVec2::splat(-5.0), DVec2::splat(5.0));
-        assert!((disc_polygon_area(&big) - PI).abs() < 1e-12);
-        let far = rect(DVec2::new(2.0, -1.0), DVec2::new(3.0, 1.0));
-        assert!(disc_polygon_area(&far).abs() < 1e-12);
-        // Half-plane x > 0 (a large rectangle): half the disc.
-        let half = rect(DVec2::new(0.0, -5.0), DVec2::new(5.0, 5.0));
-        assert!((disc_polygon_area(&half) - PI / 2.0).abs() < 1e-12);
-        // x > d: the circular segment acos(d) − d √(1 − d²).
-        for d in [-0.9, -0.3, 0.2, 0.7, 0.99] {
-            let seg = rect(DVec2::new(d, -5.0), DVec2::new(7.0, 5.0));
-            let want = d.acos() - d * (1.0 - d * d).sqrt();
-            assert!((disc_polygon_area(&seg) - want).abs() < 1e-12, "{d}");
-        }
-        // A small square inside: its own area.
-        let small = rect(DVec2::new(-0.2, 0.1), DVec2::new(0.3, 0.4));
-        assert!((disc_polygon_area(&small) - 0.15).abs() < 1e-12);
-    }
-
-    #[test]
-    fn disc_polygon_area_matches_sampling_on_random_triangles_and_hulls() {
+    fn unit_disc_area_of_hulls_matches_sampling() {
         let mut rng = rand::rngs::StdRng::seed_from_u64(7);
         for _ in 0..40 {
             let mut pts: Vec<DVec2> = (0..6)
@@ -452,7 +406,7 @@ mod tests {
                 }
             }
             let sampled = inside as f64 * 4.0 / (n * n) as f64;
-            let exact = disc_polygon_area(poly);
+            let exact = unit_disc_area(poly);
             assert!(
                 (exact - sampled).abs() < 4e-3,
                 "{exact} vs {sampled} for {poly:?}"
