@@ -285,11 +285,12 @@ fn rms_percent(a: &[[f32; 3]], b: &[[f32; 3]], keep: &[bool]) -> f64 {
 /// the smallest sample count within 1 % RMS and within our RMS, for the time ratio.
 ///
 /// Both renderers cast the sun's shadows (the building's, as a solid to the ground, and the tower
-/// decks'), both hard (the bench's sun is a point, as Mitsuba's directional emitter). Ours lights
-/// a pixel at its footprint's centre, so a hard shadow's edge is either side of a pixel where
-/// Mitsuba integrates its area: every figure is over the whole frame, and ours is also given
-/// without the pixels within 2 px of a hard shadow edge (a black pixel of the reference beside a
-/// lit one: no exported material is black, the darkest albedo is 10/255).
+/// decks'), both hard (the bench's sun is a point, as Mitsuba's directional emitter), both as an
+/// area integral over the pixel (ours the exact share of the footprint in the shade). Every
+/// figure is over the whole frame, and ours is also given without the pixels within 2 px of a
+/// hard shadow edge (a black pixel of the reference beside a lit one: no exported material is
+/// black, the darkest albedo is 10/255), where the export's 2 mm plane offset and our 4 x 4
+/// silhouette split show.
 fn mitsuba_accuracy(
     r: &Renderer,
     scene_json: &std::path::Path,
