@@ -53,10 +53,7 @@ pub use bridge::{
 pub use frame::{Frame, rgb2gray, tiles_for_windows};
 pub use mesh::{Mesh, MeshHit};
 pub use options::{Compression, Psf, RenderOptions, Sensor, Vignetting};
-pub use pattern::{
-    Coverage, TargetPattern, clip_half_plane, clip_rect, disc_polygon_area, polygon_area,
-    signed_area,
-};
+pub use pattern::{Coverage, TargetPattern};
 pub use raster::{RenderCount, Renderer};
 pub use scene::{
     CloudShadow, Ground, Light, LightTerms, Mount, PlacedTarget, RenderScene, Roof,

@@ -8,10 +8,11 @@ use glam::{DMat3, DVec2, DVec3};
 
 use super::RenderError;
 use super::options::{RenderOptions, Vignetting};
-use super::pattern::{Coverage, clip_half_plane, polygon_area};
+use super::pattern::Coverage;
 use super::scene::{LightTerms, Mount, RenderScene, SceneMotion, SurfaceTexture, WaveBank};
 use super::shadow::{Occluder, ShadowOutline, SunDisc};
 use crate::geometry::{Point2, Pose};
+use crate::geometry::{clip_half_plane, polygon_area};
 
 /// Index of the ground among the plane surfaces.
 const GROUND: usize = 0;

@@ -15,7 +15,7 @@
 //! `cot e` in elevation, and of the azimuth's arc). The share of the sun an occluder hides is
 //! the area of that ellipse inside the occluder's slope-space polygon over the ellipse's area:
 //! after the affine map that makes the ellipse a unit disc, an exact disc-polygon intersection
-//! (`render::pattern::disc_polygon_area`). A point sun (`α = 0`) gives hard shadows (a
+//! (`geometry::disc_polygon_area`). A point sun (`α = 0`) gives hard shadows (a
 //! point-in-polygon test).
 //!
 //! Approximations, stated: the small-angle ellipse (its error is of order `α²`, 2e-5 for the
@@ -28,8 +28,8 @@
 
 use glam::{DVec2, DVec3};
 
-use super::pattern::{clip_half_plane, disc_polygon_area, polygon_area};
 use crate::geometry::Point2;
+use crate::geometry::{clip_half_plane, disc_polygon_area, polygon_area};
 
 /// The sun's disc in slope space ([module docs](self)).
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -319,7 +319,7 @@ fn inside_convex(poly: &[DVec2], q: DVec2) -> bool {
 }
 
 /// The area of the unit disc at the origin inside the polygon `poly` (the renderer's exact
-/// disc-polygon intersection, [`super::pattern::disc_polygon_area`]).
+/// disc-polygon intersection, [`crate::geometry::disc_polygon_area`]).
 fn unit_disc_area(poly: &[DVec2]) -> f64 {
     let mut pts = [Point2::origin(); 16];
     for (p, v) in pts.iter_mut().zip(poly) {
@@ -493,6 +493,47 @@ mod tests {
                     );
                 }
                 assert!(checked > 50, "only {checked} points in the penumbra");
+            }
+            // Points along the shadows of the building's vertical edges, from the foot of an
+            // edge to its top's shadow, moved across them, for the wide sun and the real one:
+            // the outline there has vertices far from the sun's disc in its unit coordinates
+            // (the wall's shadow runs off to the horizon: 10⁸ radii for the real sun). A
+            // disc-polygon area that took its crossings from the discriminant of a quadratic
+            // passed the corners above but gave areas over π here, and up to 37 DN of error
+            // along a 650 px penumbra of the default scene's 4K frame.
+            for alpha in [alpha, 0.2665f64.to_radians()] {
+                let sun = SunDisc::new(s, alpha).unwrap();
+                let mut checked = 0;
+                for _ in 0..300 {
+                    let z = if rng.random_bool(0.5) { 0.0 } else { 3.0 };
+                    let c = building.top[rng.random_range(0..4)];
+                    let h = building.z_top - z;
+                    let u: f64 = rng.random_range(0.05..0.95);
+                    let w = sun.penumbra_m(u * h);
+                    let p = c - u * h * sun.g0
+                        + DVec2::new(rng.random_range(-1.5..1.5), rng.random_range(-1.5..1.5)) * w;
+                    let p = DVec3::new(p.x, p.y, z);
+                    let want = hidden_by_ray_casting(
+                        p,
+                        s,
+                        alpha,
+                        DVec3::new(-5.26, -5.23, 0.0),
+                        DVec3::new(5.26, 5.23, 20.73),
+                    );
+                    if want == 0.0 || want == 1.0 {
+                        continue;
+                    }
+                    checked += 1;
+                    let got = building.hidden_share(&sun, p);
+                    assert!(
+                        (got - want).abs() < 0.012,
+                        "el {el} az {az} α {alpha}, along a wall's shadow: {got} vs {want} at {p}"
+                    );
+                }
+                assert!(
+                    checked > 40,
+                    "only {checked} points in the walls' penumbrae"
+                );
             }
         }
     }

@@ -54,7 +54,7 @@
 use serde::de::{self, Deserializer, SeqAccess, Visitor};
 use serde::{Deserialize, Serialize};
 
-use crate::geometry::Point2;
+use crate::geometry::{Point2, disc_signed_area, signed_area};
 
 /// A linear RGB reflectance (albedo), each channel in `[0, 1]`.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
@@ -502,7 +502,7 @@ impl Pattern {
     /// `c` over the whole polygon (fraction 1, no background). It uses the same tile and band
     /// tests as `coverage`'s fast paths, without computing any area.
     pub fn single_colour(&self, polygon: &[Point2]) -> Option<Reflectance> {
-        let area = polygon_area(polygon).abs();
+        let area = signed_area(polygon).abs();
         if area.is_nan() || area <= 0.0 {
             return None;
         }
@@ -527,7 +527,7 @@ impl Pattern {
     /// box touches (Sutherland-Hodgman) and sum shoelace areas; rings sum exact polygon ∩ disk
     /// areas. No sampling. A degenerate polygon (zero area) is reported as all background.
     pub fn coverage(&self, polygon: &[Point2]) -> Coverage {
-        let area = polygon_area(polygon).abs();
+        let area = signed_area(polygon).abs();
         if area.is_nan() || area <= 0.0 {
             return Coverage {
                 colours: Vec::new(),
@@ -562,7 +562,7 @@ impl Pattern {
                     &mut scratch,
                     &mut clipped,
                 );
-                let a = polygon_area(&clipped).abs();
+                let a = signed_area(&clipped).abs();
                 (&clipped, a)
             };
         let mut colours: Vec<(Reflectance, f64)> = Vec::with_capacity(4);
@@ -717,7 +717,7 @@ fn checker_coverage(
                         scratch,
                         &mut cell,
                     );
-                    let a = polygon_area(&cell).abs();
+                    let a = signed_area(&cell).abs();
                     tiled_area += a;
                     if c.is_dark(row, col) {
                         dark_area += a;
@@ -796,7 +796,7 @@ fn rings_coverage(
     let disk: Vec<f64> = r
         .edges
         .iter()
-        .map(|e| polygon_disk_area(inside, e.radius_m).abs())
+        .map(|e| disc_signed_area(inside, e.radius_m).abs())
         .collect();
     add_colour(colours, r.background, (inside_area - disk[0]).max(0.0));
     for (k, e) in r.edges.iter().enumerate() {
@@ -809,7 +809,7 @@ fn rings_coverage(
 fn distance_range(polygon: &[Point2]) -> (f64, f64) {
     let n = polygon.len();
     let dmax = polygon.iter().map(|p| p.coords.norm()).fold(0.0, f64::max);
-    let sign = polygon_area(polygon).signum();
+    let sign = signed_area(polygon).signum();
     let mut origin_inside = true;
     let mut dmin = f64::INFINITY;
     for i in 0..n {
@@ -828,21 +828,6 @@ fn distance_range(polygon: &[Point2]) -> (f64, f64) {
         dmin = dmin.min((a.coords + d * s).norm());
     }
     (if origin_inside { 0.0 } else { dmin }, dmax)
-}
-
-/// Signed area of a polygon (positive when counter-clockwise), the shoelace formula.
-pub fn polygon_area(polygon: &[Point2]) -> f64 {
-    let n = polygon.len();
-    if n < 3 {
-        return 0.0;
-    }
-    let mut s = 0.0;
-    for i in 0..n {
-        let a = polygon[i];
-        let b = polygon[(i + 1) % n];
-        s += a.x * b.y - b.x * a.y;
-    }
-    0.5 * s
 }
 
 fn bbox(polygon: &[Point2]) -> (f64, f64, f64, f64) {
@@ -904,75 +889,6 @@ fn clip_half(polygon: &[Point2], f: impl Fn(&Point2) -> f64) -> Vec<Point2> {
     let mut out = Vec::new();
     clip_half_into(polygon, f, &mut out);
     out
-}
-
-/// Signed area of `polygon ∩ disk(0, radius)`: the sum over edges of the signed area of the
-/// triangle (origin, a, b) intersected with the disk. Exact for any simple polygon.
-pub fn polygon_disk_area(polygon: &[Point2], radius: f64) -> f64 {
-    let n = polygon.len();
-    if n < 3 {
-        return 0.0;
-    }
-    (0..n)
-        .map(|i| triangle_disk_area(polygon[i], polygon[(i + 1) % n], radius))
-        .sum()
-}
-
-/// Signed area of triangle (origin, a, b) ∩ disk(0, r).
-fn triangle_disk_area(a: Point2, b: Point2, r: f64) -> f64 {
-    let r2 = r * r;
-    let d = b - a;
-    // Points of the segment a + s d, s in [0, 1], where it crosses the circle.
-    let qa = d.dot(&d);
-    if qa == 0.0 {
-        return 0.0;
-    }
-    let qb = 2.0 * (a.x * d.x + a.y * d.y);
-    let qc = a.x * a.x + a.y * a.y - r2;
-    let disc = qb * qb - 4.0 * qa * qc;
-    // Cut parameters and the squared distance of each cut point from the centre (crossings are
-    // on the circle by construction: r², not the rounded value).
-    let mut cuts = [(0.0f64, qc + r2); 4];
-    let mut m = 1;
-    if disc > 0.0 {
-        let sq = disc.sqrt();
-        // Numerically stable roots.
-        let q = -0.5 * (qb + qb.signum() * sq);
-        let (mut s1, mut s2) = if q != 0.0 {
-            (q / qa, qc / q)
-        } else {
-            (0.0, 0.0)
-        };
-        if s1 > s2 {
-            std::mem::swap(&mut s1, &mut s2);
-        }
-        for s in [s1, s2] {
-            if s > 0.0 && s < 1.0 {
-                cuts[m] = (s, r2);
-                m += 1;
-            }
-        }
-    }
-    cuts[m] = (1.0, b.x * b.x + b.y * b.y);
-    let mut total = 0.0;
-    for k in 0..m {
-        let ((s0, n0), (s1, n1)) = (cuts[k], cuts[k + 1]);
-        if s1 <= s0 {
-            continue;
-        }
-        let p = a + d * s0;
-        let q = a + d * s1;
-        let cross = p.x * q.y - p.y * q.x;
-        // Without a crossing inside it, a piece is inside the disk exactly when its farthest
-        // point, an end, is (a tangent segment with both ends outside is outside).
-        if n0.max(n1) <= r2 {
-            total += 0.5 * cross;
-        } else {
-            let dot = p.x * q.x + p.y * q.y;
-            total += 0.5 * r2 * cross.atan2(dot);
-        }
-    }
-    total
 }
 
 /// The named targets of Table 4 of the article.
@@ -1199,7 +1115,7 @@ mod tests {
     }
 
     fn inside_convex(poly: &[Point2], p: Point2) -> bool {
-        let sign = polygon_area(poly).signum();
+        let sign = signed_area(poly).signum();
         (0..poly.len()).all(|i| {
             let a = poly[i];
             let b = poly[(i + 1) % poly.len()];
@@ -1422,7 +1338,7 @@ mod tests {
                 assert_eq!(cov.colours, vec![(c, 1.0)], "{n} {k}");
                 assert_eq!(cov.background, 0.0);
                 let (x0, x1, y0, y1) = bbox(&poly);
-                let sign = polygon_area(&poly).signum();
+                let sign = signed_area(&poly).signum();
                 for i in 0..20 {
                     for j in 0..20 {
                         let q = Point2::new(
@@ -1452,32 +1368,6 @@ mod tests {
             p.single_colour(&square(0.05, 0.05, 0.01)),
             Some(Reflectance::BLACK)
         );
-    }
-
-    #[test]
-    fn disk_segments_match_analytic() {
-        // A half-plane x >= d (a big rectangle) cuts the circle r in a segment of area
-        // r² acos(d/r) - d sqrt(r² - d²).
-        let r = 0.09;
-        for k in 0..100u64 {
-            let d = (random::uniform(random::key(1, "seg", &[k]), 0) * 2.0 - 1.0) * r;
-            let poly = vec![
-                Point2::new(d, -1.0),
-                Point2::new(2.0, -1.0),
-                Point2::new(2.0, 1.0),
-                Point2::new(d, 1.0),
-            ];
-            let exact = r * r * (d / r).acos() - d * (r * r - d * d).sqrt();
-            let got = polygon_disk_area(&poly, r);
-            assert!((got - exact).abs() < 1e-13 * r * r, "{d}: {got} vs {exact}");
-        }
-        // A square inscribed in the circle lies inside: its own area; a square circumscribing
-        // it contains the disk: π r².
-        let s = r / 2f64.sqrt();
-        assert!((polygon_disk_area(&square(0.0, 0.0, s), r) - 4.0 * s * s).abs() < 1e-13 * r * r);
-        let all = polygon_disk_area(&square(0.0, 0.0, r), r);
-        let disk = std::f64::consts::PI * r * r;
-        assert!((all - disk).abs() < 1e-13 * disk, "{all} vs {disk}");
     }
 
     #[test]
@@ -1522,9 +1412,9 @@ mod tests {
             let left = clip_half(&poly, f);
             let right = clip_half(&poly, |q| -f(q));
             let (a, al, ar) = (
-                polygon_area(&poly).abs(),
-                polygon_area(&left).abs(),
-                polygon_area(&right).abs(),
+                signed_area(&poly).abs(),
+                signed_area(&left).abs(),
+                signed_area(&right).abs(),
             );
             let (cw, cl, cr) = (
                 pat.coverage(&poly),

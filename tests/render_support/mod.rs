@@ -5,10 +5,12 @@
 use std::sync::Arc;
 
 use serde_json::Value;
-use shaketrack::geometry::{Camera, Matrix3, Point2, Pose, Vector3};
+use shaketrack::geometry::{
+    Camera, Matrix3, Point2, Pose, Vector3, clip_rect, disc_polygon_area, polygon_area,
+};
 use shaketrack::render::{
     Coverage, Ground, Light, Mount, PlacedTarget, RenderScene, Roof, StaticMotion, SurfaceTexture,
-    TargetPattern, clip_rect, disc_polygon_area, polygon_area,
+    TargetPattern,
 };
 
 /// Linear white of the Mitsuba fixtures (204/255).
