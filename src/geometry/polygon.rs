@@ -110,8 +110,9 @@ pub fn clip_rect(polygon: &[Point2], x0: f64, x1: f64, y0: f64, y1: f64) -> Vec<
     a[..n].to_vec()
 }
 
-/// Signed area of `polygon ∩ disc(0, radius)` (positive for a counter-clockwise polygon): the sum over edges of the signed area of the
-/// triangle (origin, a, b) intersected with the disc. Exact for any simple polygon.
+/// Signed area of `polygon ∩ disc(0, radius)` (positive for a counter-clockwise polygon): the sum
+/// over edges of the signed area of the triangle (origin, a, b) intersected with the disc. Exact
+/// for any simple polygon.
 pub fn disc_signed_area(polygon: &[Point2], radius: f64) -> f64 {
     let n = polygon.len();
     if n < 3 {
