@@ -1,6 +1,7 @@
 //! Cast shadows in rendered frames: where the building's shadow falls, how wide its penumbra is,
-//! and that it changes nothing outside it. The expected positions come from the geometry core's
-//! projection and the closed-form circular segment of the sun's disc, not from the renderer.
+//! and that it changes nothing outside it. The expected values come from the geometry core's
+//! projection, the closed-form circular segment of the sun's disc and ray casting through the
+//! building's box, not from the renderer.
 
 use std::f64::consts::PI;
 use std::sync::Arc;
@@ -38,10 +39,24 @@ fn camera_over(x: f64, y: f64) -> (Camera, Pose) {
 }
 
 fn renderer(centre: [f64; 2], cast_shadows: bool, radius_deg: f64) -> (Renderer, Camera, Pose) {
+    renderer_with_sun(centre, cast_shadows, radius_deg, 180.0)
+}
+
+/// The direction to the sun at `ELEV_DEG` and azimuth `az_deg` (clockwise from north).
+fn to_sun(az_deg: f64) -> [f64; 3] {
+    let (e, a) = (ELEV_DEG.to_radians(), az_deg.to_radians());
+    [e.cos() * a.sin(), e.cos() * a.cos(), e.sin()]
+}
+
+fn renderer_with_sun(
+    centre: [f64; 2],
+    cast_shadows: bool,
+    radius_deg: f64,
+    az_deg: f64,
+) -> (Renderer, Camera, Pose) {
     let (camera, pose) = camera_over(centre[0], centre[1]);
-    let e = ELEV_DEG.to_radians();
     let light = Light {
-        to_sun: [0.0, -e.cos(), e.sin()],
+        to_sun: to_sun(az_deg),
         sun_share: SUN_SHARE,
         sky_gradient_per_m: [0.0, 0.0],
         reference_xy: [0.0, 0.0],
@@ -190,4 +205,97 @@ fn outside_the_shadow_cast_shadows_change_no_bit() {
             .all(|(p, q)| p.map(f32::to_bits) == q.map(f32::to_bits));
         assert_eq!(same, expect_same, "centre {centre:?}");
     }
+}
+
+/// The share of the sun's disc (angular radius `alpha` about `to_sun`) whose rays from `p` meet
+/// the box `[lo, hi]`: a 400 x 400 grid of directions over the disc, each tested against the
+/// box's slabs. Independent of the renderer's slope-space outlines.
+fn hidden_by_ray_casting(
+    p: [f64; 3],
+    to_sun: [f64; 3],
+    alpha: f64,
+    lo: [f64; 3],
+    hi: [f64; 3],
+) -> f64 {
+    let s = Vector3::from(to_sun).normalize();
+    let e1 = s.cross(&Vector3::z()).normalize();
+    let e2 = s.cross(&e1);
+    let n = 400;
+    let (mut hit, mut total) = (0u64, 0u64);
+    for j in 0..n {
+        for i in 0..n {
+            let a = 2.0 * (f64::from(i) + 0.5) / f64::from(n) - 1.0;
+            let b = 2.0 * (f64::from(j) + 0.5) / f64::from(n) - 1.0;
+            if a * a + b * b > 1.0 {
+                continue;
+            }
+            total += 1;
+            let d = (s + (e1 * a + e2 * b) * alpha.tan()).normalize();
+            let (mut t0, mut t1) = (1e-9f64, f64::INFINITY);
+            for k in 0..3 {
+                if d[k].abs() < 1e-15 {
+                    if p[k] < lo[k] || p[k] > hi[k] {
+                        t1 = -1.0;
+                    }
+                    continue;
+                }
+                let (mut ta, mut tb) = ((lo[k] - p[k]) / d[k], (hi[k] - p[k]) / d[k]);
+                if ta > tb {
+                    std::mem::swap(&mut ta, &mut tb);
+                }
+                t0 = t0.max(ta);
+                t1 = t1.min(tb);
+            }
+            if t0 <= t1 {
+                hit += 1;
+            }
+        }
+    }
+    hit as f64 / total as f64
+}
+
+#[test]
+fn a_wall_shadow_edge_has_the_ray_cast_penumbra() {
+    // The sun in the south-west (azimuth 225°, the default scene's): the building's south-east
+    // vertical edge throws the south-east side of its shadow diagonally to the north-east. A row
+    // of pixels across that side, halfway along it, against ray casting through the box at
+    // each pixel centre. In the sun's unit-disc coordinates the wall's outline runs off to the
+    // horizon (vertices some 10⁸ radii away), where the renderer's disc area once took its
+    // crossings from a cancelling discriminant: a ragged penumbra, 37 DN off in the default
+    // scene's frames.
+    let e = ELEV_DEG.to_radians();
+    let along = 0.5 * ROOF_Z / e.tan() / 2f64.sqrt();
+    let centre = [HALF[0] + along, -HALF[1] + along];
+    let (r, cam, pose) = renderer_with_sun(centre, true, SUN_ANGULAR_RADIUS_DEG, 225.0);
+    let px = cam
+        .project_world(&pose, &Point3::new(centre[0], centre[1], 0.0))
+        .unwrap();
+    assert!((px.x - 127.5).abs() < 1e-9 && (px.y - 127.5).abs() < 1e-9);
+    let v = 127;
+    let img = r.sensor_irradiance(0, 1, 0, v, 256, 1);
+    let (lit, umbra) = (GROUND_ALBEDO, GROUND_ALBEDO * (1.0 - SUN_SHARE));
+    let gsd = 60.0 / FX;
+    let alpha = SUN_ANGULAR_RADIUS_DEG.to_radians();
+    let (lo, hi) = ([-HALF[0], -HALF[1], 0.0], [HALF[0], HALF[1], ROOF_Z]);
+    let (mut in_penumbra, mut max_err) = (0, 0.0f64);
+    for (u, pixel) in img.iter().enumerate() {
+        // Image x runs east, y south.
+        let p = [
+            centre[0] + (u as f64 - 127.5) * gsd,
+            centre[1] - (v as f64 - 127.5) * gsd,
+            0.0,
+        ];
+        let hidden = hidden_by_ray_casting(p, to_sun(225.0), alpha, lo, hi);
+        let want = umbra + (lit - umbra) * (1.0 - hidden);
+        let got = f64::from(pixel[0]);
+        if hidden == 0.0 || hidden == 1.0 {
+            assert!((got - want).abs() < 1e-6, "column {u}: {got} vs {want}");
+        } else {
+            in_penumbra += 1;
+            max_err = max_err.max((got - want).abs());
+        }
+    }
+    assert!(in_penumbra >= 8, "{in_penumbra} columns in the penumbra");
+    eprintln!("penumbra {in_penumbra} px, max error {max_err}");
+    assert!(max_err < 2e-3 * (lit - umbra), "max error {max_err}");
 }
