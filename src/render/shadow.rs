@@ -439,6 +439,19 @@ mod tests {
         assert!((area - 17.0).abs() < 1e-12, "{area}");
     }
 
+    /// `occ.hidden_share` and ray casting through the box `[lo, hi]` at `p`, when `p` is in the
+    /// penumbra (ray casting finds the disc neither wholly hidden nor wholly visible).
+    fn in_penumbra(
+        occ: &Occluder,
+        sun: &SunDisc,
+        (s, alpha): (DVec3, f64),
+        (lo, hi): (DVec3, DVec3),
+        p: DVec3,
+    ) -> Option<(f64, f64)> {
+        let want = hidden_by_ray_casting(p, s, alpha, lo, hi);
+        (want != 0.0 && want != 1.0).then(|| (occ.hidden_share(sun, p), want))
+    }
+
     /// The building (a solid box) and a plate, each against ray casting over the sun's disc, at
     /// points spread over their penumbrae, for a low, a middle and a high sun.
     #[test]
@@ -449,86 +462,67 @@ mod tests {
             z_top: 20.73,
             z_base: 0.0,
         };
+        let building_box = (DVec3::new(-5.26, -5.23, 0.0), DVec3::new(5.26, 5.23, 20.73));
         let deck = Occluder {
             top: rect(DVec2::new(15.3, 6.3), DVec2::new(17.7, 8.7)),
             z_top: 16.5,
             z_base: 16.5,
         };
+        let deck_box = (
+            DVec3::new(15.3, 6.3, 16.5 - 1e-9),
+            DVec3::new(17.7, 8.7, 16.5),
+        );
         let mut rng = rand::rngs::StdRng::seed_from_u64(11);
+        // A point at `u` of the way from the foot of a vertical edge above `c` to its top's
+        // shadow on the plane `z` (u = 1: a top corner's shadow), moved across the outline by up
+        // to 1.5 penumbra widths.
+        let mut near_edge = |sun: &SunDisc, c: DVec2, z_top: f64, u: f64| {
+            let z = if rng.random_bool(0.5) { 0.0 } else { 3.0 };
+            let h = u * (z_top - z);
+            let jitter = DVec2::new(rng.random_range(-1.5..1.5), rng.random_range(-1.5..1.5));
+            let p = c - h * sun.g0 + jitter * sun.penumbra_m(h);
+            DVec3::new(p.x, p.y, z)
+        };
         for (el, az) in [(30.0f64, 200.0f64), (50.0, 225.0), (75.0, 100.0)] {
             let (e, a) = (el.to_radians(), az.to_radians());
             let s = DVec3::new(e.cos() * a.sin(), e.cos() * a.cos(), e.sin());
             let sun = SunDisc::new(s, alpha).unwrap();
-            for (occ, lo, hi) in [
-                (
-                    building,
-                    DVec3::new(-5.26, -5.23, 0.0),
-                    DVec3::new(5.26, 5.23, 20.73),
-                ),
-                (
-                    deck,
-                    DVec3::new(15.3, 6.3, 16.5 - 1e-9),
-                    DVec3::new(17.7, 8.7, 16.5),
-                ),
-            ] {
-                // Points along the shadow's outline: a corner's shadow, moved across the edge.
+            // Points along the shadow's outline: a top corner's shadow, moved across the edge.
+            for (occ, bx) in [(building, building_box), (deck, deck_box)] {
                 let mut checked = 0;
-                for _ in 0..400 {
-                    let z = if rng.random_bool(0.5) { 0.0 } else { 3.0 };
-                    let c = occ.top[rng.random_range(0..4)];
-                    let h = occ.z_top - z;
-                    let w = sun.penumbra_m(h);
-                    let p = c - h * sun.g0
-                        + DVec2::new(rng.random_range(-1.5..1.5), rng.random_range(-1.5..1.5)) * w;
-                    let p = DVec3::new(p.x, p.y, z);
-                    let want = hidden_by_ray_casting(p, s, alpha, lo, hi);
-                    if want == 0.0 || want == 1.0 {
-                        continue;
+                for k in 0..400 {
+                    let p = near_edge(&sun, occ.top[k % 4], occ.z_top, 1.0);
+                    if let Some((got, want)) = in_penumbra(&occ, &sun, (s, alpha), bx, p) {
+                        checked += 1;
+                        assert!(
+                            (got - want).abs() < 0.012,
+                            "el {el} az {az}: {got} vs {want} at {p} ({occ:?})"
+                        );
                     }
-                    checked += 1;
-                    let got = occ.hidden_share(&sun, p);
-                    assert!(
-                        (got - want).abs() < 0.012,
-                        "el {el} az {az}: {got} vs {want} at {p} ({occ:?})"
-                    );
                 }
                 assert!(checked > 50, "only {checked} points in the penumbra");
             }
-            // Points along the shadows of the building's vertical edges, from the foot of an
-            // edge to its top's shadow, moved across them, for the wide sun and the real one:
-            // the outline there has vertices far from the sun's disc in its unit coordinates
-            // (the wall's shadow runs off to the horizon: 10⁸ radii for the real sun). A
-            // disc-polygon area that took its crossings from the discriminant of a quadratic
-            // passed the corners above but gave areas over π here, and up to 37 DN of error
-            // along a 650 px penumbra of the default scene's 4K frame.
+            // Points along the shadows of the building's vertical edges, moved across them, for
+            // the wide sun and the real one: the outline there has vertices far from the sun's
+            // disc in its unit coordinates (the wall's shadow runs off to the horizon: 10⁸ radii
+            // for the real sun). A disc-polygon area that took its crossings from the
+            // discriminant of a quadratic passed the corners above but gave areas over π here,
+            // and up to 37 DN of error along a 650 px penumbra of the default scene's 4K frame.
             for alpha in [alpha, 0.2665f64.to_radians()] {
                 let sun = SunDisc::new(s, alpha).unwrap();
                 let mut checked = 0;
-                for _ in 0..300 {
-                    let z = if rng.random_bool(0.5) { 0.0 } else { 3.0 };
-                    let c = building.top[rng.random_range(0..4)];
-                    let h = building.z_top - z;
-                    let u: f64 = rng.random_range(0.05..0.95);
-                    let w = sun.penumbra_m(u * h);
-                    let p = c - u * h * sun.g0
-                        + DVec2::new(rng.random_range(-1.5..1.5), rng.random_range(-1.5..1.5)) * w;
-                    let p = DVec3::new(p.x, p.y, z);
-                    let want = hidden_by_ray_casting(
-                        p,
-                        s,
-                        alpha,
-                        DVec3::new(-5.26, -5.23, 0.0),
-                        DVec3::new(5.26, 5.23, 20.73),
-                    );
-                    if want == 0.0 || want == 1.0 {
-                        continue;
+                for k in 0..300 {
+                    let u = 0.05 + 0.9 * (k as f64 + 0.5) / 300.0;
+                    let p = near_edge(&sun, building.top[k % 4], building.z_top, u);
+                    if let Some((got, want)) =
+                        in_penumbra(&building, &sun, (s, alpha), building_box, p)
+                    {
+                        checked += 1;
+                        assert!(
+                            (got - want).abs() < 0.012,
+                            "el {el} az {az} α {alpha}, along a wall's shadow: {got} vs {want} at {p}"
+                        );
                     }
-                    checked += 1;
-                    let got = building.hidden_share(&sun, p);
-                    assert!(
-                        (got - want).abs() < 0.012,
-                        "el {el} az {az} α {alpha}, along a wall's shadow: {got} vs {want} at {p}"
-                    );
                 }
                 assert!(
                     checked > 40,
