@@ -66,8 +66,8 @@ fn columns(t: &CsvTable, names: &[&str]) -> Result<Vec<Vec<f64>>, ValidateError>
         .iter()
         .map(|n| t.column(n))
         .collect::<Result<_, _>>()?;
-    let mut out = vec![Vec::with_capacity(t.rows.len()); names.len()];
-    for r in 0..t.rows.len() {
+    let mut out = vec![Vec::with_capacity(t.len()); names.len()];
+    for r in 0..t.len() {
         for (j, &c) in idx.iter().enumerate() {
             out[j].push(t.number(r, c)?);
         }
@@ -84,7 +84,7 @@ fn grouped(t: &CsvTable, key: &str, names: &[&str]) -> Result<Vec<Group>, Valida
     let all = columns(t, names)?;
     let mut order: Vec<String> = Vec::new();
     let mut map: BTreeMap<String, Vec<Vec<f64>>> = BTreeMap::new();
-    for r in 0..t.rows.len() {
+    for r in 0..t.len() {
         let id = t.text(r, k).to_string();
         let e = map.entry(id.clone()).or_insert_with(|| {
             order.push(id);

@@ -96,7 +96,7 @@ fn read_camera(path: &Path, pose_columns: bool) -> Result<CameraTrack, ValidateE
         t.column("ty_m")?,
         t.column("tz_m")?,
     ];
-    for row in 0..t.rows.len() {
+    for row in 0..t.len() {
         cam.frame.push(t.index_at(row, cf)?);
         cam.time_s.push(t.number(row, ct)?);
         let c = match centre_cols {
@@ -129,7 +129,7 @@ impl TrackOutput {
             .map(|c| t.column(c))
             .into_iter()
             .collect::<Result<Vec<_>, _>>()?;
-        if t.rows.is_empty() {
+        if t.is_empty() {
             return Err(ValidateError::Invalid {
                 path: path.display().to_string(),
                 message: "no rows".into(),
@@ -146,7 +146,7 @@ impl TrackOutput {
         let mut order: Vec<String> = Vec::new();
         let mut per: HashMap<String, Vec<(Row, String)>> = HashMap::new();
         let mut times: BTreeMap<usize, f64> = BTreeMap::new();
-        for row in 0..t.rows.len() {
+        for row in 0..t.len() {
             let frame = t.index_at(row, cols[0])?;
             let time = t.number(row, cols[1])?;
             let id = t.text(row, cols[2]).to_string();
@@ -388,7 +388,7 @@ impl TruthFolder {
             .expect("six columns");
         let mut targets: HashMap<String, TruthTarget> = HashMap::new();
         let mut target_order = Vec::new();
-        for row in 0..t.rows.len() {
+        for row in 0..t.len() {
             let id = t.text(row, cid);
             if !targets.contains_key(id) {
                 target_order.push(id.to_string());
@@ -405,7 +405,7 @@ impl TruthFolder {
         let a = CsvTable::read(&path)?;
         let ctime = a.column("time_s")?;
         let mut acc = HashMap::new();
-        let times: Vec<f64> = (0..a.rows.len())
+        let times: Vec<f64> = (0..a.len())
             .map(|r| a.number(r, ctime))
             .collect::<Result<_, _>>()?;
         if times.len() < 2 {
@@ -418,7 +418,7 @@ impl TruthFolder {
             let Some(ch) = name.strip_suffix("_m_s2") else {
                 continue;
             };
-            let v: Vec<f64> = (0..a.rows.len())
+            let v: Vec<f64> = (0..a.len())
                 .map(|r| a.number(r, c))
                 .collect::<Result<_, _>>()?;
             acc.insert(ch.to_string(), v);
