@@ -406,13 +406,7 @@ impl CheckerboardTracker {
                 warning: None,
             };
         }
-        let valid_pts: Vec<Point2> = self
-            .points
-            .iter()
-            .zip(&self.valid)
-            .filter(|(_, v)| **v)
-            .map(|(p, _)| *p)
-            .collect();
+        let valid_pts = self.valid_points();
         // The target must stay inside the frame with room for the KLT window.
         let guard = (self.options.klt.window / 2 + 2) as f64;
         let (w, h) = (frame.width() as f64, frame.height() as f64);
@@ -622,14 +616,18 @@ impl CheckerboardTracker {
         }
     }
 
-    fn points_or_reference(&self) -> Vec<Point2> {
-        let v: Vec<Point2> = self
-            .points
+    /// The corners KLT still tracks.
+    fn valid_points(&self) -> Vec<Point2> {
+        self.points
             .iter()
             .zip(&self.valid)
             .filter(|(_, v)| **v)
             .map(|(p, _)| *p)
-            .collect();
+            .collect()
+    }
+
+    fn points_or_reference(&self) -> Vec<Point2> {
+        let v = self.valid_points();
         if v.is_empty() {
             self.reference.corners.clone()
         } else {
