@@ -369,4 +369,51 @@ fn command_writes_metrics_and_report_and_rejects_bad_input() {
     std::fs::write(t2.join("displacements.csv"), renamed).unwrap();
     let e = run(&t2);
     assert!(e.contains("unknown target r9-t9"), "{e}");
+    let stationary = text.replacen(",r3-t1,", ",A1,", 1);
+    std::fs::write(t2.join("displacements.csv"), stationary).unwrap();
+    let e = run(&t2);
+    assert!(
+        e.contains("target A1 is a ground target: only moving (roof) targets"),
+        "{e}"
+    );
+
+    // A truth with a row missing: the line where the frames stop following each other.
+    let truth2 = fx.root.join("truth2");
+    std::fs::create_dir_all(&truth2).unwrap();
+    let truth1 = fx.truth.join("truth");
+    for f in std::fs::read_dir(&truth1).unwrap() {
+        let f = f.unwrap().path();
+        std::fs::copy(&f, truth2.join(f.file_name().unwrap())).unwrap();
+    }
+    let targets = std::fs::read_to_string(truth1.join("targets.csv")).unwrap();
+    let lines: Vec<&str> = targets.lines().collect();
+    // The second frame's row of the first roof target goes.
+    let roof: Vec<usize> = (1..lines.len())
+        .filter(|&i| lines[i].contains(",r1-t1,roof,"))
+        .take(3)
+        .collect();
+    let kept: Vec<&str> = (0..lines.len())
+        .filter(|&i| i != roof[1])
+        .map(|i| lines[i])
+        .collect();
+    std::fs::write(truth2.join("targets.csv"), kept.join("\n") + "\n").unwrap();
+    let o = shaketrack(&[
+        "validate",
+        "--track",
+        s(&fx.track),
+        "--truth",
+        s(&truth2),
+        "--out",
+        s(&bad),
+    ]);
+    assert!(!o.status.success() && !bad.exists());
+    let e = String::from_utf8_lossy(&o.stderr);
+    // Line numbers from 1; the row after the cut one moved up a line.
+    let line = roof[2];
+    assert!(
+        e.contains(&format!(
+            "targets.csv:{line}: target r1-t1: frame 2 where frame 1"
+        )),
+        "{e}"
+    );
 }

@@ -61,6 +61,10 @@ pub fn validate(a: &ValidateArgs) -> anyhow::Result<()> {
     let staged = StagedDir::new(a.out)
         .with_context(|| format!("cannot create the output folder {}", a.out.display()))?;
     v.write(&series, staged.path())?;
+    // The report reads the series back from the files: what scoring held is not needed.
+    drop(series);
+    drop(truth);
+    drop(track);
     let pb = super::progress_bar(1, "report");
     render_validation(staged.path())?;
     pb.finish_and_clear();

@@ -10,7 +10,7 @@ use super::plot::{Labels, Mark, Panel, PlotError, Series, box_plot, xy_panels, x
 use crate::pipeline::StagedDir;
 use crate::validate::validation::SERIES_FILES;
 use crate::validate::{
-    BoxStats, CsvTable, TestSummary, TileBin, TilePoint, ValidateError, Validation,
+    BoxStats, CsvReader, TestSummary, TileBin, TilePoint, ValidateError, Validation,
     normalise_by_mce_per_seed, tile_bins,
 };
 
@@ -61,15 +61,17 @@ fn num(v: f64, digits: usize) -> String {
     }
 }
 
-fn columns(t: &CsvTable, names: &[&str]) -> Result<Vec<Vec<f64>>, ValidateError> {
+/// Columns `names` of a CSV file, read row by row.
+fn columns(path: &Path, names: &[&str]) -> Result<Vec<Vec<f64>>, ValidateError> {
+    let mut t = CsvReader::open(path)?;
     let idx: Vec<usize> = names
         .iter()
         .map(|n| t.column(n))
         .collect::<Result<_, _>>()?;
-    let mut out = vec![Vec::with_capacity(t.len()); names.len()];
-    for r in 0..t.len() {
-        for (j, &c) in idx.iter().enumerate() {
-            out[j].push(t.number(r, c)?);
+    let mut out = vec![Vec::new(); names.len()];
+    while let Some(row) = t.next_row()? {
+        for (o, &c) in out.iter_mut().zip(&idx) {
+            o.push(row.number(c)?);
         }
     }
     Ok(out)
@@ -78,29 +80,49 @@ fn columns(t: &CsvTable, names: &[&str]) -> Result<Vec<Vec<f64>>, ValidateError>
 /// Columns of the rows that share one key.
 type Group = (String, Vec<Vec<f64>>);
 
-/// A series grouped by a key column (target or region), in order of first appearance.
-fn grouped(t: &CsvTable, key: &str, names: &[&str]) -> Result<Vec<Group>, ValidateError> {
+/// Columns `names` of a series file, grouped by its `key` column (target or region) in order
+/// of first appearance, read row by row. `keep(key)` is asked once per key, on its first row:
+/// the rows of the groups it turns down are not kept. With `first_only`, reading stops at the
+/// first row of a second key (the series files are written group after group).
+fn grouped(
+    path: &Path,
+    key: &str,
+    names: &[&str],
+    first_only: bool,
+    mut keep: impl FnMut(&str) -> bool,
+) -> Result<Vec<Group>, ValidateError> {
+    let mut t = CsvReader::open(path)?;
     let k = t.column(key)?;
-    let all = columns(t, names)?;
-    let mut order: Vec<String> = Vec::new();
-    let mut map: BTreeMap<String, Vec<Vec<f64>>> = BTreeMap::new();
-    for r in 0..t.len() {
-        let id = t.text(r, k).to_string();
-        let e = map.entry(id.clone()).or_insert_with(|| {
-            order.push(id);
-            vec![Vec::new(); names.len()]
-        });
-        for (col, a) in e.iter_mut().zip(&all) {
-            col.push(a[r]);
+    let idx: Vec<usize> = names
+        .iter()
+        .map(|n| t.column(n))
+        .collect::<Result<_, _>>()?;
+    let mut groups: Vec<Group> = Vec::new();
+    // Each key seen: its group's index, if kept.
+    let mut slot: BTreeMap<String, Option<usize>> = BTreeMap::new();
+    while let Some(row) = t.next_row()? {
+        let id = row.text(k);
+        let g = match slot.get(id) {
+            Some(&g) => g,
+            None => {
+                if first_only && !slot.is_empty() {
+                    break;
+                }
+                let g = keep(id).then(|| {
+                    groups.push((id.to_string(), vec![Vec::new(); names.len()]));
+                    groups.len() - 1
+                });
+                slot.insert(id.to_string(), g);
+                g
+            }
+        };
+        if let Some(g) = g {
+            for (col, &c) in groups[g].1.iter_mut().zip(&idx) {
+                col.push(row.number(c)?);
+            }
         }
     }
-    Ok(order
-        .into_iter()
-        .map(|id| {
-            let v = map.remove(&id).expect("listed");
-            (id, v)
-        })
-        .collect())
+    Ok(groups)
 }
 
 fn line(label: &str, x: &[f64], y: &[f64], scale: f64) -> Series {
@@ -250,9 +272,25 @@ pub fn render_validation(dir: &Path) -> Result<PathBuf, ReportError> {
     }
     let staged = StagedDir::new(&dir.join(FIGURES_DIR)).map_err(io(dir))?;
     let figdir = staged.path().to_path_buf();
-    let series = CsvTable::read(&dir.join("series.csv"))?;
+    // Of each target, only what the figures draw: the band-passed vision series of at most
+    // `PER_REGION` targets of each region, and every series of the first target.
+    const PER_REGION: usize = 6;
+    let region_of = |id: &str| v.targets.iter().find(|t| t.target == id).map(|t| t.region);
+    let mut drawn: BTreeMap<u32, usize> = BTreeMap::new();
+    let series_csv = dir.join("series.csv");
     let targets = grouped(
-        &series,
+        &series_csv,
+        "target",
+        &["time_s", "vision_bp_x_m", "vision_bp_y_m"],
+        false,
+        |id| {
+            let n = drawn.entry(region_of(id).unwrap_or(0)).or_default();
+            *n += 1;
+            *n <= PER_REGION
+        },
+    )?;
+    let first_target = grouped(
+        &series_csv,
         "target",
         &[
             "time_s",
@@ -264,11 +302,12 @@ pub fn render_validation(dir: &Path) -> Result<PathBuf, ReportError> {
             "exact_y_m",
             "accel_x_m",
             "accel_y_m",
-            "region",
         ],
+        true,
+        |_| true,
     )?;
     let regions = grouped(
-        &CsvTable::read(&dir.join("regions.csv"))?,
+        &dir.join("regions.csv"),
         "region",
         &[
             "time_s",
@@ -279,9 +318,11 @@ pub fn render_validation(dir: &Path) -> Result<PathBuf, ReportError> {
             "exact_x_m",
             "exact_y_m",
         ],
+        false,
+        |_| true,
     )?;
     let camera = columns(
-        &CsvTable::read(&dir.join("camera.csv"))?,
+        &dir.join("camera.csv"),
         &[
             "time_s",
             "est_x_m",
@@ -383,7 +424,7 @@ pub fn render_validation(dir: &Path) -> Result<PathBuf, ReportError> {
     for (r, rc) in &regions {
         let members: Vec<&Group> = targets
             .iter()
-            .filter(|(_, c)| c[9].first().is_some_and(|x| x.to_string() == *r))
+            .filter(|(id, _)| region_of(id).is_some_and(|g| g.to_string() == *r))
             .collect();
         let panels: Vec<Panel> = (0..2)
             .map(|d| {
@@ -391,11 +432,11 @@ pub fn render_validation(dir: &Path) -> Result<PathBuf, ReportError> {
                     line("accelerometer truth", &rc[0], &rc[1 + d], 1e3),
                     line("exact truth (region mean)", &rc[0], &rc[5 + d], 1e3),
                 ];
-                for (id, c) in members.iter().take(6) {
+                for (id, c) in &members {
                     series.push(line(
                         &format!("{id} ({})", pattern_of(id)),
                         &c[0],
-                        &c[3 + d],
+                        &c[1 + d],
                         1e3,
                     ));
                 }
@@ -422,7 +463,7 @@ pub fn render_validation(dir: &Path) -> Result<PathBuf, ReportError> {
         )?);
     }
     // One target against both truths, and its errors (Figure 12's close-up).
-    if let Some((id, c)) = targets.first() {
+    if let Some((id, c)) = first_target.first() {
         let err = |a: &[f64], b: &[f64]| -> Vec<f64> {
             a.iter().zip(b).map(|(x, y)| (x - y) * 1e3).collect()
         };

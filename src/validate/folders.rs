@@ -8,7 +8,7 @@ use std::path::{Path, PathBuf};
 use serde::Deserialize;
 
 use super::ValidateError;
-use super::table::CsvTable;
+use super::table::CsvReader;
 
 /// One moving target's measured displacement, one sample per frame of [`TrackOutput::frames`].
 #[derive(Debug, Clone)]
@@ -19,8 +19,32 @@ pub struct MeasuredTarget {
     pub x: Vec<f64>,
     /// World Y displacement, m.
     pub y: Vec<f64>,
-    /// `tracked`, `lost:<reason>` or `nopose` (`missing` where the file has no row).
-    pub status: Vec<String>,
+    /// How each sample was recorded.
+    pub status: Vec<SampleStatus>,
+}
+
+/// A measured sample's `status` in `displacements.csv`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum SampleStatus {
+    /// `tracked`: a measurement.
+    Tracked,
+    /// `nopose`: the frame had no camera pose.
+    NoPose,
+    /// `lost:<reason>`: the tracker lost the target.
+    Lost,
+    /// The file has no row for this target and frame.
+    Missing,
+}
+
+impl SampleStatus {
+    fn parse(s: &str) -> Option<SampleStatus> {
+        match s {
+            "tracked" => Some(SampleStatus::Tracked),
+            "nopose" => Some(SampleStatus::NoPose),
+            _ if s.starts_with("lost") => Some(SampleStatus::Lost),
+            _ => None,
+        }
+    }
 }
 
 /// A camera pose per frame, as its centre in the world.
@@ -76,39 +100,24 @@ pub fn camera_centre(r: [f64; 3], t: [f64; 3]) -> [f64; 3] {
 }
 
 fn read_camera(path: &Path, pose_columns: bool) -> Result<CameraTrack, ValidateError> {
-    let t = CsvTable::read(path)?;
-    let (cf, ct) = (t.column("frame")?, t.column("time_s")?);
-    let mut cam = CameraTrack::default();
+    let mut t = CsvReader::open(path)?;
+    let [cf, ct] = t.columns(["frame", "time_s"])?;
     let centre_cols = if !pose_columns && t.has("centre_x_m") {
-        Some([
-            t.column("centre_x_m")?,
-            t.column("centre_y_m")?,
-            t.column("centre_z_m")?,
-        ])
+        Some(t.columns(["centre_x_m", "centre_y_m", "centre_z_m"])?)
     } else {
         None
     };
-    let pose_cols = [
-        t.column("rx")?,
-        t.column("ry")?,
-        t.column("rz")?,
-        t.column("tx_m")?,
-        t.column("ty_m")?,
-        t.column("tz_m")?,
-    ];
-    for row in 0..t.len() {
-        cam.frame.push(t.index_at(row, cf)?);
-        cam.time_s.push(t.number(row, ct)?);
+    let pose_cols = t.columns(["rx", "ry", "rz", "tx_m", "ty_m", "tz_m"])?;
+    let mut cam = CameraTrack::default();
+    while let Some(row) = t.next_row()? {
+        cam.frame.push(row.index(cf)?);
+        cam.time_s.push(row.number(ct)?);
         let c = match centre_cols {
-            Some(cc) => [
-                t.number(row, cc[0])?,
-                t.number(row, cc[1])?,
-                t.number(row, cc[2])?,
-            ],
+            Some(cc) => [row.number(cc[0])?, row.number(cc[1])?, row.number(cc[2])?],
             None => {
                 let mut v = [0.0; 6];
                 for (k, c) in pose_cols.iter().enumerate() {
-                    v[k] = t.number(row, *c)?;
+                    v[k] = row.number(*c)?;
                 }
                 camera_centre([v[0], v[1], v[2]], [v[3], v[4], v[5]])
             }
@@ -124,55 +133,63 @@ impl TrackOutput {
     pub fn read(dir: &Path) -> Result<TrackOutput, ValidateError> {
         let summary: serde_json::Value = read_json(&dir.join("summary.json"))?;
         let path = dir.join("displacements.csv");
-        let t = CsvTable::read(&path)?;
-        let cols = ["frame", "time_s", "target", "x_m", "y_m", "status"]
-            .map(|c| t.column(c))
-            .into_iter()
-            .collect::<Result<Vec<_>, _>>()?;
-        if t.is_empty() {
-            return Err(ValidateError::Invalid {
-                path: path.display().to_string(),
-                message: "no rows".into(),
-            });
-        }
-        struct Row {
+        let mut t = CsvReader::open(&path)?;
+        let [cf, ct, cid, cx, cy, cs] =
+            t.columns(["frame", "time_s", "target", "x_m", "y_m", "status"])?;
+        // One compact sample per row, per target; spread over the frames below.
+        struct Sample {
             frame: usize,
-            time: f64,
             x: f64,
             y: f64,
+            status: SampleStatus,
         }
         let mut first = usize::MAX;
         let mut last = 0;
         let mut order: Vec<String> = Vec::new();
-        let mut per: HashMap<String, Vec<(Row, String)>> = HashMap::new();
+        let mut slot: HashMap<String, usize> = HashMap::new();
+        let mut samples: Vec<Vec<Sample>> = Vec::new();
+        // Each frame's time (that of its last row).
         let mut times: BTreeMap<usize, f64> = BTreeMap::new();
-        for row in 0..t.len() {
-            let frame = t.index_at(row, cols[0])?;
-            let time = t.number(row, cols[1])?;
-            let id = t.text(row, cols[2]).to_string();
-            let status = t.text(row, cols[5]).to_string();
-            if !(status == "tracked" || status == "nopose" || status.starts_with("lost")) {
-                return Err(ValidateError::BadValue {
+        while let Some(row) = t.next_row()? {
+            let frame = row.index(cf)?;
+            let time = row.number(ct)?;
+            let status =
+                SampleStatus::parse(row.text(cs)).ok_or_else(|| ValidateError::BadValue {
                     path: path.display().to_string(),
-                    line: t.line(row),
+                    line: row.line(),
                     column: "status".into(),
-                    value: status,
-                });
-            }
-            let (mut x, mut y) = (t.number(row, cols[3])?, t.number(row, cols[4])?);
-            if status != "tracked" {
+                    value: row.text(cs).to_string(),
+                })?;
+            let (mut x, mut y) = (row.number(cx)?, row.number(cy)?);
+            if status != SampleStatus::Tracked {
                 x = f64::NAN;
                 y = f64::NAN;
             }
             first = first.min(frame);
             last = last.max(frame);
             times.insert(frame, time);
-            if !per.contains_key(&id) {
-                order.push(id.clone());
-            }
-            per.entry(id)
-                .or_default()
-                .push((Row { frame, time, x, y }, status));
+            let id = row.text(cid);
+            let k = match slot.get(id) {
+                Some(&k) => k,
+                None => {
+                    order.push(id.to_string());
+                    slot.insert(id.to_string(), samples.len());
+                    samples.push(Vec::new());
+                    samples.len() - 1
+                }
+            };
+            samples[k].push(Sample {
+                frame,
+                x,
+                y,
+                status,
+            });
+        }
+        if order.is_empty() {
+            return Err(ValidateError::Invalid {
+                path: path.display().to_string(),
+                message: "no rows".into(),
+            });
         }
         let n = last - first + 1;
         let frames: Vec<usize> = (first..=last).collect();
@@ -193,22 +210,22 @@ impl TrackOutput {
                     .unwrap_or(t0 + (*k as f64 - f0 as f64) * period)
             })
             .collect();
+        drop(times);
         let targets = order
             .into_iter()
-            .map(|id| {
-                let rows = per.remove(&id).expect("listed");
+            .zip(samples)
+            .map(|(id, rows)| {
                 let mut m = MeasuredTarget {
                     id,
                     x: vec![f64::NAN; n],
                     y: vec![f64::NAN; n],
-                    status: vec!["missing".to_string(); n],
+                    status: vec![SampleStatus::Missing; n],
                 };
-                for (r, s) in rows {
+                for r in rows {
                     let i = r.frame - first;
-                    let _ = r.time;
                     m.x[i] = r.x;
                     m.y[i] = r.y;
-                    m.status[i] = s;
+                    m.status[i] = r.status;
                 }
                 m
             })
@@ -338,15 +355,23 @@ pub struct TruthInfo {
     pub comparison: Vec<ComparisonInfo>,
 }
 
-/// One target's exact truth per frame.
+/// One target's exact truth per frame, over consecutive frames from `first_frame`.
 #[derive(Debug, Clone, Default)]
 pub struct TruthTarget {
-    /// Frame number → row index in the vectors below.
-    pub index: HashMap<usize, usize>,
+    /// The frame of the first sample.
+    pub first_frame: usize,
     /// The instant its centre was exposed, s.
     pub time_s: Vec<f64>,
     /// Displacement from rest, world X, Y, Z, m.
     pub displacement: Vec<[f64; 3]>,
+}
+
+impl TruthTarget {
+    /// The sample index of `frame`, if the truth has it.
+    pub fn sample(&self, frame: usize) -> Option<usize> {
+        let i = frame.checked_sub(self.first_frame)?;
+        (i < self.time_s.len()).then_some(i)
+    }
 }
 
 /// A simulated truth folder.
@@ -356,9 +381,10 @@ pub struct TruthFolder {
     pub dir: PathBuf,
     /// `truth.json`.
     pub info: TruthInfo,
-    /// Exact truth per target id.
+    /// Exact truth per moving (roof) target id: the validator scores only those, and the
+    /// stationary targets do not move.
     pub targets: HashMap<String, TruthTarget>,
-    /// Target ids in file order.
+    /// All target ids in file order.
     pub target_order: Vec<String>,
     /// The true camera centre per frame.
     pub camera: CameraTrack,
@@ -379,50 +405,85 @@ impl TruthFolder {
             dir.to_path_buf()
         };
         let info: TruthInfo = read_json(&dir.join("truth.json"))?;
-        let t = CsvTable::read(&dir.join("targets.csv"))?;
-        let [cf, ct, cid, cx, cy, cz] = ["frame", "time_s", "target", "dx_m", "dy_m", "dz_m"]
-            .map(|c| t.column(c))
-            .into_iter()
-            .collect::<Result<Vec<_>, _>>()?
-            .try_into()
-            .expect("six columns");
+        let path = dir.join("targets.csv");
+        let mut t = CsvReader::open(&path)?;
+        let [cf, ct, cid, cx, cy, cz] =
+            t.columns(["frame", "time_s", "target", "dx_m", "dy_m", "dz_m"])?;
+        let moving = |id: &str| {
+            info.targets
+                .iter()
+                .find(|t| t.id == id)
+                .is_none_or(|t| t.mount == "roof")
+        };
         let mut targets: HashMap<String, TruthTarget> = HashMap::new();
         let mut target_order = Vec::new();
-        for row in 0..t.len() {
-            let id = t.text(row, cid);
-            if !targets.contains_key(id) {
-                target_order.push(id.to_string());
+        // Per id: whether it is kept (moving).
+        let mut seen: HashMap<String, bool> = HashMap::new();
+        while let Some(row) = t.next_row()? {
+            let id = row.text(cid);
+            let keep = match seen.get(id) {
+                Some(&k) => k,
+                None => {
+                    target_order.push(id.to_string());
+                    let k = moving(id);
+                    seen.insert(id.to_string(), k);
+                    k
+                }
+            };
+            if !keep {
+                continue;
             }
-            let e = targets.entry(id.to_string()).or_default();
-            let frame = t.index_at(row, cf)?;
-            e.index.insert(frame, e.time_s.len());
-            e.time_s.push(t.number(row, ct)?);
+            let frame = row.index(cf)?;
+            let e = match targets.get_mut(id) {
+                Some(e) => e,
+                None => targets.entry(id.to_string()).or_insert(TruthTarget {
+                    first_frame: frame,
+                    ..Default::default()
+                }),
+            };
+            let expected = e.first_frame + e.time_s.len();
+            if frame != expected {
+                return Err(ValidateError::Invalid {
+                    path: format!("{}:{}", path.display(), row.line()),
+                    message: format!(
+                        "target {id}: frame {frame} where frame {expected} was expected (the \
+                         truth has one row per target and frame, frame after frame)"
+                    ),
+                });
+            }
+            e.time_s.push(row.number(ct)?);
             e.displacement
-                .push([t.number(row, cx)?, t.number(row, cy)?, t.number(row, cz)?]);
+                .push([row.number(cx)?, row.number(cy)?, row.number(cz)?]);
         }
         let camera = read_camera(&dir.join("camera.csv"), false)?;
         let path = dir.join("accelerometers.csv");
-        let a = CsvTable::read(&path)?;
+        let mut a = CsvReader::open(&path)?;
         let ctime = a.column("time_s")?;
-        let mut acc = HashMap::new();
-        let times: Vec<f64> = (0..a.len())
-            .map(|r| a.number(r, ctime))
-            .collect::<Result<_, _>>()?;
+        let channels: Vec<(usize, String)> = a
+            .header
+            .iter()
+            .enumerate()
+            .filter_map(|(c, name)| Some((c, name.strip_suffix("_m_s2")?.to_string())))
+            .collect();
+        let mut times = Vec::new();
+        let mut columns: Vec<Vec<f64>> = vec![Vec::new(); channels.len()];
+        while let Some(row) = a.next_row()? {
+            times.push(row.number(ctime)?);
+            for ((c, _), v) in channels.iter().zip(&mut columns) {
+                v.push(row.number(*c)?);
+            }
+        }
         if times.len() < 2 {
             return Err(ValidateError::Invalid {
                 path: path.display().to_string(),
                 message: "fewer than two samples".into(),
             });
         }
-        for (c, name) in a.header.iter().enumerate() {
-            let Some(ch) = name.strip_suffix("_m_s2") else {
-                continue;
-            };
-            let v: Vec<f64> = (0..a.len())
-                .map(|r| a.number(r, c))
-                .collect::<Result<_, _>>()?;
-            acc.insert(ch.to_string(), v);
-        }
+        let acc: HashMap<String, Vec<f64>> = channels
+            .into_iter()
+            .map(|(_, name)| name)
+            .zip(columns)
+            .collect();
         let acc_dt_s = 1.0 / info.accelerometer_rate_hz;
         Ok(TruthFolder {
             dir,

@@ -17,10 +17,10 @@ pub use folders::{TrackOutput, TruthFolder};
 pub use metrics::{
     BoxStats, PeakError, Rmse, bin_index, box_stats, normalised, peak_abs, peak_error, rmse,
 };
-pub use table::CsvTable;
+pub use table::CsvReader;
 pub use validation::{
-    METRICS_FILE, MceNormalised, PatternScore, RegionCheck, TargetScore, TestSummary, TileBin,
-    TilePoint, ValidateOptions, Validation, ValidationSeries, normalise_by_mce,
+    METRICS_FILE, MceNormalised, PatternScore, RegionCheck, TargetScore, TargetSeries, TestSummary,
+    TileBin, TilePoint, ValidateOptions, Validation, ValidationSeries, normalise_by_mce,
     normalise_by_mce_per_seed, parse_event, parse_mce_percent, tile_bins, validate,
 };
 

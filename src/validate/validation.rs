@@ -424,18 +424,47 @@ pub struct Validation {
 
 /// The series behind the figures, all on the vision frames.
 #[derive(Debug, Clone, Default)]
-pub struct ValidationSeries {
+pub struct ValidationSeries<'a> {
     /// Frame numbers.
-    pub frames: Vec<usize>,
+    pub frames: &'a [usize],
     /// Frame times (exposure start), s.
-    pub time_s: Vec<f64>,
-    /// Per target: id, region, and columns [vision x, y, band-passed vision x, y, exact x, y,
-    /// accelerometer truth x, y].
-    pub targets: Vec<(String, u32, [Vec<f64>; 8])>,
+    pub time_s: &'a [f64],
+    /// Per target.
+    pub targets: Vec<TargetSeries<'a>>,
     /// Per region: number and [zero-phase truth x, y, causal truth x, y, exact mean x, y].
     pub regions: Vec<(u32, [Vec<f64>; 6])>,
+    /// The phase of the accelerometer truth the targets are scored against (`regions`' first
+    /// or second pair).
+    pub phase: FilterPhase,
     /// Camera centre per frame: estimated (track) and true, X, Y, Z.
     pub camera: [Vec<f64>; 6],
+}
+
+/// One target's series (its accelerometer truth is its region's, in [`ValidationSeries::regions`]).
+#[derive(Debug, Clone)]
+pub struct TargetSeries<'a> {
+    /// Target id.
+    pub id: String,
+    /// Its region.
+    pub region: u32,
+    /// The measured X and Y displacement (the track's).
+    pub vision: [&'a [f64]; 2],
+    /// The same band-passed like the accelerometer truth.
+    pub vision_bp: [Vec<f64>; 2],
+    /// The exact truth, X and Y.
+    pub exact: [Vec<f64>; 2],
+}
+
+impl ValidationSeries<'_> {
+    /// The accelerometer truth of `region` in the scored phase, X and Y.
+    pub fn accel(&self, region: u32) -> Option<[&[f64]; 2]> {
+        let (_, c) = self.regions.iter().find(|(r, _)| *r == region)?;
+        let k = match self.phase {
+            FilterPhase::ZeroPhase => 0,
+            FilterPhase::Causal => 2,
+        };
+        Some([&c[k], &c[k + 1]])
+    }
 }
 
 fn nanmean(v: impl Iterator<Item = f64>) -> f64 {
@@ -455,12 +484,12 @@ fn phase_name(p: FilterPhase) -> &'static str {
 }
 
 /// Scores `track` against `truth`. `progress(done, total)` is called once per target scored.
-pub fn validate(
-    track: &TrackOutput,
+pub fn validate<'a>(
+    track: &'a TrackOutput,
     truth: &TruthFolder,
     options: &ValidateOptions,
     mut progress: impl FnMut(usize, usize),
-) -> Result<(Validation, ValidationSeries), ValidateError> {
+) -> Result<(Validation, ValidationSeries<'a>), ValidateError> {
     let disp_path = track.dir.join("displacements.csv").display().to_string();
     let truth_targets_path = truth.dir.join("targets.csv").display().to_string();
     let n = track.frames.len();
@@ -479,34 +508,24 @@ pub fn validate(
         FilterPhase::ZeroPhase => (gt, &other),
         FilterPhase::Causal => (&other, gt),
     };
-    let times: Vec<f64> = track.time_s.clone();
+    let times: &[f64] = &track.time_s;
     let sample_times: Vec<f64> = times.iter().map(|t| t + options.time_offset_s).collect();
 
     // Exact truth per measured target, relative to the reference frame.
-    struct Scored<'a> {
+    struct Scored<'a, 't> {
         m: &'a super::folders::MeasuredTarget,
         region: u32,
-        info: &'a super::folders::TargetInfo,
+        info: &'t super::folders::TargetInfo,
         exact: [Vec<f64>; 2],
         /// Mean of (exposure instant − sampled vision time), s.
         delay_s: f64,
     }
     let mut scored = Vec::new();
     for m in &track.targets {
-        let Some(tt) = truth.targets.get(&m.id) else {
-            return Err(ValidateError::UnknownTarget {
-                path: disp_path.clone(),
-                target: m.id.clone(),
-                known: truth.target_order.join(" "),
-            });
-        };
-        let info = truth
-            .target_info(&m.id)
-            .ok_or_else(|| ValidateError::Invalid {
-                path: truth.dir.join("truth.json").display().to_string(),
-                message: format!("target {} is not in the targets list", m.id),
-            })?;
-        if info.mount != "roof" {
+        let listed = truth.target_info(&m.id);
+        if let Some(info) = listed
+            && info.mount != "roof"
+        {
             return Err(ValidateError::Invalid {
                 path: disp_path.clone(),
                 message: format!(
@@ -515,29 +534,38 @@ pub fn validate(
                 ),
             });
         }
+        let Some(tt) = truth.targets.get(&m.id) else {
+            return Err(ValidateError::UnknownTarget {
+                path: disp_path.clone(),
+                target: m.id.clone(),
+                known: truth.target_order.join(" "),
+            });
+        };
+        let info = listed.ok_or_else(|| ValidateError::Invalid {
+            path: truth.dir.join("truth.json").display().to_string(),
+            message: format!("target {} is not in the targets list", m.id),
+        })?;
         let region = info.region.ok_or_else(|| ValidateError::Invalid {
             path: truth.dir.join("truth.json").display().to_string(),
             message: format!("roof target {} has no region", m.id),
         })?;
-        let at = |k: usize| -> Result<[f64; 3], ValidateError> {
-            tt.index
-                .get(&k)
-                .map(|&i| tt.displacement[i])
-                .ok_or(ValidateError::FrameNotInTruth {
-                    path: truth_targets_path.clone(),
-                    target: m.id.clone(),
-                    frame: k,
-                })
+        let at = |k: usize| -> Result<usize, ValidateError> {
+            tt.sample(k).ok_or(ValidateError::FrameNotInTruth {
+                path: truth_targets_path.clone(),
+                target: m.id.clone(),
+                frame: k,
+            })
         };
-        let d_ref = at(reference)?;
+        let d_ref = tt.displacement[at(reference)?];
         let mut ex = vec![0.0; n];
         let mut ey = vec![0.0; n];
         let mut delay = 0.0;
         for (i, &k) in track.frames.iter().enumerate() {
-            let d = at(k)?;
+            let j = at(k)?;
+            let d = tt.displacement[j];
             ex[i] = d[0] - d_ref[0];
             ey[i] = d[1] - d_ref[1];
-            delay += tt.time_s[tt.index[&k]] - sample_times[i];
+            delay += tt.time_s[j] - sample_times[i];
         }
         scored.push(Scored {
             m,
@@ -583,25 +611,27 @@ pub fn validate(
 
     // Per target and direction.
     let mut out = ValidationSeries {
-        frames: track.frames.clone(),
-        time_s: times.clone(),
-        ..Default::default()
+        frames: &track.frames,
+        time_s: times,
+        targets: Vec::with_capacity(scored.len()),
+        regions: Vec::new(),
+        phase: gt.phase,
+        camera: Default::default(),
     };
     let mut scores = Vec::new();
-    // (region, dir) -> (band-passed vision per target in the chosen phase, rmse vs other phase)
-    let mut region_vision: BTreeMap<(u32, usize), Vec<Vec<f64>>> = BTreeMap::new();
+    // (region, dir) -> RMSE of each target in the causal and the zero phase.
     let mut region_other_rmse: BTreeMap<(u32, usize), Vec<f64>> = BTreeMap::new();
     let mut region_zp_rmse: BTreeMap<(u32, usize), Vec<f64>> = BTreeMap::new();
     let total = scored.len();
     for (ti, s) in scored.iter().enumerate() {
-        let mut cols: [Vec<f64>; 8] = Default::default();
+        let mut vision_bp: [Vec<f64>; 2] = Default::default();
         for dir in 0..2 {
             let v = if dir == 0 { &s.m.x } else { &s.m.y };
             let bp =
-                band_pass_like_truth(v, &times, truth.acc_dt_s, gt, options.vision_filter_passes)?;
+                band_pass_like_truth(v, times, truth.acc_dt_s, gt, options.vision_filter_passes)?;
             let bp_other = band_pass_like_truth(
                 v,
-                &times,
+                times,
                 truth.acc_dt_s,
                 &other,
                 options.vision_filter_passes,
@@ -611,7 +641,7 @@ pub fn validate(
             let exact = &s.exact[dir];
             let exact_bp = band_pass_like_truth(
                 exact,
-                &times,
+                times,
                 truth.acc_dt_s,
                 gt,
                 options.vision_filter_passes,
@@ -650,23 +680,22 @@ pub fn validate(
                 .entry((s.region, dir))
                 .or_default()
                 .push(causal_r);
-            region_vision
-                .entry((s.region, dir))
-                .or_default()
-                .push(bp.clone());
-            cols[dir] = v.clone();
-            cols[2 + dir] = bp;
-            cols[4 + dir] = exact.clone();
-            cols[6 + dir] = acc_truth.clone();
+            vision_bp[dir] = bp;
             scores.push(score);
         }
-        out.targets.push((s.m.id.clone(), s.region, cols));
+        out.targets.push(TargetSeries {
+            id: s.m.id.clone(),
+            region: s.region,
+            vision: [&s.m.x, &s.m.y],
+            vision_bp,
+            exact: Default::default(),
+        });
         progress(ti + 1, total);
     }
 
     // Regions: the time-base check and the phase comparison.
-    let max_lag = ((options.max_lag_s * track_rate(&times)).round() as usize).max(1);
-    let dt_v = 1.0 / track_rate(&times);
+    let max_lag = ((options.max_lag_s * track_rate(times)).round() as usize).max(1);
+    let dt_v = 1.0 / track_rate(times);
     let mut checks = Vec::new();
     for &r in &regions {
         let members: Vec<&Scored> = scored.iter().filter(|s| s.region == r).collect();
@@ -677,7 +706,12 @@ pub fn validate(
             let exact_mean: Vec<f64> = (0..n)
                 .map(|i| nanmean(members.iter().map(|s| s.exact[dir][i])))
                 .collect();
-            let vis = &region_vision[&(r, dir)];
+            let vis: Vec<&[f64]> = out
+                .targets
+                .iter()
+                .filter(|t| t.region == r)
+                .map(|t| t.vision_bp[dir].as_slice())
+                .collect();
             let vis_mean: Vec<f64> = (0..n).map(|i| nanmean(vis.iter().map(|v| v[i]))).collect();
             let truth_chosen = pick(r, dir, gt.phase);
             let (vision_lag_s, vision_correlation) = match fill_gaps(&vis_mean)
@@ -711,6 +745,9 @@ pub fn validate(
             rcols[4 + dir] = exact_mean;
         }
         out.regions.push((r, rcols));
+    }
+    for (t, s) in out.targets.iter_mut().zip(scored) {
+        t.exact = s.exact;
     }
 
     // Pattern groups (in order of first appearance in the truth's list).
@@ -823,7 +860,7 @@ pub fn validate(
             .map(String::from),
         reference_frame: reference,
         frames: [track.frames[0], track.frames[n - 1]],
-        frame_rate_hz: track_rate(&times),
+        frame_rate_hz: track_rate(times),
         time_offset_s: options.time_offset_s,
         filter: FilterInfo {
             phase: phase_name(gt.phase).into(),
@@ -931,9 +968,22 @@ impl Validation {
                 f,
                 "frame,time_s,target,region,vision_x_m,vision_y_m,vision_bp_x_m,vision_bp_y_m,exact_x_m,exact_y_m,accel_x_m,accel_y_m"
             )?;
-            for (id, region, cols) in &series.targets {
+            for t in &series.targets {
+                let accel = series.accel(t.region).ok_or_else(|| {
+                    std::io::Error::other(format!("no series of region {}", t.region))
+                })?;
+                let cols = [
+                    t.vision[0],
+                    t.vision[1],
+                    &t.vision_bp[0],
+                    &t.vision_bp[1],
+                    &t.exact[0],
+                    &t.exact[1],
+                    accel[0],
+                    accel[1],
+                ];
                 for i in 0..series.frames.len() {
-                    write!(f, "{},{:.6},{id},{region}", series.frames[i], series.time_s[i])?;
+                    write!(f, "{},{:.6},{},{}", series.frames[i], series.time_s[i], t.id, t.region)?;
                     for c in cols {
                         write!(f, ",{}", fmt(c[i]))?;
                     }
