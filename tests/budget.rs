@@ -194,3 +194,17 @@ fn a_target_never_measured_has_no_rmse_and_every_variant_scores_the_measured_sam
     assert!(rows.iter().all(|r| r.samples == 27 * 40 - 10));
     assert!(row(&rows, "all_exact").rmse_x_m < 1e-9);
 }
+
+#[test]
+fn a_budget_of_no_frames_has_no_samples() {
+    let scene = scene();
+    let truth = Truth::from_scene(&scene).unwrap();
+    let survey = exact_survey(&scene);
+    let rows = error_budget(&truth, &survey, &[], &PoseOptions::default()).unwrap();
+    assert_eq!(rows.len(), 8);
+    for r in &rows {
+        assert_eq!(r.samples, 0, "{}", r.variant);
+        assert!(r.rmse_x_m.is_nan() && r.rmse_y_m.is_nan());
+        assert_eq!(r.per_target.len(), survey.moving.len());
+    }
+}

@@ -44,6 +44,17 @@ pub struct FramePixels {
     pub moving: Vec<Point2>,
 }
 
+impl FramePixels {
+    /// The tracked centres of one frame's analysis.
+    pub fn of(r: &super::analysis::FrameResult) -> FramePixels {
+        FramePixels {
+            frame: r.frame,
+            stationary: r.stationary.iter().map(|o| o.pixel).collect(),
+            moving: r.moving.iter().map(|o| o.pixel).collect(),
+        }
+    }
+}
+
 /// The variants of the budget, in table order.
 pub const VARIANTS: [&str; 8] = [
     "measured",
@@ -116,164 +127,258 @@ fn choice(variant: &str) -> Choice {
 }
 
 /// Computes every variant of the budget over the frames the run measured (the first one is the
-/// reference frame).
+/// reference frame): [`ErrorBudget`] fed every frame in turn.
 pub fn error_budget(
     truth: &Truth,
     survey: &Survey,
     frames: &[FramePixels],
     pose_options: &PoseOptions,
 ) -> Result<Vec<BudgetRow>, BudgetError> {
-    let index = |id: &str| {
-        truth
-            .scene
-            .targets
-            .iter()
-            .position(|t| t.id == id)
-            .ok_or_else(|| BudgetError::UnknownTarget(id.to_string()))
-    };
-    let s_idx: Vec<usize> = survey
-        .stationary
-        .iter()
-        .map(|t| index(&t.id))
-        .collect::<Result<_, _>>()?;
-    let m_idx: Vec<usize> = survey
-        .moving
-        .iter()
-        .map(|t| index(&t.id))
-        .collect::<Result<_, _>>()?;
-    let true_camera = truth.scene.camera.camera;
-    let true_world: Vec<Point3> = s_idx
-        .iter()
-        .map(|&i| truth.scene.targets[i].centre_in_world)
-        .collect();
-    let survey_world: Vec<Point3> = survey
-        .stationary
-        .iter()
-        .map(|t| t.world_m.expect("stationary targets have coordinates"))
-        .collect();
-    let z0: Vec<f64> = survey
-        .moving
-        .iter()
-        .map(|t| t.z0_m.expect("moving targets have a plane"))
-        .collect();
-    // Truth per frame: each moving target's instant, centre and pixel; stationary pixels.
-    struct FrameTruth {
-        moving: Vec<crate::motion::truth::TargetTruth>,
-        stationary_px: Vec<Point2>,
+    let mut b = ErrorBudget::new(truth, survey, pose_options)?;
+    for f in frames {
+        b.add(f);
     }
-    let truths: Vec<FrameTruth> = frames
-        .iter()
-        .map(|f| FrameTruth {
-            moving: m_idx
+    b.finish()
+}
+
+/// One variant's running state.
+struct VariantState {
+    variant: &'static str,
+    choice: Choice,
+    /// The last pose found (the next frame's starting guess).
+    warm: Option<Pose>,
+    /// Per moving target: its position in the reference (first) frame.
+    reference: Vec<Point3>,
+    /// Per moving target: sums of squared X and Y errors, and their count.
+    sums: Vec<(f64, f64, usize)>,
+}
+
+/// The error budget, frame by frame: [`ErrorBudget::add`] each measured frame in order (the
+/// first is the reference frame), then [`ErrorBudget::finish`]. It keeps no frame: its memory
+/// does not grow with the test's duration. The variants run side by side on each frame, each
+/// with its own pose warm start, so the sums are those of running them one after the other.
+pub struct ErrorBudget<'a> {
+    truth: &'a Truth,
+    survey: &'a Survey,
+    pose_options: &'a PoseOptions,
+    s_idx: Vec<usize>,
+    m_idx: Vec<usize>,
+    true_world: Vec<Point3>,
+    survey_world: Vec<Point3>,
+    z0: Vec<f64>,
+    variants: Vec<VariantState>,
+    /// The first frame, and each moving target's true displacement in it.
+    first: Option<(usize, Vec<crate::geometry::Vector3>)>,
+    /// The first variant without a pose in the reference frame.
+    failed: Option<BudgetError>,
+}
+
+impl<'a> ErrorBudget<'a> {
+    /// A budget of `survey`'s targets against `truth`. Errors: a survey target that is not in
+    /// the simulated scene.
+    pub fn new(
+        truth: &'a Truth,
+        survey: &'a Survey,
+        pose_options: &'a PoseOptions,
+    ) -> Result<Self, BudgetError> {
+        let index = |id: &str| {
+            truth
+                .scene
+                .targets
                 .iter()
-                .map(|&i| truth.target_in_frame(i, f.frame))
-                .collect(),
-            stationary_px: s_idx
-                .iter()
-                .map(|&i| truth.target_in_frame(i, f.frame).pixel)
-                .collect(),
+                .position(|t| t.id == id)
+                .ok_or_else(|| BudgetError::UnknownTarget(id.to_string()))
+        };
+        let s_idx: Vec<usize> = survey
+            .stationary
+            .iter()
+            .map(|t| index(&t.id))
+            .collect::<Result<_, _>>()?;
+        let m_idx: Vec<usize> = survey
+            .moving
+            .iter()
+            .map(|t| index(&t.id))
+            .collect::<Result<_, _>>()?;
+        let true_world = s_idx
+            .iter()
+            .map(|&i| truth.scene.targets[i].centre_in_world)
+            .collect();
+        let survey_world = survey
+            .stationary
+            .iter()
+            .map(|t| t.world_m.expect("stationary targets have coordinates"))
+            .collect();
+        let z0 = survey
+            .moving
+            .iter()
+            .map(|t| t.z0_m.expect("moving targets have a plane"))
+            .collect();
+        let variants = VARIANTS
+            .iter()
+            .map(|&variant| VariantState {
+                variant,
+                choice: choice(variant),
+                warm: None,
+                reference: Vec::new(),
+                sums: vec![(0.0, 0.0, 0); m_idx.len()],
+            })
+            .collect();
+        Ok(ErrorBudget {
+            truth,
+            survey,
+            pose_options,
+            s_idx,
+            m_idx,
+            true_world,
+            survey_world,
+            z0,
+            variants,
+            first: None,
+            failed: None,
         })
-        .collect();
-    let nan3 = Point3::new(f64::NAN, f64::NAN, f64::NAN);
-    let mut rows = Vec::new();
-    // Per target and frame: whether the measured chain has the sample (the first variant sets
-    // it). Every variant is scored on those samples only, so that the rows compare like with like.
-    let mut measured: Option<Vec<Vec<bool>>> = None;
-    for variant in VARIANTS {
-        let c = choice(variant);
-        let camera: Camera = if c.exact_survey {
-            true_camera
-        } else {
-            survey.camera
-        };
-        let world = if c.exact_survey {
-            &true_world
-        } else {
-            &survey_world
-        };
-        let mut warm: Option<Pose> = None;
-        // Per target: world positions per frame.
-        let mut positions: Vec<Vec<Point3>> = vec![Vec::with_capacity(frames.len()); m_idx.len()];
-        for (f, ft) in frames.iter().zip(&truths) {
-            let stationary_px = if c.exact_pixels {
-                &ft.stationary_px
+    }
+
+    /// Adds the next measured frame.
+    pub fn add(&mut self, f: &FramePixels) {
+        if self.failed.is_some() {
+            return;
+        }
+        let truth = self.truth;
+        // Truth of the frame: each moving target's instant, centre and pixel; stationary pixels.
+        let moving: Vec<_> = self
+            .m_idx
+            .iter()
+            .map(|&i| truth.target_in_frame(i, f.frame))
+            .collect();
+        let stationary_px: Vec<Point2> = self
+            .s_idx
+            .iter()
+            .map(|&i| truth.target_in_frame(i, f.frame).pixel)
+            .collect();
+        let is_first = self.first.is_none();
+        let d0 = &self
+            .first
+            .get_or_insert_with(|| (f.frame, moving.iter().map(|t| t.displacement).collect()))
+            .1;
+        let nan3 = Point3::new(f64::NAN, f64::NAN, f64::NAN);
+        // Per target: whether the measured chain (the first variant) has the sample. Every
+        // variant is scored on those samples only, so that the rows compare like with like.
+        let mut measured = vec![true; self.m_idx.len()];
+        for (vi, v) in self.variants.iter_mut().enumerate() {
+            let c = &v.choice;
+            let camera: Camera = if c.exact_survey {
+                truth.scene.camera.camera
+            } else {
+                self.survey.camera
+            };
+            let world = if c.exact_survey {
+                &self.true_world
+            } else {
+                &self.survey_world
+            };
+            let stationary = if c.exact_pixels {
+                &stationary_px
             } else {
                 &f.stationary
             };
             let estimated = if c.exact_pose {
                 None
             } else {
-                let e = estimate_pose(&camera, world, stationary_px, warm.as_ref(), pose_options)
-                    .expect("one pixel per target");
+                let e = estimate_pose(
+                    &camera,
+                    world,
+                    stationary,
+                    v.warm.as_ref(),
+                    self.pose_options,
+                )
+                .expect("one pixel per target");
                 if e.camera_from_world.is_some() {
-                    warm = e.camera_from_world;
+                    v.warm = e.camera_from_world;
                 }
                 Some(e.camera_from_world)
             };
-            for (j, tt) in ft.moving.iter().enumerate() {
-                let px = if c.exact_pixels {
-                    tt.pixel
-                } else {
-                    f.moving[j]
-                };
-                let pose = match &estimated {
-                    None => Some(truth.camera_from_world(tt.time_s)),
-                    Some(p) => *p,
-                };
-                let z = if c.exact_plane {
-                    tt.centre_in_world.z
-                } else {
-                    z0[j]
-                };
-                let p = pose
-                    .and_then(|pose| point_on_plane(&camera, &pose, px, z).ok())
-                    .unwrap_or(nan3);
-                positions[j].push(p);
+            let positions: Vec<Point3> = moving
+                .iter()
+                .enumerate()
+                .map(|(j, tt)| {
+                    let px = if c.exact_pixels {
+                        tt.pixel
+                    } else {
+                        f.moving[j]
+                    };
+                    let pose = match &estimated {
+                        None => Some(truth.camera_from_world(tt.time_s)),
+                        Some(p) => *p,
+                    };
+                    let z = if c.exact_plane {
+                        tt.centre_in_world.z
+                    } else {
+                        self.z0[j]
+                    };
+                    pose.and_then(|pose| point_on_plane(&camera, &pose, px, z).ok())
+                        .unwrap_or(nan3)
+                })
+                .collect();
+            if is_first {
+                v.reference = positions.clone();
+                if !v.reference.is_empty() && v.reference.iter().all(|p| !p.x.is_finite()) {
+                    self.failed = Some(BudgetError::NoReference {
+                        variant: v.variant,
+                        frame: f.frame,
+                    });
+                    return;
+                }
             }
-        }
-        if !frames.is_empty()
-            && !positions.is_empty()
-            && positions.iter().all(|p| !p[0].x.is_finite())
-        {
-            return Err(BudgetError::NoReference {
-                variant,
-                frame: frames[0].frame,
-            });
-        }
-        let (mut sx, mut sy, mut n) = (0.0, 0.0, 0usize);
-        let mut per_target = Vec::new();
-        let mask = measured.get_or_insert_with(|| vec![vec![true; frames.len()]; positions.len()]);
-        for (j, pos) in positions.iter().enumerate() {
-            let (mut tx, mut ty, mut tn) = (0.0, 0.0, 0usize);
-            let d0 = truths[0].moving[j].displacement;
-            for (k, p) in pos.iter().enumerate() {
-                let d = p - pos[0];
-                let t = truths[k].moving[j].displacement - d0;
+            for (j, p) in positions.iter().enumerate() {
+                let d = p - v.reference[j];
+                let t = moving[j].displacement - d0[j];
                 let (ex, ey) = (d.x - t.x, d.y - t.y);
                 let has = ex.is_finite() && ey.is_finite();
-                if variant == VARIANTS[0] {
-                    mask[j][k] = has;
+                if vi == 0 {
+                    measured[j] = has;
                 }
-                if has && mask[j][k] {
-                    tx += ex * ex;
-                    ty += ey * ey;
-                    tn += 1;
+                if has && measured[j] {
+                    let s = &mut v.sums[j];
+                    s.0 += ex * ex;
+                    s.1 += ey * ey;
+                    s.2 += 1;
                 }
             }
-            sx += tx;
-            sy += ty;
-            n += tn;
-            per_target.push((survey.moving[j].id.clone(), rms(tx, tn), rms(ty, tn)));
         }
-        rows.push(BudgetRow {
-            variant,
-            rmse_x_m: rms(sx, n),
-            rmse_y_m: rms(sy, n),
-            per_target,
-            samples: n,
-        });
     }
-    Ok(rows)
+
+    /// The rows, in [`VARIANTS`] order. Errors: a variant had no camera pose in the reference
+    /// frame.
+    pub fn finish(self) -> Result<Vec<BudgetRow>, BudgetError> {
+        if let Some(e) = self.failed {
+            return Err(e);
+        }
+        Ok(self
+            .variants
+            .into_iter()
+            .map(|v| {
+                let (mut sx, mut sy, mut n) = (0.0, 0.0, 0usize);
+                let per_target = v
+                    .sums
+                    .iter()
+                    .zip(&self.survey.moving)
+                    .map(|(&(tx, ty, tn), t)| {
+                        sx += tx;
+                        sy += ty;
+                        n += tn;
+                        (t.id.clone(), rms(tx, tn), rms(ty, tn))
+                    })
+                    .collect();
+                BudgetRow {
+                    variant: v.variant,
+                    rmse_x_m: rms(sx, n),
+                    rmse_y_m: rms(sy, n),
+                    per_target,
+                    samples: n,
+                }
+            })
+            .collect())
+    }
 }
 
 /// √(sum / n); NaN when there is no sample (never 0: nothing was measured).

@@ -18,7 +18,7 @@ use std::sync::Arc;
 use serde::Serialize;
 
 use super::analysis::AnalysisOptions;
-use super::budget::{BudgetError, BudgetRow, error_budget};
+use super::budget::{BudgetError, BudgetRow, ErrorBudget, FramePixels};
 use super::output::StagedDir;
 use super::source::Rendered;
 use super::track::{TrackError, TrackOptions, TrackOutput, track_many};
@@ -235,8 +235,21 @@ pub fn run_scene(
         })
         .collect();
     let source = Rendered::new(renderer.clone(), survey.reference_frame..frames);
-    let mut tracks = track_many(source, &survey, &jobs, true, progress)?;
+    // The error budget of each job, fed frame by frame as it is tracked.
+    let mut budget_of: Vec<ErrorBudget> = jobs
+        .iter()
+        .map(|(o, _)| ErrorBudget::new(&truth, &survey, &o.analysis.pose))
+        .collect::<Result<_, _>>()?;
+    let mut tracks = track_many(
+        source,
+        &survey,
+        &jobs,
+        |j, r| budget_of[j].add(&FramePixels::of(r)),
+        progress,
+    )?;
     let render = RenderSummary::new(&renderer, frames.saturating_sub(survey.reference_frame));
+    // The renderer's caches are not needed from here on (the end stage's memory reuses theirs).
+    drop(renderer);
     let p = staged.path().join(RENDER_FILE);
     std::fs::write(
         &p,
@@ -253,9 +266,8 @@ pub fn run_scene(
     .map_err(io(&p))?;
     // The budget, per method.
     let mut budgets = Vec::new();
-    for (t, (o, _)) in tracks.iter_mut().zip(&jobs) {
-        let pixels = t.pixels.take().expect("kept");
-        let rows = error_budget(&truth, &survey, &pixels, &o.analysis.pose)?;
+    for (b, (o, _)) in budget_of.into_iter().zip(&jobs) {
+        let rows = b.finish()?;
         let name = format!("budget-{}.csv", method_name(o.analysis.method));
         let p = staged.path().join(&name);
         let mut f = std::io::BufWriter::new(std::fs::File::create(&p).map_err(io(&p))?);
@@ -316,6 +328,9 @@ pub fn run_scene(
         let dir = staged.path().join(validation_dir_name(t.summary.method));
         std::fs::create_dir_all(&dir).map_err(io(&dir))?;
         v.write(&series, &dir)?;
+        // The report reads the series back from the files.
+        drop(series);
+        drop(track);
         render_validation(&dir)?;
         validations.push(v);
     }

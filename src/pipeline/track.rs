@@ -22,7 +22,6 @@ use std::path::{Path, PathBuf};
 use serde::Serialize;
 
 use super::analysis::{Analysis, AnalysisError, AnalysisOptions, FrameResult, lost_reason_text};
-use super::budget::FramePixels;
 use super::output::StagedDir;
 use super::overlay::write_overlay;
 use super::source::{FrameSource, SourceError};
@@ -274,7 +273,6 @@ struct Job {
     no_pose: usize,
     warnings: usize,
     lost: Vec<LostTarget>,
-    pixels: Option<Vec<FramePixels>>,
 }
 
 impl Job {
@@ -300,13 +298,6 @@ impl Job {
                     });
                 }
             }
-        }
-        if let Some(p) = &mut self.pixels {
-            p.push(FramePixels {
-                frame: r.frame,
-                stationary: r.stationary.iter().map(|o| o.pixel).collect(),
-                moving: r.moving.iter().map(|o| o.pixel).collect(),
-            });
         }
         Ok(())
     }
@@ -340,11 +331,7 @@ impl Job {
         )
         .map_err(io_err(&p))?;
         let dir = self.staged.commit().map_err(io_err(&p))?;
-        Ok(TrackOutput {
-            dir,
-            summary,
-            pixels: self.pixels,
-        })
+        Ok(TrackOutput { dir, summary })
     }
 }
 
@@ -355,8 +342,6 @@ pub struct TrackOutput {
     pub dir: PathBuf,
     /// Its summary.
     pub summary: TrackSummary,
-    /// Every frame's tracked centres, when asked for (for the error budget).
-    pub pixels: Option<Vec<FramePixels>>,
 }
 
 /// Runs the analysis over every frame of `source` and writes the folder `out` atomically.
@@ -372,7 +357,7 @@ pub fn track<S: FrameSource>(
         source,
         survey,
         &[(options.clone(), out.to_path_buf())],
-        false,
+        |_, _| {},
         |k, w| progress(k, w),
     )?;
     let o = outs.pop().expect("one job");
@@ -380,14 +365,15 @@ pub fn track<S: FrameSource>(
 }
 
 /// Several analyses of the same frames in one pass (each frame is read, or rendered, once):
-/// `jobs` pairs the options of each with its output folder. With `keep_pixels`, every frame's
-/// tracked centres are also returned. `progress(frame, warnings)` is called once per frame with
-/// the warnings of every job.
+/// `jobs` pairs the options of each with its output folder. `observe(job, result)` is given
+/// every frame's result of each job, in frame order (the closed loop's error budget takes the
+/// tracked centres from it). `progress(frame, warnings)` is called once per frame with the
+/// warnings of every job.
 pub fn track_many<S: FrameSource>(
     mut source: S,
     survey: &Survey,
     jobs: &[(TrackOptions, PathBuf)],
-    keep_pixels: bool,
+    mut observe: impl FnMut(usize, &FrameResult),
     mut progress: impl FnMut(usize, &[String]),
 ) -> Result<Vec<TrackOutput>, TrackError> {
     let (first, reference) = source.next_frame()?.ok_or(TrackError::NoFrames)?;
@@ -433,9 +419,9 @@ pub fn track_many<S: FrameSource>(
             no_pose: 0,
             warnings: 0,
             lost: Vec::new(),
-            pixels: keep_pixels.then(Vec::new),
         };
         job.record(&r0)?;
+        observe(running.len(), &r0);
         warnings0.extend(r0.warnings);
         running.push(job);
     }
@@ -453,9 +439,10 @@ pub fn track_many<S: FrameSource>(
             }));
         }
         let mut warnings = Vec::new();
-        for job in &mut running {
+        for (j, job) in running.iter_mut().enumerate() {
             let r = job.analysis.step(k, &frame);
             job.record(&r)?;
+            observe(j, &r);
             warnings.extend(r.warnings);
         }
         progress(k, &warnings);
