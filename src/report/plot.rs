@@ -98,6 +98,47 @@ const LEGEND_INSIDE_MAX: usize = 2;
 /// Width of the legend strip beside a plot of more than [`LEGEND_INSIDE_MAX`] series, pixels.
 const LEGEND_STRIP_PX: u32 = 280;
 
+/// M4 aggregation (Jugel et al., "M4: a visualization-oriented time series data aggregation",
+/// PVLDB 7(10), 2014) of a line whose abscissae never decrease: of the points that fall in
+/// each pixel column (`column(x)`, the chart's own mapping), it keeps the first, the last, the
+/// lowest and the highest, in their order. A line through them spans the same rows in every
+/// column as one through every point, so a figure of a 10-minute series costs what one of a
+/// minute does (the SVG keeps at most four points per column). A line whose abscissae go back
+/// (a trajectory) is returned as it is.
+pub fn m4(points: &[(f64, f64)], column: impl Fn(f64) -> i64) -> Vec<(f64, f64)> {
+    if !points.windows(2).all(|w| w[1].0 >= w[0].0) {
+        return points.to_vec();
+    }
+    let mut out = Vec::new();
+    let mut start = 0;
+    while start < points.len() {
+        let c = column(points[start].0);
+        let mut end = start + 1;
+        while end < points.len() && column(points[end].0) == c {
+            end += 1;
+        }
+        let run = &points[start..end];
+        let (mut lo, mut hi) = (0, 0);
+        for (i, p) in run.iter().enumerate() {
+            if p.1 < run[lo].1 {
+                lo = i;
+            }
+            if p.1 > run[hi].1 {
+                hi = i;
+            }
+        }
+        let mut keep = [0, lo, hi, run.len() - 1];
+        keep.sort_unstable();
+        for (k, &i) in keep.iter().enumerate() {
+            if k == 0 || i != keep[k - 1] {
+                out.push(run[i]);
+            }
+        }
+        start = end;
+    }
+    out
+}
+
 fn range_of(values: impl Iterator<Item = f64>) -> (f64, f64) {
     let (mut lo, mut hi) = (f64::INFINITY, f64::NEG_INFINITY);
     for v in values.filter(|v| v.is_finite()) {
@@ -226,12 +267,21 @@ fn draw_xy<DB: DrawingBackend>(
             Mark::Line => {
                 // Break the line at missing samples.
                 let mut first = true;
+                // Lines of more than four points per pixel column are drawn through their M4
+                // points (a short test's figure is drawn as it always was).
+                let coord = chart.as_coord_spec().clone();
+                let columns = chart.plotting_area().dim_in_pixel().0 as usize;
                 for run in pts.split(|p| !p.0.is_finite() || !p.1.is_finite()) {
                     if run.len() < 2 {
                         continue;
                     }
+                    let run = if run.len() > 4 * columns {
+                        m4(run, |x| i64::from(coord.translate(&(x, yr.0)).0))
+                    } else {
+                        run.to_vec()
+                    };
                     let a = chart
-                        .draw_series(LineSeries::new(run.iter().copied(), colour.stroke_width(2)))
+                        .draw_series(LineSeries::new(run, colour.stroke_width(2)))
                         .map_err(|e| e.to_string())?;
                     if first {
                         a.label(&s.label).legend(move |(x, y)| {
@@ -441,6 +491,111 @@ pub fn box_plot(
 mod tests {
     use super::*;
     use crate::validate::box_stats;
+
+    #[test]
+    fn m4_keeps_first_last_lowest_highest_of_each_column() {
+        // Two columns over [0, 2): x in [0, 1) and [1, 2).
+        let p = [
+            (0.0, 5.0),
+            (0.2, 1.0), // lowest of column 0
+            (0.4, 9.0), // highest
+            (0.6, 4.0),
+            (0.8, 3.0), // last
+            (1.0, 2.0), // first of column 1, also its lowest
+            (1.3, 2.5),
+            (1.5, 8.0), // highest
+            (1.9, 6.0), // last
+        ];
+        let two = |x: f64| x.floor() as i64;
+        assert_eq!(
+            m4(&p, two),
+            [
+                (0.0, 5.0),
+                (0.2, 1.0),
+                (0.4, 9.0),
+                (0.8, 3.0),
+                (1.0, 2.0),
+                (1.5, 8.0),
+                (1.9, 6.0)
+            ]
+        );
+        // One point per column, and lines that go back, are left alone.
+        assert_eq!(m4(&p, |x| (x * 10.0).round() as i64), p);
+        let back = [
+            (0.0, 0.0),
+            (1.0, 1.0),
+            (0.5, 2.0),
+            (1.5, 0.0),
+            (0.2, 1.0),
+            (1.8, 3.0),
+        ];
+        assert_eq!(m4(&back, |_| 0), back);
+    }
+
+    /// The rasterised line spans the same rows in every pixel column with M4's points as with
+    /// all of them: a 40 000-point random walk (eleven minutes at 60 fps) drawn by plotters both
+    /// ways on the same chart, as a 1-pixel line. (Plotters draws a wider line as one polygon
+    /// per segment, and with thousands of sub-pixel segments those differ by a few rows either
+    /// way from the M4 line's; the figures use 2 pixels.)
+    #[test]
+    fn an_m4_line_draws_the_pixels_of_the_whole_line() {
+        use rand::{Rng, SeedableRng};
+        let mut rng = rand_xoshiro::Xoshiro256PlusPlus::seed_from_u64(7);
+        let mut y = 0.0;
+        let pts: Vec<(f64, f64)> = (0..40_000)
+            .map(|i| {
+                y += rng.random_range(-1.0..1.0);
+                (i as f64 / 60.0, y)
+            })
+            .collect();
+        let xr = (0.0, pts.last().unwrap().0);
+        let yr = range_of(pts.iter().map(|p| p.1));
+        let draw = |reduce: bool| -> (Vec<u8>, usize) {
+            let (w, h) = (900u32, 400u32);
+            let mut buf = vec![0u8; (w * h * 3) as usize];
+            let kept;
+            {
+                let root = BitMapBackend::with_buffer(&mut buf, (w, h)).into_drawing_area();
+                root.fill(&WHITE).unwrap();
+                let mut chart = ChartBuilder::on(&root)
+                    .margin(10)
+                    .build_cartesian_2d(xr.0..xr.1, yr.0..yr.1)
+                    .unwrap();
+                let coord = chart.as_coord_spec().clone();
+                let line = if reduce {
+                    m4(&pts, |x| i64::from(coord.translate(&(x, yr.0)).0))
+                } else {
+                    pts.clone()
+                };
+                kept = line.len();
+                chart
+                    .draw_series(LineSeries::new(line, BLUE.stroke_width(1)))
+                    .unwrap();
+                root.present().unwrap();
+            }
+            (buf, kept)
+        };
+        let (all, n_all) = draw(false);
+        let (reduced, n_reduced) = draw(true);
+        assert_eq!(n_all, 40_000);
+        assert!(n_reduced < 4 * 900, "{n_reduced} points kept");
+        // Per pixel column, the rows the line covers (red below half: the line's own colour,
+        // not its anti-aliased fringe).
+        let extent = |buf: &[u8]| -> Vec<Option<(usize, usize)>> {
+            (0..900)
+                .map(|x| {
+                    let dark: Vec<usize> =
+                        (0..400).filter(|&y| buf[(y * 900 + x) * 3] < 128).collect();
+                    Some((*dark.first()?, *dark.last()?))
+                })
+                .collect()
+        };
+        let (ea, er) = (extent(&all), extent(&reduced));
+        let drawn = ea.iter().filter(|e| e.is_some()).count();
+        assert!(drawn > 850, "{drawn} columns drawn");
+        let off = ea.iter().zip(&er).filter(|(a, b)| a != b).count();
+        assert_eq!(off, 0, "{off} of {drawn} columns span other rows");
+    }
 
     #[test]
     fn plots_are_written_as_png_and_svg_with_text() {
