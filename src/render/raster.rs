@@ -394,8 +394,12 @@ pub struct RenderCount {
     pub pixels_read: u64,
 }
 
-/// Instants held before [`Renderer::instant`]'s cache is emptied (a few frames' rows).
-const INSTANT_CACHE: usize = 1 << 15;
+/// Instants held before [`Renderer::instant`]'s cache is emptied. The requests for one instant
+/// come close together (the tiles of a row, and its motion-blur samples), so a small cache
+/// serves them: with 2¹¹ entries `run` takes the CPU time it took with 2¹⁵ and peaks at 87 MB
+/// instead of 164 (an instant holds its cast-shadow outlines, some 3 KB); without a cache it
+/// takes 5 % more (BENCHMARKS.md, "Memory against duration").
+const INSTANT_CACHE: usize = 1 << 11;
 
 impl std::fmt::Debug for Renderer {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
