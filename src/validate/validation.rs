@@ -688,7 +688,7 @@ pub fn validate<'a>(
             region: s.region,
             vision: [&s.m.x, &s.m.y],
             vision_bp,
-            exact: Default::default(),
+            exact: Default::default(), // moved in below
         });
         progress(ti + 1, total);
     }
@@ -746,6 +746,7 @@ pub fn validate<'a>(
         }
         out.regions.push((r, rcols));
     }
+    // The exact series move into the output once the regions' means have used them.
     for (t, s) in out.targets.iter_mut().zip(scored) {
         t.exact = s.exact;
     }
