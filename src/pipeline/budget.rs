@@ -167,8 +167,8 @@ pub struct ErrorBudget<'a> {
     survey_world: Vec<Point3>,
     z0: Vec<f64>,
     variants: Vec<VariantState>,
-    /// The first frame, and each moving target's true displacement in it.
-    first: Option<(usize, Vec<crate::geometry::Vector3>)>,
+    /// Each moving target's true displacement in the first frame.
+    d0: Option<Vec<crate::geometry::Vector3>>,
     /// The first variant without a pose in the reference frame.
     failed: Option<BudgetError>,
 }
@@ -233,7 +233,7 @@ impl<'a> ErrorBudget<'a> {
             survey_world,
             z0,
             variants,
-            first: None,
+            d0: None,
             failed: None,
         })
     }
@@ -255,11 +255,10 @@ impl<'a> ErrorBudget<'a> {
             .iter()
             .map(|&i| truth.target_in_frame(i, f.frame).pixel)
             .collect();
-        let is_first = self.first.is_none();
-        let d0 = &self
-            .first
-            .get_or_insert_with(|| (f.frame, moving.iter().map(|t| t.displacement).collect()))
-            .1;
+        let is_first = self.d0.is_none();
+        let d0 = self
+            .d0
+            .get_or_insert_with(|| moving.iter().map(|t| t.displacement).collect());
         let nan3 = Point3::new(f64::NAN, f64::NAN, f64::NAN);
         // Per target: whether the measured chain (the first variant) has the sample. Every
         // variant is scored on those samples only, so that the rows compare like with like.
