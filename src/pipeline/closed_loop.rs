@@ -1,7 +1,10 @@
 //! `run`: the closed loop. A scene is simulated (exact truth), its frames are rendered lazily
 //! (only the tiles the trackers read), and the analysis runs on them exactly as on real footage,
 //! handed nothing but the frames and the survey a real user would have; then the result is
-//! scored against the truth and the error budget is drawn up.
+//! scored against the truth and the error budget is drawn up. The budget takes each frame's
+//! tracked centres as they come, and scoring reads the written series back row by row, so the
+//! run's memory does not grow with the test's length beyond the series the §5.1.1 pipeline holds
+//! whole (BENCHMARKS.md, "Flat in duration").
 //!
 //! The output folder holds `truth/` (as `simulate --truth-only`), `survey.toml` (what the
 //! analysis was given), one `track-<method>/` folder per method (as `track`), and
