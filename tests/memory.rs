@@ -3,7 +3,7 @@
 //!
 //! - scoring and the report (`validate`, `render_validation`) of a 40 s and a 160 s test built
 //!   from the simulator's truth: what they grow by per frame is bounded by the series the §5.1.1
-//!   pipeline must hold whole (about 3 KB per frame; reading the CSVs whole cost 19 KB);
+//!   pipeline must hold whole (about 3 KB per frame; reading the CSVs whole cost 18 KB);
 //! - the error budget, fed frame by frame: it does not grow at all.
 //!
 //! The tests take a lock, so that one's allocations never count in another's peak.
@@ -183,18 +183,19 @@ fn scoring_grows_by_the_series_it_must_hold_and_no_more() {
     }
     // Scoring holds the 28 moving targets' truth (time and displacement, 32 bytes each), the
     // track (x, y, status: 17 bytes), the exact and band-passed series (32 bytes): 2.3 KB per
-    // frame; the regions, the accelerometer channels at 256 Hz and the camera add about 1 KB,
-    // and a growing vector counts twice while it moves (4.1 KB measured). Reading the CSV
-    // files whole cost 19 KB per frame.
+    // frame; the regions, the accelerometer channels at 256 Hz, the camera and the vectors that
+    // grow while the track is read add about 1 KB (3.5 KB measured). Reading the CSV files
+    // whole cost 18 KB per frame.
     assert!(
-        per_frame(0) < 6000.0,
+        per_frame(0) < 5000.0,
         "scoring: {:.0} bytes per frame",
         per_frame(0)
     );
     // The report keeps the three series of each of the 28 targets it draws, its regions' seven
-    // and the camera's seven: 1.1 KB per frame, and growing vectors (1.9 KB measured).
+    // and the camera's seven: 1.1 KB per frame; a figure's series, copied to be drawn, add
+    // about 0.5 KB (1.7 KB measured; the code that read the files whole: 14 KB).
     assert!(
-        per_frame(1) < 3000.0,
+        per_frame(1) < 2500.0,
         "report: {:.0} bytes per frame",
         per_frame(1)
     );

@@ -61,14 +61,21 @@ fn num(v: f64, digits: usize) -> String {
     }
 }
 
-/// Columns `names` of a CSV file, read row by row.
-fn columns(path: &Path, names: &[&str]) -> Result<Vec<Vec<f64>>, ValidateError> {
+/// Room for `rows` samples per column (the frames scored), but no more than the file could
+/// hold, so that a wrong count in `metrics.json` cannot ask for more memory than the file.
+fn capacity(path: &Path, rows: usize) -> usize {
+    let bytes = std::fs::metadata(path).map(|m| m.len()).unwrap_or(0);
+    rows.min((bytes / 16) as usize)
+}
+
+/// Columns `names` of a CSV file, read row by row; `rows` is the number of rows expected.
+fn columns(path: &Path, names: &[&str], rows: usize) -> Result<Vec<Vec<f64>>, ValidateError> {
     let mut t = CsvReader::open(path)?;
     let idx: Vec<usize> = names
         .iter()
         .map(|n| t.column(n))
         .collect::<Result<_, _>>()?;
-    let mut out = vec![Vec::new(); names.len()];
+    let mut out = vec![Vec::with_capacity(capacity(path, rows)); names.len()];
     while let Some(row) = t.next_row()? {
         for (o, &c) in out.iter_mut().zip(&idx) {
             o.push(row.number(c)?);
@@ -83,11 +90,13 @@ type Group = (String, Vec<Vec<f64>>);
 /// Columns `names` of a series file, grouped by its `key` column (target or region) in order
 /// of first appearance, read row by row. `keep(key)` is asked once per key, on its first row:
 /// the rows of the groups it turns down are not kept. With `first_only`, reading stops at the
-/// first row of a second key (the series files are written group after group).
+/// first row of a second key (the series files are written group after group). `rows` is the
+/// number of rows expected per group.
 fn grouped(
     path: &Path,
     key: &str,
     names: &[&str],
+    rows: usize,
     first_only: bool,
     mut keep: impl FnMut(&str) -> bool,
 ) -> Result<Vec<Group>, ValidateError> {
@@ -97,6 +106,7 @@ fn grouped(
         .iter()
         .map(|n| t.column(n))
         .collect::<Result<_, _>>()?;
+    let rows = capacity(path, rows);
     let mut groups: Vec<Group> = Vec::new();
     // Each key seen: its group's index, if kept.
     let mut slot: BTreeMap<String, Option<usize>> = BTreeMap::new();
@@ -109,7 +119,7 @@ fn grouped(
                     break;
                 }
                 let g = keep(id).then(|| {
-                    groups.push((id.to_string(), vec![Vec::new(); names.len()]));
+                    groups.push((id.to_string(), vec![Vec::with_capacity(rows); names.len()]));
                     groups.len() - 1
                 });
                 slot.insert(id.to_string(), g);
@@ -278,10 +288,13 @@ pub fn render_validation(dir: &Path) -> Result<PathBuf, ReportError> {
     let region_of = |id: &str| v.targets.iter().find(|t| t.target == id).map(|t| t.region);
     let mut drawn: BTreeMap<u32, usize> = BTreeMap::new();
     let series_csv = dir.join("series.csv");
+    // Rows per target, region and camera: one per frame scored.
+    let n = (v.frames[1] + 1).saturating_sub(v.frames[0]);
     let targets = grouped(
         &series_csv,
         "target",
         &["time_s", "vision_bp_x_m", "vision_bp_y_m"],
+        n,
         false,
         |id| {
             let n = drawn.entry(region_of(id).unwrap_or(0)).or_default();
@@ -303,6 +316,7 @@ pub fn render_validation(dir: &Path) -> Result<PathBuf, ReportError> {
             "accel_x_m",
             "accel_y_m",
         ],
+        n,
         true,
         |_| true,
     )?;
@@ -318,6 +332,7 @@ pub fn render_validation(dir: &Path) -> Result<PathBuf, ReportError> {
             "exact_x_m",
             "exact_y_m",
         ],
+        n,
         false,
         |_| true,
     )?;
@@ -332,6 +347,7 @@ pub fn render_validation(dir: &Path) -> Result<PathBuf, ReportError> {
             "truth_y_m",
             "truth_z_m",
         ],
+        n,
     )?;
     let pattern_of = |id: &str| {
         v.targets

@@ -329,6 +329,9 @@ pub struct TruthInfo {
     pub version: String,
     /// Frame rate, Hz.
     pub frame_rate_hz: f64,
+    /// The frames simulated, `[first, end)` (a capacity hint when reading `targets.csv`).
+    #[serde(default)]
+    pub frames: Option<[usize; 2]>,
     /// Exposure time, s.
     #[serde(default)]
     pub exposure_s: f64,
@@ -415,6 +418,12 @@ impl TruthFolder {
                 .find(|t| t.id == id)
                 .is_none_or(|t| t.mount == "roof")
         };
+        // Rows per target: one per frame (but never more than the file could hold).
+        let bytes = std::fs::metadata(&path).map(|m| m.len()).unwrap_or(0) as usize;
+        let rows = info
+            .frames
+            .map_or(0, |[a, b]| b.saturating_sub(a))
+            .min(bytes / 40);
         let mut targets: HashMap<String, TruthTarget> = HashMap::new();
         let mut target_order = Vec::new();
         // Per id: whether it is kept (moving).
@@ -438,7 +447,8 @@ impl TruthFolder {
                 Some(e) => e,
                 None => targets.entry(id.to_string()).or_insert(TruthTarget {
                     first_frame: frame,
-                    ..Default::default()
+                    time_s: Vec::with_capacity(rows),
+                    displacement: Vec::with_capacity(rows),
                 }),
             };
             let expected = e.first_frame + e.time_s.len();
