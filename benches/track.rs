@@ -1,5 +1,5 @@
 //! Per-frame cost of tracking the 38 targets of the Mitsuba frames
-//! (`../shared/fixtures/mitsuba-roof-7/`: 35 checkerboards of 1, 9 and 16 interior corners and
+//! (`tests/fixtures/mitsuba-roof-7/`: 35 checkerboards of 1, 9 and 16 interior corners and
 //! 3 ring targets, a CD Phase II-like roof and ground layout), frame 0 -> 1, one thread. Frames
 //! are decoded and converted to gray (f32 for ours, 8-bit for OpenCV) outside the timing; each
 //! iteration tracks every target into frame 1 from trackers initialised on frame 0.
@@ -54,7 +54,7 @@ struct Setup {
 fn setup() -> Setup {
     let dir = PathBuf::from(concat!(
         env!("CARGO_MANIFEST_DIR"),
-        "/../shared/fixtures/mitsuba-roof-7"
+        "/tests/fixtures/mitsuba-roof-7"
     ));
     let j: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(dir.join("fixture.json")).unwrap()).unwrap();

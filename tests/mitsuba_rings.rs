@@ -1,4 +1,4 @@
-//! Ring-target centres on the independent Mitsuba 3 frames (`../shared/fixtures/mitsuba-roof-7`),
+//! Ring-target centres on the independent Mitsuba 3 frames (`tests/fixtures/mitsuba-roof-7`),
 //! against the exact projected centres of the fixture, for both methods.
 
 #[path = "rings_support/mod.rs"]

@@ -1,23 +1,22 @@
-//! Reads every committed ground-motion file in `shared/ground_motions` and reproduces the peak
-//! accelerations printed in its header (and listed in the README's table), and checks that
-//! malformed input is an error naming the file and the line.
+//! Reads every ground-motion file and reproduces the peak accelerations printed in its header (and
+//! listed in the shared README's table), and checks that malformed input is an error naming the
+//! file and the line. The records that may be copied are committed (`scenes/records/`,
+//! `tests/fixtures/ground_motions/`) and always read; the others, and the shared folder's
+//! `format_samples/`, are read with `SHAKETRACK_SHARED` set (`tests/data_support`).
 
+#[path = "data_support/mod.rs"]
+mod data;
+
+use data::{committed_record, committed_record_files, files_in};
 use shaketrack::motion::records::{
     Format, G, RecordError, detect_format, parse_record, read_components, read_record,
 };
 use std::path::{Path, PathBuf};
 
-const SHARED: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/../shared/ground_motions");
-
-fn files_in(dir: &Path) -> Vec<PathBuf> {
-    let mut v: Vec<PathBuf> = std::fs::read_dir(dir)
-        .unwrap_or_else(|e| panic!("{}: {e}", dir.display()))
-        .map(|e| e.unwrap().path())
-        .filter(|p| p.is_file())
-        .collect();
-    v.sort();
-    v
-}
+/// What the tests below read from the shared folder, for the line they print when they skip.
+const NOT_COPYABLE: &str = "records marked \"no\" in shared/ground_motions: 01 Arleta, 02 Ferndale \
+     2022 Fortuna, 03 Cape Mendocino Fortuna, 04 Maule Papudo, 06 K-NET AOM008; and its \
+     format_samples/";
 
 /// PGA per component in g as the README table lists them (3 decimals), in file/channel order.
 fn readme_pga(file: &str) -> Option<&'static [f64]> {
@@ -43,22 +42,12 @@ fn readme_pga(file: &str) -> Option<&'static [f64]> {
     })
 }
 
-#[test]
-fn every_shared_file_reproduces_its_header_peak() {
-    let mut files = Vec::new();
-    for entry in std::fs::read_dir(Path::new(SHARED).join("records")).unwrap() {
-        files.extend(files_in(&entry.unwrap().path()));
-    }
-    files.extend(files_in(&Path::new(SHARED).join("format_samples")));
-    files.sort();
-    assert!(
-        files.len() >= 22,
-        "expected all shared files, found {}",
-        files.len()
-    );
+/// Reads each file and checks every component's peak against its header (within the header's
+/// resolution) and against the README table; returns how many of each were checked.
+fn check_peaks(files: &[PathBuf]) -> (usize, usize) {
     let mut header_checked = 0;
     let mut table_checked = 0;
-    for f in &files {
+    for f in files {
         let rec = read_record(f).unwrap_or_else(|e| panic!("{e}"));
         let name = f.file_name().unwrap().to_string_lossy().into_owned();
         let table = readme_pga(&name);
@@ -97,6 +86,46 @@ fn every_shared_file_reproduces_its_header_peak() {
             }
         }
     }
+    (header_checked, table_checked)
+}
+
+/// The committed copies of the four copyable records (05, 07, 08, 09: ten files, one component
+/// each).
+#[test]
+fn every_committed_file_reproduces_its_header_peak() {
+    let files = committed_record_files();
+    let names: Vec<String> = files
+        .iter()
+        .map(|f| f.file_name().unwrap().to_string_lossy().into_owned())
+        .collect();
+    assert_eq!(files.len(), 10, "{names:?}");
+    let (header_checked, table_checked) = check_peaks(&files);
+    // The four CSV files state their PGA; NGA-West2 AT2 headers state none.
+    assert!(
+        header_checked == 4 && table_checked == 10,
+        "{header_checked} {table_checked}"
+    );
+}
+
+/// Every file in the shared folder's records and format samples.
+#[test]
+fn every_shared_file_reproduces_its_header_peak() {
+    let Some(shared) = data::shared(NOT_COPYABLE) else {
+        return;
+    };
+    let gm = shared.join("ground_motions");
+    let mut files = Vec::new();
+    for entry in std::fs::read_dir(gm.join("records")).unwrap() {
+        files.extend(files_in(&entry.unwrap().path()));
+    }
+    files.extend(files_in(&gm.join("format_samples")));
+    files.sort();
+    assert!(
+        files.len() >= 22,
+        "expected all shared files, found {}",
+        files.len()
+    );
+    let (header_checked, table_checked) = check_peaks(&files);
     assert!(
         header_checked >= 18 && table_checked == 21,
         "{header_checked} {table_checked}"
@@ -206,8 +235,15 @@ fn malformed_input_names_file_and_line() {
 /// The first channel of a shared multi-channel file, cut short, must fail at the right line.
 #[test]
 fn truncated_real_files_fail_at_their_last_line() {
+    let Some(shared) = data::shared(
+        "records 02 Ferndale 2022 Fortuna and 04 Maule Papudo and format_samples/test.knet, \
+         marked \"no\" in shared/ground_motions",
+    ) else {
+        return;
+    };
+    let gm = shared.join("ground_motions");
     let v2 = std::fs::read_to_string(
-        Path::new(SHARED).join("records/02_ferndale2022_fortuna_89486/ce89486SampleInput.v2"),
+        gm.join("records/02_ferndale2022_fortuna_89486/ce89486SampleInput.v2"),
     )
     .unwrap();
     let lines: Vec<&str> = v2.split('\n').collect();
@@ -226,14 +262,12 @@ fn truncated_real_files_fail_at_their_last_line() {
         ),
         "{e}"
     );
-    let knet = std::fs::read_to_string(Path::new(SHARED).join("format_samples/test.knet")).unwrap();
+    let knet = std::fs::read_to_string(gm.join("format_samples/test.knet")).unwrap();
     let lines: Vec<&str> = knet.lines().collect();
     let (e, _) = expect_err("cut.knet", &lines[..400].join("\n"));
     assert!(matches!(e, RecordError::Truncated { .. }), "{e}");
-    let v1 = std::fs::read_to_string(
-        Path::new(SHARED).join("records/04_maule2010_papudo/papudo1002271.v1"),
-    )
-    .unwrap();
+    let v1 =
+        std::fs::read_to_string(gm.join("records/04_maule2010_papudo/papudo1002271.v1")).unwrap();
     // Drop one data line in channel 1: the time sequence breaks.
     let mut lines: Vec<&str> = v1.lines().collect();
     lines.remove(1000);
@@ -248,33 +282,47 @@ fn truncated_real_files_fail_at_their_last_line() {
 }
 
 #[test]
-fn components_of_unequal_length_and_knet_start_time() {
-    let dir = Path::new(SHARED).join("records/07_imperialvalley1940_elcentro9");
+fn components_of_unequal_length() {
     let r = read_components(&[
-        dir.join("RSN6_IMPVALL.I_I-ELC180-hor1.AT2"),
-        dir.join("RSN6_IMPVALL.I_I-ELC270-hor2.AT2"),
-        dir.join("RSN6_IMPVALL.I_I-ELC-UP.AT2"),
+        committed_record("07_imperialvalley1940_elcentro9/RSN6_IMPVALL.I_I-ELC180-hor1.AT2"),
+        committed_record("07_imperialvalley1940_elcentro9/RSN6_IMPVALL.I_I-ELC270-hor2.AT2"),
+        committed_record("07_imperialvalley1940_elcentro9/RSN6_IMPVALL.I_I-ELC-UP.AT2"),
     ])
     .unwrap();
     let n: Vec<usize> = r.components.iter().map(|c| c.acc_m_s2.len()).collect();
     assert_eq!(r.component_named("up").unwrap().acc_m_s2.len(), 5378);
     assert_eq!(n, vec![5372, 5346, 5378]);
-    let k = read_record(Path::new(SHARED).join("records/06_knet_AOM008_2018/AOM0081801241951.EW"))
-        .unwrap();
-    assert_eq!(k.start_time.as_deref(), Some("2018/01/24 19:51:21"));
-    // Mean removed before scaling.
-    let mean = k.components[0].acc_m_s2.iter().sum::<f64>() / 13800.0;
-    assert!(mean.abs() < 1e-12);
     let t = parse_record("time_s,acc_g\n0,0.5\n0.01,-1\n", Path::new("mem.csv"), None).unwrap();
     assert_eq!(t.components[0].peak_m_s2(), G);
 }
 
 #[test]
+fn knet_start_time_and_mean_removal() {
+    let Some(shared) =
+        data::shared("record 06 K-NET AOM008, marked \"no\" in shared/ground_motions")
+    else {
+        return;
+    };
+    let k =
+        read_record(shared.join("ground_motions/records/06_knet_AOM008_2018/AOM0081801241951.EW"))
+            .unwrap();
+    assert_eq!(k.start_time.as_deref(), Some("2018/01/24 19:51:21"));
+    // Mean removed before scaling.
+    let mean = k.components[0].acc_m_s2.iter().sum::<f64>() / 13800.0;
+    assert!(mean.abs() < 1e-12);
+}
+
+#[test]
 fn cosmos_units_code_and_data_errors_name_the_line() {
-    let v2c = std::fs::read_to_string(
-        Path::new(SHARED).join("format_samples/us1000hyfh_akbmrp_AKBMR--n.1000hyfh.BNZ.--.acc.V2c"),
-    )
-    .unwrap();
+    let Some(shared) = data::shared("shared/ground_motions/format_samples/, not for copying")
+    else {
+        return;
+    };
+    let v2c =
+        std::fs::read_to_string(shared.join(
+            "ground_motions/format_samples/us1000hyfh_akbmrp_AKBMR--n.1000hyfh.BNZ.--.acc.V2c",
+        ))
+        .unwrap();
     let mut lines: Vec<String> = v2c.lines().map(str::to_string).collect();
     // Units code (integer header #3, line 15) 4 -> 2.
     let orig = lines[14].clone();

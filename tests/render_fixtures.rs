@@ -24,7 +24,7 @@ use shaketrack::render::{
 const DIR: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/tests/fixtures/render-mitsuba");
 const CROP: u32 = 128;
 
-/// The camera of the shared fixtures' frame 0 (P1, 55 m above the platen, slightly oblique).
+/// The camera of frame 0 of `tests/fixtures/mitsuba-roof-7` (P1, 55 m above the platen, slightly oblique).
 fn camera_and_pose() -> (Camera, Pose) {
     let cam = Camera::pinhole(
         3743.7325905292482,

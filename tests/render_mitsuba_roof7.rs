@@ -1,4 +1,4 @@
-//! Our renderer against the independent Mitsuba 3 set in `../shared/fixtures/mitsuba-roof-7/`
+//! Our renderer against the independent Mitsuba 3 set in `tests/fixtures/mitsuba-roof-7/`
 //! (7 4K frames, 64 spp stratified, box filter, sun only): the crops around all 38 targets.
 //! Checks RMS per pixel (fraction of full scale) and each target's intensity centroid, and the
 //! whole frames.

@@ -1,5 +1,10 @@
 //! Scene files: every file under `scenes/` loads and builds; malformed scenes give errors naming
 //! file, line and key; the CD Phase II layout as the nominal camera sees it matches the article.
+//! The three scenes whose records may not be copied (MID 13, 15, 16) load with `SHAKETRACK_SHARED`
+//! set (`tests/data_support`).
+
+#[path = "data_support/mod.rs"]
+mod data;
 
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
@@ -30,8 +35,7 @@ fn every_scene_file_loads_and_builds() {
     toml_files(Path::new(SCENES), &mut files);
     files.sort();
     assert!(files.len() >= 11, "found only {files:?}");
-    for f in &files {
-        let scene = Scene::load(f).unwrap_or_else(|e| panic!("{e}"));
+    for (f, scene) in data::load_scenes(&files) {
         assert!(!scene.targets.is_empty(), "{}", f.display());
     }
 }
@@ -146,8 +150,12 @@ fn tests_of_table1_and_table5() {
         (18, [0.65, 0.92, 0.75], ["S433", "S433", "123"]),
     ];
     let g = 9.806_65;
+    let path = |mid: u32| PathBuf::from(format!("{SCENES}/cd-phase2/mid{mid:02}.toml"));
+    let scenes = data::load_scenes(&table.map(|(mid, _, _)| path(mid)));
     for (mid, pia, xs) in table {
-        let s = Scene::load(format!("{SCENES}/cd-phase2/mid{mid:02}.toml")).unwrap();
+        let Some((_, s)) = scenes.iter().find(|(p, _)| *p == path(mid)) else {
+            continue;
+        };
         assert_eq!(s.targets.len(), 38, "MID {mid}");
         for axis in [Axis::X, Axis::Y, Axis::Z] {
             let c = &s.ground_motion.components[axis.index()];

@@ -1,12 +1,16 @@
 //! Shake-table input: analytic double integral, scaling, consistency of displacement, velocity and
-//! acceleration, and the peak strokes of the shared records scaled to MID 15's PIA.
+//! acceleration, and the peak strokes of the real records scaled to MID 15's PIA (the committed
+//! copies always; Ferndale 2022, which may not be copied, with `SHAKETRACK_SHARED` set).
+
+#[path = "data_support/mod.rs"]
+mod data;
 
 use shaketrack::motion::input::{InputOptions, TableMotion, quintic_hermite, table_motion};
 use shaketrack::motion::records::{Component, G, read_components, read_record};
 use std::f64::consts::PI;
-use std::path::Path;
+use std::path::PathBuf;
 
-const SHARED: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/../shared/ground_motions");
+use data::committed_record;
 
 /// Gabor displacement d = A g sin(ωt), g = exp(−((t − tc)/σ)²), and its exact second derivative.
 fn gabor(t: f64, f: f64) -> (f64, f64) {
@@ -122,51 +126,70 @@ fn scaling_to_the_target_pia_and_consistency() {
     check_consistency(&m);
 }
 
-/// Peak strokes of the shared records scaled to MID 15's PIA (0.59 / 0.63 / 1.16 g).
+/// Peak strokes of the committed records scaled to MID 15's PIA (0.59 / 0.63 / 1.16 g).
 #[test]
 fn peak_strokes_of_records_scaled_to_mid15() {
-    let r = Path::new(SHARED).join("records");
-    let sets: Vec<(&str, Vec<std::path::PathBuf>, [usize; 3])> = vec![
-        (
-            "02 Ferndale 2022 89486 (X=90, Y=180, Z=Up)",
-            vec![r.join("02_ferndale2022_fortuna_89486/ce89486SampleInput.v2")],
-            [1, 0, 2],
-        ),
+    let r = committed_record;
+    peak_strokes_at_mid15(vec![
         (
             "05 Kobe Nishi-Akashi (X=000, Y=090)",
             vec![
-                r.join("05_kobe1995_nishi-akashi/RSN1111_KOBE_NIS000.csv"),
-                r.join("05_kobe1995_nishi-akashi/RSN1111_KOBE_NIS090.csv"),
+                r("05_kobe1995_nishi-akashi/RSN1111_KOBE_NIS000.csv"),
+                r("05_kobe1995_nishi-akashi/RSN1111_KOBE_NIS090.csv"),
             ],
             [0, 1, 9],
         ),
         (
             "07 El Centro #9 (X=180, Y=270, Z=UP)",
             vec![
-                r.join("07_imperialvalley1940_elcentro9/RSN6_IMPVALL.I_I-ELC180-hor1.AT2"),
-                r.join("07_imperialvalley1940_elcentro9/RSN6_IMPVALL.I_I-ELC270-hor2.AT2"),
-                r.join("07_imperialvalley1940_elcentro9/RSN6_IMPVALL.I_I-ELC-UP.AT2"),
+                r("07_imperialvalley1940_elcentro9/RSN6_IMPVALL.I_I-ELC180-hor1.AT2"),
+                r("07_imperialvalley1940_elcentro9/RSN6_IMPVALL.I_I-ELC270-hor2.AT2"),
+                r("07_imperialvalley1940_elcentro9/RSN6_IMPVALL.I_I-ELC-UP.AT2"),
             ],
             [0, 1, 2],
         ),
         (
             "08 Corralitos (X=000, Y=090, Z=UP)",
             vec![
-                r.join("08_lomaprieta1989_corralitos/RSN753_LOMAP_CLS000-hor1.AT2"),
-                r.join("08_lomaprieta1989_corralitos/RSN753_LOMAP_CLS090-hor2.AT2"),
-                r.join("08_lomaprieta1989_corralitos/RSN753_LOMAP_CLS-UP.AT2"),
+                r("08_lomaprieta1989_corralitos/RSN753_LOMAP_CLS000-hor1.AT2"),
+                r("08_lomaprieta1989_corralitos/RSN753_LOMAP_CLS090-hor2.AT2"),
+                r("08_lomaprieta1989_corralitos/RSN753_LOMAP_CLS-UP.AT2"),
             ],
             [0, 1, 2],
         ),
         (
             "09 Saticoy (X=032, Y=122)",
             vec![
-                r.join("09_northridge1994_saticoy/RSN1048_NORTHR_STC_032.csv"),
-                r.join("09_northridge1994_saticoy/RSN1048_NORTHR_STC_122.csv"),
+                r("09_northridge1994_saticoy/RSN1048_NORTHR_STC_032.csv"),
+                r("09_northridge1994_saticoy/RSN1048_NORTHR_STC_122.csv"),
             ],
             [0, 1, 9],
         ),
-    ];
+    ]);
+}
+
+/// The same for Ferndale 2022 at CESMD 89486 (the record of MID 12 and 15), from the shared folder.
+#[test]
+fn peak_strokes_of_the_shared_ferndale_record_scaled_to_mid15() {
+    let Some(shared) =
+        data::shared("record 02 Ferndale 2022 Fortuna, marked \"no\" in shared/ground_motions")
+    else {
+        return;
+    };
+    peak_strokes_at_mid15(vec![(
+        "02 Ferndale 2022 89486 (X=90, Y=180, Z=Up)",
+        vec![
+            shared
+                .join("ground_motions/records/02_ferndale2022_fortuna_89486/ce89486SampleInput.v2"),
+        ],
+        [1, 0, 2],
+    )]);
+}
+
+/// Each record (label, its files, the component index per axis X, Y, Z; 9: none) scaled to MID
+/// 15's PIA: the peak acceleration met exactly, the table at rest at both ends, the record's shape
+/// kept.
+fn peak_strokes_at_mid15(sets: Vec<(&str, Vec<PathBuf>, [usize; 3])>) {
     for (label, files, map) in sets {
         let rec = if files.len() == 1 {
             read_record(&files[0]).unwrap()

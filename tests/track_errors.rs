@@ -11,7 +11,7 @@ use shaketrack::survey::Survey;
 use shaketrack::track::Method;
 
 fn fixture_dir() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("../shared/fixtures/mitsuba-roof-7")
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/fixtures/mitsuba-roof-7")
 }
 
 fn fixture() -> serde_json::Value {

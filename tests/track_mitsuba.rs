@@ -1,4 +1,4 @@
-//! `track` end to end on the independent Mitsuba 3 frames (`../shared/fixtures/mitsuba-roof-7/`):
+//! `track` end to end on the independent Mitsuba 3 frames (`tests/fixtures/mitsuba-roof-7/`):
 //! a survey file is written the way a user would (the exact calibration, the ground targets'
 //! world coordinates, hand-placed ROIs a few pixels off), the seven 4K frames are read from the
 //! folder, and the outputs are compared with the fixture's exact cameras and roof displacements.
@@ -12,7 +12,7 @@ use shaketrack::survey::Survey;
 use shaketrack::track::Method;
 
 fn fixture_dir() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("../shared/fixtures/mitsuba-roof-7")
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/fixtures/mitsuba-roof-7")
 }
 
 fn fixture() -> serde_json::Value {

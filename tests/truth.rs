@@ -1,5 +1,10 @@
 //! The simulator's truth at scale: the nine CD Phase II scenes beside the article's Table 2, and
-//! byte-identical truth files from the same scene and seed on any thread count.
+//! byte-identical truth files from the same scene and seed on any thread count. MID 13, 15 and 16
+//! read records that may not be copied: they run with `SHAKETRACK_SHARED` set
+//! (`tests/data_support`).
+
+#[path = "data_support/mod.rs"]
+mod data;
 
 use std::path::{Path, PathBuf};
 
@@ -31,10 +36,16 @@ const TABLE_2: [(u32, f64, f64, f64, f64); 9] = [
 /// is in the README (nonlinear specimen, substitute records).
 #[test]
 fn nine_tests_beside_table_2() {
+    let path = |mid: u32| {
+        Path::new(env!("CARGO_MANIFEST_DIR")).join(format!("scenes/cd-phase2/mid{mid:02}.toml"))
+    };
+    let scenes = data::load_scenes(&TABLE_2.map(|row| path(row.0)));
     let mut rows = Vec::new();
     for (mid, ax, ay, dx, dy) in TABLE_2 {
-        let s = scene(&format!("scenes/cd-phase2/mid{mid:02}.toml"));
-        let t = Truth::from_scene(&s).unwrap();
+        let Some((_, s)) = scenes.iter().find(|(p, _)| *p == path(mid)) else {
+            continue;
+        };
+        let t = Truth::from_scene(s).unwrap();
         let a = t.peak_roof_acceleration_g();
         let d = t.peak_roof_displacement();
         let ratios = [a[0] / ax, a[1] / ay, d[0] * 100.0 / dx, d[1] * 100.0 / dy];

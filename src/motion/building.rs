@@ -1362,7 +1362,36 @@ impl BuildingResponse {
 mod tests {
     use super::*;
 
-    const SHARED: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/../shared");
+    /// The committed OpenSees references, driven by records the project may copy
+    /// (`tests/fixtures/opensees/README.md`).
+    const OPENSEES: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/tests/fixtures/opensees");
+
+    /// The project's shared folder, named by `SHAKETRACK_SHARED` (the same opt-in as the
+    /// integration tests' `tests/data_support`): `None` after one line naming the test and `what`
+    /// it skips. A variable that names no folder panics.
+    fn shared(what: &str) -> Option<String> {
+        use std::io::Write;
+        const VAR: &str = "SHAKETRACK_SHARED";
+        match std::env::var(VAR) {
+            Ok(dir) if !dir.is_empty() => {
+                assert!(
+                    std::path::Path::new(&dir).is_dir(),
+                    "{VAR}={dir} is not a folder (it must name the project's shared folder)"
+                );
+                Some(dir)
+            }
+            _ => {
+                let thread = std::thread::current();
+                let test = thread.name().unwrap_or("test");
+                // Straight to the process's stderr: the harness captures `eprintln!`.
+                let _ = writeln!(
+                    std::io::stderr(),
+                    "skipped: {test}: needs {VAR}=<path to the shared folder> ({what})"
+                );
+                None
+            }
+        }
+    }
 
     /// (time, ground acceleration in g, OpenSees roof displacement relative to the ground, the
     /// reference's NumPy Newmark solution started from equilibrium).
@@ -1386,39 +1415,63 @@ mod tests {
         serde_json::from_str(&std::fs::read_to_string(path).unwrap()).unwrap()
     }
 
-    /// The reduced model (one X DoF per floor) against every OpenSees roof response.
+    /// The reduced model (one X DoF per floor) against the committed OpenSees roof responses (El
+    /// Centro 180, Corralitos 000).
     #[test]
     fn shear_chain_matches_opensees_roof_responses() {
-        let dir = format!("{SHARED}/reference/opensees");
-        let cases = [
-            ("FER180", "opensees_roof.csv", "opensees_model_params.json"),
-            (
-                "ARL360",
-                "other/opensees_roof_ARL360.csv",
-                "other/opensees_model_params_ARL360.json",
-            ),
-            (
-                "CE89486_ch2_090",
-                "other/opensees_roof_CE89486_ch2_090.csv",
-                "other/opensees_model_params_CE89486_ch2_090.json",
-            ),
-            (
-                "CLS000",
-                "other/opensees_roof_CLS000.csv",
-                "other/opensees_model_params_CLS000.json",
-            ),
-            (
-                "ELC180",
-                "other/opensees_roof_ELC180.csv",
-                "other/opensees_model_params_ELC180.json",
-            ),
-            (
-                "FOR090",
-                "other/opensees_roof_FOR090.csv",
-                "other/opensees_model_params_FOR090.json",
-            ),
-        ];
-        for (tag, csv, json) in cases {
+        check_shear_chain_against_opensees(
+            OPENSEES,
+            &[
+                (
+                    "CLS000",
+                    "opensees_roof_CLS000.csv",
+                    "opensees_model_params_CLS000.json",
+                ),
+                (
+                    "ELC180",
+                    "opensees_roof_ELC180.csv",
+                    "opensees_model_params_ELC180.json",
+                ),
+            ],
+        );
+    }
+
+    /// The same against the OpenSees responses to the records that may not be copied.
+    #[test]
+    fn shear_chain_matches_the_shared_opensees_roof_responses() {
+        let Some(shared) = shared(
+            "OpenSees references driven by records marked \"no\" in shared/ground_motions: \
+             Ferndale 2022 Fortuna 180 and 90, Arleta 360, Cape Mendocino Fortuna 090",
+        ) else {
+            return;
+        };
+        check_shear_chain_against_opensees(
+            &format!("{shared}/reference/opensees"),
+            &[
+                ("FER180", "opensees_roof.csv", "opensees_model_params.json"),
+                (
+                    "ARL360",
+                    "other/opensees_roof_ARL360.csv",
+                    "other/opensees_model_params_ARL360.json",
+                ),
+                (
+                    "CE89486_ch2_090",
+                    "other/opensees_roof_CE89486_ch2_090.csv",
+                    "other/opensees_model_params_CE89486_ch2_090.json",
+                ),
+                (
+                    "FOR090",
+                    "other/opensees_roof_FOR090.csv",
+                    "other/opensees_model_params_FOR090.json",
+                ),
+            ],
+        );
+    }
+
+    /// Periods, the roof response from zero acceleration against OpenSees and from equilibrium
+    /// against the NumPy solution, for each `(tag, csv, json)` in `dir`.
+    fn check_shear_chain_against_opensees(dir: &str, cases: &[(&str, &str, &str)]) {
+        for &(tag, csv, json) in cases {
             let p = opensees_json(&format!("{dir}/{json}"));
             let n = p["n_story"].as_u64().unwrap() as usize;
             let m = p["floor_mass_kg"].as_f64().unwrap();
@@ -1890,7 +1943,13 @@ mod tests {
     /// all a linear 3 %-damped model of a rocking-wall building can promise.
     #[test]
     fn ferndale_scaled_to_table_1_is_of_the_order_of_table_2() {
-        let dir = format!("{SHARED}/reference/opensees");
+        let Some(shared) = shared(
+            "the Ferndale 2022 Fortuna record, marked \"no\" in shared/ground_motions, as its \
+             OpenSees references embed it",
+        ) else {
+            return;
+        };
+        let dir = format!("{shared}/reference/opensees");
         let (_, x_g, _, _) = read_opensees(&format!("{dir}/opensees_roof.csv"));
         let (_, y_g, _, _) =
             read_opensees(&format!("{dir}/other/opensees_roof_CE89486_ch2_090.csv"));

@@ -1,4 +1,4 @@
-//! The Mitsuba roof fixture (`../shared/fixtures/mitsuba-roof-7/`): frames loaded once per test
+//! The Mitsuba roof fixture (`tests/fixtures/mitsuba-roof-7/`): frames loaded once per test
 //! binary, and the exact truth of every checkerboard target.
 
 use std::path::PathBuf;
@@ -35,7 +35,7 @@ pub struct Fixture {
 pub fn dir() -> PathBuf {
     PathBuf::from(concat!(
         env!("CARGO_MANIFEST_DIR"),
-        "/../shared/fixtures/mitsuba-roof-7"
+        "/tests/fixtures/mitsuba-roof-7"
     ))
 }
 

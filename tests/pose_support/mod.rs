@@ -50,12 +50,12 @@ pub fn angle(a: &Pose, b: &Pose) -> f64 {
     2.0 * (d / (2.0 * 2f64.sqrt())).min(1.0).asin()
 }
 
-/// The independent Mitsuba roof fixture (`../shared/fixtures/mitsuba-roof-7/fixture.json`):
+/// The independent Mitsuba roof fixture (`tests/fixtures/mitsuba-roof-7/fixture.json`):
 /// exact K, R, t per frame and the targets' exact projections.
 pub fn fixture() -> serde_json::Value {
     let path = concat!(
         env!("CARGO_MANIFEST_DIR"),
-        "/../shared/fixtures/mitsuba-roof-7/fixture.json"
+        "/tests/fixtures/mitsuba-roof-7/fixture.json"
     );
     serde_json::from_str(&std::fs::read_to_string(path).expect(path)).expect(path)
 }

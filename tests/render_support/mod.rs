@@ -9,8 +9,8 @@ use shaketrack::geometry::{
     Camera, Matrix3, Point2, Pose, Vector3, clip_rect, disc_polygon_area, polygon_area,
 };
 use shaketrack::render::{
-    Coverage, Ground, Light, Mount, PlacedTarget, RenderScene, Roof, StaticMotion, SurfaceTexture,
-    TargetPattern,
+    Coverage, Frame, Ground, Light, Mount, PlacedTarget, RenderOptions, RenderScene, Renderer,
+    Roof, StaticMotion, SurfaceTexture, TargetPattern,
 };
 
 /// Linear white of the Mitsuba fixtures (204/255).
@@ -253,10 +253,7 @@ pub fn signed_centroid(v: &[f64], w: usize, h: usize, x0: f64, y0: f64, b: f64) 
 }
 
 /// The directory of the independent Mitsuba 3 set.
-pub const ROOF7_DIR: &str = concat!(
-    env!("CARGO_MANIFEST_DIR"),
-    "/../shared/fixtures/mitsuba-roof-7"
-);
+pub const ROOF7_DIR: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/tests/fixtures/mitsuba-roof-7");
 
 /// A JSON array of numbers.
 pub fn arr(v: &Value) -> Vec<f64> {
@@ -369,4 +366,17 @@ pub fn roof7_motion(fx: &Value, fi: usize) -> Arc<StaticMotion> {
             Vector3::new(d[0], d[1], d[2]),
         ),
     })
+}
+
+/// The fixture's seven frames drawn by our renderer with `options` (lazily: only the tiles the
+/// trackers read are rendered).
+pub fn roof7_frames(options: &RenderOptions) -> Vec<Frame> {
+    let (json, scene) = roof7_scene();
+    (0..json["frames"].as_array().unwrap().len())
+        .map(|fi| {
+            let motion = roof7_motion(&json, fi);
+            let r = Renderer::new(scene.clone(), motion, *options).unwrap();
+            Frame::new(Arc::new(r), fi as u64)
+        })
+        .collect()
 }

@@ -8,10 +8,7 @@ use shaketrack::imgproc::ImageF32;
 use std::sync::OnceLock;
 
 /// The fixture folder.
-pub const FIXTURE: &str = concat!(
-    env!("CARGO_MANIFEST_DIR"),
-    "/../shared/fixtures/mitsuba-roof-7"
-);
+pub const FIXTURE: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/tests/fixtures/mitsuba-roof-7");
 
 /// The ring targets of the fixture.
 pub const RING_TARGETS: [&str; 3] = ["R27", "R28", "R29"];
