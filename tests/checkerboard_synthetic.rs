@@ -2,49 +2,14 @@
 //! the ideal pattern over its square; code independent of the crate's renderer): the bias curve of
 //! both methods over sub-pixel shifts, and lost-target handling (leaving the frame, blanked).
 
+#[path = "checker_support/mod.rs"]
+mod common;
+
+use common::synthetic::{BACKGROUND, BLACK, WHITE, render};
 use shaketrack::geometry::Point2;
 use shaketrack::imgproc::ImageF32;
 use shaketrack::track::checkerboard::{CheckerboardOptions, CheckerboardTracker};
 use shaketrack::track::{LostReason, Method, TrackStatus};
-
-const WHITE: f64 = 231.0 / 255.0;
-const BLACK: f64 = 56.0 / 255.0;
-const BACKGROUND: f64 = 160.0 / 255.0;
-
-/// Length of `[a0, a1] ∩ [b0, b1]`.
-fn overlap(a0: f64, a1: f64, b0: f64, b1: f64) -> f64 {
-    (a1.min(b1) - a0.max(b0)).max(0.0)
-}
-
-/// A `tiles × tiles` axis-aligned board of `tile`-pixel squares centred at `c`; tile (i, j) is
-/// dark when i + j is even. Pixel (x, y) covers [x − ½, x + ½] × [y − ½, y + ½].
-fn render(w: usize, h: usize, c: (f64, f64), tile: f64, tiles: usize) -> ImageF32 {
-    let half = tile * tiles as f64 / 2.0;
-    let (bx, by) = (c.0 - half, c.1 - half);
-    ImageF32::from_fn(w, h, |x, y| {
-        let (px0, px1, py0, py1) = (
-            x as f64 - 0.5,
-            x as f64 + 0.5,
-            y as f64 - 0.5,
-            y as f64 + 0.5,
-        );
-        let mut v = 0.0;
-        let mut covered = 0.0;
-        for j in 0..tiles {
-            let oy = overlap(py0, py1, by + j as f64 * tile, by + (j + 1) as f64 * tile);
-            if oy == 0.0 {
-                continue;
-            }
-            for i in 0..tiles {
-                let ox = overlap(px0, px1, bx + i as f64 * tile, bx + (i + 1) as f64 * tile);
-                let a = ox * oy;
-                covered += a;
-                v += a * if (i + j) % 2 == 0 { BLACK } else { WHITE };
-            }
-        }
-        (v + (1.0 - covered) * BACKGROUND) as f32
-    })
-}
 
 fn options(method: Method) -> CheckerboardOptions {
     CheckerboardOptions {
@@ -277,38 +242,6 @@ fn a_symmetric_blob_is_not_a_board() {
     let t = CheckerboardTracker::init(&board, Point2::new(60.0, 60.0), 1, options(Method::Refined))
         .unwrap();
     assert!((t.reference().centre - Point2::new(60.3, 59.6)).norm() < 0.01);
-}
-
-/// Diagnostic (`--ignored`): the symmetry fit's bias on an even board against smoothing and
-/// radius; every corner carries the same phase-dependent offset.
-#[test]
-#[ignore]
-fn symmetry_bias_against_smoothing() {
-    for sigma in [0.0, 1.0, 2.0] {
-        for rt in [0.5, 0.8, 1.5] {
-            let c = (60.2, 59.7);
-            let f = render(120, 120, c, 6.0, 4);
-            let o = CheckerboardOptions {
-                method: Method::Refined,
-                symmetry_sigma: sigma,
-                symmetry_radius_tiles: rt,
-                ..Default::default()
-            };
-            let d =
-                shaketrack::track::checkerboard::detect_refined(&f, Point2::new(61.0, 58.0), 9, &o)
-                    .unwrap();
-            let e = d.centre - Point2::new(c.0, c.1);
-            let ec: Vec<String> = d
-                .corners
-                .iter()
-                .map(|p| format!("({:+.4},{:+.4})", p.x - c.0, p.y - c.1))
-                .collect();
-            println!(
-                "sigma {sigma} rt {rt}: centre err ({:+.5}, {:+.5}) tile {:.3} {:?}",
-                e.x, e.y, d.tile_px, ec
-            );
-        }
-    }
 }
 
 /// The article's tracker when KLT drops corners: a bright patch, fixed in the image, hides one

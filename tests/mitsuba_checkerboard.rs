@@ -1,7 +1,9 @@
 //! The checkerboard detectors and trackers against the exact truth of the independent Mitsuba 3
-//! frames (`../shared/fixtures/mitsuba-roof-7/`): per pattern kind and method, the RMS error of
+//! frames (`tests/fixtures/mitsuba-roof-7/`): per pattern kind and method, the RMS error of
 //! the corners and centres detected in frame 0 and of the centres tracked over frames 1-6.
-//! Run with `cargo test --release --test mitsuba_checkerboard -- --nocapture` for the table.
+//! Run with `cargo test --release --test mitsuba_checkerboard -- --nocapture` for the table; the
+//! other readings of the article's method and the refined method's sweeps are the example
+//! `mitsuba_checkerboard_diagnostics`.
 
 #[path = "checker_support/mod.rs"]
 mod common;
@@ -9,130 +11,14 @@ mod common;
 mod render_common;
 
 use std::collections::BTreeMap;
-use std::sync::Arc;
 
-use common::mitsuba::{Fixture, click_offset, fixture, nearest_errors, rms};
-use shaketrack::geometry::Point2;
+use common::boards::{Pool, interior, print, run, run_on};
+use common::mitsuba::{fixture, rms};
+use render_common::roof7_frames;
 use shaketrack::imgproc::FrameView;
-use shaketrack::render::{Frame, RenderOptions, Renderer};
+use shaketrack::render::RenderOptions;
 use shaketrack::track::Method;
-use shaketrack::track::checkerboard::{
-    CheckerboardOptions, CheckerboardTracker, HarrisStyle, SubpixelSurface,
-};
-
-/// Errors of one configuration, pooled per pattern kind.
-#[derive(Default, Debug)]
-struct Pool {
-    corners0: Vec<f64>,
-    centre0: Vec<f64>,
-    centre_track: Vec<f64>,
-    displacement: Vec<f64>,
-    /// Displacement errors in frames 1-3 (inter-frame motion under 2.6 px).
-    displacement_early: Vec<f64>,
-    lost: usize,
-    failed_init: usize,
-}
-
-/// Runs every checkerboard target through `options`; `n_of` picks N from the tiles per side.
-fn run(
-    fx: &Fixture,
-    options: &CheckerboardOptions,
-    n_of: impl Fn(usize) -> usize,
-) -> BTreeMap<String, Pool> {
-    let frames: Vec<&dyn FrameView> = fx.frames.iter().map(|f| f as &dyn FrameView).collect();
-    run_on(fx, &frames, options, n_of)
-}
-
-/// [`run`] on other frames of the same scene (the fixture's truth).
-fn run_on(
-    fx: &Fixture,
-    frames: &[&dyn FrameView],
-    options: &CheckerboardOptions,
-    n_of: impl Fn(usize) -> usize,
-) -> BTreeMap<String, Pool> {
-    let mut pools: BTreeMap<String, Pool> = BTreeMap::new();
-    for (i, t) in fx.targets.iter().enumerate() {
-        let pool = pools.entry(t.kind.clone()).or_default();
-        let (ox, oy) = click_offset(i);
-        let click = Point2::new(t.centre[0].x + ox, t.centre[0].y + oy);
-        let n = n_of(t.tiles);
-        let mut tr = match CheckerboardTracker::init(frames[0], click, n, options.clone()) {
-            Ok(tr) => tr,
-            Err(e) => {
-                eprintln!("{} {}: init failed: {e}", t.id, t.kind);
-                pool.failed_init += 1;
-                continue;
-            }
-        };
-        let det = tr.reference().clone();
-        // Truth corners: interior ones, plus (for N beyond them: the article's 2-tile convention)
-        // the outer corners and the edge midpoints.
-        let mut truth0 = t.interior[0].clone();
-        if n > truth0.len() {
-            let oc = &t.outer[0];
-            for k in 0..4 {
-                truth0.push(oc[k]);
-                truth0.push(Point2::from((oc[k].coords + oc[(k + 1) % 4].coords) / 2.0));
-            }
-        }
-        pool.corners0.extend(nearest_errors(&det.corners, &truth0));
-        pool.centre0.push((det.centre - t.centre[0]).norm());
-        for (k, frame) in frames.iter().enumerate().skip(1) {
-            let r = tr.track(*frame);
-            if !r.status.is_tracked() {
-                assert!(r.centre.x.is_nan() && r.warning.is_some());
-                pool.lost += 1;
-                eprintln!("{} {}: {:?}", t.id, t.kind, r.warning);
-                break;
-            }
-            pool.centre_track.push((r.centre - t.centre[k]).norm());
-            let d = (r.centre - det.centre) - (t.centre[k] - t.centre[0]);
-            pool.displacement.push(d.norm());
-            if k <= 3 {
-                pool.displacement_early.push(d.norm());
-            }
-        }
-    }
-    pools
-}
-
-fn print(name: &str, pools: &BTreeMap<String, Pool>) {
-    println!("\n{name}");
-    println!(
-        "{:<12} {:>10} {:>10} {:>12} {:>12} {:>5} {:>5}",
-        "kind", "corners0", "centre0", "centre1-6", "displ1-6", "lost", "fail"
-    );
-    for (k, p) in pools {
-        println!(
-            "{:<12} {:>10.4} {:>10.4} {:>12.4} {:>12.4} {:>5} {:>5}",
-            k,
-            rms(&p.corners0),
-            rms(&p.centre0),
-            rms(&p.centre_track),
-            rms(&p.displacement),
-            p.lost,
-            p.failed_init
-        );
-    }
-    let all = |f: fn(&Pool) -> &Vec<f64>| {
-        rms(&pools
-            .values()
-            .flat_map(|p| f(p).clone())
-            .collect::<Vec<_>>())
-    };
-    println!(
-        "{:<12} {:>10.4} {:>10.4} {:>12.4} {:>12.4}",
-        "all",
-        all(|p| &p.corners0),
-        all(|p| &p.centre0),
-        all(|p| &p.centre_track),
-        all(|p| &p.displacement)
-    );
-}
-
-fn interior(tiles: usize) -> usize {
-    (tiles - 1) * (tiles - 1)
-}
+use shaketrack::track::checkerboard::CheckerboardOptions;
 
 #[test]
 fn article_method_on_mitsuba_frames() {
@@ -153,39 +39,6 @@ fn article_method_on_mitsuba_frames() {
         let median = d[d.len() / 2];
         assert!(median < 0.1, "{k}: median {median}");
     }
-}
-
-/// The article's method with the other readings of its text (run with `--ignored`).
-#[test]
-#[ignore]
-fn article_method_variants_on_mitsuba_frames() {
-    let fx = fixture();
-    let o = CheckerboardOptions::default();
-    let pools_r = run(
-        fx,
-        &CheckerboardOptions {
-            subpixel: SubpixelSurface::Response,
-            ..o.clone()
-        },
-        interior,
-    );
-    print(
-        "article (Eq. 3 on the Harris response), N = interior corners",
-        &pools_r,
-    );
-    let pools9 = run(fx, &o, |t| if t == 2 { 9 } else { interior(t) });
-    print(
-        "article, 2-tile boards with N = 9 (outer corners and edge midpoints too)",
-        &pools9,
-    );
-    let opencv_style = CheckerboardOptions {
-        harris_style: HarrisStyle::OpenCv,
-        ..o.clone()
-    };
-    print(
-        "article with OpenCV's Harris (Sobel, box window)",
-        &run(fx, &opencv_style, interior),
-    );
 }
 
 #[test]
@@ -230,19 +83,6 @@ fn refined_method_on_mitsuba_frames() {
         .flat_map(|p| p.displacement.clone())
         .collect();
     assert!(rms(&displacement) < 0.012, "{}", rms(&displacement));
-}
-
-/// The fixture's seven frames drawn by our renderer with `options` (lazily: only the tiles the
-/// trackers read are rendered).
-fn roof7_frames(options: &RenderOptions) -> Vec<Frame> {
-    let (json, scene) = render_common::roof7_scene();
-    (0..fixture().frames.len())
-        .map(|fi| {
-            let motion = render_common::roof7_motion(&json, fi);
-            let r = Renderer::new(scene.clone(), motion, *options).unwrap();
-            Frame::new(Arc::new(r), fi as u64)
-        })
-        .collect()
 }
 
 /// Why symmetry centres alone miss 0.01 px on the Mitsuba frames, and what the line fit does:
@@ -332,120 +172,4 @@ fn refined_boards_on_our_render_of_the_mitsuba_scene() {
     assert!(all(dm) < 0.01, "default on Mitsuba {}", all(dm));
     assert!(all(db) < 0.005, "default on ours box-only {}", all(db));
     assert_eq!(all(dp), p, "the blurred frames keep the symmetry centres");
-}
-
-/// Diagnostic (`--ignored`): the line fit.
-#[test]
-#[ignore]
-fn line_fit_refined() {
-    let fx = fixture();
-    let box_only = roof7_frames(&RenderOptions::ideal());
-    let mut po = RenderOptions::ideal();
-    po.psf.enabled = true;
-    po.psf.supersampling = 3;
-    let blurred = roof7_frames(&po);
-    let sets: [(&str, Vec<&dyn FrameView>); 3] = [
-        (
-            "Mitsuba",
-            fx.frames.iter().map(|f| f as &dyn FrameView).collect(),
-        ),
-        (
-            "ours box-only",
-            box_only.iter().map(|f| f as &dyn FrameView).collect(),
-        ),
-        (
-            "ours PSF",
-            blurred.iter().map(|f| f as &dyn FrameView).collect(),
-        ),
-    ];
-    for (name, frames) in &sets {
-        for max in [None, Some(0.35), Some(f64::INFINITY)] {
-            let o = CheckerboardOptions {
-                method: Method::Refined,
-                line_fit_max_sigma_px: max,
-                ..Default::default()
-            };
-            print(
-                &format!("{name}, line fit below {max:?}"),
-                &run_on(fx, frames, &o, interior),
-            );
-        }
-    }
-}
-
-/// Diagnostic (`--ignored`): the refined method's error against its smoothing and symmetry
-/// radius.
-#[test]
-#[ignore]
-fn sweep_refined() {
-    let fx = fixture();
-    for sigma in [0.0, 0.5, 0.7, 1.0, 1.4] {
-        for rad in [0.6, 0.8, 0.95] {
-            let o = CheckerboardOptions {
-                method: Method::Refined,
-                symmetry_sigma: sigma,
-                symmetry_radius_tiles: rad,
-                ..Default::default()
-            };
-            let pools = run(fx, &o, interior);
-            let all: Vec<f64> = pools
-                .values()
-                .flat_map(|p| p.centre_track.clone())
-                .collect();
-            let c2: Vec<f64> = pools
-                .iter()
-                .filter(|(k, _)| k.starts_with("cb2"))
-                .flat_map(|(_, p)| p.centre_track.clone())
-                .collect();
-            let c45: Vec<f64> = pools
-                .iter()
-                .filter(|(k, _)| !k.starts_with("cb2"))
-                .flat_map(|(_, p)| p.centre_track.clone())
-                .collect();
-            let fails: usize = pools.values().map(|p| p.failed_init + p.lost).sum();
-            println!(
-                "sigma {sigma} rad {rad}: all {:.4} cb2 {:.4} cb4/5 {:.4} fails {fails}",
-                rms(&all),
-                rms(&c2),
-                rms(&c45)
-            );
-        }
-    }
-}
-
-/// Diagnostic (`--ignored`): signed centre errors per target and frame, and their mean (a
-/// convention error would show as a common bias).
-#[test]
-#[ignore]
-fn bias_refined() {
-    let fx = fixture();
-    let o = CheckerboardOptions {
-        method: Method::Refined,
-        symmetry_sigma: 1.0,
-        ..Default::default()
-    };
-    let (mut sx, mut sy, mut n) = (0.0, 0.0, 0.0);
-    for (i, t) in fx.targets.iter().enumerate() {
-        let (ox, oy) = click_offset(i);
-        let mut tr = CheckerboardTracker::init(
-            &fx.frames[0],
-            Point2::new(t.centre[0].x + ox, t.centre[0].y + oy),
-            interior(t.tiles),
-            o.clone(),
-        )
-        .unwrap();
-        let mut line = format!("{} {:<10}", t.id, t.kind);
-        let e = tr.reference().centre - t.centre[0];
-        line += &format!(" ({:+.3},{:+.3})", e.x, e.y);
-        for k in 1..7 {
-            let r = tr.track(&fx.frames[k]);
-            let e = r.centre - t.centre[k];
-            sx += e.x;
-            sy += e.y;
-            n += 1.0;
-            line += &format!(" ({:+.3},{:+.3})", e.x, e.y);
-        }
-        println!("{line}");
-    }
-    println!("mean error ({:.4}, {:.4})", sx / n, sy / n);
 }
