@@ -39,12 +39,42 @@ fn walk(dir: &Path) -> Vec<String> {
     out
 }
 
+/// Writes the completion marker a finished `run` of `plan` would leave in `out` (nothing else).
+fn fake_done(plan: &Plan, run: &shaketrack::study::Run, out: &Path) {
+    let doc =
+        shaketrack::study::resolve_scene(&plan.scene_path(run), &run.patches, run.seed).unwrap();
+    let record = shaketrack::study::RunRecord {
+        tool: "shaketrack".into(),
+        version: shaketrack::VERSION.into(),
+        study: plan.spec.name.clone(),
+        id: run.id.clone(),
+        index: run.index,
+        scene: run.scene.clone(),
+        patches: run.patches.clone(),
+        seed: run.seed,
+        methods: plan.spec.methods.clone(),
+        scene_sha256: shaketrack::study::scene_digest(&doc),
+        max_frames: plan.spec.max_frames,
+        frames: FRAMES,
+        video_s: 0.1,
+        wall_s: 0.1,
+    };
+    let dir = run_dir(out, run);
+    std::fs::create_dir_all(&dir).unwrap();
+    std::fs::write(
+        dir.join(DONE_MARKER),
+        serde_json::to_string_pretty(&record).unwrap(),
+    )
+    .unwrap();
+}
+
 fn options(out: &Path) -> StudyOptions {
     StudyOptions {
         out: out.to_path_buf(),
         shard: Shard::ALL,
         jobs: 1,
         max_frames: None,
+        rerun: false,
     }
 }
 
@@ -174,6 +204,7 @@ fn tiny_study_runs_resumes_aggregates_and_is_deterministic() {
         assert_eq!(
             files,
             [
+                ".shaketrack-output.json",
                 DONE_MARKER,
                 "scene.toml",
                 "validation-article/metrics.json",
@@ -258,9 +289,7 @@ fn list_and_unfinished_show_which_runs_have_finished() {
     // Nothing run yet (the folder does not even exist).
     assert_eq!(study(&["--unfinished"]), "0-2\n");
     // Run 1 finished (its marker), run 2 only begun (a folder without one is redone).
-    let done = run_dir(&out, &plan.runs[1]);
-    std::fs::create_dir_all(&done).unwrap();
-    std::fs::write(done.join(DONE_MARKER), "{}").unwrap();
+    fake_done(&plan, &plan.runs[1], &out);
     std::fs::create_dir_all(run_dir(&out, &plan.runs[2])).unwrap();
     assert_eq!(study(&["--unfinished"]), "0,2\n");
     let list = study(&["--list"]);
@@ -295,8 +324,7 @@ fn list_and_unfinished_show_which_runs_have_finished() {
     assert_eq!(study(&["--unfinished", "--shard", "0/2"]), "0,2\n");
     // Every run finished: an empty standard output (not an empty line).
     for r in [&plan.runs[0], &plan.runs[2]] {
-        std::fs::create_dir_all(run_dir(&out, r)).unwrap();
-        std::fs::write(run_dir(&out, r).join(DONE_MARKER), "{}").unwrap();
+        fake_done(&plan, r, &out);
     }
     assert_eq!(study(&["--unfinished"]), "");
     // Listing wrote nothing.
@@ -318,7 +346,7 @@ fn failures_name_the_run_and_leave_it_unfinished() {
         panic!("{:?}", statuses[0].1)
     };
     let msg = e.to_string();
-    assert!(msg.starts_with("run mid07__exp=-1.0__seed0:"), "{msg}");
+    assert!(msg.starts_with("run mid07__exp=-1.0__seed0__"), "{msg}");
     assert!(
         !run_dir(&out, &plan.runs[0]).exists(),
         "nothing left behind"
@@ -335,7 +363,7 @@ fn failures_name_the_run_and_leave_it_unfinished() {
     };
     let msg = e.to_string();
     assert!(
-        msg.starts_with("run mid07__nosuch.key=1__seed0:") && msg.contains("nosuch"),
+        msg.starts_with("run mid07__nosuch.key=1__seed0__") && msg.contains("nosuch"),
         "{msg}"
     );
 }
@@ -549,4 +577,192 @@ fn committed_section6_scores_are_current_and_aggregate_to_the_committed_tables()
              --aggregate-only"
         );
     }
+}
+
+/// `study FILE --out OUT ARGS` through the binary: (success, stdout, stderr).
+fn study_cli(file: &Path, out: &Path, args: &[&str]) -> (bool, String, String) {
+    let o = std::process::Command::new(env!("CARGO_BIN_EXE_shaketrack"))
+        .arg("study")
+        .arg(file)
+        .arg("--out")
+        .arg(out)
+        .args(args)
+        .output()
+        .unwrap();
+    (
+        o.status.success(),
+        String::from_utf8_lossy(&o.stdout).to_string(),
+        String::from_utf8_lossy(&o.stderr).to_string(),
+    )
+}
+
+/// Axis values that sanitise alike (`a/b` and `a_b`, two non-ASCII strings), and a scene listed
+/// under two spellings, give distinct run ids; a scene listed twice is an error.
+#[test]
+fn run_ids_are_unique_however_values_sanitise() {
+    let dir = tempfile::tempdir().unwrap();
+    let f = study_file(
+        dir.path(),
+        "[[axis]]\nkey = \"description\"\nvalues = [\"a/b\", \"a_b\", \"é\", \"ü\"]\n",
+    );
+    let plan = Plan::read(&f).unwrap();
+    assert_eq!(plan.runs.len(), 4);
+    let ids: std::collections::BTreeSet<&str> = plan.runs.iter().map(|r| r.id.as_str()).collect();
+    assert_eq!(ids.len(), 4, "{ids:?}");
+    for r in &plan.runs {
+        assert!(r.id.starts_with("mid07__description="), "{}", r.id);
+        assert!(
+            r.id.chars()
+                .all(|c| c.is_ascii_alphanumeric() || "._=-".contains(c)),
+            "{}",
+            r.id
+        );
+    }
+    let scene = Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes/cd-phase2/mid07.toml");
+    let twice = dir.path().join("twice.toml");
+    std::fs::write(
+        &twice,
+        format!(
+            "name = \"twice\"\nscenes = [{0:?}, {0:?}]\n",
+            scene.display().to_string()
+        ),
+    )
+    .unwrap();
+    let e = Plan::read(&twice).unwrap_err().to_string();
+    assert!(
+        e.contains("twice.toml:2:") && e.contains("listed twice"),
+        "{e}"
+    );
+    // The same value twice on an axis is the same run twice.
+    let f = study_file(dir.path(), "[[axis]]\nkey = \"seed\"\nvalues = [3, 3]\n");
+    let e = Plan::read(&f).unwrap_err().to_string();
+    assert!(e.contains("listed twice"), "{e}");
+}
+
+#[test]
+fn study_names_that_are_paths_and_empty_studies_are_refused() {
+    let dir = tempfile::tempdir().unwrap();
+    let scene = Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes/cd-phase2/mid07.toml");
+    let scenes = format!("scenes = [{:?}]\n", scene.display().to_string());
+    let cases: Vec<(String, &str)> = vec![
+        (format!("name = \"../../x\"\n{scenes}"), ":1: name:"),
+        (format!("name = \"a/b\"\n{scenes}"), ":1: name:"),
+        (format!("name = \"\"\n{scenes}"), ":1: name:"),
+        (format!("name = \".hidden\"\n{scenes}"), ":1: name:"),
+        ("name = \"s\"\nscenes = []\n".to_string(), ":2: scenes:"),
+        (format!("name = \"s\"\n{scenes}seeds = 0\n"), ":3: seeds:"),
+        (
+            format!("name = \"s\"\n{scenes}methods = []\n"),
+            ":3: methods:",
+        ),
+        (
+            format!("name = \"s\"\n{scenes}[[axis]]\nkey = \"duration_s\"\nvalues = []\n"),
+            ":4: axis \"duration_s\"",
+        ),
+    ];
+    for (i, (body, want)) in cases.iter().enumerate() {
+        let f = dir.path().join(format!("s{i}.toml"));
+        std::fs::write(&f, body).unwrap();
+        let e = Plan::read(&f).unwrap_err().to_string();
+        assert!(
+            e.starts_with(&f.display().to_string()) && e.contains(want),
+            "{body}: {e}"
+        );
+        // And through the binary: an error, nothing written.
+        let out = dir.path().join(format!("out{i}"));
+        let (ok, _, err) = study_cli(&f, &out, &["--max-frames", "1"]);
+        assert!(!ok && err.contains(want), "{body}: {err}");
+        assert!(!out.exists());
+    }
+    assert!(!dir.path().parent().unwrap().join("x").exists());
+}
+
+/// A finished run is current only for the scene, methods and `max_frames` it ran with: after
+/// any of them changes, `--list` shows it stale and `--unfinished` lists it.
+#[test]
+fn finished_runs_go_stale_when_the_scene_methods_or_frames_change() {
+    let dir = tempfile::tempdir().unwrap();
+    let base = Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes/cd-phase2/mid07.toml");
+    let scene = dir.path().join("edited.toml");
+    std::fs::write(
+        &scene,
+        format!(
+            "extends = {:?}\nduration_s = 12.0\n",
+            base.display().to_string()
+        ),
+    )
+    .unwrap();
+    let write_study = |extra: &str| {
+        let f = dir.path().join("s.toml");
+        std::fs::write(
+            &f,
+            format!("name = \"s\"\nscenes = [\"edited.toml\"]\n{extra}"),
+        )
+        .unwrap();
+        f
+    };
+    let f = write_study("max_frames = 3\n");
+    let plan = Plan::read(&f).unwrap();
+    let out = dir.path().join("out");
+    fake_done(&plan, &plan.runs[0], &out);
+    let unfinished = |f: &Path, args: &[&str]| {
+        let mut a = vec!["--unfinished"];
+        a.extend_from_slice(args);
+        let (ok, stdout, stderr) = study_cli(f, &out, &a);
+        assert!(ok, "{stderr}");
+        stdout
+    };
+    assert_eq!(unfinished(&f, &[]), "");
+    // Another frame limit, in the file or on the command line.
+    assert_eq!(unfinished(&f, &["--max-frames", "4"]), "0\n");
+    assert_eq!(unfinished(&write_study("max_frames = 5\n"), &[]), "0\n");
+    assert_eq!(unfinished(&write_study(""), &[]), "0\n");
+    // Other methods.
+    assert_eq!(
+        unfinished(
+            &write_study("max_frames = 3\nmethods = [\"article\"]\n"),
+            &[]
+        ),
+        "0\n"
+    );
+    // The scene file edited.
+    let f = write_study("max_frames = 3\n");
+    assert_eq!(unfinished(&f, &[]), "");
+    std::fs::write(
+        &scene,
+        format!(
+            "extends = {:?}\nduration_s = 13.0\n",
+            base.display().to_string()
+        ),
+    )
+    .unwrap();
+    assert_eq!(unfinished(&f, &[]), "0\n");
+    let (ok, list, err) = study_cli(&f, &out, &["--list"]);
+    assert!(ok, "{err}");
+    assert!(list.lines().next().unwrap().contains("stale"), "{list}");
+    assert!(
+        err.contains("the scene it resolves to has changed"),
+        "{err}"
+    );
+}
+
+/// A study's folder must be a study folder shaketrack made: a user's folder is refused, and
+/// its files are left as they were.
+#[test]
+fn a_study_into_a_users_folder_is_refused() {
+    let dir = tempfile::tempdir().unwrap();
+    let f = study_file(dir.path(), "");
+    let mine = dir.path().join("mine");
+    std::fs::create_dir(&mine).unwrap();
+    std::fs::write(mine.join("notes.txt"), b"mine").unwrap();
+    let (ok, _, err) = study_cli(&f, &mine, &["--aggregate-only"]);
+    assert!(
+        !ok && err.contains("is not a folder shaketrack wrote"),
+        "{err}"
+    );
+    let names: Vec<_> = std::fs::read_dir(&mine).unwrap().collect();
+    assert_eq!(names.len(), 1);
+    // The study file inside its output folder.
+    let (ok, _, err) = study_cli(&f, dir.path(), &["--aggregate-only"]);
+    assert!(!ok && err.contains("contains the input"), "{err}");
 }

@@ -41,6 +41,12 @@ pub enum Command {
         /// The output folder (written atomically: nothing appears on error).
         #[arg(long)]
         out: PathBuf,
+        /// Replace an existing output folder that shaketrack wrote (it holds
+        /// `.shaketrack-output.json`), once the new one is complete. Without it an existing
+        /// output is refused; a folder shaketrack did not write, or a path that is not a folder,
+        /// is refused even with it.
+        #[arg(long)]
+        force: bool,
         /// Write only the truth, no survey and no frames.
         #[arg(long)]
         truth_only: bool,
@@ -59,6 +65,12 @@ pub enum Command {
         /// The output folder (default: the scene's `[output] directory`, else `out/<name>`).
         #[arg(long)]
         out: Option<PathBuf>,
+        /// Replace an existing output folder that shaketrack wrote (it holds
+        /// `.shaketrack-output.json`), once the new one is complete. Without it an existing
+        /// output is refused; a folder shaketrack did not write, or a path that is not a folder,
+        /// is refused even with it.
+        #[arg(long)]
+        force: bool,
         /// Which trackers (`both`: the article's and the refined, on the same frames).
         #[arg(long, value_enum, default_value_t = MethodsArg::Both)]
         method: MethodsArg,
@@ -91,6 +103,12 @@ pub enum Command {
         /// The output folder (written atomically).
         #[arg(long)]
         out: PathBuf,
+        /// Replace an existing output folder that shaketrack wrote (it holds
+        /// `.shaketrack-output.json`), once the new one is complete. Without it an existing
+        /// output is refused; a folder shaketrack did not write, or a path that is not a folder,
+        /// is refused even with it.
+        #[arg(long)]
+        force: bool,
         /// Which trackers.
         #[arg(long, value_enum, default_value_t = MethodArg::Article)]
         method: MethodArg,
@@ -118,6 +136,12 @@ pub enum Command {
         /// The output folder (written atomically).
         #[arg(long)]
         out: PathBuf,
+        /// Replace an existing output folder that shaketrack wrote (it holds
+        /// `.shaketrack-output.json`), once the new one is complete. Without it an existing
+        /// output is refused; a folder shaketrack did not write, or a path that is not a folder,
+        /// is refused even with it.
+        #[arg(long)]
+        force: bool,
         /// Forward-only (causal) filters instead of zero-phase.
         #[arg(long)]
         causal: bool,
@@ -144,9 +168,15 @@ pub enum Command {
     Study {
         /// The study file (TOML).
         file: PathBuf,
-        /// The output folder (default: `out/studies/<name>`).
+        /// The output folder (default: `out/studies/<name>`). An existing one must be a study
+        /// folder shaketrack wrote (it holds `.shaketrack-output.json`): its finished runs are
+        /// kept (the study resumes).
         #[arg(long)]
         out: Option<PathBuf>,
+        /// Rerun the finished runs too: each run folder is replaced once its new run is
+        /// complete.
+        #[arg(long, conflicts_with_all = ["aggregate_only", "list", "unfinished"])]
+        force: bool,
         /// Run only shard I of N (runs whose index is I mod N), e.g. for a Slurm job array.
         #[arg(long)]
         shard: Option<String>,
@@ -157,7 +187,7 @@ pub enum Command {
         #[arg(long)]
         max_frames: Option<usize>,
         /// Run nothing; only aggregate the finished runs.
-        #[arg(long, conflicts_with_all = ["shard", "jobs", "max_frames"])]
+        #[arg(long, conflicts_with_all = ["shard", "jobs"])]
         aggregate_only: bool,
         /// Also copy every finished run's scores (marker, resolved scene, metrics.json per
         /// method; about 0.15 MB a run) into DIR/runs/, a folder that `--out DIR
@@ -166,12 +196,12 @@ pub enum Command {
         export_scores: Option<PathBuf>,
         /// Run nothing: list the runs (of --shard, if given) with whether each has finished in
         /// --out, and the unfinished ones' indices as a Slurm --array list.
-        #[arg(long, conflicts_with_all = ["jobs", "max_frames", "aggregate_only", "export_scores"])]
+        #[arg(long, conflicts_with_all = ["jobs", "aggregate_only", "export_scores"])]
         list: bool,
         /// Run nothing: print only the unfinished runs' indices, as a Slurm --array list (to
         /// resubmit just those: `--array=$(...)` with `SHARDS=<runs in the plan>`, see
         /// scenes/studies/slurm-array.sbatch); nothing on standard output when all have finished.
-        #[arg(long, conflicts_with_all = ["jobs", "max_frames", "aggregate_only", "export_scores", "list"])]
+        #[arg(long, conflicts_with_all = ["jobs", "aggregate_only", "export_scores", "list"])]
         unfinished: bool,
     },
     /// Re-render the report of a scored folder; with several folders and --out, the
@@ -183,6 +213,12 @@ pub enum Command {
         /// Output folder of the cross-test report (needed with several folders).
         #[arg(long)]
         out: Option<PathBuf>,
+        /// Replace an existing output folder that shaketrack wrote (it holds
+        /// `.shaketrack-output.json`), once the new one is complete. Without it an existing
+        /// output is refused; a folder shaketrack did not write, or a path that is not a folder,
+        /// is refused even with it.
+        #[arg(long)]
+        force: bool,
     },
 }
 
@@ -283,6 +319,11 @@ pub fn parse() -> Cli {
 
 /// Runs a parsed command; errors go to stderr with their causes, and the exit code is 1.
 pub fn run(cli: Cli) -> ExitCode {
+    if let Err(e) = shaketrack::pipeline::output::install_signal_cleanup() {
+        eprintln!(
+            "warning: cannot catch SIGINT and SIGTERM ({e}): an interrupted run leaves its staging folder"
+        );
+    }
     let result = match cli.command {
         Command::Scene(SceneCommand::Check { file, seed }) => {
             scene::check(&file, seed).with_context(|| format!("scene check {}", file.display()))
@@ -293,9 +334,11 @@ pub fn run(cli: Cli) -> ExitCode {
             truth_only,
             max_frames,
             seed,
+            force,
         } => simulate::simulate(&simulate::SimulateOptions {
             scene: &scene,
             out: &out,
+            force,
             truth_only,
             max_frames,
             seed,
@@ -309,9 +352,11 @@ pub fn run(cli: Cli) -> ExitCode {
             max_frames,
             seed,
             allow_missing,
+            force,
         } => run::run(&run::RunArgs {
             scene: &scene,
             out: out.as_deref(),
+            force,
             methods: match method {
                 MethodsArg::Article => vec![shaketrack::track::Method::Article],
                 MethodsArg::Refined => vec![shaketrack::track::Method::Refined],
@@ -335,7 +380,9 @@ pub fn run(cli: Cli) -> ExitCode {
             plane,
             range,
             allow_missing,
+            force,
         } => track::run(&track::TrackArgs {
+            force,
             frames: frames.as_deref(),
             video: video.as_deref(),
             survey: &survey,
@@ -359,7 +406,9 @@ pub fn run(cli: Cli) -> ExitCode {
             vision_passes,
             mce_r_percent,
             event,
+            force,
         } => validate::validate(&validate::ValidateArgs {
+            force,
             track: &track,
             truth: &truth,
             out: &out,
@@ -381,7 +430,9 @@ pub fn run(cli: Cli) -> ExitCode {
             export_scores,
             list,
             unfinished,
+            force,
         } => study::study(&study::StudyArgs {
+            force,
             file: &file,
             out: out.as_deref(),
             shard: shard.as_deref(),
@@ -393,12 +444,16 @@ pub fn run(cli: Cli) -> ExitCode {
             unfinished,
         })
         .with_context(|| format!("study {}", file.display())),
-        Command::Report { dirs, out } => report::report(&dirs, out.as_deref()).context("report"),
+        Command::Report { dirs, out, force } => {
+            report::report(&dirs, out.as_deref(), force).context("report")
+        }
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {
-            eprintln!("error: {e:#}");
+            // A staging folder named in a message is gone: name the path the user gave.
+            let message = shaketrack::pipeline::output::user_facing(&format!("{e:#}"));
+            eprintln!("error: {message}");
             ExitCode::FAILURE
         }
     }

@@ -2,11 +2,17 @@
 
 use std::path::{Path, PathBuf};
 
+use shaketrack::pipeline::output::check_out;
 use shaketrack::report::{render_comparison, render_validation};
 
 /// Runs `report`: one folder re-renders its own report; several folders give the cross-test
 /// report in `out`.
-pub fn report(dirs: &[PathBuf], out: Option<&Path>) -> anyhow::Result<()> {
+/// `force` lets `out` replace an earlier shaketrack output.
+pub fn report(dirs: &[PathBuf], out: Option<&Path>, force: bool) -> anyhow::Result<()> {
+    if let Some(out) = out {
+        let inputs: Vec<&Path> = dirs.iter().map(PathBuf::as_path).collect();
+        check_out(out, &inputs, force)?;
+    }
     let pb = super::progress_bar(dirs.len(), "report");
     let page = match dirs {
         [] => anyhow::bail!("report: give at least one scored folder"),

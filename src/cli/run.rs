@@ -4,6 +4,7 @@ use std::path::{Path, PathBuf};
 use std::time::Instant;
 
 use shaketrack::pipeline::closed_loop::method_name;
+use shaketrack::pipeline::output::check_out;
 use shaketrack::pipeline::{RunOptions, run_scene};
 use shaketrack::reconstruct::PlaneMode;
 use shaketrack::scene::Scene;
@@ -27,6 +28,8 @@ pub struct RunArgs<'a> {
     pub seed: Option<u64>,
     /// Go on without a target not found in the reference frame.
     pub allow_missing: bool,
+    /// Replace an earlier shaketrack output at the output folder.
+    pub force: bool,
 }
 
 /// Runs `run`.
@@ -39,6 +42,7 @@ pub fn run(a: &RunArgs) -> anyhow::Result<()> {
         Some(p) => p.to_path_buf(),
         None => scene.output.directory_for(&scene.name),
     };
+    check_out(&out, &[a.scene], a.force)?;
     let frames = scene.frame_count().min(a.max_frames.unwrap_or(usize::MAX));
     let options = RunOptions {
         methods: a.methods.clone(),

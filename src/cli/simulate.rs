@@ -8,6 +8,7 @@ use anyhow::Context;
 use rayon::prelude::*;
 use shaketrack::motion::truth::{TRUTH_DIR, Truth, write_truth};
 use shaketrack::pipeline::StagedDir;
+use shaketrack::pipeline::output::check_out;
 use shaketrack::render::output::{Mp4Writer, write_png};
 use shaketrack::render::{Frame, scene_renderer, video_codec, written_frame_options};
 use shaketrack::scene::{FramesFormat, Scene};
@@ -25,6 +26,8 @@ pub struct SimulateOptions<'a> {
     pub max_frames: Option<usize>,
     /// Override the scene's seed.
     pub seed: Option<u64>,
+    /// Replace an earlier shaketrack output at `out`.
+    pub force: bool,
 }
 
 /// The survey file's name inside the output folder.
@@ -128,13 +131,14 @@ fn folder_bytes(path: &Path) -> std::io::Result<u64> {
 
 /// Runs `simulate`.
 pub fn simulate(o: &SimulateOptions) -> anyhow::Result<()> {
+    check_out(o.out, &[o.scene], o.force)?;
     let mut scene = Scene::load(o.scene)?;
     if let Some(seed) = o.seed {
         scene.seed = seed;
     }
     let truth = Arc::new(Truth::from_scene(&scene)?);
     let frames = scene.frame_count().min(o.max_frames.unwrap_or(usize::MAX));
-    let staged = StagedDir::new(o.out)
+    let staged = StagedDir::new_kind(o.out, "simulate")
         .with_context(|| format!("cannot create the output folder {}", o.out.display()))?;
     let out = &scene.output;
     if o.truth_only || out.write_truth {

@@ -5,9 +5,11 @@
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicUsize, Ordering};
 
+use shaketrack::pipeline::output::user_facing;
+
 use shaketrack::study::{
-    Plan, RunStatus, Shard, StudyOptions, aggregate, export_scores, progress, run_study,
-    slurm_array_list,
+    Plan, RunState, RunStatus, Shard, StudyOptions, aggregate, export_scores, prepare_root,
+    progress, run_study, slurm_array_list,
 };
 
 /// Options of `study`.
@@ -30,11 +32,18 @@ pub struct StudyArgs<'a> {
     pub list: bool,
     /// Only print the unfinished runs' indices as a Slurm `--array` list.
     pub unfinished: bool,
+    /// Rerun finished runs too.
+    pub force: bool,
 }
 
 /// Runs `study`.
 pub fn study(a: &StudyArgs) -> anyhow::Result<()> {
-    let plan = Plan::read(a.file)?;
+    let mut plan = Plan::read(a.file)?;
+    // `--max-frames` stands for the study file's `max_frames` everywhere (running, listing,
+    // aggregating): a run is finished when it analysed the frames asked for.
+    if a.max_frames.is_some() {
+        plan.spec.max_frames = a.max_frames;
+    }
     let out: PathBuf = a
         .out
         .map(Path::to_path_buf)
@@ -44,10 +53,10 @@ pub fn study(a: &StudyArgs) -> anyhow::Result<()> {
         None => Shard::ALL,
     };
     if a.list || a.unfinished {
-        let runs = progress(&plan, &out, shard);
+        let runs = progress(&plan, &out, shard, None);
         let open: Vec<usize> = runs
             .iter()
-            .filter(|(_, done)| !done)
+            .filter(|(_, state)| *state != RunState::Done)
             .map(|(r, _)| r.index)
             .collect();
         if a.unfinished {
@@ -60,9 +69,18 @@ pub fn study(a: &StudyArgs) -> anyhow::Result<()> {
             }
             return Ok(());
         }
-        for (r, done) in &runs {
-            let status = if *done { "finished" } else { "-" };
-            println!("{:>5}  {status:<8}  {}", r.index, r.id);
+        for (r, state) in &runs {
+            match state {
+                RunState::Done => println!("{:>5}  finished  {}", r.index, r.id),
+                RunState::Unfinished => println!("{:>5}  -         {}", r.index, r.id),
+                RunState::Stale(why) => {
+                    println!("{:>5}  stale     {}", r.index, r.id);
+                    eprintln!(
+                        "run {} is stale ({why}): the next study run redoes it",
+                        r.id
+                    );
+                }
+            }
         }
         println!(
             "{} of {} runs{} finished in {}; unfinished run indices: {}",
@@ -81,6 +99,25 @@ pub fn study(a: &StudyArgs) -> anyhow::Result<()> {
             }
         );
         return Ok(());
+    }
+    let scenes: Vec<PathBuf> = plan
+        .spec
+        .scenes
+        .iter()
+        .map(|s| plan.base_dir.join(s))
+        .collect();
+    let mut inputs: Vec<&Path> = vec![a.file];
+    inputs.extend(scenes.iter().map(PathBuf::as_path));
+    let kinds: &[&str] = if a.aggregate_only {
+        &["study", "scores"]
+    } else {
+        &["study"]
+    };
+    prepare_root(&out, kinds, &inputs)?;
+    if let Some(dest) = a.export_scores {
+        // Checked before any run, so that a bad destination does not wait for the study.
+        inputs.push(&out);
+        prepare_root(dest, &["scores"], &inputs)?;
     }
     let mut failed = Vec::new();
     if !a.aggregate_only {
@@ -102,6 +139,7 @@ pub fn study(a: &StudyArgs) -> anyhow::Result<()> {
                 shard,
                 jobs: a.jobs.max(1),
                 max_frames: a.max_frames,
+                rerun: a.force,
             },
             &|run, status| {
                 match status {
@@ -114,7 +152,7 @@ pub fn study(a: &StudyArgs) -> anyhow::Result<()> {
                     }),
                     RunStatus::Failed(e) => {
                         failures.fetch_add(1, Ordering::Relaxed);
-                        pb.suspend(|| eprintln!("FAILED  {e}"))
+                        pb.suspend(|| eprintln!("FAILED  {}", user_facing(&e.to_string())))
                     }
                 }
                 pb.inc(1);
@@ -134,6 +172,14 @@ pub fn study(a: &StudyArgs) -> anyhow::Result<()> {
         summary.runs_total,
         out.join("summary").display()
     );
+    if !summary.runs_stale.is_empty() {
+        eprintln!(
+            "warning: {} finished run(s) not aggregated: stale (another scene, methods or \
+             max_frames than the plan asks; rerun the study to redo them): {}",
+            summary.runs_stale.len(),
+            summary.runs_stale.join(", ")
+        );
+    }
     if let Some(s6) = &summary.section6 {
         for m in &s6.methods {
             let mm: Vec<String> = m

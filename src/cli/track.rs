@@ -3,6 +3,7 @@
 use std::path::Path;
 
 use anyhow::Context;
+use shaketrack::pipeline::output::check_out;
 use shaketrack::pipeline::{AnalysisOptions, FrameSource, ImageFolder, TrackOptions, Video, track};
 use shaketrack::reconstruct::PlaneMode;
 use shaketrack::survey::Survey;
@@ -28,6 +29,8 @@ pub struct TrackArgs<'a> {
     pub range: Option<std::ops::Range<usize>>,
     /// Go on without a target not found in the reference frame.
     pub allow_missing: bool,
+    /// Replace an earlier shaketrack output at `out`.
+    pub force: bool,
 }
 
 fn run_on<S: FrameSource>(source: S, survey: &Survey, a: &TrackArgs) -> anyhow::Result<()> {
@@ -71,6 +74,11 @@ fn run_on<S: FrameSource>(source: S, survey: &Survey, a: &TrackArgs) -> anyhow::
 
 /// Runs `track`.
 pub fn run(a: &TrackArgs) -> anyhow::Result<()> {
+    let inputs: Vec<&Path> = [a.frames, a.video, Some(a.survey)]
+        .into_iter()
+        .flatten()
+        .collect();
+    check_out(a.out, &inputs, a.force)?;
     let survey = Survey::read(a.survey)?;
     let range = a
         .range

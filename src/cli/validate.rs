@@ -4,6 +4,7 @@ use std::path::Path;
 
 use anyhow::Context;
 use shaketrack::pipeline::StagedDir;
+use shaketrack::pipeline::output::check_out;
 use shaketrack::report::render_validation;
 use shaketrack::signal::{FilterPhase, GroundTruthOptions};
 use shaketrack::validate::{TrackOutput, TruthFolder, ValidateOptions, validate as score};
@@ -28,10 +29,13 @@ pub struct ValidateArgs<'a> {
     pub mce_r_percent: Option<f64>,
     /// Override the event name.
     pub event: Option<String>,
+    /// Replace an earlier shaketrack output at `out`.
+    pub force: bool,
 }
 
 /// Runs `validate`.
 pub fn validate(a: &ValidateArgs) -> anyhow::Result<()> {
+    check_out(a.out, &[a.track, a.truth], a.force)?;
     let spinner = super::progress_bar(2, "reading");
     let track = TrackOutput::read(a.track)?;
     spinner.inc(1);
@@ -58,7 +62,7 @@ pub fn validate(a: &ValidateArgs) -> anyhow::Result<()> {
         pb.set_position(done as u64)
     })?;
     pb.finish_and_clear();
-    let staged = StagedDir::new(a.out)
+    let staged = StagedDir::new_kind(a.out, "validate")
         .with_context(|| format!("cannot create the output folder {}", a.out.display()))?;
     v.write(&series, staged.path())?;
     // The report reads the series back from the files: what scoring held is not needed.

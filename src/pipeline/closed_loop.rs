@@ -205,7 +205,7 @@ pub fn run_scene(
     options: &RunOptions,
     progress: impl FnMut(usize, &[String]),
 ) -> Result<RunOutput, RunError> {
-    let staged = StagedDir::new(out).map_err(io(out))?;
+    let staged = StagedDir::new_kind(out, "run").map_err(io(out))?;
     let truth = Arc::new(Truth::from_scene(scene)?);
     let frames = scene
         .frame_count()

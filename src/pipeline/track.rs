@@ -386,7 +386,7 @@ pub fn track_many<S: FrameSource>(
     let mut running = Vec::with_capacity(jobs.len());
     let mut warnings0 = Vec::new();
     for (options, out) in jobs {
-        let staged = StagedDir::new(out).map_err(io_err(out))?;
+        let staged = StagedDir::new_kind(out, "track").map_err(io_err(out))?;
         let (analysis, r0) = Analysis::start(survey, first, &reference, options.analysis.clone())?;
         let overlay = staged.path().join("overlay_reference.png");
         write_overlay(

@@ -280,7 +280,7 @@ pub fn render_validation(dir: &Path) -> Result<PathBuf, ReportError> {
             .into());
         }
     }
-    let staged = StagedDir::new(&dir.join(FIGURES_DIR)).map_err(io(dir))?;
+    let staged = StagedDir::new_kind(&dir.join(FIGURES_DIR), "figures").map_err(io(dir))?;
     let figdir = staged.path().to_path_buf();
     // Of each target, only what the figures draw: the band-passed vision series of at most
     // `PER_REGION` targets of each region, and every series of the first target.
@@ -832,7 +832,7 @@ pub fn render_comparison(dirs: &[PathBuf], out: &Path) -> Result<PathBuf, Report
         .iter()
         .map(|d| Validation::read(d))
         .collect::<Result<_, _>>()?;
-    let staged = StagedDir::new(out).map_err(io(out))?;
+    let staged = StagedDir::new_kind(out, "report").map_err(io(out))?;
     let figdir = staged.path().join(FIGURES_DIR);
     std::fs::create_dir_all(&figdir).map_err(io(&figdir))?;
     let mut report = Report {

@@ -8,6 +8,10 @@
 //! `shaketrack validate` writes, `metrics.json`, series, `report.html`), the resolved
 //! `scene.toml` the run analysed (its base files merged, the patches applied), and the marker,
 //! a [`RunRecord`].
+//!
+//! The study's folder and a scores folder (`--export-scores`) carry shaketrack's output marker
+//! (`crate::pipeline::output::MARKER`, kinds `study` and `scores`); [`prepare_root`] creates
+//! them and refuses an existing folder that is not one.
 
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
@@ -16,8 +20,9 @@ use std::time::Instant;
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
-use super::{DONE_MARKER, Plan, Run, Shard, StudyError, is_done, resolve_scene};
+use super::{DONE_MARKER, Plan, Run, Shard, StudyError, is_done, resolve_scene, scene_digest};
 use crate::pipeline::closed_loop::validation_dir_name;
+use crate::pipeline::output::{Marker, OutputError, check_out, mark};
 use crate::pipeline::{RunOptions, StagedDir, run_scene};
 use crate::reconstruct::PlaneMode;
 use crate::scene::Scene;
@@ -42,6 +47,8 @@ pub struct StudyOptions {
     pub jobs: usize,
     /// Analyse only the first N frames of each run (overrides the study file's `max_frames`).
     pub max_frames: Option<usize>,
+    /// Rerun the finished runs too (each folder is replaced when its new run is complete).
+    pub rerun: bool,
 }
 
 /// The folder of `run` in the study output folder `out`.
@@ -49,12 +56,106 @@ pub fn run_dir(out: &Path, run: &Run) -> PathBuf {
     out.join(RUNS_DIR).join(&run.id)
 }
 
-/// The runs of `shard`, each with whether it has finished in the study folder `out` (its folder
-/// holds the completion marker), in plan order: what `study --list` prints.
-pub fn progress<'p>(plan: &'p Plan, out: &Path, shard: Shard) -> Vec<(&'p Run, bool)> {
+/// Where a run of a plan stands in a study folder.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub enum RunState {
+    /// Not finished (no folder, or no completion marker).
+    Unfinished,
+    /// Finished, but not what the plan asks now: the reason. Redone by the next study.
+    Stale(String),
+    /// Finished as the plan asks.
+    Done,
+}
+
+/// Whether `run` has finished in the study folder `out` as the plan asks: its marker must record
+/// the digest of the scene the plan resolves for it now ([`scene_digest`]), the plan's methods
+/// and `max_frames` (the study file's, or `max_frames` when given).
+pub fn run_state(plan: &Plan, run: &Run, out: &Path, max_frames: Option<usize>) -> RunState {
+    let dir = run_dir(out, run);
+    if !is_done(&dir) {
+        return RunState::Unfinished;
+    }
+    let record = match RunRecord::read(&dir) {
+        Ok(r) => r,
+        Err(e) => return RunState::Stale(format!("unreadable marker: {e}")),
+    };
+    let max_frames = max_frames.or(plan.spec.max_frames);
+    if record.id != run.id {
+        return RunState::Stale(format!("the marker is of run {}", record.id));
+    }
+    if record.methods != plan.spec.methods {
+        return RunState::Stale(format!(
+            "run with methods {:?}, the plan asks {:?}",
+            record.methods, plan.spec.methods
+        ));
+    }
+    if record.max_frames != max_frames {
+        let show = |m: Option<usize>| m.map_or("all".to_string(), |n| n.to_string());
+        return RunState::Stale(format!(
+            "run with max_frames {}, the plan asks {}",
+            show(record.max_frames),
+            show(max_frames)
+        ));
+    }
+    match resolve_scene(&plan.scene_path(run), &run.patches, run.seed) {
+        Ok(doc) if scene_digest(&doc) == record.scene_sha256 => RunState::Done,
+        Ok(_) => RunState::Stale("the scene it resolves to has changed since it ran".into()),
+        Err(e) => RunState::Stale(format!("its scene does not resolve: {e}")),
+    }
+}
+
+/// The runs of `shard`, each with where it stands in the study folder `out` ([`run_state`]), in
+/// plan order: what `study --list` prints.
+pub fn progress<'p>(
+    plan: &'p Plan,
+    out: &Path,
+    shard: Shard,
+    max_frames: Option<usize>,
+) -> Vec<(&'p Run, RunState)> {
     plan.shard(shard)
-        .map(|r| (r, is_done(&run_dir(out, r))))
+        .map(|r| (r, run_state(plan, r, out, max_frames)))
         .collect()
+}
+
+/// Makes `root` ready to hold a study's runs (kind `study`) or exported scores (`scores`): a
+/// missing folder is created with shaketrack's marker of the first of `kinds`; an existing one
+/// must carry the marker of one of `kinds`. `inputs` (the study file, its scenes) may not lie in
+/// it nor contain it.
+pub fn prepare_root(root: &Path, kinds: &[&str], inputs: &[&Path]) -> Result<(), StudyError> {
+    let fail = |message: String| StudyError::Folder {
+        path: root.display().to_string(),
+        message,
+    };
+    match check_out(root, inputs, true) {
+        Ok(()) => {}
+        Err(e @ OutputError::NotOurs { .. }) if root.is_dir() && is_legacy_study(root) => {
+            return Err(fail(format!(
+                "{e} (if it is a study folder written before shaketrack marked its folders, \
+                 mark it: write {{\"tool\": \"shaketrack\", \"format\": 1, \"version\": \"\", \
+                 \"kind\": \"study\"}} into {}/{})",
+                root.display(),
+                crate::pipeline::output::MARKER
+            )));
+        }
+        Err(e) => return Err(fail(e.to_string())),
+    }
+    match Marker::read(root) {
+        Some(m) if kinds.contains(&m.kind.as_str()) => Ok(()),
+        Some(m) => Err(fail(format!(
+            "{}: it is a shaketrack {} folder, not a {} folder",
+            root.display(),
+            m.kind,
+            kinds.join(" or ")
+        ))),
+        None => std::fs::create_dir_all(root)
+            .and_then(|()| mark(root, kinds.first().copied().unwrap_or("study")))
+            .map_err(|e| fail(format!("{}: {e}", root.display()))),
+    }
+}
+
+/// A folder that looks like a study's (a `runs/` folder) but has no marker.
+fn is_legacy_study(root: &Path) -> bool {
+    root.join(RUNS_DIR).is_dir()
 }
 
 /// Run indices as a Slurm `--array` list: consecutive indices as `a-b`, the rest joined by
@@ -101,6 +202,12 @@ pub struct RunRecord {
     pub seed: u64,
     /// The methods scored (one `validation-<method>/` folder each).
     pub methods: Vec<Method>,
+    /// The digest of the resolved scene it analysed ([`scene_digest`]).
+    #[serde(default)]
+    pub scene_sha256: String,
+    /// The frame limit it was asked for (`None`: the whole test).
+    #[serde(default)]
+    pub max_frames: Option<usize>,
     /// Frames analysed.
     pub frames: usize,
     /// Video length analysed, s.
@@ -136,21 +243,6 @@ pub enum RunStatus {
     Failed(StudyError),
 }
 
-/// Removes staging folders that an interrupted earlier attempt at this run left behind.
-fn remove_stale_partials(dir: &Path, id: &str) {
-    let Some(parent) = dir.parent() else { return };
-    let Ok(entries) = std::fs::read_dir(parent) else {
-        return;
-    };
-    let prefixes = [format!(".{id}.partial-"), format!("..{id}.partial-")];
-    for e in entries.flatten() {
-        let name = e.file_name().to_string_lossy().to_string();
-        if prefixes.iter().any(|p| name.starts_with(p.as_str())) {
-            let _ = std::fs::remove_dir_all(e.path());
-        }
-    }
-}
-
 /// Runs one run of `plan` into its folder under `out` (replacing an unfinished one) and returns
 /// its record. Every error names the run.
 pub fn execute_run(
@@ -165,9 +257,9 @@ pub fn execute_run(
     };
     let start = Instant::now();
     let dir = run_dir(out, run);
-    remove_stale_partials(&dir, &run.id);
-    let staged =
-        StagedDir::new(&dir).map_err(|e| fail(format!("cannot create {}: {e}", dir.display())))?;
+    // Interrupted earlier attempts at this run are cleaned up by the staging itself.
+    let staged = StagedDir::new_kind(&dir, "study-run")
+        .map_err(|e| fail(format!("cannot create {}: {e}", dir.display())))?;
     let scene_path = plan.scene_path(run);
     let doc =
         resolve_scene(&scene_path, &run.patches, run.seed).map_err(|e| fail(e.to_string()))?;
@@ -208,6 +300,8 @@ pub fn execute_run(
         patches: run.patches.clone(),
         seed: run.seed,
         methods: options.methods.clone(),
+        scene_sha256: scene_digest(&doc),
+        max_frames,
         frames: output.frames,
         video_s: output.frames as f64 / scene.camera.frame_rate_hz,
         wall_s: start.elapsed().as_secs_f64(),
@@ -249,10 +343,11 @@ pub fn export_scores(plan: &Plan, out: &Path, dest: &Path) -> Result<Vec<String>
             message: "it is the study's own output folder".into(),
         });
     }
+    prepare_root(dest, &["scores"], &[out])?;
     let mut copied = Vec::new();
     for run in &plan.runs {
         let dir = run_dir(out, run);
-        if !is_done(&dir) {
+        if run_state(plan, run, out, None) != RunState::Done {
             continue;
         }
         let fail = |message: String| StudyError::Run {
@@ -261,7 +356,7 @@ pub fn export_scores(plan: &Plan, out: &Path, dest: &Path) -> Result<Vec<String>
         };
         let record = RunRecord::read(&dir).map_err(|e| fail(e.to_string()))?;
         let target = run_dir(dest, run);
-        let staged = StagedDir::new(&target)
+        let staged = StagedDir::new_kind(&target, "study-run")
             .map_err(|e| fail(format!("cannot create {}: {e}", target.display())))?;
         for f in score_files(&record) {
             let (from, to) = (dir.join(&f), staged.path().join(&f));
@@ -304,7 +399,8 @@ pub fn run_study<'p>(
 ) -> Result<Vec<(&'p Run, RunStatus)>, StudyError> {
     let runs: Vec<&Run> = plan.shard(options.shard).collect();
     let one = |run: &'p Run| -> (&'p Run, RunStatus) {
-        let status = if is_done(&run_dir(&options.out, run)) {
+        let state = run_state(plan, run, &options.out, options.max_frames);
+        let status = if state == RunState::Done && !options.rerun {
             RunStatus::Skipped
         } else {
             match std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {

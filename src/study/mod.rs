@@ -8,12 +8,25 @@
 //!
 //! Runs are independent: `--shard I/N` selects every run whose index is `I mod N`, so a Slurm job
 //! array (`--array=0-(N-1)`, shard `$SLURM_ARRAY_TASK_ID/N`) spreads a study over machines; a run
-//! whose folder holds a completion marker is skipped, so a study resumes where it stopped.
+//! whose folder holds a completion marker recording what the plan asks of it (the same resolved
+//! scene, methods and `max_frames`, see [`run_state`]) is skipped, so a study resumes where it
+//! stopped; a run whose marker records anything else is stale and is redone.
+//!
+//! A run id is its readable part (scene stem, `axis=value` per axis, `seed<N>`, characters other
+//! than ASCII letters, digits and `._-` replaced by `_`, at most [`MAX_READABLE`] characters)
+//! then `__` and the first 12 hex digits of the SHA-256 of the exact scene path, patches and
+//! seed ([`run_digest`]): two runs differ in id whenever they differ in what they run, however
+//! their values sanitise. Two runs with the same id (a scene or an axis value listed twice) are
+//! an error.
+//!
+//! A study's `name` is its output folder's name: 1 to 100 characters from ASCII letters, digits,
+//! `.`, `_` and `-`, not starting with `.` (so no path, no hidden or parent folder).
 
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
 use serde::{Deserialize, Serialize};
+use sha2::{Digest, Sha256};
 
 use crate::track::Method;
 
@@ -22,8 +35,8 @@ pub mod section6;
 pub mod summary;
 
 pub use exec::{
-    RunRecord, RunStatus, StudyOptions, execute_run, export_scores, progress, run_dir, run_study,
-    slurm_array_list,
+    RunRecord, RunState, RunStatus, StudyOptions, execute_run, export_scores, prepare_root,
+    progress, run_dir, run_state, run_study, slurm_array_list,
 };
 pub use summary::{Finding, Summary, aggregate};
 
@@ -80,6 +93,14 @@ pub enum StudyError {
         /// The file or folder.
         path: String,
         /// What went wrong.
+        message: String,
+    },
+    /// A study or scores folder that may not be used (see [`exec::prepare_root`]).
+    #[error("{message}")]
+    Folder {
+        /// The folder.
+        path: String,
+        /// What is wrong, naming the folder.
         message: String,
     },
     /// A shard specification other than `I/N` with `I < N`.
@@ -215,13 +236,30 @@ impl Plan {
                 .unwrap_or(1),
             message: e.message().to_string(),
         })?;
-        Ok(Plan::expand(
-            spec,
-            path.parent().unwrap_or(Path::new(".")).to_path_buf(),
-        ))
+        check_spec(&spec, &text, &name)?;
+        let plan = Plan::expand(spec, path.parent().unwrap_or(Path::new(".")).to_path_buf());
+        let mut seen: BTreeMap<&str, &Run> = BTreeMap::new();
+        for r in &plan.runs {
+            if let Some(first) = seen.insert(&r.id, r) {
+                return Err(StudyError::Parse {
+                    path: name.clone(),
+                    line: key_line(&text, "scenes"),
+                    message: format!(
+                        "runs {} and {} are the same run (scene {}, the same patches, seed {}): \
+                         a scene or an axis value is listed twice",
+                        first.index,
+                        r.index,
+                        r.scene.display(),
+                        r.seed
+                    ),
+                });
+            }
+        }
+        Ok(plan)
     }
 
     /// Expands a study: scenes × axis values (Cartesian product, last axis fastest) × seeds.
+    /// Checks nothing: [`Plan::read`] refuses the studies that cannot be expanded right.
     pub fn expand(spec: StudySpec, base_dir: PathBuf) -> Plan {
         let mut runs = Vec::new();
         let combos: usize = spec.axes.iter().map(|a| a.values.len()).product();
@@ -248,10 +286,21 @@ impl Plan {
                     ));
                 }
                 for s in 0..spec.seeds {
-                    let seed = spec.first_seed + s;
+                    let seed = spec.first_seed.saturating_add(s);
+                    let readable: String = format!("{id}__seed{seed}")
+                        .chars()
+                        .map(|c| {
+                            if c.is_ascii_alphanumeric() || "._=-".contains(c) {
+                                c
+                            } else {
+                                '_'
+                            }
+                        })
+                        .take(MAX_READABLE)
+                        .collect();
                     runs.push(Run {
                         index: runs.len(),
-                        id: format!("{id}__seed{seed}"),
+                        id: format!("{readable}__{}", run_digest(scene, &patches, seed)),
                         scene: scene.clone(),
                         patches: patches.clone(),
                         seed,
@@ -272,6 +321,131 @@ impl Plan {
             .iter()
             .filter(move |r| r.index % shard.count == shard.index)
     }
+}
+
+/// The longest readable part of a run id, characters.
+pub const MAX_READABLE: usize = 150;
+
+/// The most runs a study may expand to.
+pub const MAX_RUNS: usize = 1_000_000;
+
+/// The digest part of a run id: the first 12 hex digits of the SHA-256 of the scene path as the
+/// study file gives it, each patch (`key = value` as TOML) and the seed.
+pub fn run_digest(scene: &Path, patches: &BTreeMap<String, toml::Value>, seed: u64) -> String {
+    let mut h = Sha256::new();
+    h.update(scene.to_string_lossy().as_bytes());
+    h.update(b"\n");
+    for (k, v) in patches {
+        h.update(format!("{k:?} = {v}\n").as_bytes());
+    }
+    h.update(format!("seed = {seed}\n").as_bytes());
+    hex(&h.finalize())[..12].to_string()
+}
+
+fn hex(bytes: &[u8]) -> String {
+    bytes.iter().map(|b| format!("{b:02x}")).collect()
+}
+
+/// The 1-based line of the first top-level `key = ...` of a TOML text (1 when not found).
+fn key_line(text: &str, key: &str) -> usize {
+    for (i, line) in text.lines().enumerate() {
+        let t = line.trim_start();
+        if t.starts_with('[') {
+            break;
+        }
+        if let Some(rest) = t.strip_prefix(key)
+            && rest.trim_start().starts_with('=')
+        {
+            return i + 1;
+        }
+    }
+    1
+}
+
+/// Whether `name` may name a study's output folder (see the module doc).
+pub fn valid_study_name(name: &str) -> bool {
+    (1..=100).contains(&name.len())
+        && !name.starts_with('.')
+        && name
+            .chars()
+            .all(|c| c.is_ascii_alphanumeric() || "._-".contains(c))
+}
+
+/// Refuses the studies that would expand to nothing, to duplicate runs or outside their folder;
+/// each error names the study file, the line and the key.
+fn check_spec(spec: &StudySpec, text: &str, path: &str) -> Result<(), StudyError> {
+    let err = |key: &str, message: String| StudyError::Parse {
+        path: path.to_string(),
+        line: key_line(text, key),
+        message: format!("{key}: {message}"),
+    };
+    if !valid_study_name(&spec.name) {
+        return Err(err(
+            "name",
+            format!(
+                "{:?} cannot name the study's output folder: use 1 to 100 ASCII letters, digits, \
+                 '.', '_' or '-', not starting with '.'",
+                spec.name
+            ),
+        ));
+    }
+    if spec.scenes.is_empty() {
+        return Err(err("scenes", "no scene: the study has no run".into()));
+    }
+    if spec.seeds == 0 {
+        return Err(err("seeds", "0 seeds: the study has no run".into()));
+    }
+    let last = spec.first_seed.checked_add(spec.seeds - 1);
+    if last.is_none_or(|l| i64::try_from(l).is_err()) {
+        return Err(err(
+            "first_seed",
+            format!(
+                "seeds {} to {} + {} do not fit a TOML integer",
+                spec.first_seed, spec.first_seed, spec.seeds
+            ),
+        ));
+    }
+    if spec.methods.is_empty() {
+        return Err(err(
+            "methods",
+            "no method: nothing would be analysed".into(),
+        ));
+    }
+    for (i, m) in spec.methods.iter().enumerate() {
+        if spec.methods[..i].contains(m) {
+            return Err(err("methods", format!("{m:?} is listed twice")));
+        }
+    }
+    for (i, a) in spec.axes.iter().enumerate() {
+        let axis_err = |message: String| StudyError::Parse {
+            path: path.to_string(),
+            line: text
+                .lines()
+                .position(|l| l.contains(&format!("{:?}", a.key)))
+                .map_or(1, |i| i + 1),
+            message: format!("axis {:?}: {message}", a.key),
+        };
+        if a.values.is_empty() {
+            return Err(axis_err("values = []: the study has no run".into()));
+        }
+        if spec.axes[..i].iter().any(|b| b.key == a.key) {
+            return Err(axis_err("the key is swept by two axes".into()));
+        }
+    }
+    let combos = spec
+        .axes
+        .iter()
+        .try_fold(spec.scenes.len() as u64, |n, a| {
+            n.checked_mul(a.values.len() as u64)
+        })
+        .and_then(|n| n.checked_mul(spec.seeds));
+    if combos.is_none_or(|n| n > MAX_RUNS as u64) {
+        return Err(err(
+            "seeds",
+            format!("the study expands to more than {MAX_RUNS} runs"),
+        ));
+    }
+    Ok(())
 }
 
 /// A slice of a study: shard `index` of `count`.
@@ -364,10 +538,12 @@ pub fn apply_patches(
     Ok(())
 }
 
-/// The marker a finished run leaves in its folder; its presence makes a resumed study skip it.
+/// The marker a finished run leaves in its folder; a resumed study skips the run when it
+/// records what the plan asks ([`run_state`]).
 pub const DONE_MARKER: &str = "run-complete.json";
 
-/// True when the run's folder holds a completion marker.
+/// True when the run's folder holds a completion marker (whatever it records: see
+/// [`run_state`] for whether it is current).
 pub fn is_done(run_dir: &Path) -> bool {
     run_dir.join(DONE_MARKER).is_file()
 }
@@ -421,6 +597,32 @@ fn merge_into(base: &mut toml::Table, over: toml::Table) {
             }
         }
     }
+}
+
+/// The digest of a resolved scene ([`resolve_scene`]) that a run's marker records: the SHA-256 of
+/// its TOML text with each record path cut to its folder and file name (the rest says where the
+/// files lie, not what the run analysed, so the digest is the same on every checkout).
+pub fn scene_digest(doc: &toml::Table) -> String {
+    let mut doc = doc.clone();
+    if let Some(toml::Value::Table(gm)) = doc.get_mut("ground_motion") {
+        for (_, component) in gm.iter_mut() {
+            let Some(toml::Value::Table(record)) = component.get_mut("record") else {
+                continue;
+            };
+            if let Some(toml::Value::String(p)) = record.get_mut("path") {
+                let path = PathBuf::from(&*p);
+                let tail: Vec<String> = path
+                    .iter()
+                    .rev()
+                    .take(2)
+                    .map(|c| c.to_string_lossy().to_string())
+                    .collect();
+                *p = tail.into_iter().rev().collect::<Vec<_>>().join("/");
+            }
+        }
+    }
+    let text = toml::to_string(&doc).unwrap_or_default();
+    hex(&Sha256::digest(text.as_bytes()))
 }
 
 /// The scene a run analyses, as one self-contained TOML document: the scene file and the chain
@@ -521,16 +723,21 @@ values = ["3", "3_M", "3_S"]
     fn expansion_is_the_product_in_a_fixed_order() {
         let plan = Plan::expand(spec(), PathBuf::from("."));
         assert_eq!(plan.runs.len(), 2 * 2 * 3 * 3);
-        let r = &plan.runs[0];
-        assert_eq!(r.id, "mid07__render.jpeg_quality=95__type=3__seed10");
+        let readable = |i: usize| plan.runs[i].id.rsplit_once("__").unwrap().0.to_string();
+        assert_eq!(readable(0), "mid07__render.jpeg_quality=95__type=3__seed10");
         // Last axis fastest, seeds innermost.
         assert_eq!(
-            plan.runs[3].id,
+            readable(3),
             "mid07__render.jpeg_quality=95__type=3_M__seed10"
         );
         assert_eq!(
-            plan.runs[35].id,
+            readable(35),
             "mid08__render.jpeg_quality=60__type=3_S__seed12"
+        );
+        let r = &plan.runs[35];
+        assert_eq!(
+            r.id.rsplit_once("__").unwrap().1,
+            run_digest(&r.scene, &r.patches, r.seed)
         );
         let ids: std::collections::BTreeSet<_> = plan.runs.iter().map(|r| &r.id).collect();
         assert_eq!(ids.len(), plan.runs.len(), "ids are unique");

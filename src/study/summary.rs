@@ -21,8 +21,9 @@ use std::path::{Path, PathBuf};
 use serde::{Deserialize, Serialize};
 
 use super::exec::{RunRecord, SCENE_FILE};
+use super::exec::{RunState, run_state};
 use super::section6::{self, RunScores};
-use super::{Plan, StudyError, is_done, run_dir};
+use super::{Plan, StudyError, run_dir};
 use crate::pipeline::StagedDir;
 use crate::pipeline::closed_loop::method_name;
 use crate::pipeline::closed_loop::validation_dir_name;
@@ -76,8 +77,12 @@ pub struct Summary {
     pub runs_total: usize,
     /// Runs finished and aggregated.
     pub runs_done: usize,
-    /// Ids of the runs not (yet) finished.
+    /// Ids of the runs not (yet) finished, the stale ones included.
     pub runs_missing: Vec<String>,
+    /// Ids of the runs finished, but not as the plan now asks (another scene, methods or
+    /// `max_frames`): not aggregated; the next study run redoes them.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub runs_stale: Vec<String>,
     /// The label names of [`Finding::labels`].
     pub label_names: Vec<String>,
     /// The table.
@@ -167,6 +172,7 @@ pub fn aggregate(plan: &Plan, out: &Path) -> Result<Summary, StudyError> {
     let mut order: Vec<Key> = Vec::new();
     let mut groups: HashMap<Key, Acc> = HashMap::new();
     let mut missing = Vec::new();
+    let mut stale = Vec::new();
     let mut done = 0;
     let mut valdirs: Vec<(String, PathBuf)> = Vec::new();
     let mut targets_csv = String::new();
@@ -178,9 +184,17 @@ pub fn aggregate(plan: &Plan, out: &Path) -> Result<Summary, StudyError> {
     );
     for run in &plan.runs {
         let dir = run_dir(out, run);
-        if !is_done(&dir) {
-            missing.push(run.id.clone());
-            continue;
+        match run_state(plan, run, out, None) {
+            RunState::Done => {}
+            RunState::Stale(_) => {
+                stale.push(run.id.clone());
+                missing.push(run.id.clone());
+                continue;
+            }
+            RunState::Unfinished => {
+                missing.push(run.id.clone());
+                continue;
+            }
         }
         let fail = |message: String| StudyError::Run {
             run: run.id.clone(),
@@ -296,6 +310,7 @@ pub fn aggregate(plan: &Plan, out: &Path) -> Result<Summary, StudyError> {
         runs_total: plan.runs.len(),
         runs_done: done,
         runs_missing: missing,
+        runs_stale: stale,
         label_names: label_names.clone(),
         findings,
         // The article's four findings, where the runs carry an intensity (the CD Phase II tests).
@@ -306,7 +321,7 @@ pub fn aggregate(plan: &Plan, out: &Path) -> Result<Summary, StudyError> {
     };
 
     let target = out.join(SUMMARY_DIR);
-    let staged = StagedDir::new(&target).map_err(|e| err(&target, e))?;
+    let staged = StagedDir::new_kind(&target, "summary").map_err(|e| err(&target, e))?;
     let sdir = staged.path();
     let write = |name: &str, text: &str| {
         let p = sdir.join(name);
