@@ -224,10 +224,11 @@ fn missing_ffmpeg_is_a_clear_error_and_leaves_the_previous_output() {
     .unwrap();
     let empty = dir.path().join("no-tools");
     std::fs::create_dir_all(&empty).unwrap();
+    // `--force`: the earlier output may be replaced, but only by a complete new one.
     let (ok, text) = simulate(
         &mp4,
         &out,
-        &["--max-frames", "1"],
+        &["--max-frames", "1", "--force"],
         &[("PATH", empty.to_str().unwrap())],
     );
     assert!(!ok);
