@@ -42,6 +42,7 @@ fn exact_survey(scene: &Scene) -> Survey {
             .filter(|x| x.mount == Mount::Roof)
             .map(|x| t(x, true))
             .collect(),
+        simulation: None,
     }
 }
 

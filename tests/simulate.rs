@@ -171,7 +171,9 @@ fn frame_stride_and_max_frames_select_the_frames() {
     frames.sort();
     assert_eq!(
         frames,
-        ["frame_000000.png", "frame_000002.png", "frame_000004.png"]
+        // Named by the written frame's number (scene frames 0, 2, 4), as readers order and
+        // time them.
+        ["frame_000000.png", "frame_000001.png", "frame_000002.png"]
     );
     // Truth for every scene frame; the survey's rate is the written video's.
     let csv = std::fs::read_to_string(out.join("truth/camera.csv")).unwrap();

@@ -79,7 +79,9 @@ pub enum Command {
     /// Measure displacements from footage: track the targets, estimate each frame's camera pose
     /// from the stationary ones and reconstruct the moving ones on the roof.
     Track {
-        /// A folder of frames (PNG, JPEG or TIFF, in file-name order).
+        /// A folder of frames (PNG, JPEG or TIFF): each file's frame number is the number in
+        /// its name (natural order: frame_2 before frame_10), and it times the frame; a gap in
+        /// the numbering, a number given twice or a broken link is an error.
         #[arg(long, conflicts_with = "video", required_unless_present = "video")]
         frames: Option<PathBuf>,
         /// A video file (decoded by ffmpeg, which must be installed).
@@ -105,6 +107,10 @@ pub enum Command {
         /// (NaN, status `lost:not_detected`, a warning) instead of ending the analysis.
         #[arg(long)]
         allow_missing: bool,
+        /// Analyse a frame folder with gaps in its numbering (dropped frames): each frame is
+        /// timed by its own number, and the missing ones are named in a warning.
+        #[arg(long)]
+        allow_gaps: bool,
     },
     /// Score a `track` output against a truth folder (exact and accelerometer-derived as §5.1.1
     /// of the article) and write metrics (CSV, JSON), series and an HTML report.
@@ -137,6 +143,12 @@ pub enum Command {
         /// The earthquake event, for Eq. (11)-(12) (default: from the truth's description).
         #[arg(long)]
         event: Option<String>,
+        /// Score the track even though its provenance.json says it comes from another scene,
+        /// seed or frame rate than the truth (real footage against a truth made elsewhere);
+        /// the mismatch is stated in the output. A frame or a moving target the truth lacks is
+        /// an error even so.
+        #[arg(long)]
+        allow_mismatch: bool,
     },
     /// Run a study: a sweep of scenes, parameters and seeds (see scenes/studies/README.md), each
     /// run through the closed loop and scored; finished runs are skipped (resumable); then every
@@ -335,6 +347,7 @@ pub fn run(cli: Cli) -> ExitCode {
             plane,
             range,
             allow_missing,
+            allow_gaps,
         } => track::run(&track::TrackArgs {
             frames: frames.as_deref(),
             video: video.as_deref(),
@@ -347,6 +360,7 @@ pub fn run(cli: Cli) -> ExitCode {
             plane: plane_mode(plane),
             range,
             allow_missing,
+            allow_gaps,
         })
         .with_context(|| format!("track with survey {}", survey.display())),
         Command::Validate {
@@ -359,6 +373,7 @@ pub fn run(cli: Cli) -> ExitCode {
             vision_passes,
             mce_r_percent,
             event,
+            allow_mismatch,
         } => validate::validate(&validate::ValidateArgs {
             track: &track,
             truth: &truth,
@@ -369,6 +384,7 @@ pub fn run(cli: Cli) -> ExitCode {
             vision_passes,
             mce_r_percent,
             event,
+            allow_mismatch,
         })
         .with_context(|| format!("validate {}", track.display())),
         Command::Study {

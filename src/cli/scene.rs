@@ -17,6 +17,8 @@ pub fn check(file: &Path, seed: Option<u64>) -> anyhow::Result<()> {
     }
     // The platen's processed input (the records or synthetics, filtered, integrated and scaled
     // to the scene's PIA): its peak displacements are what the table would have to stroke.
+    // What `run` checks before it simulates: the same function, the same message.
+    shaketrack::pipeline::closed_loop::check_analysable(&scene)?;
     let truth = Truth::from_scene(&scene)?;
     let mut out = std::io::stdout().lock();
     write_summary(&scene, &mut out)?;

@@ -82,7 +82,11 @@ fn write_frames(
             .map(|&k| -> anyhow::Result<image::RgbImage> {
                 let img = Frame::new(renderer.clone(), k as u64).rgb8();
                 if png {
-                    let path = dir.join(FRAMES_DIR).join(format!("frame_{k:06}.png"));
+                    // Named by the written frame's number (scene frame k is written frame
+                    // k / stride): a reader orders and times the frames by it.
+                    let path = dir
+                        .join(FRAMES_DIR)
+                        .join(format!("frame_{:06}.png", k / stride));
                     write_png(&path, &img).with_context(|| format!("frame {k}"))?;
                     pb.inc(1);
                 }

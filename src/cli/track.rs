@@ -28,6 +28,8 @@ pub struct TrackArgs<'a> {
     pub range: Option<std::ops::Range<usize>>,
     /// Go on without a target not found in the reference frame.
     pub allow_missing: bool,
+    /// Accept gaps in a frame folder's numbering.
+    pub allow_gaps: bool,
 }
 
 fn run_on<S: FrameSource>(source: S, survey: &Survey, a: &TrackArgs) -> anyhow::Result<()> {
@@ -79,8 +81,16 @@ pub fn run(a: &TrackArgs) -> anyhow::Result<()> {
         .or(Some(survey.reference_frame..usize::MAX));
     match (a.frames, a.video) {
         (Some(dir), None) => {
-            let src = ImageFolder::open(dir, range)
+            let src = ImageFolder::open_with(dir, range, a.allow_gaps)
                 .with_context(|| format!("opening the frames in {}", dir.display()))?;
+            if !src.gaps().is_empty() {
+                eprintln!(
+                    "warning: {}: {} frame(s) missing ({}): each frame is timed by its number",
+                    dir.display(),
+                    src.gaps().iter().map(|g| g.len()).sum::<usize>(),
+                    shaketrack::pipeline::source::gaps_text(src.gaps())
+                );
+            }
             run_on(src, &survey, a)
         }
         (None, Some(file)) => {

@@ -28,6 +28,8 @@ pub struct ValidateArgs<'a> {
     pub mce_r_percent: Option<f64>,
     /// Override the event name.
     pub event: Option<String>,
+    /// Score despite a provenance mismatch.
+    pub allow_mismatch: bool,
 }
 
 /// Runs `validate`.
@@ -51,6 +53,7 @@ pub fn validate(a: &ValidateArgs) -> anyhow::Result<()> {
         vision_filter_passes: a.vision_passes,
         mce_r_percent: a.mce_r_percent,
         event: a.event.clone(),
+        allow_mismatch: a.allow_mismatch,
         ..ValidateOptions::default()
     };
     let pb = super::progress_bar(track.targets.len(), "scoring");
@@ -58,6 +61,15 @@ pub fn validate(a: &ValidateArgs) -> anyhow::Result<()> {
         pb.set_position(done as u64)
     })?;
     pb.finish_and_clear();
+    for w in &v.provenance.warnings {
+        eprintln!("warning: {w}");
+    }
+    if !v.provenance.mismatches.is_empty() {
+        eprintln!(
+            "warning: scored with --allow-mismatch although the track and the truth differ: {}",
+            v.provenance.mismatches.join("; ")
+        );
+    }
     let staged = StagedDir::new(a.out)
         .with_context(|| format!("cannot create the output folder {}", a.out.display()))?;
     v.write(&series, staged.path())?;
@@ -77,6 +89,12 @@ pub fn validate(a: &ValidateArgs) -> anyhow::Result<()> {
         v.frames[1],
         v.filter.phase
     );
+    if !v.provenance.mismatches.is_empty() {
+        println!(
+            "scored with --allow-mismatch: the track and the truth differ in {}",
+            v.provenance.mismatches.join("; ")
+        );
+    }
     print_scores(&v, "");
     let lags: Vec<String> = v
         .regions

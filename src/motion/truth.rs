@@ -30,6 +30,7 @@ use crate::geometry::{Point2, Point3, Pose, Vector3};
 use crate::random;
 use crate::scene::spec::{Axis, DampingModel, RecordFormat};
 use crate::scene::{MotionSource, Mount, Scene};
+use crate::validate::{CsvWriter, Provenance};
 
 /// Why the truth of a scene could not be computed.
 #[derive(Debug, thiserror::Error)]
@@ -481,7 +482,8 @@ impl Truth {
 /// Where `simulate --truth-only` writes, inside the output folder.
 pub const TRUTH_DIR: &str = "truth";
 
-/// Writes the truth of every frame and the accelerometer records as CSV, with a JSON summary,
+/// Writes the truth of every frame and the accelerometer records as CSV (through the one
+/// quoting [`CsvWriter`]), with a JSON summary and `provenance.json` ([`truth_provenance`]),
 /// into `dir` (which must exist). `progress` is called once per frame written.
 pub fn write_truth(
     truth: &Truth,
@@ -489,63 +491,74 @@ pub fn write_truth(
     frames: std::ops::Range<usize>,
     mut progress: impl FnMut(),
 ) -> std::io::Result<()> {
-    use std::io::Write;
     let scene = &truth.scene;
-    let mut targets = std::io::BufWriter::new(std::fs::File::create(dir.join("targets.csv"))?);
-    writeln!(
-        targets,
-        "frame,time_s,target,mount,x_m,y_m,z_m,dx_m,dy_m,dz_m,u_px,v_px"
-    )?;
-    let mut camera = std::io::BufWriter::new(std::fs::File::create(dir.join("camera.csv"))?);
-    writeln!(
-        camera,
-        "frame,time_s,rx,ry,rz,tx_m,ty_m,tz_m,centre_x_m,centre_y_m,centre_z_m"
-    )?;
-    let mut table = std::io::BufWriter::new(std::fs::File::create(dir.join("table.csv"))?);
-    writeln!(table, "frame,time_s,x_m,y_m,z_m")?;
+    let mut targets = CsvWriter::create(&dir.join("targets.csv"))?;
+    targets.header(&[
+        "frame", "time_s", "target", "mount", "x_m", "y_m", "z_m", "dx_m", "dy_m", "dz_m", "u_px",
+        "v_px",
+    ])?;
+    let mut camera = CsvWriter::create(&dir.join("camera.csv"))?;
+    camera.header(&[
+        "frame",
+        "time_s",
+        "rx",
+        "ry",
+        "rz",
+        "tx_m",
+        "ty_m",
+        "tz_m",
+        "centre_x_m",
+        "centre_y_m",
+        "centre_z_m",
+    ])?;
+    let mut table = CsvWriter::create(&dir.join("table.csv"))?;
+    table.header(&["frame", "time_s", "x_m", "y_m", "z_m"])?;
     let h = f64::from(scene.camera.camera.height);
     for k in frames.clone() {
         for (i, t) in scene.targets.iter().enumerate() {
             let tt = truth.target_in_frame(i, k);
-            writeln!(
-                targets,
-                "{k},{:.6},{},{},{:.6},{:.6},{:.6},{:.9},{:.9},{:.9},{:.6},{:.6}",
-                tt.time_s,
-                t.id,
-                t.mount.name(),
-                tt.centre_in_world.x,
-                tt.centre_in_world.y,
-                tt.centre_in_world.z,
-                tt.displacement.x,
-                tt.displacement.y,
-                tt.displacement.z,
-                tt.pixel.x,
-                tt.pixel.y
-            )?;
+            let (c, d) = (tt.centre_in_world, tt.displacement);
+            targets.row(&[
+                format_args!("{k}"),
+                format_args!("{:.6}", tt.time_s),
+                format_args!("{}", t.id),
+                format_args!("{}", t.mount.name()),
+                format_args!("{:.6}", c.x),
+                format_args!("{:.6}", c.y),
+                format_args!("{:.6}", c.z),
+                format_args!("{:.9}", d.x),
+                format_args!("{:.9}", d.y),
+                format_args!("{:.9}", d.z),
+                format_args!("{:.6}", tt.pixel.x),
+                format_args!("{:.6}", tt.pixel.y),
+            ])?;
         }
         let tc = truth.row_time(k, (h - 1.0) / 2.0);
         let pose = truth.camera_from_world(tc);
         let r = pose.axis_angle();
         let c = pose.centre();
-        writeln!(
-            camera,
-            "{k},{tc:.6},{:.12},{:.12},{:.12},{:.6},{:.6},{:.6},{:.6},{:.6},{:.6}",
-            r.x,
-            r.y,
-            r.z,
-            pose.translation.x,
-            pose.translation.y,
-            pose.translation.z,
-            c.x,
-            c.y,
-            c.z
-        )?;
+        let tr = pose.translation;
+        camera.row(&[
+            format_args!("{k}"),
+            format_args!("{tc:.6}"),
+            format_args!("{:.12}", r.x),
+            format_args!("{:.12}", r.y),
+            format_args!("{:.12}", r.z),
+            format_args!("{:.6}", tr.x),
+            format_args!("{:.6}", tr.y),
+            format_args!("{:.6}", tr.z),
+            format_args!("{:.6}", c.x),
+            format_args!("{:.6}", c.y),
+            format_args!("{:.6}", c.z),
+        ])?;
         let s = truth.table.at(truth.motion_time(tc));
-        writeln!(
-            table,
-            "{k},{tc:.6},{:.9},{:.9},{:.9}",
-            s.disp[0], s.disp[1], s.disp[2]
-        )?;
+        table.row(&[
+            format_args!("{k}"),
+            format_args!("{tc:.6}"),
+            format_args!("{:.9}", s.disp[0]),
+            format_args!("{:.9}", s.disp[1]),
+            format_args!("{:.9}", s.disp[2]),
+        ])?;
         progress();
     }
     targets.flush()?;
@@ -553,19 +566,22 @@ pub fn write_truth(
     table.flush()?;
     // Accelerometers at their own rate.
     let acc = &truth.accelerometers;
-    let mut f = std::io::BufWriter::new(std::fs::File::create(dir.join("accelerometers.csv"))?);
-    write!(f, "time_s")?;
+    let mut f = CsvWriter::create(&dir.join("accelerometers.csv"))?;
+    f.field("time_s")?;
     for c in &acc.channels {
-        write!(f, ",{}_m_s2", c.channel)?;
+        f.field(format_args!("{}_m_s2", c.channel))?;
     }
-    writeln!(f)?;
+    f.end()?;
     let n = acc.channels.first().map(|c| c.samples.len()).unwrap_or(0);
     for i in 0..n {
-        write!(f, "{:.6}", acc.start_time + i as f64 / acc.sample_rate)?;
+        f.field(format_args!(
+            "{:.6}",
+            acc.start_time + i as f64 / acc.sample_rate
+        ))?;
         for c in &acc.channels {
-            write!(f, ",{:.9}", c.samples[i])?;
+            f.field(format_args!("{:.9}", c.samples[i]))?;
         }
-        writeln!(f)?;
+        f.end()?;
     }
     f.flush()?;
     #[derive(Serialize)]
@@ -740,5 +756,29 @@ pub fn write_truth(
         dir.join("truth.json"),
         serde_json::to_string_pretty(&summary).expect("serialisable") + "\n",
     )?;
-    Ok(())
+    truth_provenance(scene, frames).write(dir)
+}
+
+/// What a truth of `scene` over `frames` belongs to (its `provenance.json`): the scene's digest
+/// and seed, the frame rate, the frames and the target ids, stationary and moving.
+pub fn truth_provenance(scene: &Scene, frames: std::ops::Range<usize>) -> Provenance {
+    let ids = |roof: bool| {
+        scene
+            .targets
+            .iter()
+            .filter(|t| (t.mount == Mount::Roof) == roof)
+            .map(|t| t.id.clone())
+            .collect()
+    };
+    Provenance {
+        tool: "shaketrack".into(),
+        version: crate::VERSION.into(),
+        kind: "truth".into(),
+        scene_digest: Some(scene.digest.clone()),
+        seed: Some(scene.seed),
+        frame_rate_hz: scene.camera.frame_rate_hz,
+        frames: [frames.start, frames.end],
+        stationary: ids(false),
+        moving: ids(true),
+    }
 }

@@ -601,9 +601,10 @@ impl Analysis {
         &self.options
     }
 
-    /// Analyses the next frame (index `frame`, which must follow the previous one).
+    /// Analyses the next frame (index `frame`, after the previous one: a source with gaps in
+    /// its numbering skips indices, [`super::FrameSource::gaps_allowed`]).
     pub fn step<F: FrameView + Sync>(&mut self, frame: usize, image: &F) -> FrameResult {
-        assert_eq!(frame, self.next_frame, "frames must be analysed in order");
+        assert!(frame >= self.next_frame, "frames must be analysed in order");
         self.next_frame = frame + 1;
         // Rings correct their ellipse centres with the vanishing line of the latest pose.
         if let Some(p) = self.previous_pose {

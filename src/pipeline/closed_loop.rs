@@ -14,7 +14,6 @@
 //! renderer rendered, [`RenderSummary`]). Everything is written atomically and is a pure function
 //! of the scene and its seed.
 
-use std::io::Write;
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
 
@@ -64,6 +63,14 @@ impl Default for RunOptions {
 /// Why a run failed.
 #[derive(Debug, thiserror::Error)]
 pub enum RunError {
+    /// The scene builds but its frames could not be analysed ([`check_analysable`]).
+    #[error("{scene}: the scene cannot be analysed: {message}")]
+    NotAnalysable {
+        /// The scene file.
+        scene: String,
+        /// Why.
+        message: String,
+    },
     /// The truth could not be computed.
     #[error(transparent)]
     Truth(#[from] TruthError),
@@ -197,6 +204,34 @@ pub fn method_name(method: Method) -> &'static str {
     }
 }
 
+/// Checks that the analysis can run on a scene's frames, beyond what building the scene checks
+/// (every target inside the nominal camera's frame with its ROI, not hidden): enough stationary
+/// targets for a camera pose, and a moving target to measure. `run` calls it before anything
+/// is simulated, and `scene check` calls it, so both refuse with the same message.
+pub fn check_analysable(scene: &Scene) -> Result<(), RunError> {
+    let required = crate::pose::REQUIRED_TARGETS;
+    let stationary = scene
+        .targets
+        .iter()
+        .filter(|t| t.mount.is_stationary())
+        .count();
+    let moving = scene.targets.len() - stationary;
+    let message = if stationary < required {
+        format!(
+            "it has {stationary} stationary targets (ground and towers); a camera pose needs at \
+             least {required}"
+        )
+    } else if moving == 0 {
+        "it has no moving (roof) targets: nothing to measure".to_string()
+    } else {
+        return Ok(());
+    };
+    Err(RunError::NotAnalysable {
+        scene: scene.file.display().to_string(),
+        message,
+    })
+}
+
 /// Simulates, renders, analyses and budgets `scene` into `out` (atomically).
 /// `progress(frame, warnings)` is called once per analysed frame.
 pub fn run_scene(
@@ -205,6 +240,7 @@ pub fn run_scene(
     options: &RunOptions,
     progress: impl FnMut(usize, &[String]),
 ) -> Result<RunOutput, RunError> {
+    check_analysable(scene)?;
     let staged = StagedDir::new(out).map_err(io(out))?;
     let truth = Arc::new(Truth::from_scene(scene)?);
     let frames = scene
@@ -273,13 +309,23 @@ pub fn run_scene(
         let rows = b.finish()?;
         let name = format!("budget-{}.csv", method_name(o.analysis.method));
         let p = staged.path().join(&name);
-        let mut f = std::io::BufWriter::new(std::fs::File::create(&p).map_err(io(&p))?);
-        let mut write = || -> std::io::Result<()> {
-            writeln!(f, "variant,target,rmse_x_m,rmse_y_m")?;
+        let write = || -> std::io::Result<()> {
+            let mut f = crate::validate::CsvWriter::create(&p)?;
+            f.header(&["variant", "target", "rmse_x_m", "rmse_y_m"])?;
             for r in &rows {
-                writeln!(f, "{},all,{:.9},{:.9}", r.variant, r.rmse_x_m, r.rmse_y_m)?;
+                f.row(&[
+                    format_args!("{}", r.variant),
+                    format_args!("all"),
+                    format_args!("{:.9}", r.rmse_x_m),
+                    format_args!("{:.9}", r.rmse_y_m),
+                ])?;
                 for (id, x, y) in &r.per_target {
-                    writeln!(f, "{},{id},{x:.9},{y:.9}", r.variant)?;
+                    f.row(&[
+                        format_args!("{}", r.variant),
+                        format_args!("{id}"),
+                        format_args!("{x:.9}"),
+                        format_args!("{y:.9}"),
+                    ])?;
                 }
             }
             f.flush()

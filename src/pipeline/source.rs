@@ -75,6 +75,65 @@ pub enum SourceError {
         /// What it said.
         message: String,
     },
+    /// An image file whose name has no frame number.
+    #[error(
+        "{path}: the file name has no frame number that fits (frames are ordered and timed by the number in their names, e.g. frame_000012.png)"
+    )]
+    Unnumbered {
+        /// The file.
+        path: String,
+    },
+    /// Two image files with the same frame number.
+    #[error("frame {frame} is given twice: {first} and {second}")]
+    DuplicateFrame {
+        /// The frame number.
+        frame: usize,
+        /// One file.
+        first: String,
+        /// The other.
+        second: String,
+    },
+    /// Frame numbers missing in an image folder.
+    #[error(
+        "{path}: {count} frame(s) missing: {missing} (the first gap is between {before} and {after}); the frames are timed by their numbers, so a gap is a dropped or deleted frame: restore it, or allow gaps (`track --allow-gaps`) to analyse the frames there are"
+    )]
+    FrameGap {
+        /// The folder.
+        path: String,
+        /// Frames missing in all.
+        count: usize,
+        /// The missing numbers, as ranges (the first few).
+        missing: String,
+        /// The file before the first gap.
+        before: String,
+        /// The file after it.
+        after: String,
+    },
+    /// An entry named like a frame that is not a readable file (a broken symbolic link, a
+    /// folder).
+    #[error("{path}: named like a frame but not a readable image file: {message}")]
+    NotAFile {
+        /// The entry.
+        path: String,
+        /// What it is.
+        message: String,
+    },
+    /// A frame range that selects no file of a folder.
+    #[error(
+        "{path}: no frame in the range {start}..{end} (the folder has frames {first}..={last})"
+    )]
+    NoneInRange {
+        /// The folder.
+        path: String,
+        /// Range start.
+        start: usize,
+        /// Range end (exclusive).
+        end: usize,
+        /// The folder's first frame number.
+        first: usize,
+        /// Its last.
+        last: usize,
+    },
     /// The video stream ended in the middle of a frame.
     #[error("{path}: frame {frame} is truncated ({got} of {expected} bytes)")]
     Truncated {
@@ -100,6 +159,12 @@ pub trait FrameSource {
     fn len_hint(&self) -> Option<usize>;
     /// The next frame (its index in the video and the frame), or `None` at the end.
     fn next_frame(&mut self) -> Result<Option<(usize, Self::Frame)>, SourceError>;
+    /// True when frame indices may skip numbers (an image folder with gaps, opened with
+    /// [`ImageFolder::open_with`]`(.., true)`): the frames there are are analysed, each at the
+    /// time of its own index.
+    fn gaps_allowed(&self) -> bool {
+        false
+    }
 }
 
 fn is_image(p: &Path) -> bool {
@@ -124,50 +189,166 @@ pub fn load_gray(path: &Path, frame: usize) -> Result<ImageF32, SourceError> {
     })
 }
 
-/// Frames from a folder of PNG/JPEG/TIFF files, in file-name order.
+/// The frame number in a file name: the last run of ASCII digits of its stem (`frame_000012`,
+/// `DJI_0012`, `12`), `None` without one or when it does not fit.
+fn frame_number(path: &Path) -> Option<usize> {
+    let stem = path.file_stem()?.to_str()?;
+    let end = stem.rfind(|c: char| c.is_ascii_digit())? + 1;
+    let start = stem[..end]
+        .rfind(|c: char| !c.is_ascii_digit())
+        .map_or(0, |i| i + 1);
+    stem[start..end].parse().ok()
+}
+
+/// Frames from a folder of PNG/JPEG/TIFF files. Each file's frame number is the number in its
+/// name ([`frame_number`]: natural order, `frame_2` before `frame_10`), and it is the frame's
+/// index, which times it. Two files with one number, a name without a number and an entry named
+/// like a frame that is not a readable file (a broken symbolic link) are errors naming them; a
+/// gap in the numbering is an error unless allowed ([`ImageFolder::open_with`]).
 pub struct ImageFolder {
-    files: Vec<PathBuf>,
+    /// The selected frames: number and file, in order.
+    files: Vec<(usize, PathBuf)>,
     next: usize,
-    end: usize,
     size: (usize, usize),
+    allow_gaps: bool,
+    gaps: Vec<std::ops::Range<usize>>,
 }
 
 impl ImageFolder {
-    /// Lists the folder's image files; `range` selects frames `start..end` of the sorted list.
+    /// Lists the folder's image files; `range` selects frame numbers `start..end`. A gap in the
+    /// numbering is an error.
     pub fn open(
         dir: &Path,
         range: Option<std::ops::Range<usize>>,
+    ) -> Result<ImageFolder, SourceError> {
+        ImageFolder::open_with(dir, range, false)
+    }
+
+    /// As [`ImageFolder::open`]; with `allow_gaps`, numbers missing in the selected frames are
+    /// accepted ([`ImageFolder::gaps`] lists them, for a warning) and each frame keeps its own
+    /// number, hence its time.
+    pub fn open_with(
+        dir: &Path,
+        range: Option<std::ops::Range<usize>>,
+        allow_gaps: bool,
     ) -> Result<ImageFolder, SourceError> {
         let io = |source| SourceError::Io {
             path: dir.display().to_string(),
             error: source,
         };
-        let mut files: Vec<PathBuf> = std::fs::read_dir(dir)
-            .map_err(io)?
-            .filter_map(|e| e.ok().map(|e| e.path()))
-            .filter(|p| p.is_file() && is_image(p))
-            .collect();
+        let mut files: Vec<(usize, PathBuf)> = Vec::new();
+        for e in std::fs::read_dir(dir).map_err(io)? {
+            let p = e.map_err(io)?.path();
+            if !is_image(&p) {
+                continue;
+            }
+            match std::fs::metadata(&p) {
+                Ok(m) if m.is_file() => {}
+                Ok(_) => {
+                    return Err(SourceError::NotAFile {
+                        path: p.display().to_string(),
+                        message: "not a file".into(),
+                    });
+                }
+                Err(e) => {
+                    let link = std::fs::symlink_metadata(&p).is_ok_and(|m| m.is_symlink());
+                    return Err(SourceError::NotAFile {
+                        path: p.display().to_string(),
+                        message: if link {
+                            format!("a symbolic link to nothing readable ({e})")
+                        } else {
+                            e.to_string()
+                        },
+                    });
+                }
+            }
+            let k = frame_number(&p).ok_or_else(|| SourceError::Unnumbered {
+                path: p.display().to_string(),
+            })?;
+            files.push((k, p));
+        }
         files.sort();
         if files.is_empty() {
             return Err(SourceError::Empty {
                 path: dir.display().to_string(),
             });
         }
-        let range = range.unwrap_or(0..files.len());
-        let end = range.end.min(files.len());
-        let start = range.start.min(end);
-        let (w, h) = image::image_dimensions(&files[start]).map_err(|e| SourceError::Corrupt {
-            frame: start,
-            path: files[start].display().to_string(),
+        if let Some(w) = files.windows(2).find(|w| w[0].0 == w[1].0) {
+            return Err(SourceError::DuplicateFrame {
+                frame: w[0].0,
+                first: w[0].1.display().to_string(),
+                second: w[1].1.display().to_string(),
+            });
+        }
+        let (first, last) = (files[0].0, files[files.len() - 1].0);
+        let range = range.unwrap_or(0..usize::MAX);
+        files.retain(|(k, _)| range.contains(k));
+        if files.is_empty() {
+            return Err(SourceError::NoneInRange {
+                path: dir.display().to_string(),
+                start: range.start,
+                end: range.end,
+                first,
+                last,
+            });
+        }
+        let gaps: Vec<std::ops::Range<usize>> = files
+            .windows(2)
+            .filter(|w| w[1].0 > w[0].0 + 1)
+            .map(|w| w[0].0 + 1..w[1].0)
+            .collect();
+        if !allow_gaps && let Some(g) = gaps.first() {
+            let at = files
+                .iter()
+                .position(|(k, _)| *k == g.end)
+                .expect("a gap ends at a file");
+            return Err(SourceError::FrameGap {
+                path: dir.display().to_string(),
+                count: gaps.iter().map(|g| g.len()).sum(),
+                missing: gaps_text(&gaps),
+                before: files[at - 1].1.display().to_string(),
+                after: files[at].1.display().to_string(),
+            });
+        }
+        let (k0, p0) = &files[0];
+        let (w, h) = image::image_dimensions(p0).map_err(|e| SourceError::Corrupt {
+            frame: *k0,
+            path: p0.display().to_string(),
             message: e.to_string(),
         })?;
         Ok(ImageFolder {
             files,
-            next: start,
-            end,
+            next: 0,
             size: (w as usize, h as usize),
+            allow_gaps,
+            gaps,
         })
     }
+
+    /// The frame numbers missing between the selected frames (empty unless opened with gaps
+    /// allowed).
+    pub fn gaps(&self) -> &[std::ops::Range<usize>] {
+        &self.gaps
+    }
+}
+
+/// `3-4, 9, 12-20` (the first ten ranges, then how many more).
+pub fn gaps_text(gaps: &[std::ops::Range<usize>]) -> String {
+    let mut parts: Vec<String> = gaps
+        .iter()
+        .take(10)
+        .map(|g| {
+            if g.len() == 1 {
+                g.start.to_string()
+            } else {
+                format!("{}-{}", g.start, g.end - 1)
+            }
+        })
+        .collect();
+    if gaps.len() > 10 {
+        parts.push(format!("and {} more gaps", gaps.len() - 10));
+    }
+    parts.join(", ")
 }
 
 impl FrameSource for ImageFolder {
@@ -177,20 +358,20 @@ impl FrameSource for ImageFolder {
     }
 
     fn len_hint(&self) -> Option<usize> {
-        Some(self.end - self.next)
+        Some(self.files.len() - self.next)
     }
 
     fn next_frame(&mut self) -> Result<Option<(usize, ImageF32)>, SourceError> {
-        if self.next >= self.end {
+        let Some((k, path)) = self.files.get(self.next) else {
             return Ok(None);
-        }
-        let k = self.next;
+        };
+        let k = *k;
         self.next += 1;
-        let img = load_gray(&self.files[k], k)?;
+        let img = load_gray(path, k)?;
         if (img.width(), img.height()) != self.size {
             return Err(SourceError::SizeMismatch {
                 frame: k,
-                path: self.files[k].display().to_string(),
+                path: path.display().to_string(),
                 width: img.width(),
                 height: img.height(),
                 expected_width: self.size.0,
@@ -198,6 +379,10 @@ impl FrameSource for ImageFolder {
             });
         }
         Ok(Some((k, img)))
+    }
+
+    fn gaps_allowed(&self) -> bool {
+        self.allow_gaps
     }
 }
 
@@ -484,6 +669,100 @@ mod tests {
             ImageFolder::open(empty.path(), None),
             Err(SourceError::Empty { .. })
         ));
+    }
+
+    #[test]
+    fn frames_are_numbered_by_their_names_and_gaps_duplicates_and_broken_links_are_named() {
+        let dir = tempfile::tempdir().unwrap();
+        let png = |name: &str, v: u8| {
+            write_png(&dir.path().join(name), 4, 4, |_, _| [v, v, v]);
+        };
+        // Natural order: frame_2 before frame_10; the index is the number.
+        for k in [0u8, 1, 2, 10, 3, 4, 5, 6, 7, 8, 9] {
+            png(&format!("frame_{k}.png"), k * 20);
+        }
+        let mut src = ImageFolder::open(dir.path(), None).unwrap();
+        let mut seen = Vec::new();
+        while let Some((k, img)) = src.next_frame().unwrap() {
+            assert!((img.get(0, 0) - f32::from(k as u8 * 20) / 255.0).abs() < 1e-6);
+            seen.push(k);
+        }
+        assert_eq!(seen, (0..=10).collect::<Vec<_>>());
+        let mut src = ImageFolder::open(dir.path(), Some(9..11)).unwrap();
+        assert_eq!(src.next_frame().unwrap().unwrap().0, 9);
+
+        // A gap: refused, naming the files around it; allowed, each frame keeps its number.
+        std::fs::remove_file(dir.path().join("frame_4.png")).unwrap();
+        std::fs::remove_file(dir.path().join("frame_5.png")).unwrap();
+        let e = ImageFolder::open(dir.path(), None)
+            .err()
+            .unwrap()
+            .to_string();
+        assert!(
+            e.contains("2 frame(s) missing: 4-5")
+                && e.contains("frame_3.png")
+                && e.contains("frame_6.png"),
+            "{e}"
+        );
+        assert!(
+            ImageFolder::open(dir.path(), Some(6..11)).is_ok(),
+            "no gap in the range"
+        );
+        let mut src = ImageFolder::open_with(dir.path(), None, true).unwrap();
+        assert_eq!(src.gaps(), &[4..6]);
+        assert!(src.gaps_allowed());
+        let ks: Vec<usize> =
+            std::iter::from_fn(|| src.next_frame().unwrap().map(|f| f.0)).collect();
+        assert_eq!(ks, [0, 1, 2, 3, 6, 7, 8, 9, 10]);
+
+        // The same number twice.
+        png("frame_03.jpg", 0);
+        let e = ImageFolder::open_with(dir.path(), None, true)
+            .err()
+            .unwrap()
+            .to_string();
+        assert!(
+            e.contains("frame 3 is given twice") && e.contains("frame_03.jpg"),
+            "{e}"
+        );
+        std::fs::remove_file(dir.path().join("frame_03.jpg")).unwrap();
+        png("cover.png", 0);
+        let e = ImageFolder::open(dir.path(), Some(6..11))
+            .err()
+            .unwrap()
+            .to_string();
+        assert!(
+            e.contains("cover.png") && e.contains("no frame number"),
+            "{e}"
+        );
+        std::fs::remove_file(dir.path().join("cover.png")).unwrap();
+
+        // A broken symbolic link is an error naming it, not a frame skipped.
+        #[cfg(unix)]
+        {
+            std::os::unix::fs::symlink(
+                dir.path().join("gone.png"),
+                dir.path().join("frame_11.png"),
+            )
+            .unwrap();
+            let e = ImageFolder::open_with(dir.path(), None, true)
+                .err()
+                .unwrap()
+                .to_string();
+            assert!(
+                e.contains("frame_11.png") && e.contains("symbolic link"),
+                "{e}"
+            );
+            std::fs::remove_file(dir.path().join("frame_11.png")).unwrap();
+        }
+        let e = ImageFolder::open(dir.path(), Some(50..60))
+            .err()
+            .unwrap()
+            .to_string();
+        assert!(
+            e.contains("no frame in the range 50..60") && e.contains("0..=10"),
+            "{e}"
+        );
     }
 
     #[test]

@@ -12,6 +12,10 @@
 //! | `overlay_reference.png` | the reference frame's detections (Figure 7) |
 //! | `warnings.txt` | every warning, each naming the frame and target |
 //! | `summary.json` | tool and version, method, roof model, survey, frame range, counts, lost targets |
+//! | `provenance.json` | what the track belongs to ([`Provenance`]): the survey's frame rate and target ids, the frames analysed, and the scene digest and seed when the survey has a `[simulation]` table |
+//!
+//! The CSV files go through the one quoting writer ([`CsvWriter`], RFC 4180). Frame numbers are
+//! the source's: with an image folder, the number in each file name.
 //!
 //! Rows are written as frames are analysed (memory is flat in the video's length) and the folder
 //! appears only when everything succeeded.
@@ -28,6 +32,7 @@ use super::source::{FrameSource, SourceError};
 use crate::reconstruct::{FrameReconstruction, PlaneMode, TargetStatus};
 use crate::survey::Survey;
 use crate::track::{Method, TrackStatus};
+use crate::validate::{CsvWriter, Provenance};
 
 /// Why `track` failed.
 #[derive(Debug, thiserror::Error)]
@@ -106,15 +111,18 @@ pub struct LostTarget {
     pub reason: String,
 }
 
-/// Where each file goes, and the open writers.
+/// Where each file goes, and the open writers (every CSV through the one quoting
+/// [`CsvWriter`]).
 struct Writers {
-    displacements: BufWriter<std::fs::File>,
-    all: BufWriter<std::fs::File>,
-    camera: BufWriter<std::fs::File>,
-    pixels: BufWriter<std::fs::File>,
+    displacements: Csv,
+    all: Csv,
+    camera: Csv,
+    pixels: Csv,
     warnings: BufWriter<std::fs::File>,
     dir: PathBuf,
 }
+
+type Csv = CsvWriter<BufWriter<std::fs::File>>;
 
 fn io_err(path: &Path) -> impl FnOnce(std::io::Error) -> TrackError + '_ {
     move |source| TrackError::Io {
@@ -125,23 +133,43 @@ fn io_err(path: &Path) -> impl FnOnce(std::io::Error) -> TrackError + '_ {
 
 impl Writers {
     fn create(dir: &Path) -> Result<Writers, TrackError> {
-        let open = |name: &str, header: &str| -> Result<BufWriter<std::fs::File>, TrackError> {
+        let open = |name: &str, header: &[&str]| -> Result<Csv, TrackError> {
             let p = dir.join(name);
-            let mut w = BufWriter::new(std::fs::File::create(&p).map_err(io_err(&p))?);
-            writeln!(w, "{header}").map_err(io_err(&p))?;
+            let mut w = CsvWriter::create(&p).map_err(io_err(&p))?;
+            w.header(header).map_err(io_err(&p))?;
             Ok(w)
         };
         Ok(Writers {
-            displacements: open("displacements.csv", "frame,time_s,target,x_m,y_m,status")?,
+            displacements: open(
+                "displacements.csv",
+                &["frame", "time_s", "target", "x_m", "y_m", "status"],
+            )?,
             all: open(
                 "displacements_all.csv",
-                "frame,time_s,target,plane,x_m,y_m,z_m,status",
+                &[
+                    "frame", "time_s", "target", "plane", "x_m", "y_m", "z_m", "status",
+                ],
             )?,
             camera: open(
                 "camera.csv",
-                "frame,time_s,rx,ry,rz,tx_m,ty_m,tz_m,reprojection_rms_px,inliers,status",
+                &[
+                    "frame",
+                    "time_s",
+                    "rx",
+                    "ry",
+                    "rz",
+                    "tx_m",
+                    "ty_m",
+                    "tz_m",
+                    "reprojection_rms_px",
+                    "inliers",
+                    "status",
+                ],
             )?,
-            pixels: open("pixels.csv", "frame,target,kind,u_px,v_px,status")?,
+            pixels: open(
+                "pixels.csv",
+                &["frame", "target", "kind", "u_px", "v_px", "status"],
+            )?,
             warnings: {
                 let p = dir.join("warnings.txt");
                 BufWriter::new(std::fs::File::create(&p).map_err(io_err(&p))?)
@@ -176,23 +204,26 @@ impl Writers {
         let chosen = r.reconstruction(plane);
         for (i, id) in moving.iter().enumerate() {
             let d = chosen.targets[i].displacement;
-            writeln!(
-                self.displacements,
-                "{k},{t:.6},{id},{:.9},{:.9},{}",
-                d.x,
-                d.y,
-                status(chosen, i)
-            )?;
+            self.displacements.row(&[
+                format_args!("{k}"),
+                format_args!("{t:.6}"),
+                format_args!("{id}"),
+                format_args!("{:.9}", d.x),
+                format_args!("{:.9}", d.y),
+                format_args!("{}", status(chosen, i)),
+            ])?;
             for (name, rec) in [("fixed", &r.fixed), ("rigid", &r.rigid)] {
                 let d = rec.targets[i].displacement;
-                writeln!(
-                    self.all,
-                    "{k},{t:.6},{id},{name},{:.9},{:.9},{:.9},{}",
-                    d.x,
-                    d.y,
-                    d.z,
-                    status(rec, i)
-                )?;
+                self.all.row(&[
+                    format_args!("{k}"),
+                    format_args!("{t:.6}"),
+                    format_args!("{id}"),
+                    format_args!("{name}"),
+                    format_args!("{:.9}", d.x),
+                    format_args!("{:.9}", d.y),
+                    format_args!("{:.9}", d.z),
+                    format_args!("{}", status(rec, i)),
+                ])?;
             }
         }
         let (rv, tv, st) = match &r.pose.camera_from_world {
@@ -203,18 +234,19 @@ impl Writers {
                 "nopose",
             ),
         };
-        writeln!(
-            self.camera,
-            "{k},{t:.6},{:.12},{:.12},{:.12},{:.6},{:.6},{:.6},{:.4},{},{st}",
-            rv.x,
-            rv.y,
-            rv.z,
-            tv.x,
-            tv.y,
-            tv.z,
-            r.pose.reprojection_rms_px,
-            r.pose.inliers.iter().filter(|&&b| b).count()
-        )?;
+        self.camera.row(&[
+            format_args!("{k}"),
+            format_args!("{t:.6}"),
+            format_args!("{:.12}", rv.x),
+            format_args!("{:.12}", rv.y),
+            format_args!("{:.12}", rv.z),
+            format_args!("{:.6}", tv.x),
+            format_args!("{:.6}", tv.y),
+            format_args!("{:.6}", tv.z),
+            format_args!("{:.4}", r.pose.reprojection_rms_px),
+            format_args!("{}", r.pose.inliers.iter().filter(|&&b| b).count()),
+            format_args!("{st}"),
+        ])?;
         for (ids, obs, kind) in [
             (stationary, &r.stationary, "stationary"),
             (moving, &r.moving, "moving"),
@@ -226,11 +258,14 @@ impl Writers {
                         format!("lost:{}", lost_reason_text(reason))
                     }
                 };
-                writeln!(
-                    self.pixels,
-                    "{k},{id},{kind},{:.4},{:.4},{s}",
-                    o.pixel.x, o.pixel.y
-                )?;
+                self.pixels.row(&[
+                    format_args!("{k}"),
+                    format_args!("{id}"),
+                    format_args!("{kind}"),
+                    format_args!("{:.4}", o.pixel.x),
+                    format_args!("{:.4}", o.pixel.y),
+                    format_args!("{s}"),
+                ])?;
             }
         }
         for w in &r.warnings {
@@ -269,6 +304,9 @@ struct Job {
     plane: PlaneMode,
     method: Method,
     survey_path: String,
+    /// The survey's simulation, frame rate (for `provenance.json`).
+    simulation: Option<crate::survey::Simulation>,
+    frame_rate_hz: f64,
     rms: Vec<f64>,
     no_pose: usize,
     warnings: usize,
@@ -302,7 +340,7 @@ impl Job {
         Ok(())
     }
 
-    fn finish(mut self, frames: [usize; 2]) -> Result<TrackOutput, TrackError> {
+    fn finish(mut self, frames: [usize; 2], analysed: usize) -> Result<TrackOutput, TrackError> {
         self.writers.flush().map_err(io_err(self.staged.path()))?;
         self.rms.sort_by(f64::total_cmp);
         let summary = TrackSummary {
@@ -312,7 +350,7 @@ impl Job {
             plane: self.plane,
             survey: self.survey_path,
             frames,
-            frames_analysed: frames[1] - frames[0],
+            frames_analysed: analysed,
             no_pose_frames: self.no_pose,
             stationary: self.stationary,
             moving: self.moving,
@@ -330,6 +368,20 @@ impl Job {
             serde_json::to_string_pretty(&summary).expect("serialisable") + "\n",
         )
         .map_err(io_err(&p))?;
+        let provenance = Provenance {
+            tool: "shaketrack".into(),
+            version: crate::VERSION.into(),
+            kind: "track".into(),
+            scene_digest: self.simulation.as_ref().map(|s| s.scene_digest.clone()),
+            seed: self.simulation.as_ref().map(|s| s.seed),
+            frame_rate_hz: self.frame_rate_hz,
+            frames,
+            stationary: summary.stationary.clone(),
+            moving: summary.moving.clone(),
+        };
+        provenance
+            .write(self.staged.path())
+            .map_err(io_err(self.staged.path()))?;
         let dir = self.staged.commit().map_err(io_err(&p))?;
         Ok(TrackOutput { dir, summary })
     }
@@ -415,6 +467,8 @@ pub fn track_many<S: FrameSource>(
             plane: options.analysis.plane,
             method: options.analysis.method,
             survey_path: options.survey_path.display().to_string(),
+            simulation: survey.simulation.clone(),
+            frame_rate_hz: survey.frame_rate_hz,
             rms: Vec::new(),
             no_pose: 0,
             warnings: 0,
@@ -428,8 +482,10 @@ pub fn track_many<S: FrameSource>(
     drop(reference);
     progress(first, &warnings0);
     let mut last = first;
+    let mut analysed = 1;
+    let gaps = source.gaps_allowed();
     while let Some((k, frame)) = source.next_frame()? {
-        if k != last + 1 {
+        if k <= last || (k != last + 1 && !gaps) {
             return Err(TrackError::Source(SourceError::Io {
                 path: format!("frame {k}"),
                 error: std::io::Error::other(format!(
@@ -447,9 +503,10 @@ pub fn track_many<S: FrameSource>(
         }
         progress(k, &warnings);
         last = k;
+        analysed += 1;
     }
     running
         .into_iter()
-        .map(|j| j.finish([first, last + 1]))
+        .map(|j| j.finish([first, last + 1], analysed))
         .collect()
 }

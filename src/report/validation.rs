@@ -376,6 +376,17 @@ pub fn render_validation(dir: &Path) -> Result<PathBuf, ReportError> {
         ],
         sections: Vec::new(),
     };
+    // Whether the track and the truth were shown to belong together (see validate::provenance).
+    let pv = &v.provenance;
+    if !pv.mismatches.is_empty() {
+        report.provenance.push(format!(
+            "scored with --allow-mismatch: the track and the truth differ in {}",
+            pv.mismatches.join("; ")
+        ));
+    }
+    for w in &pv.warnings {
+        report.provenance.push(format!("not checked: {w}"));
+    }
 
     // Summary.
     let s = &v.summary;

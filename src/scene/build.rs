@@ -270,6 +270,9 @@ pub struct Scene {
     pub survey: SurveyParams,
     /// Output settings.
     pub output: OutputParams,
+    /// Digest of the resolved scene content, seed aside (set by [`Scene::load`]; see
+    /// `scene/digest.rs`): what truths and tracks record to tell tests apart.
+    pub digest: String,
 }
 
 struct Ctx<'a> {
@@ -425,6 +428,7 @@ impl Scene {
             render,
             survey,
             output,
+            digest: String::new(),
         };
         scene.check_view()?;
         Ok(scene)
@@ -799,6 +803,7 @@ fn build_targets(
         let span = t.span();
         let t = t.get_ref();
         let id = t.id.get_ref().clone();
+        super::check_id(&id).map_err(|m| cx.err(&t.id.span(), "targets.id", m))?;
         let subject = format!("target {id}");
         if let Some(first) = seen.insert(id.clone(), cx.sources.locate(&t.id.span())) {
             return Err(cx.err(
@@ -959,6 +964,7 @@ fn build_accelerometers(
         let span = a.span();
         let a = a.get_ref();
         let ch = a.channel.get_ref().clone();
+        super::check_id(&ch).map_err(|m| cx.err(&a.channel.span(), "accelerometers.channel", m))?;
         let subject = format!("accelerometer {ch}");
         if !seen.insert(ch.clone()) {
             return Err(cx.err(&a.channel.span(), subject, "duplicate channel"));

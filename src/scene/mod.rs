@@ -18,6 +18,7 @@
 //! with the unit in the key name).
 
 mod build;
+mod digest;
 pub mod spec;
 pub mod targets;
 mod view;
@@ -435,6 +436,38 @@ impl Scene {
     pub fn load(path: impl AsRef<Path>) -> Result<Scene, SceneError> {
         let path = path.as_ref();
         let (spec, sources) = load_spec(path)?;
-        Scene::build(spec, &sources, path)
+        let mut scene = Scene::build(spec, &sources, path)?;
+        scene.digest = digest::scene_digest(&sources, &scene)?;
+        Ok(scene)
     }
+}
+
+// Identifiers.
+
+/// The most characters an id may have.
+pub const MAX_ID_CHARS: usize = 64;
+
+/// Checks an identifier (a target id in a scene or a survey, an accelerometer channel): 1 to
+/// [`MAX_ID_CHARS`] characters from `A-Z a-z 0-9 _ . -`. Ids go into CSV files, file names and
+/// reports, so they are kept to characters that never need quoting or escaping. The error says
+/// what is wrong with `id`; the caller adds the file, line and key.
+pub fn check_id(id: &str) -> Result<(), String> {
+    let rule = "an id is 1 to 64 characters from A-Z, a-z, 0-9, `_`, `.` and `-`";
+    if id.is_empty() {
+        return Err(format!("the id is empty: {rule}"));
+    }
+    if let Some(c) = id
+        .chars()
+        .find(|c| !(c.is_ascii_alphanumeric() || matches!(c, '_' | '.' | '-')))
+    {
+        return Err(format!("id {id:?} holds {c:?}: {rule}"));
+    }
+    if id.len() > MAX_ID_CHARS {
+        return Err(format!(
+            "id {:?}... is {} characters long: {rule}",
+            &id[..16],
+            id.len()
+        ));
+    }
+    Ok(())
 }

@@ -38,7 +38,10 @@
 //!
 //! A pattern is either `type` (a preset name) or `pattern` (any checkerboard or ring target, the
 //! catalogue's parametric description). Unknown keys are errors; every error names the file and
-//! line.
+//! line. Target ids are 1 to 64 characters from `A-Z a-z 0-9 _ . -` ([`crate::scene::check_id`]).
+//!
+//! A survey written by the simulator also has a `[simulation]` table (`scene_digest`, `seed`):
+//! the test it was drawn from, which `track` records as provenance ([`Simulation`]).
 
 use std::ops::Range;
 use std::path::{Path, PathBuf};
@@ -138,6 +141,8 @@ struct SurveySpec {
     camera: Spanned<CameraSpec>,
     video: VideoSpec,
     #[serde(default)]
+    simulation: Option<Simulation>,
+    #[serde(default)]
     stationary: Vec<TargetSpec>,
     #[serde(default)]
     moving: Vec<TargetSpec>,
@@ -192,6 +197,18 @@ impl SurveyTarget {
     }
 }
 
+/// The optional `[simulation]` table of a survey written by the simulator (`simulate`, `run`):
+/// the test it was drawn from. Provenance only: the analysis never reads it; `track` copies it
+/// into its `provenance.json` so that `validate` can tell whether a truth belongs to the track.
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Simulation {
+    /// Digest of the resolved scene ([`crate::scene::Scene::digest`]).
+    pub scene_digest: String,
+    /// The scene's seed.
+    pub seed: u64,
+}
+
 /// Everything a user knows besides the frames.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Survey {
@@ -207,6 +224,8 @@ pub struct Survey {
     pub stationary: Vec<SurveyTarget>,
     /// Targets on the moving structure.
     pub moving: Vec<SurveyTarget>,
+    /// What a simulated survey was drawn from (`None` in a user's survey).
+    pub simulation: Option<Simulation>,
 }
 
 fn line_of(text: &str, span: &Range<usize>) -> usize {
@@ -287,6 +306,10 @@ impl Survey {
         let mut convert = |t: TargetSpec, stationary: bool| -> Result<SurveyTarget, SurveyError> {
             let id_span = t.id.span();
             let id = t.id.into_inner();
+            crate::scene::check_id(&id).map_err(|m| {
+                let table = if stationary { "stationary" } else { "moving" };
+                invalid(&id_span, format!("[[{table}]] `id`: {m}"))
+            })?;
             if !ids.insert(id.clone()) {
                 return Err(invalid(&id_span, format!("target {id:?} appears twice")));
             }
@@ -383,6 +406,7 @@ impl Survey {
             reference_frame: spec.video.reference_frame,
             stationary,
             moving,
+            simulation: spec.simulation,
         })
     }
 
@@ -416,6 +440,8 @@ impl Survey {
             format: &'a str,
             camera: &'a Camera,
             video: OutVideo,
+            #[serde(skip_serializing_if = "Option::is_none")]
+            simulation: Option<&'a Simulation>,
             stationary: Vec<OutTarget<'a>>,
             moving: Vec<OutTarget<'a>>,
         }
@@ -443,6 +469,7 @@ impl Survey {
                 start_time_s: self.start_time_s,
                 reference_frame: self.reference_frame,
             },
+            simulation: self.simulation.as_ref(),
             stationary: self.stationary.iter().map(target).collect(),
             moving: self.moving.iter().map(target).collect(),
         };

@@ -6,5 +6,5 @@ pub mod file;
 pub mod metashape;
 pub mod simulated;
 
-pub use file::{FORMAT, Survey, SurveyError, SurveyTarget};
+pub use file::{FORMAT, Simulation, Survey, SurveyError, SurveyTarget};
 pub use simulated::survey_from_scene;

@@ -12,7 +12,7 @@ use crate::motion::truth::Truth;
 use crate::random;
 use crate::scene::Scene;
 
-use super::{Survey, SurveyTarget};
+use super::{Simulation, Survey, SurveyTarget};
 
 /// Stream index of the calibration errors.
 const CALIBRATION: u64 = 0;
@@ -96,6 +96,10 @@ pub fn survey_from_scene(scene: &Scene, truth: &Truth) -> Survey {
         reference_frame,
         stationary,
         moving,
+        simulation: Some(Simulation {
+            scene_digest: scene.digest.clone(),
+            seed: scene.seed,
+        }),
     }
 }
 

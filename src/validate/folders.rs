@@ -74,6 +74,8 @@ pub struct TrackOutput {
     pub camera: CameraTrack,
     /// `summary.json` as it is.
     pub summary: serde_json::Value,
+    /// `provenance.json` (`None`: the folder has none).
+    pub provenance: Option<super::Provenance>,
 }
 
 fn io_err(path: &Path) -> impl FnOnce(std::io::Error) -> ValidateError + '_ {
@@ -129,7 +131,9 @@ fn read_camera(path: &Path, pose_columns: bool) -> Result<CameraTrack, ValidateE
 
 impl TrackOutput {
     /// Reads a `track` output folder. Errors name the missing file, or the file and line of a
-    /// malformed row.
+    /// malformed row: a field that does not parse, a `tracked` row whose displacement is not
+    /// finite, a target and frame given twice (even with the same values: `track` writes one
+    /// row for each, so a second one means the file was edited or concatenated).
     pub fn read(dir: &Path) -> Result<TrackOutput, ValidateError> {
         let summary: serde_json::Value = read_json(&dir.join("summary.json"))?;
         let path = dir.join("displacements.csv");
@@ -142,6 +146,8 @@ impl TrackOutput {
             x: f64,
             y: f64,
             status: SampleStatus,
+            /// The row's line (for a duplicate's error; saturated, it stays in the padding).
+            line: u32,
         }
         let mut first = usize::MAX;
         let mut last = 0;
@@ -161,6 +167,23 @@ impl TrackOutput {
                     value: row.text(cs).to_string(),
                 })?;
             let (mut x, mut y) = (row.number(cx)?, row.number(cy)?);
+            if status == SampleStatus::Tracked && !(x.is_finite() && y.is_finite()) {
+                let (name, col) = if x.is_finite() {
+                    ("y_m", cy)
+                } else {
+                    ("x_m", cx)
+                };
+                return Err(ValidateError::Invalid {
+                    path: format!("{}:{}", path.display(), row.line()),
+                    message: format!(
+                        "target {}, frame {frame}: a `tracked` row with {} = {}: a measurement \
+                         must be finite (a sample not measured has another status)",
+                        row.text(cid),
+                        name,
+                        row.text(col)
+                    ),
+                });
+            }
             if status != SampleStatus::Tracked {
                 x = f64::NAN;
                 y = f64::NAN;
@@ -183,6 +206,7 @@ impl TrackOutput {
                 x,
                 y,
                 status,
+                line: u32::try_from(row.line()).unwrap_or(u32::MAX),
             });
         }
         if order.is_empty() {
@@ -211,25 +235,35 @@ impl TrackOutput {
             })
             .collect();
         drop(times);
-        let targets = order
-            .into_iter()
-            .zip(samples)
-            .map(|(id, rows)| {
-                let mut m = MeasuredTarget {
-                    id,
-                    x: vec![f64::NAN; n],
-                    y: vec![f64::NAN; n],
-                    status: vec![SampleStatus::Missing; n],
-                };
-                for r in rows {
-                    let i = r.frame - first;
-                    m.x[i] = r.x;
-                    m.y[i] = r.y;
-                    m.status[i] = r.status;
+        let mut targets = Vec::with_capacity(order.len());
+        for (id, rows) in order.into_iter().zip(samples) {
+            let mut m = MeasuredTarget {
+                id,
+                x: vec![f64::NAN; n],
+                y: vec![f64::NAN; n],
+                status: vec![SampleStatus::Missing; n],
+            };
+            for r in &rows {
+                let i = r.frame - first;
+                if m.status[i] != SampleStatus::Missing {
+                    let first_line = rows
+                        .iter()
+                        .find(|q| q.frame == r.frame)
+                        .map_or(0, |q| q.line as usize);
+                    return Err(ValidateError::DuplicateRow {
+                        path: path.display().to_string(),
+                        line: r.line as usize,
+                        first_line,
+                        target: m.id.clone(),
+                        frame: r.frame,
+                    });
                 }
-                m
-            })
-            .collect();
+                m.x[i] = r.x;
+                m.y[i] = r.y;
+                m.status[i] = r.status;
+            }
+            targets.push(m);
+        }
         let camera = read_camera(&dir.join("camera.csv"), true)?;
         Ok(TrackOutput {
             dir: dir.to_path_buf(),
@@ -238,6 +272,7 @@ impl TrackOutput {
             targets,
             camera,
             summary,
+            provenance: super::Provenance::read(dir)?,
         })
     }
 
@@ -397,6 +432,8 @@ pub struct TruthFolder {
     pub acc_dt_s: f64,
     /// Accelerometer channels by name, m/s².
     pub acc: HashMap<String, Vec<f64>>,
+    /// `provenance.json` (`None`: the folder has none).
+    pub provenance: Option<super::Provenance>,
 }
 
 impl TruthFolder {
@@ -495,6 +532,7 @@ impl TruthFolder {
             .zip(columns)
             .collect();
         let acc_dt_s = 1.0 / info.accelerometer_rate_hz;
+        let provenance = super::Provenance::read(&dir)?;
         Ok(TruthFolder {
             dir,
             info,
@@ -504,6 +542,7 @@ impl TruthFolder {
             acc_start_s: times[0],
             acc_dt_s,
             acc,
+            provenance,
         })
     }
 

@@ -3,12 +3,14 @@
 //! statistics of §6 (Figures 13-16).
 //!
 //! - [`folders`]: reading a `track` output and a simulated truth folder;
+//! - [`provenance`]: what a truth and a track belong to, and the check before scoring;
 //! - [`truths`]: the accelerometer-derived truth and the band-pass given to the vision series;
 //! - [`metrics`]: RMSE, Eq. (10)-(12), Figure 16's bins, box statistics;
 //! - [`validation`]: [`validate`], which scores one test, and the cross-test normalisation.
 
 pub mod folders;
 pub mod metrics;
+pub mod provenance;
 pub mod table;
 pub mod truths;
 pub mod validation;
@@ -17,7 +19,8 @@ pub use folders::{TrackOutput, TruthFolder};
 pub use metrics::{
     BoxStats, PeakError, Rmse, bin_index, box_stats, normalised, peak_abs, peak_error, rmse,
 };
-pub use table::CsvReader;
+pub use provenance::{PROVENANCE_FILE, Provenance, ProvenanceCheck};
+pub use table::{CsvReader, CsvWriter};
 pub use validation::{
     METRICS_FILE, MceNormalised, PatternScore, RegionCheck, TargetScore, TargetSeries, TestSummary,
     TileBin, TilePoint, ValidateOptions, Validation, ValidationSeries, normalise_by_mce,
@@ -103,6 +106,37 @@ pub enum ValidateError {
         path: String,
         /// What is wrong.
         message: String,
+    },
+    /// The track and the truth were not made from the same test (or cannot be scored
+    /// together at all).
+    #[error(
+        "the track {track} and the truth {truth} do not belong to the same test: {fields}; {hint}"
+    )]
+    Mismatch {
+        /// The track folder.
+        track: String,
+        /// The truth folder.
+        truth: String,
+        /// Each field that differs, with both values.
+        fields: String,
+        /// What the user can do.
+        hint: String,
+    },
+    /// The same target and frame twice in a measurement file.
+    #[error(
+        "{path}:{line}: target {target}, frame {frame} again (first at line {first_line}): each target and frame must have one row"
+    )]
+    DuplicateRow {
+        /// The file.
+        path: String,
+        /// The second row's line.
+        line: usize,
+        /// The first row's line.
+        first_line: usize,
+        /// The target.
+        target: String,
+        /// The frame.
+        frame: usize,
     },
     /// The signal processing rejected its input (its message is in this one's, so it is not
     /// also the error's source: a chain printed whole would say it twice).

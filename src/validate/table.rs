@@ -1,17 +1,86 @@
-//! A strict, streaming reader for the plain CSV files shaketrack writes (no quoting, one header
-//! line): every row must have the header's number of fields, and every error names the file and
-//! line.
+//! The CSV files shaketrack writes and reads back: one writer ([`CsvWriter`]) that quotes every
+//! field as RFC 4180 asks (only where needed: a field holding a comma, a double quote, a carriage
+//! return or a line feed is put in double quotes, its quotes doubled), and a strict, streaming
+//! reader ([`CsvReader`]) that accepts such quoting: one header line, every row with the
+//! header's number of fields, every error naming the file and line; blank lines and lines
+//! starting with `#` (the comment line of `metrics.csv`) are skipped. Both are the `csv` crate's.
 //!
-//! It holds one line at a time. A validation reads every series of a test, and these files grow
-//! with the test's duration (a 10-minute test's `targets.csv` is 180 MB): reading them whole
-//! made the end of a run grow by about 19 KB per frame (BENCHMARKS.md, "Memory against
+//! The reader holds one record at a time. A validation reads every series of a test, and these
+//! files grow with the test's duration (a 10-minute test's `targets.csv` is 180 MB): reading them
+//! whole made the end of a run grow by about 19 KB per frame (BENCHMARKS.md, "Memory against
 //! duration"). The callers keep only the numbers they need, in compact arrays.
 
 use std::collections::HashMap;
-use std::io::BufRead;
+use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
 use super::ValidateError;
+
+/// The one writer of shaketrack's CSV files: fields are written as they come, each quoted as
+/// RFC 4180 asks when it holds a comma, a quote or a line break (ids are restricted to
+/// characters that never need it, but free text such as a scene name may), lines end in `\n`.
+pub struct CsvWriter<W: std::io::Write> {
+    inner: csv::Writer<W>,
+    buf: String,
+}
+
+impl CsvWriter<std::io::BufWriter<std::fs::File>> {
+    /// Creates (or truncates) `path`.
+    pub fn create(path: &Path) -> std::io::Result<Self> {
+        Ok(Self::new(std::io::BufWriter::new(std::fs::File::create(
+            path,
+        )?)))
+    }
+}
+
+impl<W: std::io::Write> CsvWriter<W> {
+    /// Writes CSV into `w` (which may already hold a comment line).
+    pub fn new(w: W) -> Self {
+        CsvWriter {
+            inner: csv::WriterBuilder::new()
+                .flexible(false)
+                .terminator(csv::Terminator::Any(b'\n'))
+                .quote_style(csv::QuoteStyle::Necessary)
+                .from_writer(w),
+            buf: String::new(),
+        }
+    }
+
+    /// Appends one field to the current record (ended by [`CsvWriter::end`]).
+    pub fn field(&mut self, value: impl std::fmt::Display) -> std::io::Result<()> {
+        self.buf.clear();
+        write!(self.buf, "{value}").map_err(std::io::Error::other)?;
+        self.inner.write_field(&self.buf)?;
+        Ok(())
+    }
+
+    /// Ends the current record.
+    pub fn end(&mut self) -> std::io::Result<()> {
+        self.inner.write_record(None::<&[u8]>)?;
+        Ok(())
+    }
+
+    /// Writes a whole record, e.g. `w.row(&[format_args!("{k}"), format_args!("{t:.6}")])`.
+    pub fn row(&mut self, fields: &[std::fmt::Arguments<'_>]) -> std::io::Result<()> {
+        for f in fields {
+            self.field(f)?;
+        }
+        self.end()
+    }
+
+    /// Writes a header (or any record of plain text fields).
+    pub fn header(&mut self, names: &[&str]) -> std::io::Result<()> {
+        for n in names {
+            self.field(n)?;
+        }
+        self.end()
+    }
+
+    /// Flushes what is buffered to the file.
+    pub fn flush(&mut self) -> std::io::Result<()> {
+        self.inner.flush()
+    }
+}
 
 /// A CSV file read row by row.
 #[derive(Debug)]
@@ -21,11 +90,10 @@ pub struct CsvReader<R> {
     /// Column names.
     pub header: Vec<String>,
     index: HashMap<String, usize>,
-    reader: R,
-    /// The current line, its 1-based number, and its fields' byte ranges in it (trimmed).
-    line: String,
+    reader: csv::Reader<R>,
+    /// The current record and the 1-based line it starts on.
+    record: csv::StringRecord,
     line_no: usize,
-    fields: Vec<(usize, usize)>,
 }
 
 /// One body row of a [`CsvReader`], valid until the next call to [`CsvReader::next_row`].
@@ -33,9 +101,8 @@ pub struct CsvReader<R> {
 pub struct Row<'a> {
     path: &'a Path,
     header: &'a [String],
-    line: &'a str,
+    record: &'a csv::StringRecord,
     line_no: usize,
-    fields: &'a [(usize, usize)],
 }
 
 impl CsvReader<std::io::BufReader<std::fs::File>> {
@@ -50,29 +117,30 @@ impl CsvReader<std::io::BufReader<std::fs::File>> {
     }
 }
 
-impl<R: BufRead> CsvReader<R> {
+impl<R: std::io::Read> CsvReader<R> {
     /// Reads the header from `reader`; `path` is used in errors.
     pub fn new(path: &Path, reader: R) -> Result<Self, ValidateError> {
         let mut r = CsvReader {
             path: path.to_path_buf(),
             header: Vec::new(),
             index: HashMap::new(),
-            reader,
-            line: String::new(),
+            reader: csv::ReaderBuilder::new()
+                .has_headers(false)
+                .flexible(true)
+                .trim(csv::Trim::All)
+                .comment(Some(b'#'))
+                .buffer_capacity(1 << 16)
+                .from_reader(reader),
+            record: csv::StringRecord::new(),
             line_no: 0,
-            fields: Vec::new(),
         };
-        if !r.next_line()? {
+        if !r.next_record()? {
             return Err(ValidateError::Invalid {
                 path: path.display().to_string(),
                 message: "empty file: no header line".into(),
             });
         }
-        r.header = r
-            .fields
-            .iter()
-            .map(|&(a, b)| r.line[a..b].to_string())
-            .collect();
+        r.header = r.record.iter().map(str::to_string).collect();
         r.index = r
             .header
             .iter()
@@ -82,30 +150,33 @@ impl<R: BufRead> CsvReader<R> {
         Ok(r)
     }
 
-    /// Reads the next non-blank line into `self.line` and splits it; false at the end.
-    fn next_line(&mut self) -> Result<bool, ValidateError> {
+    /// Reads the next record that is not a blank line into `self.record`; false at the end.
+    fn next_record(&mut self) -> Result<bool, ValidateError> {
         loop {
-            self.line.clear();
-            let n = self
-                .reader
-                .read_line(&mut self.line)
-                .map_err(|source| ValidateError::Io {
-                    path: format!("{}:{}", self.path.display(), self.line_no + 1),
-                    error: source,
-                })?;
-            if n == 0 {
+            let more = self.reader.read_record(&mut self.record).map_err(|e| {
+                let line = e.position().map_or(self.line_no + 1, |p| p.line() as usize);
+                let at = format!("{}:{line}", self.path.display());
+                match e.into_kind() {
+                    csv::ErrorKind::Io(error) => ValidateError::Io { path: at, error },
+                    kind => ValidateError::Invalid {
+                        path: at,
+                        message: match kind {
+                            csv::ErrorKind::Utf8 { .. } => "not valid UTF-8 text".into(),
+                            other => format!("{other:?}"),
+                        },
+                    },
+                }
+            })?;
+            if !more {
                 return Ok(false);
             }
-            self.line_no += 1;
-            if self.line.trim().is_empty() {
+            self.line_no = self
+                .record
+                .position()
+                .map_or(self.line_no + 1, |p| p.line() as usize);
+            // A line of spaces is one empty field: blank, skipped like an empty line.
+            if self.record.len() == 1 && self.record[0].is_empty() {
                 continue;
-            }
-            self.fields.clear();
-            let base = self.line.as_ptr() as usize;
-            for f in self.line.trim_end_matches(['\n', '\r']).split(',') {
-                let f = f.trim();
-                let start = f.as_ptr() as usize - base;
-                self.fields.push((start, start + f.len()));
             }
             return Ok(true);
         }
@@ -114,26 +185,24 @@ impl<R: BufRead> CsvReader<R> {
     /// The next body row, `None` at the end of the file. Errors: a row with a different number
     /// of fields than the header (a truncated file), or a read error, naming the line.
     pub fn next_row(&mut self) -> Result<Option<Row<'_>>, ValidateError> {
-        if !self.next_line()? {
+        if !self.next_record()? {
             return Ok(None);
         }
-        if self.fields.len() != self.header.len() {
+        if self.record.len() != self.header.len() {
             return Err(ValidateError::FieldCount {
                 path: self.path.display().to_string(),
                 line: self.line_no,
                 expected: self.header.len(),
-                found: self.fields.len(),
+                found: self.record.len(),
             });
         }
         Ok(Some(Row {
             path: &self.path,
             header: &self.header,
-            line: &self.line,
+            record: &self.record,
             line_no: self.line_no,
-            fields: &self.fields,
         }))
     }
-
     /// The index of column `name`, or an error naming the file and the column.
     pub fn column(&self, name: &str) -> Result<usize, ValidateError> {
         self.index
@@ -163,8 +232,7 @@ impl<R: BufRead> CsvReader<R> {
 impl<'a> Row<'a> {
     /// Field `col` as text.
     pub fn text(&self, col: usize) -> &'a str {
-        let (a, b) = self.fields[col];
-        &self.line[a..b]
+        self.record.get(col).unwrap_or("")
     }
 
     fn bad(&self, col: usize) -> ValidateError {
@@ -263,5 +331,45 @@ mod tests {
         assert!(r.next_row().unwrap().is_some());
         let e = r.next_row().unwrap_err().to_string();
         assert!(e.contains("d.csv:3"), "{e}");
+    }
+
+    #[test]
+    fn fields_that_need_quotes_are_quoted_and_read_back() {
+        let mut bytes = Vec::new();
+        {
+            let mut w = CsvWriter::new(&mut bytes);
+            w.header(&["frame", "target", "x_m"]).unwrap();
+            let hostile = ["a,b", "say \"hi\"", "two\nlines", "cr\rhere", "plain-1.x_y"];
+            for (k, id) in hostile.iter().enumerate() {
+                w.row(&[
+                    format_args!("{k}"),
+                    format_args!("{id}"),
+                    format_args!("{:.3}", 0.5),
+                ])
+                .unwrap();
+            }
+            w.flush().unwrap();
+        }
+        let text = String::from_utf8(bytes.clone()).unwrap();
+        assert!(
+            text.starts_with("frame,target,x_m\n0,\"a,b\",0.500\n"),
+            "{text}"
+        );
+        assert!(
+            text.contains("4,plain-1.x_y,0.500\n"),
+            "unquoted when not needed: {text}"
+        );
+        let mut r = CsvReader::new(Path::new("q.csv"), bytes.as_slice()).unwrap();
+        let mut got = Vec::new();
+        while let Some(row) = r.next_row().unwrap() {
+            got.push((row.index(0).unwrap(), row.text(1).to_string(), row.line()));
+        }
+        let ids: Vec<&str> = got.iter().map(|g| g.1.as_str()).collect();
+        assert_eq!(
+            ids,
+            ["a,b", "say \"hi\"", "two\nlines", "cr\rhere", "plain-1.x_y"]
+        );
+        // Lines are those of the file: the record after the two-line field starts on line 6.
+        assert_eq!(got.iter().map(|g| g.2).collect::<Vec<_>>(), [2, 3, 4, 6, 7]);
     }
 }

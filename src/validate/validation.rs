@@ -15,6 +15,8 @@ use serde::{Deserialize, Deserializer, Serialize};
 
 use super::folders::{TrackOutput, TruthFolder};
 use super::metrics::{BoxStats, PeakError, Rmse, box_stats, peak_abs, peak_error, rmse};
+use super::provenance::{self, ProvenanceCheck};
+use super::table::CsvWriter;
 use super::truths::{accelerometer_displacement, band_pass_like_truth, fill_gaps, sample_at};
 use super::{ValidateError, bin_index};
 use crate::signal::{FilterPhase, GroundTruthOptions, estimate_offset};
@@ -59,6 +61,10 @@ pub struct ValidateOptions {
     pub mce_r_percent: Option<f64>,
     /// The earthquake the test belongs to, for Eq. (11)-(12) (`None`: from the description).
     pub event: Option<String>,
+    /// Score a track whose provenance says it was made from another scene, seed or frame rate
+    /// than the truth (real footage against a truth made elsewhere); the mismatch is kept in
+    /// [`Validation::provenance`]. See [`super::provenance`].
+    pub allow_mismatch: bool,
 }
 
 impl Default for ValidateOptions {
@@ -72,6 +78,7 @@ impl Default for ValidateOptions {
             bin_width: 0.1,
             mce_r_percent: None,
             event: None,
+            allow_mismatch: false,
         }
     }
 }
@@ -420,6 +427,10 @@ pub struct Validation {
     pub regions: Vec<RegionCheck>,
     /// Camera trajectory.
     pub camera: Option<CameraScore>,
+    /// How the track's and the truth's provenance compared (absent in scores written before it
+    /// existed).
+    #[serde(default)]
+    pub provenance: ProvenanceCheck,
 }
 
 /// The series behind the figures, all on the vision frames.
@@ -490,6 +501,13 @@ pub fn validate<'a>(
     options: &ValidateOptions,
     mut progress: impl FnMut(usize, usize),
 ) -> Result<(Validation, ValidationSeries<'a>), ValidateError> {
+    let provenance = provenance::check(
+        track.provenance.as_ref(),
+        &track.dir,
+        truth.provenance.as_ref(),
+        &truth.dir,
+        options.allow_mismatch,
+    )?;
     let disp_path = track.dir.join("displacements.csv").display().to_string();
     let truth_targets_path = truth.dir.join("targets.csv").display().to_string();
     let n = track.frames.len();
@@ -879,6 +897,7 @@ pub fn validate<'a>(
         tile_bins,
         regions: checks,
         camera,
+        provenance,
     };
     Ok((validation, out))
 }
@@ -896,15 +915,6 @@ fn fmt(v: f64) -> String {
     } else {
         "NaN".into()
     }
-}
-
-fn create(path: &Path) -> Result<std::io::BufWriter<std::fs::File>, ValidateError> {
-    std::fs::File::create(path)
-        .map(std::io::BufWriter::new)
-        .map_err(|source| ValidateError::Io {
-            path: path.display().to_string(),
-            error: source,
-        })
 }
 
 /// The CSV files [`Validation::write`] writes, and the report reads back.
@@ -928,47 +938,79 @@ impl Validation {
         .map_err(io(&path))?;
 
         let path = dir.join("metrics.csv");
-        let mut f = create(&path)?;
         let pct = |p: &Option<PeakError>| p.map(|p| p.percent).unwrap_or(f64::NAN);
         (|| -> std::io::Result<()> {
-            writeln!(f, "# shaketrack {} seed {} test {}", self.version, self.seed, self.test)?;
+            let mut f = std::io::BufWriter::new(std::fs::File::create(&path)?);
+            // A comment line: the test name is free text, kept on one line.
+            let test: String = self
+                .test
+                .chars()
+                .map(|c| if c.is_control() { ' ' } else { c })
+                .collect();
             writeln!(
                 f,
-                "target,pattern,region,direction,tile_m,valid,missing,rmse_exact_m,peak_error_exact_pct,rmse_accel_m,peak_error_accel_pct,truth_gap_m,peak_truth_m,d_over_peak,normalised_rmse"
+                "# shaketrack {} seed {} test {test}",
+                self.version, self.seed
             )?;
+            let mut f = CsvWriter::new(f);
+            f.header(&[
+                "target",
+                "pattern",
+                "region",
+                "direction",
+                "tile_m",
+                "valid",
+                "missing",
+                "rmse_exact_m",
+                "peak_error_exact_pct",
+                "rmse_accel_m",
+                "peak_error_accel_pct",
+                "truth_gap_m",
+                "peak_truth_m",
+                "d_over_peak",
+                "normalised_rmse",
+            ])?;
             for s in &self.targets {
                 let ratio = s.tile_m.map(|d| d / s.peak_truth_m).unwrap_or(f64::NAN);
-                writeln!(
-                    f,
-                    "{},{},{},{},{},{},{},{},{},{},{},{},{},{},{}",
-                    s.target,
-                    s.pattern,
-                    s.region,
-                    s.direction,
-                    s.tile_m.map(fmt).unwrap_or_else(|| "NaN".into()),
-                    s.accel.valid,
-                    s.accel.missing,
-                    fmt(s.exact.value),
-                    fmt(pct(&s.exact_peak)),
-                    fmt(s.accel.value),
-                    fmt(pct(&s.accel_peak)),
-                    fmt(s.truth_gap.value),
-                    fmt(s.peak_truth_m),
-                    fmt(ratio),
-                    fmt(s.accel.value / s.peak_truth_m)
-                )?;
+                f.row(&[
+                    format_args!("{}", s.target),
+                    format_args!("{}", s.pattern),
+                    format_args!("{}", s.region),
+                    format_args!("{}", s.direction),
+                    format_args!("{}", s.tile_m.map(fmt).unwrap_or_else(|| "NaN".into())),
+                    format_args!("{}", s.accel.valid),
+                    format_args!("{}", s.accel.missing),
+                    format_args!("{}", fmt(s.exact.value)),
+                    format_args!("{}", fmt(pct(&s.exact_peak))),
+                    format_args!("{}", fmt(s.accel.value)),
+                    format_args!("{}", fmt(pct(&s.accel_peak))),
+                    format_args!("{}", fmt(s.truth_gap.value)),
+                    format_args!("{}", fmt(s.peak_truth_m)),
+                    format_args!("{}", fmt(ratio)),
+                    format_args!("{}", fmt(s.accel.value / s.peak_truth_m)),
+                ])?;
             }
             f.flush()
         })()
         .map_err(io(&path))?;
 
         let path = dir.join("series.csv");
-        let mut f = create(&path)?;
         (|| -> std::io::Result<()> {
-            writeln!(
-                f,
-                "frame,time_s,target,region,vision_x_m,vision_y_m,vision_bp_x_m,vision_bp_y_m,exact_x_m,exact_y_m,accel_x_m,accel_y_m"
-            )?;
+            let mut f = CsvWriter::create(&path)?;
+            f.header(&[
+                "frame",
+                "time_s",
+                "target",
+                "region",
+                "vision_x_m",
+                "vision_y_m",
+                "vision_bp_x_m",
+                "vision_bp_y_m",
+                "exact_x_m",
+                "exact_y_m",
+                "accel_x_m",
+                "accel_y_m",
+            ])?;
             for t in &series.targets {
                 let accel = series.accel(t.region).ok_or_else(|| {
                     std::io::Error::other(format!("no series of region {}", t.region))
@@ -984,11 +1026,14 @@ impl Validation {
                     accel[1],
                 ];
                 for i in 0..series.frames.len() {
-                    write!(f, "{},{:.6},{},{}", series.frames[i], series.time_s[i], t.id, t.region)?;
+                    f.field(series.frames[i])?;
+                    f.field(format_args!("{:.6}", series.time_s[i]))?;
+                    f.field(&t.id)?;
+                    f.field(t.region)?;
                     for c in cols {
-                        write!(f, ",{}", fmt(c[i]))?;
+                        f.field(fmt(c[i]))?;
                     }
-                    writeln!(f)?;
+                    f.end()?;
                 }
             }
             f.flush()
@@ -996,19 +1041,28 @@ impl Validation {
         .map_err(io(&path))?;
 
         let path = dir.join("regions.csv");
-        let mut f = create(&path)?;
         (|| -> std::io::Result<()> {
-            writeln!(
-                f,
-                "frame,time_s,region,accel_x_m,accel_y_m,accel_causal_x_m,accel_causal_y_m,exact_x_m,exact_y_m"
-            )?;
+            let mut f = CsvWriter::create(&path)?;
+            f.header(&[
+                "frame",
+                "time_s",
+                "region",
+                "accel_x_m",
+                "accel_y_m",
+                "accel_causal_x_m",
+                "accel_causal_y_m",
+                "exact_x_m",
+                "exact_y_m",
+            ])?;
             for (region, cols) in &series.regions {
                 for i in 0..series.frames.len() {
-                    write!(f, "{},{:.6},{region}", series.frames[i], series.time_s[i])?;
+                    f.field(series.frames[i])?;
+                    f.field(format_args!("{:.6}", series.time_s[i]))?;
+                    f.field(region)?;
                     for c in cols {
-                        write!(f, ",{}", fmt(c[i]))?;
+                        f.field(fmt(c[i]))?;
                     }
-                    writeln!(f)?;
+                    f.end()?;
                 }
             }
             f.flush()
@@ -1016,18 +1070,25 @@ impl Validation {
         .map_err(io(&path))?;
 
         let path = dir.join("camera.csv");
-        let mut f = create(&path)?;
         (|| -> std::io::Result<()> {
-            writeln!(
-                f,
-                "frame,time_s,est_x_m,est_y_m,est_z_m,truth_x_m,truth_y_m,truth_z_m"
-            )?;
+            let mut f = CsvWriter::create(&path)?;
+            f.header(&[
+                "frame",
+                "time_s",
+                "est_x_m",
+                "est_y_m",
+                "est_z_m",
+                "truth_x_m",
+                "truth_y_m",
+                "truth_z_m",
+            ])?;
             for i in 0..series.frames.len() {
-                write!(f, "{},{:.6}", series.frames[i], series.time_s[i])?;
+                f.field(series.frames[i])?;
+                f.field(format_args!("{:.6}", series.time_s[i]))?;
                 for c in &series.camera {
-                    write!(f, ",{}", fmt(c[i]))?;
+                    f.field(fmt(c[i]))?;
                 }
-                writeln!(f)?;
+                f.end()?;
             }
             f.flush()
         })()
