@@ -13,8 +13,14 @@ use shaketrack::validate::{CsvReader, Validation};
 
 const DEFAULT: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/scenes/default.toml");
 
+/// The binary under test: this build's, or `$SHAKETRACK_BIN` (another build, e.g. of the code
+/// before these checks, to see each test fail on it).
 fn shaketrack(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_shaketrack"))
+    let bin = std::env::var_os("SHAKETRACK_BIN").map_or_else(
+        || PathBuf::from(env!("CARGO_BIN_EXE_shaketrack")),
+        PathBuf::from,
+    );
+    Command::new(bin)
         .args(args)
         .env("CI", "1")
         .output()

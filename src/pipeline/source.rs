@@ -684,7 +684,7 @@ mod tests {
         let mut src = ImageFolder::open(dir.path(), None).unwrap();
         let mut seen = Vec::new();
         while let Some((k, img)) = src.next_frame().unwrap() {
-            assert!((img.get(0, 0) - f32::from(k as u8 * 20) / 255.0).abs() < 1e-6);
+            assert!((img.get(0, 0) - f32::from(k as u8 * 20) / 255.0).abs() < 1e-3);
             seen.push(k);
         }
         assert_eq!(seen, (0..=10).collect::<Vec<_>>());

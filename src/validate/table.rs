@@ -3,7 +3,8 @@
 //! return or a line feed is put in double quotes, its quotes doubled), and a strict, streaming
 //! reader ([`CsvReader`]) that accepts such quoting: one header line, every row with the
 //! header's number of fields, every error naming the file and line; blank lines and lines
-//! starting with `#` (the comment line of `metrics.csv`) are skipped. Both are the `csv` crate's.
+//! starting with `#` (the comment line of `metrics.csv`) are skipped. Both are the `csv` crate's
+//! (the reader's input goes through `LineEnds`, so that the lines it names are the file's).
 //!
 //! The reader holds one record at a time. A validation reads every series of a test, and these
 //! files grow with the test's duration (a 10-minute test's `targets.csv` is 180 MB): reading them
@@ -82,6 +83,90 @@ impl<W: std::io::Write> CsvWriter<W> {
     }
 }
 
+/// The bytes of a CSV file as the `csv` reader is given them, so that the line it says a record
+/// starts on is the record's own: `\r\n` becomes `\n` (the reader would otherwise count a
+/// record's line before the `\n` of the previous one's `\r\n`), and a blank line gets a space
+/// (the reader would skip it without counting it; a line of one empty field is then skipped
+/// here, counted). A blank line inside a quoted field thus reads as a line with one space:
+/// shaketrack writes no such field.
+#[derive(Debug)]
+struct LineEnds<R> {
+    inner: R,
+    raw: Vec<u8>,
+    out: Vec<u8>,
+    pos: usize,
+    line_start: bool,
+    held_cr: bool,
+    eof: bool,
+}
+
+impl<R: std::io::Read> LineEnds<R> {
+    fn new(inner: R) -> Self {
+        LineEnds {
+            inner,
+            raw: vec![0; 1 << 14],
+            out: Vec::with_capacity(1 << 15),
+            pos: 0,
+            line_start: true,
+            held_cr: false,
+            eof: false,
+        }
+    }
+
+    fn feed(&mut self, b: u8) {
+        if self.held_cr {
+            self.held_cr = false;
+            if b != b'\n' {
+                self.push(b'\r');
+            }
+        }
+        if b == b'\r' {
+            self.held_cr = true;
+        } else {
+            self.push(b);
+        }
+    }
+
+    fn push(&mut self, b: u8) {
+        let end = b == b'\n' || b == b'\r';
+        if self.line_start && end {
+            self.out.push(b' ');
+        }
+        self.out.push(b);
+        self.line_start = end;
+    }
+}
+
+impl<R: std::io::Read> std::io::Read for LineEnds<R> {
+    fn read(&mut self, buf: &mut [u8]) -> std::io::Result<usize> {
+        while self.pos == self.out.len() {
+            if self.eof {
+                return Ok(0);
+            }
+            self.out.clear();
+            self.pos = 0;
+            let n = self.inner.read(&mut self.raw)?;
+            if n == 0 {
+                self.eof = true;
+                if self.held_cr {
+                    self.held_cr = false;
+                    self.push(b'\r');
+                }
+                continue;
+            }
+            let raw = std::mem::take(&mut self.raw);
+            for &b in &raw[..n] {
+                self.feed(b);
+            }
+            self.raw = raw;
+        }
+        let k = (self.out.len() - self.pos).min(buf.len());
+        buf[..k].copy_from_slice(&self.out[self.pos..self.pos + k]);
+        self.pos += k;
+        Ok(k)
+    }
+}
+
 /// A CSV file read row by row.
 #[derive(Debug)]
 pub struct CsvReader<R> {
@@ -90,7 +175,7 @@ pub struct CsvReader<R> {
     /// Column names.
     pub header: Vec<String>,
     index: HashMap<String, usize>,
-    reader: csv::Reader<R>,
+    reader: csv::Reader<LineEnds<R>>,
     /// The current record and the 1-based line it starts on.
     record: csv::StringRecord,
     line_no: usize,
@@ -128,9 +213,8 @@ impl<R: std::io::Read> CsvReader<R> {
                 .has_headers(false)
                 .flexible(true)
                 .trim(csv::Trim::All)
-                .comment(Some(b'#'))
                 .buffer_capacity(1 << 16)
-                .from_reader(reader),
+                .from_reader(LineEnds::new(reader)),
             record: csv::StringRecord::new(),
             line_no: 0,
         };
@@ -174,8 +258,10 @@ impl<R: std::io::Read> CsvReader<R> {
                 .record
                 .position()
                 .map_or(self.line_no + 1, |p| p.line() as usize);
-            // A line of spaces is one empty field: blank, skipped like an empty line.
-            if self.record.len() == 1 && self.record[0].is_empty() {
+            // A blank line (one empty field, see `LineEnds`) and a `#` comment are skipped.
+            if (self.record.len() == 1 && self.record[0].is_empty())
+                || self.record.get(0).is_some_and(|f| f.starts_with('#'))
+            {
                 continue;
             }
             return Ok(true);
@@ -312,6 +398,15 @@ mod tests {
         assert_eq!(reader("a,b,c\n").columns(["c", "a"]).unwrap(), [2, 0]);
         let e = CsvReader::new(Path::new("d.csv"), "\n\n".as_bytes()).unwrap_err();
         assert!(e.to_string().contains("no header"), "{e}");
+
+        // Blank lines (also of spaces) and comments are skipped but counted, with CRLF too.
+        let mut r = reader("# note, \"x\r\na,b\r\n\r\n  \r\n1,2\r\n\n\n3,4");
+        assert_eq!(r.header, ["a", "b"]);
+        let row = r.next_row().unwrap().unwrap();
+        assert_eq!((row.text(1), row.line()), ("2", 5));
+        let row = r.next_row().unwrap().unwrap();
+        assert_eq!((row.text(1), row.line()), ("4", 8));
+        assert!(r.next_row().unwrap().is_none());
 
         // Fields are trimmed, CRLF line ends and empty fields are kept as empty text.
         let mut r = reader("\na , b,c\r\n 1 ,,x y \r\n");

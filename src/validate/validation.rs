@@ -941,11 +941,16 @@ impl Validation {
         let pct = |p: &Option<PeakError>| p.map(|p| p.percent).unwrap_or(f64::NAN);
         (|| -> std::io::Result<()> {
             let mut f = std::io::BufWriter::new(std::fs::File::create(&path)?);
-            // A comment line: the test name is free text, kept on one line.
+            // A comment line (readers skip it): the test name is free text, kept on one line
+            // and without double quotes.
             let test: String = self
                 .test
                 .chars()
-                .map(|c| if c.is_control() { ' ' } else { c })
+                .map(|c| match c {
+                    '"' => '\'',
+                    c if c.is_control() => ' ',
+                    c => c,
+                })
                 .collect();
             writeln!(
                 f,
