@@ -91,6 +91,7 @@ fn truth_files_are_byte_identical_on_any_thread_count() {
         [
             "accelerometers.csv",
             "camera.csv",
+            "provenance.json",
             "table.csv",
             "targets.csv",
             "truth.json"
@@ -108,7 +109,7 @@ fn truth_files_are_byte_identical_on_any_thread_count() {
     let d2 = tempfile::tempdir().unwrap();
     write_truth(&t2, d2.path(), frames.clone(), || {}).unwrap();
     let c = files(d2.path());
-    assert!(c[3].1 != a[3].1, "targets.csv does not depend on the seed");
+    assert!(c[4].1 != a[4].1, "targets.csv does not depend on the seed");
 }
 
 /// The accelerometer truth's own error, and its cause (README §6, "Where the truth gap comes
