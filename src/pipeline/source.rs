@@ -709,7 +709,8 @@ mod tests {
             "no gap in the range"
         );
         let mut src = ImageFolder::open_with(dir.path(), None, true).unwrap();
-        assert_eq!(src.gaps(), &[4..6]);
+        assert_eq!(src.gaps().len(), 1);
+        assert_eq!(src.gaps()[0], 4..6);
         assert!(src.gaps_allowed());
         let ks: Vec<usize> =
             std::iter::from_fn(|| src.next_frame().unwrap().map(|f| f.0)).collect();

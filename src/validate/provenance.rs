@@ -191,7 +191,8 @@ pub fn check(
         soft.push(format!("seed: track {x}, truth {y}"));
     }
     let (fa, fb) = (track.frame_rate_hz, truth.frame_rate_hz);
-    if !((fa - fb).abs() <= 1e-9 * fa.abs().max(fb.abs())) {
+    let same_rate = (fa - fb).abs() <= 1e-9 * fa.abs().max(fb.abs());
+    if !same_rate {
         soft.push(format!("frame rate: track {fa} Hz, truth {fb} Hz"));
     }
     let unknown = missing(&track.stationary, &truth.stationary);
