@@ -127,7 +127,7 @@ fn validate_refuses_another_seeds_scenes_or_frame_rates_truth_unless_allowed() {
     truth_only(s(&rate), &rate2, "3", &[]);
     for (truth, field) in [
         (&seed1, "seed: track 0, truth 1"),
-        (&scene2, "scene digest: track fnv1a128:"),
+        (&scene2, "scene digest: track sha256:"),
         (&rate2, "frame rate: track 59.94 Hz, truth 29.97 Hz"),
     ] {
         let out = dir.join("refused");

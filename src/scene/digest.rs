@@ -7,33 +7,14 @@
 //! are the same scene; comments and layout do not count), followed by the bytes of every
 //! ground-motion record file it reads. The top-level `seed` is left out: a scene run with
 //! another seed (`--seed`, a study's seeds) is the same scene, and the seed is recorded beside
-//! the digest. The hash is 128-bit FNV-1a: it tells accidental differences apart, it is not a
-//! cryptographic seal.
+//! the digest. The hash is SHA-256 (the `sha2` crate, which the study's run markers use too).
 
 use std::fmt::Write as _;
 
+use sha2::{Digest, Sha256};
 use toml::de::{DeTable, DeValue};
 
 use super::{MotionSource, Scene, SceneError, Sources, merged_tree};
-
-/// 128-bit FNV-1a.
-struct Fnv1a128(u128);
-
-impl Fnv1a128 {
-    const OFFSET: u128 = 0x6c62_272e_07bb_0142_62b8_2175_6295_c58d;
-    const PRIME: u128 = 0x0000_0000_0100_0000_0000_0000_0000_013b;
-
-    fn new() -> Self {
-        Fnv1a128(Self::OFFSET)
-    }
-
-    fn update(&mut self, bytes: &[u8]) {
-        for &b in bytes {
-            self.0 ^= u128::from(b);
-            self.0 = self.0.wrapping_mul(Self::PRIME);
-        }
-    }
-}
 
 fn canonical_value(v: &DeValue<'_>, out: &mut String) {
     match v {
@@ -105,9 +86,9 @@ fn canonical_text(sources: &Sources) -> Result<String, SceneError> {
     Ok(out)
 }
 
-/// The digest of `scene`, loaded from `sources`: `fnv1a128:` and 32 hex digits.
+/// The digest of `scene`, loaded from `sources`: `sha256:` and 64 hex digits.
 pub(super) fn scene_digest(sources: &Sources, scene: &Scene) -> Result<String, SceneError> {
-    let mut h = Fnv1a128::new();
+    let mut h = Sha256::new();
     h.update(canonical_text(sources)?.as_bytes());
     for c in scene.ground_motion.components.iter().flatten() {
         if let MotionSource::Record { path, .. } = &c.source {
@@ -120,7 +101,8 @@ pub(super) fn scene_digest(sources: &Sources, scene: &Scene) -> Result<String, S
             }
         }
     }
-    Ok(format!("fnv1a128:{:032x}", h.0))
+    let hex: String = h.finalize().iter().map(|b| format!("{b:02x}")).collect();
+    Ok(format!("sha256:{hex}"))
 }
 
 #[cfg(test)]
@@ -145,7 +127,7 @@ mod tests {
             &scene("# another layout\nseed = 7\nduration_s = 2_0.00"),
         );
         assert_eq!(a, same);
-        assert!(a.starts_with("fnv1a128:") && a.len() == 9 + 32, "{a}");
+        assert!(a.starts_with("sha256:") && a.len() == 7 + 64, "{a}");
         let other = digest_of(dir.path(), "c.toml", &scene("duration_s = 21.0"));
         assert_ne!(a, other);
         assert_ne!(a, Scene::load(&base).unwrap().digest);

@@ -601,7 +601,9 @@ fn merge_into(base: &mut toml::Table, over: toml::Table) {
 
 /// The digest of a resolved scene ([`resolve_scene`]) that a run's marker records: the SHA-256 of
 /// its TOML text with each record path cut to its folder and file name (the rest says where the
-/// files lie, not what the run analysed, so the digest is the same on every checkout).
+/// files lie, not what the run analysed, so the digest is the same on every checkout). It names
+/// the run (its seed included); `Scene::digest`, which truths and tracks record, names the test
+/// (the scene's content and its records' bytes, the seed apart).
 pub fn scene_digest(doc: &toml::Table) -> String {
     let mut doc = doc.clone();
     if let Some(toml::Value::Table(gm)) = doc.get_mut("ground_motion") {
