@@ -142,7 +142,9 @@ fn a_target_leaving_the_frame_is_lost_with_nan() {
                     assert_eq!(*frame, first);
                     assert!(r.warning.is_none(), "the warning is given once");
                 }
-                (TrackStatus::Tracked, Some(_)) => panic!("{method:?}: tracked again after lost"),
+                (TrackStatus::Tracked | TrackStatus::Reacquired { .. }, _) => {
+                    panic!("{method:?}: found again off the frame at {k}")
+                }
             }
             if lost_at.is_some() {
                 assert!(r.centre.x.is_nan() && r.centre.y.is_nan());
@@ -181,9 +183,19 @@ fn a_blanked_target_is_lost_for_low_contrast() {
             s => panic!("{method:?}: {s:?}"),
         }
         assert!(r.centre.x.is_nan() && r.warning.is_some());
-        // Coming back does not revive a lost target: no frozen or re-guessed value.
+        // No frozen or re-guessed value while it is blank; coming back, it is measured again.
+        let r = tr.track(&blank);
+        assert!(!r.status.is_tracked() && r.centre.x.is_nan() && r.warning.is_none());
         let r = tr.track(&f0);
-        assert!(!r.status.is_tracked() && r.centre.x.is_nan());
+        assert_eq!(
+            r.status,
+            TrackStatus::Reacquired { lost_frame: 2 },
+            "{method:?}"
+        );
+        assert!(
+            (r.centre.x - 60.0).hypot(r.centre.y - 60.0) < 1.0,
+            "{method:?}"
+        );
     }
 }
 
@@ -265,7 +277,13 @@ fn a_symmetric_blob_is_not_a_board() {
             CheckerboardTracker::init(&img, Point2::new(60.0, 60.0), 1, options(Method::Refined))
                 .map(|t| t.reference().centre)
                 .unwrap_err();
-        assert!(e.to_string().contains("saddle contrast"), "{name}: {e}");
+        // Refused for its saddle contrast, or (the noise maxima under the detector's quality
+        // threshold) for want of a candidate junction at all.
+        let e = e.to_string();
+        assert!(
+            e.contains("saddle contrast") || e.contains("corners found"),
+            "{name}: {e}"
+        );
     }
     let mut board = render(120, 120, (60.3, 59.6), 9.0, 2);
     for y in 0..120 {

@@ -18,8 +18,14 @@
 //!    fewer than four usable stationary targets has no pose: NaN downstream and a warning naming
 //!    the frame, never the previous frame's pose.
 //!
-//! Lost targets stay lost (NaN from the frame they were lost in, with a warning naming the target
-//! and the frame); positions are never frozen or extrapolated.
+//! A lost target is NaN from the frame it was lost in (a warning names the target and the frame);
+//! positions are never frozen or extrapolated. In every later frame, after the tracked targets,
+//! each lost target is searched for again where its group's motion puts it: its reference pixel
+//! moved by the median image displacement (from the reference frame) of the tracked targets of
+//! its group (stationary targets move with the camera, moving ones with the rigid roof; the other
+//! group's when none of its own is tracked, its own last position when no target is), and is
+//! re-acquired when its tracker finds it there (status `Reacquired`, a warning naming the frame).
+//! A target not found in the reference frame has no reference to search for and stays lost.
 
 use rayon::prelude::*;
 
@@ -254,17 +260,28 @@ impl TargetTrack {
         }
     }
 
-    fn track(&mut self, frame: &dyn FrameView) -> Observation {
+    /// True while the tracker is lost and searches for the target again (never for a target
+    /// missing from the reference frame).
+    fn searching(&self) -> bool {
+        match &self.tracker {
+            Tracker::Checkerboard(t) => t.is_lost(),
+            Tracker::Rings(t) => t.is_lost(),
+            Tracker::Missing { .. } => false,
+        }
+    }
+
+    /// The next frame's observation; `predicted` is where a lost target is searched for.
+    fn track(&mut self, frame: &dyn FrameView, predicted: Option<Point2>) -> Observation {
         match &mut self.tracker {
             Tracker::Checkerboard(t) => {
-                let r = t.track(frame);
+                let r = t.track_predicted(frame, predicted);
                 Observation {
                     pixel: r.centre,
                     status: r.status,
                 }
             }
             Tracker::Rings(t) => {
-                let r = t.track(frame);
+                let r = t.track_predicted(frame, predicted.map(|p| [p.x, p.y]));
                 Observation {
                     pixel: Point2::new(r.centre[0], r.centre[1]),
                     status: r.status,
@@ -301,6 +318,35 @@ pub fn lost_reason_text(reason: &LostReason) -> String {
         LostReason::TrackingFailure { .. } => "tracking_failure".into(),
         LostReason::NotDetected { .. } => "not_detected".into(),
     }
+}
+
+/// The median image displacement, from the reference frame, of the targets of a group measured
+/// in this frame (`None` for a target not yet tracked or searched), per axis; `None` when none
+/// is tracked.
+fn group_displacement(
+    tracks: &[TargetTrack],
+    observations: &[Option<Observation>],
+) -> Option<(f64, f64)> {
+    let (mut dx, mut dy): (Vec<f64>, Vec<f64>) = tracks
+        .iter()
+        .zip(observations)
+        .filter_map(|(t, o)| {
+            let o = o.as_ref()?;
+            let r = t.reference().pixel;
+            let d = (o.pixel.x - r.x, o.pixel.y - r.y);
+            (o.status.is_tracked() && d.0.is_finite() && d.1.is_finite()).then_some(d)
+        })
+        .unzip();
+    let median = |v: &mut Vec<f64>| {
+        v.sort_by(f64::total_cmp);
+        let n = v.len();
+        if n % 2 == 1 {
+            v[n / 2]
+        } else {
+            0.5 * (v[n / 2 - 1] + v[n / 2])
+        }
+    };
+    (!dx.is_empty()).then(|| (median(&mut dx), median(&mut dy)))
 }
 
 /// The ring radii in pixels of a ring target centred at the world point `centre` (on a
@@ -619,17 +665,63 @@ impl Analysis {
                 }
             }
         }
-        let track_all = |tracks: &mut Vec<TargetTrack>| -> Vec<Observation> {
+        // The targets being tracked first; the lost ones after them, searched for where the
+        // tracked ones' motion puts them (`None`: not searched in this pass).
+        let track_all = |tracks: &mut Vec<TargetTrack>,
+                         predicted: Option<&[Option<Point2>]>|
+         -> Vec<Option<Observation>> {
             tracks
                 .par_iter_mut()
-                .map(|t| {
+                .enumerate()
+                .map(|(i, t)| {
                     let view: &dyn FrameView = image;
-                    t.track(view)
+                    match predicted {
+                        None => (!t.searching()).then(|| t.track(view, None)),
+                        Some(p) => t.searching().then(|| t.track(view, p[i])),
+                    }
                 })
                 .collect()
         };
-        let stationary = track_all(&mut self.stationary);
-        let moving = track_all(&mut self.moving);
+        let mut stationary = track_all(&mut self.stationary, None);
+        let mut moving = track_all(&mut self.moving, None);
+        if self
+            .stationary
+            .iter()
+            .chain(&self.moving)
+            .any(TargetTrack::searching)
+        {
+            let ds = group_displacement(&self.stationary, &stationary);
+            let dm = group_displacement(&self.moving, &moving);
+            let predict = |tracks: &[TargetTrack], own: Option<(f64, f64)>| {
+                let d = own.or(ds).or(dm);
+                tracks
+                    .iter()
+                    .map(|t| {
+                        let (d, r) = (d?, t.reference().pixel);
+                        Some(Point2::new(r.x + d.0, r.y + d.1))
+                    })
+                    .collect::<Vec<_>>()
+            };
+            let (ps, pm) = (predict(&self.stationary, ds), predict(&self.moving, dm));
+            for (obs, found) in [
+                (&mut stationary, track_all(&mut self.stationary, Some(&ps))),
+                (&mut moving, track_all(&mut self.moving, Some(&pm))),
+            ] {
+                for (o, f) in obs.iter_mut().zip(found) {
+                    if f.is_some() {
+                        *o = f;
+                    }
+                }
+            }
+        }
+        let stationary: Vec<Observation> = stationary
+            .into_iter()
+            .map(|o| o.expect("every target tracked or searched"))
+            .collect();
+        let moving: Vec<Observation> = moving
+            .into_iter()
+            .map(|o| o.expect("every target tracked or searched"))
+            .collect();
         let mut warnings = Vec::new();
         for (t, o) in self
             .stationary
@@ -637,15 +729,23 @@ impl Analysis {
             .zip(&stationary)
             .chain(self.moving.iter_mut().zip(&moving))
         {
-            if let TrackStatus::Lost { reason, frame: k } = &o.status
-                && !t.reported_lost
-            {
-                t.reported_lost = true;
-                warnings.push(format!(
-                    "frame {frame}: target {} lost ({}); NaN from frame {k} on",
-                    t.id,
-                    lost_reason_text(reason)
-                ));
+            match &o.status {
+                TrackStatus::Lost { reason, frame: k } if !t.reported_lost => {
+                    t.reported_lost = true;
+                    warnings.push(format!(
+                        "frame {frame}: target {} lost ({}); NaN from frame {k} until it is re-acquired",
+                        t.id,
+                        lost_reason_text(reason)
+                    ));
+                }
+                TrackStatus::Reacquired { lost_frame } => {
+                    t.reported_lost = false;
+                    warnings.push(format!(
+                        "frame {frame}: target {} re-acquired (lost since frame {lost_frame})",
+                        t.id
+                    ));
+                }
+                _ => {}
             }
         }
         let pixels: Vec<Point2> = stationary.iter().map(|o| o.pixel).collect();

@@ -8,7 +8,7 @@
 //! | `displacements.csv` | `frame,time_s,target,x_m,y_m,status`: each moving target's displacement in world X and Y from the reference frame, by the chosen roof model (`--plane`); `NaN` when not measured; status `tracked`, `inferred` (rigid roof: from the roof's motion, the target's own track lost), `lost:<reason>`, `nopose` or `no_intersection` |
 //! | `displacements_all.csv` | `frame,time_s,target,plane,x_m,y_m,z_m,status`: both roof models (`fixed` has z = 0 by assumption) |
 //! | `camera.csv` | `frame,time_s,rx,ry,rz,tx_m,ty_m,tz_m,reprojection_rms_px,inliers,status`: `camera_from_world` as axis-angle and translation; status `ok` or `nopose` |
-//! | `pixels.csv` | `frame,target,kind,u_px,v_px,status`: every tracked centre (distorted pixels) |
+//! | `pixels.csv` | `frame,target,kind,u_px,v_px,status`: every centre (distorted pixels), `status` `tracked`, `reacquired` (found again after a loss) or `lost:<reason>` |
 //! | `overlay_reference.png` | the reference frame's detections (Figure 7) |
 //! | `warnings.txt` | every warning, each naming the frame and target |
 //! | `summary.json` | tool and version, method, roof model, survey, frame range, counts, lost targets |
@@ -169,7 +169,7 @@ impl Writers {
                     TrackStatus::Lost { reason, .. } => {
                         format!("lost:{}", lost_reason_text(reason))
                     }
-                    TrackStatus::Tracked => "missing".into(),
+                    TrackStatus::Tracked | TrackStatus::Reacquired { .. } => "missing".into(),
                 },
             }
         };
@@ -222,6 +222,7 @@ impl Writers {
             for (id, o) in ids.iter().zip(obs.iter()) {
                 let s = match &o.status {
                     TrackStatus::Tracked => "tracked".to_string(),
+                    TrackStatus::Reacquired { .. } => "reacquired".to_string(),
                     TrackStatus::Lost { reason, .. } => {
                         format!("lost:{}", lost_reason_text(reason))
                     }

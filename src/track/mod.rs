@@ -56,20 +56,27 @@ pub enum LostReason {
 pub enum TrackStatus {
     /// Position measured in this frame.
     Tracked,
-    /// Lost in frame `frame` (the first frame it was lost in) for `reason`; positions are NaN from
-    /// then on, never frozen or extrapolated.
+    /// Lost in frame `frame` (the first frame of this loss) for `reason`; positions are NaN from
+    /// then on until the target is re-acquired, never frozen or extrapolated.
     Lost {
         /// Why.
         reason: LostReason,
         /// First frame index in which the target was lost.
         frame: usize,
     },
+    /// Position measured in this frame, the first after a loss: the lost target was searched for
+    /// again (where its neighbours' motion, or its own last position, puts it) and found; the
+    /// frames after it are `Tracked`.
+    Reacquired {
+        /// The first frame of the loss that ended here.
+        lost_frame: usize,
+    },
 }
 
 impl TrackStatus {
-    /// True when the position is valid.
+    /// True when the position is valid (tracked, or re-acquired in this frame).
     pub fn is_tracked(&self) -> bool {
-        matches!(self, TrackStatus::Tracked)
+        matches!(self, TrackStatus::Tracked | TrackStatus::Reacquired { .. })
     }
 }
 

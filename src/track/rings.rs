@@ -51,8 +51,11 @@
 //! A target whose ROI leaves the frame ([`LostReason::OutOfFrame`]), whose ROI contrast
 //! (95th - 5th percentile) falls below `min_contrast` ([`LostReason::LowContrast`]), or for which
 //! fewer than `min_rings` rings are found ([`LostReason::TooFewFeatures`]) or the fitted rings
-//! disagree with the target's geometry ([`LostReason::TrackingFailure`]) is lost for good: its
-//! centre is NaN from that frame on and the status keeps the first frame and the reason.
+//! disagree with the target's geometry ([`LostReason::TrackingFailure`]) is lost: its centre is
+//! NaN from that frame on and the status keeps the first frame and the reason. In every later
+//! frame it is searched for again by the same detector, with the ROI centred where other
+//! targets' motion puts it ([`RingTracker::track_predicted`]) or at its last tracked centre, and
+//! is re-acquired ([`TrackStatus::Reacquired`]) when found.
 
 use super::ellipse::{
     Ellipse, EllipseFitOptions, centre_from_vanishing_line, concentric_centre, fit_dual_conic,
@@ -222,6 +225,8 @@ pub struct RingTracker {
     radii: Vec<f64>,
     polarity: Vec<f64>,
     centre: [f64; 2],
+    /// The centre in the last frame the target was tracked in.
+    last_centre: [f64; 2],
     frame: usize,
     lost: Option<(LostReason, usize)>,
     reference: RingMeasurement,
@@ -257,6 +262,7 @@ impl RingTracker {
             polarity: vec![0.0; radii.len()],
             radii,
             centre: roi_centre,
+            last_centre: roi_centre,
             frame: 0,
             lost: None,
             vanishing_line: None,
@@ -279,10 +285,55 @@ impl RingTracker {
         Ok(t)
     }
 
-    /// Tracks the target in the next frame.
+    /// Tracks the target in the next frame; a lost target is searched for again at its last
+    /// tracked centre ([`RingTracker::track_predicted`]).
     pub fn track<F: FrameView + ?Sized>(&mut self, frame: &F) -> RingMeasurement {
+        self.track_predicted(frame, None)
+    }
+
+    /// Tracks the target in the next frame. While it is lost, the ROI is centred on
+    /// `predicted` (where other targets' motion puts it in this frame) or else on its last
+    /// tracked centre, and the target is re-acquired ([`TrackStatus::Reacquired`]) when the
+    /// detector finds it there; `predicted` is not used while the target is tracked.
+    pub fn track_predicted<F: FrameView + ?Sized>(
+        &mut self,
+        frame: &F,
+        predicted: Option<[f64; 2]>,
+    ) -> RingMeasurement {
         self.frame += 1;
-        self.measure(frame)
+        let Some((reason, first)) = self.lost.clone() else {
+            return self.measure(frame);
+        };
+        self.centre = predicted
+            .filter(|p| p[0].is_finite() && p[1].is_finite())
+            .unwrap_or(self.last_centre);
+        self.lost = None;
+        let mut m = self.measure(frame);
+        if m.status.is_tracked() {
+            m.status = TrackStatus::Reacquired { lost_frame: first };
+            return m;
+        }
+        self.lost = Some((reason.clone(), first));
+        RingMeasurement {
+            frame: self.frame,
+            centre: [f64::NAN; 2],
+            status: TrackStatus::Lost {
+                reason,
+                frame: first,
+            },
+            circles: vec![None; self.radii.len()],
+            roi_origin: [0, 0],
+        }
+    }
+
+    /// True while the target is lost (its last frame reported `Lost`).
+    pub fn is_lost(&self) -> bool {
+        self.lost.is_some()
+    }
+
+    /// The centre in the last frame the target was tracked in.
+    pub fn last_centre(&self) -> [f64; 2] {
+        self.last_centre
     }
 
     /// Sets (or clears) the image vanishing line `l` (`lᵀ x = 0`, pixels) of the target's plane,
@@ -338,6 +389,7 @@ impl RingTracker {
         match result {
             Ok((circles, c)) => {
                 self.centre = c;
+                self.last_centre = c;
                 RingMeasurement {
                     frame: self.frame,
                     centre: c,
@@ -1140,7 +1192,7 @@ mod tests {
     }
 
     #[test]
-    fn lost_targets_are_nan_and_stay_lost() {
+    fn lost_targets_are_nan_until_found_again() {
         let radii = [11.0, 11.0 * 2.0 / 3.0, 11.0 / 3.0];
         let c = [60.37, 58.81];
         let img = ring_image(120, 120, c, &radii, &[0.35, 0.04, 0.8, 0.04]);
@@ -1167,10 +1219,18 @@ mod tests {
                 "{m:?} {:?}",
                 r.status
             );
-            // Never frozen, never re-acquired: the next good frame is still lost, at frame 1.
-            let r = t.track(&img);
+            // Never frozen: the next flat frame is still lost, from frame 1; the next good one
+            // finds it again at its last position.
+            let r = t.track(&flat);
             assert!(r.centre[0].is_nan());
             assert!(matches!(r.status, TrackStatus::Lost { frame: 1, .. }) && r.frame == 2);
+            let r = t.track(&img);
+            assert_eq!(r.status, TrackStatus::Reacquired { lost_frame: 1 }, "{m:?}");
+            assert!(
+                (r.centre[0] - c[0]).hypot(r.centre[1] - c[1]) < 0.3,
+                "{m:?}"
+            );
+            assert_eq!(t.track(&img).status, TrackStatus::Tracked);
 
             // Out of frame: the tracker follows the target (the ROI is centred on the previous
             // centre), and is lost once the ROI leaves the image.

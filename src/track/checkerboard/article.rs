@@ -11,7 +11,8 @@ use crate::imgproc::{
 };
 
 /// The article's steps 1-4 on a frame: corners and centre. `n` is the number of corners to
-/// keep (16, 9 or 7 for the article's types; any number for a generic board).
+/// keep (16, 9 or 7 for the article's types; any number for a generic board): the `n`
+/// strongest, or all of them when there are fewer but at least [`min_corners`].
 pub fn detect_article(
     frame: &dyn FrameView,
     roi_centre: Point2,
@@ -89,9 +90,22 @@ pub fn detect_article(
         (rx1.floor() as usize + 1).min(s),
         (ry1.floor() as usize + 1).min(s),
     );
-    if peaks.len() < n {
+    // MATLAB's `detectHarrisFeatures` keeps the maxima of at least `MinQuality` (0.01) of the
+    // strongest and `selectStrongest(N)` returns up to N of them. On a noise-free frame a board
+    // can have fewer corners than N inside the refined ROI (the outline's corners of tiles of
+    // the class Otsu merged with the background are outside it): its corners are then all of
+    // them, never noise maxima (on a noisy frame those filled the N and moved the mean of the
+    // corners). Fewer than `min_tracked_fraction` of N, which would lose the target in the
+    // next frame, is an error.
+    let strongest = peaks.first().map_or(0.0, |p| p.response);
+    let peaks: Vec<_> = peaks
+        .into_iter()
+        .take_while(|p| p.response >= o.harris_min_quality * strongest)
+        .collect();
+    let least = min_corners(n, o.min_tracked_fraction);
+    if peaks.len() < least || peaks.is_empty() {
         return Err(CheckerboardError::TooFewCorners {
-            required: n,
+            required: least.max(1),
             found: peaks.len(),
         });
     }
@@ -111,6 +125,7 @@ pub fn detect_article(
         }
         SubpixelSurface::Response => None,
     };
+    let n = n.min(peaks.len());
     let mut corners = Vec::with_capacity(n);
     let mut responses = Vec::with_capacity(n);
     for p in peaks.iter().take(n) {
@@ -152,4 +167,10 @@ pub fn detect_article(
         lattice: None,
         tile_px: f64::NAN,
     })
+}
+
+/// The least number of corners a detection of `n` may have: `fraction` of them (rounded up), at
+/// least one; a tracked target with fewer is lost.
+pub(super) fn min_corners(n: usize, fraction: f64) -> usize {
+    ((fraction * n as f64).ceil().max(1.0) as usize).min(n.max(1))
 }

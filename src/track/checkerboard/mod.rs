@@ -66,7 +66,11 @@
 //! **Lost targets.** A target whose window leaves the frame, whose contrast falls below
 //! [`CheckerboardOptions::min_contrast`], whose tracked corners fall under
 //! [`CheckerboardOptions::min_tracked_fraction`] or whose lattice fit fails is `Lost` from that
-//! frame on: NaN positions and a warning, never a frozen or extrapolated value.
+//! frame on: NaN positions and a warning, never a frozen or extrapolated value. In every later
+//! frame it is searched for again, centred where other targets' motion puts it (the analysis
+//! gives that) or at its last tracked centre, and re-acquired (`Reacquired`, then `Tracked`) when
+//! it is found as it was last seen ([`CheckerboardTracker::track_predicted`]): a black or dropped
+//! frame, a brief occlusion or a failed frame does not lose it for the rest of the video.
 
 use nalgebra::Matrix3;
 
@@ -126,6 +130,10 @@ pub struct CheckerboardOptions {
     pub harris_k: f32,
     /// Harris window side (article: 3).
     pub harris_block: usize,
+    /// Harris maxima below this fraction of the strongest one in the refined ROI are no corners
+    /// (MATLAB's `detectHarrisFeatures` `MinQuality`, default 0.01). Without it the flat,
+    /// noise-free parts of a frame have no maxima while every noisy frame has thousands.
+    pub harris_min_quality: f32,
     /// Gradient and window conventions of the Harris response.
     pub harris_style: HarrisStyle,
     /// Surface of the Eq. (3) step.
@@ -201,6 +209,7 @@ impl Default for CheckerboardOptions {
             roi_expansion: 1.1,
             harris_k: 0.04,
             harris_block: 3,
+            harris_min_quality: 0.01,
             harris_style: HarrisStyle::default(),
             subpixel: SubpixelSurface::default(),
             klt: KltOptions {

@@ -1,7 +1,7 @@
 //! The checkerboard tracker: the reference detection, KLT prediction and template search frame
 //! to frame, lost targets and recovered corners.
 
-use super::article::detect_article;
+use super::article::{detect_article, min_corners};
 use super::mean;
 use super::refined::{centre_from_lines, detect_refined, lattice_centre, refine_on_lattice};
 use super::{CheckerboardDetection, CheckerboardError, CheckerboardOptions, contrast, contrast_in};
@@ -43,6 +43,9 @@ pub struct CheckerboardTracker {
     dropped: Vec<Option<(f64, f64)>>,
     /// Article: corners re-detected so far.
     recovered: usize,
+    /// Corners tracked in a frame below which the target is lost ([`min_corners`] of the N
+    /// asked for).
+    required: usize,
     lost: Option<TrackStatus>,
     template: Option<Template>,
 }
@@ -143,8 +146,9 @@ struct TemplateMatch {
 /// The shift `(sx, sy)` in `0..n` x `0..n` that locally minimises the SSD between `t` and the
 /// window of `win` at that offset, by descent over single-pixel shifts from `start` until the
 /// best shift has all eight neighbours evaluated (or lies on the border). `ssd` caches the
-/// evaluated shifts, `n * n` long: NaN not yet evaluated, `Exact(v)` or `AtLeast(v)` (a sum
-/// abandoned once it reached the best so far, which only falls, so such a shift never wins).
+/// evaluated shifts, `n * n` long (shared by descents from several starts): `Unknown`, `Exact(v)`
+/// or `AtLeast(v)` (a sum abandoned once it reached the best so far of its descent, which only
+/// falls, so such a shift never wins that descent).
 /// The best shift's four neighbours are exact on return, for the parabola.
 fn descend_ssd(
     t: &ImageF32,
@@ -167,6 +171,10 @@ fn descend_ssd(
     };
     let (mut bx, mut by) = (start.0.min(n - 1), start.1.min(n - 1));
     for _ in 0..2 * n {
+        // A shift an earlier descent abandoned is summed in full when a descent stands on it.
+        if let Ssd::AtLeast(_) = ssd[by * n + bx] {
+            ssd[by * n + bx] = Ssd::Exact(ssd_at(t, win, bx, by));
+        }
         let Ssd::Exact(c) = eval(bx, by, f64::INFINITY, ssd) else {
             unreachable!("a sum below infinity is exact")
         };
@@ -221,8 +229,12 @@ impl Ssd {
 impl Template {
     /// The best integer shift (around the last displacement) by the sum of squared differences,
     /// refined by a parabola per axis. Coarse to fine: every even shift of the radius on 2 x 2
-    /// box means, then a descent over single-pixel shifts at full resolution from the best one
-    /// ([`descend_ssd`]).
+    /// box means, then descents over single-pixel shifts at full resolution ([`descend_ssd`])
+    /// from the best coarse shift, from the predicted one (the last displacement) and from the
+    /// best coarse shift in another basin, the lowest end winning. A board is periodic: a shift
+    /// by a whole number of tiles matches its interior, and on sharp, aliased edges (noise-free
+    /// frames, tiles of 4 px, 2 px at half resolution) the coarse level can rank such a shift
+    /// first; the full-resolution sums, which see the outline, then tell them apart.
     fn search(&self, frame: &dyn FrameView, radius: usize) -> TemplateMatch {
         let r = radius as isize;
         let (dx0, dy0) = (
@@ -236,8 +248,8 @@ impl Template {
         let n = 2 * radius + 1;
         // Coarse: shift 2s at full resolution is shift s of the half-resolution images. The
         // predicted shift (the last displacement, the middle of the range) is evaluated first;
-        // the others stop summing rows once they exceed the best so far (they cannot win), so
-        // the minimum is the exhaustive search's.
+        // the others stop summing rows once they exceed the second basin's best so far, which
+        // is above the best: the best is the exhaustive search's.
         let win2 = half_resolution(&win);
         let (t2w, t2h) = (self.half.width(), self.half.height());
         let m = radius / 2;
@@ -246,19 +258,22 @@ impl Template {
         let mid = t2h / 2;
         let mut order: Vec<usize> = (0..t2h).collect();
         order.sort_by_key(|&y| (y.abs_diff(mid), y));
-        let mut coarse = (
-            ssd_below(
-                &self.half,
-                &win2,
-                m,
-                m,
-                f64::INFINITY,
-                order.iter().copied(),
-            )
-            .expect("a sum below infinity"),
-            2 * m,
-            2 * m,
-        );
+        let centre = ssd_below(
+            &self.half,
+            &win2,
+            m,
+            m,
+            f64::INFINITY,
+            order.iter().copied(),
+        )
+        .expect("a sum below infinity");
+        // The best coarse shift, and the best one at least two coarse steps from it (another
+        // basin of the SSD), each (value, full-resolution shift).
+        let mut coarse = (centre, 2 * m, 2 * m);
+        let mut other: Option<(f64, usize, usize)> = None;
+        let apart =
+            |a: (usize, usize), b: (usize, usize)| a.0.abs_diff(b.0).max(a.1.abs_diff(b.1)) >= 4;
+        let mut seen: Vec<(f64, usize, usize)> = Vec::new();
         for sy in 0..=radius {
             if sy + t2h > win2.height() {
                 break;
@@ -270,15 +285,37 @@ impl Template {
                 if (sx, sy) == (m, m) {
                     continue;
                 }
-                if let Some(v) =
-                    ssd_below(&self.half, &win2, sx, sy, coarse.0, order.iter().copied())
+                let limit = other.map_or(f64::INFINITY, |o| o.0);
+                if let Some(v) = ssd_below(&self.half, &win2, sx, sy, limit, order.iter().copied())
                 {
-                    coarse = (v, 2 * sx, 2 * sy);
+                    seen.push((v, 2 * sx, 2 * sy));
+                    if v < coarse.0 {
+                        coarse = (v, 2 * sx, 2 * sy);
+                    }
+                    // The second basin: the best of the shifts seen apart from the best one.
+                    other = seen
+                        .iter()
+                        .filter(|c| apart((c.1, c.2), (coarse.1, coarse.2)))
+                        .min_by(|a, b| a.0.total_cmp(&b.0))
+                        .copied();
                 }
             }
         }
         let mut ssd = vec![Ssd::Unknown; n * n];
-        let (bx, by) = descend_ssd(&self.img, &win, n, (coarse.1, coarse.2), &mut ssd);
+        let mut starts = vec![(coarse.1, coarse.2), (radius, radius)];
+        starts.extend(other.map(|o| (o.1, o.2)));
+        let mut ends: Vec<(f64, usize, usize)> = Vec::new();
+        for start in starts {
+            if ends.iter().any(|e| (e.1, e.2) == start) {
+                continue;
+            }
+            let (x, y) = descend_ssd(&self.img, &win, n, start, &mut ssd);
+            ends.push((ssd[y * n + x].exact(), x, y));
+        }
+        let (_, bx, by) = ends
+            .into_iter()
+            .reduce(|a, b| if b.0 < a.0 { b } else { a })
+            .expect("at least one descent");
         let best = by * n + bx;
         let parabola = |m: f64, c: f64, p: f64| {
             let den = m - 2.0 * c + p;
@@ -347,6 +384,7 @@ impl CheckerboardTracker {
             centre: det.centre,
             dropped: vec![None; det.corners.len()],
             recovered: 0,
+            required: min_corners(n_corners, options.min_tracked_fraction),
             reference: det,
             frame: 0,
             prev,
@@ -392,28 +430,60 @@ impl CheckerboardTracker {
         }
     }
 
-    /// Tracks the target into the next frame.
+    /// Tracks the target into the next frame; a lost target is searched for again at its last
+    /// tracked centre ([`CheckerboardTracker::track_predicted`]).
     pub fn track(&mut self, frame: &dyn FrameView) -> CheckerboardFrame {
+        self.track_predicted(frame, None)
+    }
+
+    /// True while the target is lost (its last frame reported `Lost`).
+    pub fn is_lost(&self) -> bool {
+        self.lost.is_some()
+    }
+
+    /// The centre in the last frame the target was tracked in.
+    pub fn last_centre(&self) -> Point2 {
+        match &self.template {
+            Some(t) => Point2::new(
+                self.reference.centre.x + t.displacement.0,
+                self.reference.centre.y + t.displacement.1,
+            ),
+            None => self.centre,
+        }
+    }
+
+    /// Tracks the target into the next frame. While it is lost, it is searched for again,
+    /// centred on `predicted` (where other targets' motion puts it in this frame) or else on
+    /// its last tracked centre, and re-acquired ([`TrackStatus::Reacquired`]) when it is found
+    /// there as it was last seen: the refined method by the reference template and the lattice
+    /// fit, the article's by its detector whose corners must match, in one translation, at
+    /// least [`CheckerboardOptions::min_tracked_fraction`] of the corners last tracked.
+    /// `predicted` is not used while the target is tracked.
+    pub fn track_predicted(
+        &mut self,
+        frame: &dyn FrameView,
+        predicted: Option<Point2>,
+    ) -> CheckerboardFrame {
         self.frame += 1;
         let nan = Point2::new(f64::NAN, f64::NAN);
-        if let Some(status) = &self.lost {
+        if let Some(status) = self.lost.clone() {
+            let at = predicted
+                .filter(|p| p.x.is_finite() && p.y.is_finite())
+                .unwrap_or_else(|| self.last_centre());
+            if let Some(r) = self.reacquire(frame, at, &status) {
+                return r;
+            }
             return CheckerboardFrame {
                 frame: self.frame,
                 centre: nan,
                 corners: vec![nan; self.points.len()],
                 point_status: vec![None; self.points.len()],
-                status: status.clone(),
+                status,
                 warning: None,
             };
         }
         let valid_pts = self.valid_points();
-        // The target must stay inside the frame with room for the KLT window.
-        let guard = (self.options.klt.window / 2 + 2) as f64;
-        let (w, h) = (frame.width() as f64, frame.height() as f64);
-        if valid_pts
-            .iter()
-            .any(|p| p.x < guard || p.y < guard || p.x > w - 1.0 - guard || p.y > h - 1.0 - guard)
-        {
+        if !self.inside(frame, &valid_pts) {
             return self.lose(LostReason::OutOfFrame);
         }
         if self.options.method == Method::Refined {
@@ -437,9 +507,7 @@ impl CheckerboardTracker {
             .expect("the article's tracker keeps its last pyramid");
         let tracked = track_points(prev, &next, &self.points, None, &self.options.klt);
         let n = self.points.len();
-        let required = (self.options.min_tracked_fraction * n as f64)
-            .ceil()
-            .max(1.0) as usize;
+        let required = self.required;
         let mut status = Vec::with_capacity(n);
         let mut new_points = Vec::with_capacity(n);
         // The centre moves by the mean displacement of the corners tracked in both frames; with
@@ -493,6 +561,253 @@ impl CheckerboardTracker {
             status: TrackStatus::Tracked,
             warning: None,
         }
+    }
+
+    /// The target must stay inside the frame with room for the KLT window around `points`.
+    fn inside(&self, frame: &dyn FrameView, points: &[Point2]) -> bool {
+        let guard = (self.options.klt.window / 2 + 2) as f64;
+        let (w, h) = (frame.width() as f64, frame.height() as f64);
+        points.iter().all(|p| {
+            p.x >= guard && p.y >= guard && p.x <= w - 1.0 - guard && p.y <= h - 1.0 - guard
+        })
+    }
+
+    /// A lost target searched for centred on `at`: the frame's report when it is found (status
+    /// `Reacquired`, the warning saying so), `None` (and the loss `lost` kept) otherwise.
+    fn reacquire(
+        &mut self,
+        frame: &dyn FrameView,
+        at: Point2,
+        lost: &TrackStatus,
+    ) -> Option<CheckerboardFrame> {
+        let TrackStatus::Lost {
+            frame: lost_frame, ..
+        } = *lost
+        else {
+            return None;
+        };
+        let shift = (at.x - self.last_centre().x, at.y - self.last_centre().y);
+        let expected: Vec<Point2> = if self.options.method == Method::Refined {
+            let d = (
+                at.x - self.reference.centre.x,
+                at.y - self.reference.centre.y,
+            );
+            self.reference
+                .corners
+                .iter()
+                .map(|p| Point2::new(p.x + d.0, p.y + d.1))
+                .collect()
+        } else {
+            self.points_or_reference()
+                .iter()
+                .map(|p| Point2::new(p.x + shift.0, p.y + shift.1))
+                .collect()
+        };
+        if !self.inside(frame, &expected) {
+            return None;
+        }
+        self.lost = None;
+        let r = match self.options.method {
+            Method::Refined => {
+                let t = self
+                    .template
+                    .as_mut()
+                    .expect("refined tracker has a template");
+                let last = t.displacement;
+                t.displacement = (
+                    at.x - self.reference.centre.x,
+                    at.y - self.reference.centre.y,
+                );
+                let r = self.track_refined(frame);
+                if !r.status.is_tracked() {
+                    self.template.as_mut().expect("template").displacement = last;
+                }
+                r.status.is_tracked().then_some(r)
+            }
+            Method::Article => self.reacquire_article(frame, at),
+        };
+        let Some(mut r) = r else {
+            self.lost = Some(lost.clone());
+            return None;
+        };
+        r.status = TrackStatus::Reacquired { lost_frame };
+        r.warning = Some(format!(
+            "checkerboard target (reference centre {:.2}, {:.2}) re-acquired in frame {} (lost since frame {lost_frame})",
+            self.reference.centre.x, self.reference.centre.y, self.frame
+        ));
+        Some(r)
+    }
+
+    /// Article: the corners last tracked (each at its last position, a dropped one at its offset
+    /// from the centre when it was dropped) tracked by KLT from the last tracked frame into this
+    /// one, starting from their positions moved by the predicted shift (`at` less the last
+    /// centre), or when that fails by the shift of the article's detector (steps 1-4, in a
+    /// coarse ROI centred on `at`) whose corners match most of them in one translation. The
+    /// target is found when at least `min_tracked_fraction` of the corners are tracked (the
+    /// forward-backward check) and move together, within `recover_radius_px` of their median
+    /// displacement, over a window of enough contrast; the centre moves by their mean
+    /// displacement, as in any frame, and the others count as dropped.
+    fn reacquire_article(
+        &mut self,
+        frame: &dyn FrameView,
+        at: Point2,
+    ) -> Option<CheckerboardFrame> {
+        let n = self.points.len();
+        let c = self.centre;
+        let slots: Vec<Point2> = (0..n)
+            .map(|i| {
+                let (ox, oy) = if self.valid[i] {
+                    (self.points[i].x - c.x, self.points[i].y - c.y)
+                } else {
+                    self.dropped[i].unwrap_or((
+                        self.reference.corners[i].x - self.reference.centre.x,
+                        self.reference.corners[i].y - self.reference.centre.y,
+                    ))
+                };
+                Point2::new(c.x + ox, c.y + oy)
+            })
+            .collect();
+        let predicted = (at.x - c.x, at.y - c.y);
+        if let Some(r) = self.klt_from_last(frame, &slots, predicted) {
+            return Some(r);
+        }
+        let s = self.detected_shift(frame, at, &slots)?;
+        self.klt_from_last(frame, &slots, s)
+    }
+
+    /// The translation from `slots` to the article detector's corners in a coarse ROI centred on
+    /// `at` that puts most of them within `recover_radius_px` of one (the one nearest the shift
+    /// to `at` on a tie); `None` when the detector fails or fewer than the required match.
+    fn detected_shift(
+        &self,
+        frame: &dyn FrameView,
+        at: Point2,
+        slots: &[Point2],
+    ) -> Option<(f64, f64)> {
+        let det = detect_article(frame, at, slots.len(), &self.options).ok()?;
+        let r2 = self.options.recover_radius_px.powi(2);
+        let d2 = |a: Point2, b: Point2| (a.x - b.x).powi(2) + (a.y - b.y).powi(2);
+        let count = |s: (f64, f64)| {
+            let mut used = vec![false; det.corners.len()];
+            let mut count = 0usize;
+            for q in slots {
+                let q = Point2::new(q.x + s.0, q.y + s.1);
+                let best = det
+                    .corners
+                    .iter()
+                    .enumerate()
+                    .filter(|(j, p)| !used[*j] && d2(**p, q) <= r2)
+                    .min_by(|a, b| d2(*a.1, q).total_cmp(&d2(*b.1, q)));
+                if let Some((j, _)) = best {
+                    used[j] = true;
+                    count += 1;
+                }
+            }
+            count
+        };
+        let c = self.centre;
+        let predicted = (at.x - c.x, at.y - c.y);
+        let mut best: Option<(usize, f64, (f64, f64))> = None;
+        for q in slots {
+            for p in &det.corners {
+                let s = (p.x - q.x, p.y - q.y);
+                let k = count(s);
+                let off = (s.0 - predicted.0).hypot(s.1 - predicted.1);
+                if best.is_none_or(|(bk, bo, _)| k > bk || (k == bk && off < bo)) {
+                    best = Some((k, off, s));
+                }
+            }
+        }
+        let (k, _, s) = best?;
+        (k >= self.required).then_some(s)
+    }
+
+    /// KLT of `slots` (positions in the last tracked frame) from that frame's pyramid into
+    /// `frame`, each starting from its position moved by `shift`; see
+    /// [`CheckerboardTracker::reacquire_article`].
+    fn klt_from_last(
+        &mut self,
+        frame: &dyn FrameView,
+        slots: &[Point2],
+        shift: (f64, f64),
+    ) -> Option<CheckerboardFrame> {
+        let n = slots.len();
+        let guesses: Vec<Point2> = slots
+            .iter()
+            .map(|q| Point2::new(q.x + shift.0, q.y + shift.1))
+            .collect();
+        if !self.inside(frame, &guesses) {
+            return None;
+        }
+        let mut cover = slots.to_vec();
+        cover.extend(guesses.iter().copied());
+        let levels = self.options.klt.levels;
+        let (origin, cw, ch) = pyramid_window(&cover, self.options.read_margin(), levels);
+        let next = KltPyramid::from_frame(frame, origin, cw, ch, levels);
+        let (to, tw, th) = window_around(&guesses, self.options.klt.window / 2);
+        let contrast_here = contrast(&next.base().crop(to.0 - origin.0, to.1 - origin.1, tw, th));
+        if contrast_here < self.options.min_contrast {
+            return None;
+        }
+        let prev = self
+            .prev
+            .as_ref()
+            .expect("the article's tracker keeps its last pyramid");
+        let tracked = track_points(prev, &next, slots, Some(&guesses), &self.options.klt);
+        let moved: Vec<Option<(f64, f64)>> = tracked
+            .iter()
+            .zip(slots)
+            .map(|((q, st), p)| st.is_tracked().then(|| (q.x - p.x, q.y - p.y)))
+            .collect();
+        let median = |mut v: Vec<f64>| {
+            v.sort_by(f64::total_cmp);
+            v.get(v.len() / 2).copied()
+        };
+        let mx = median(moved.iter().flatten().map(|d| d.0).collect())?;
+        let my = median(moved.iter().flatten().map(|d| d.1).collect())?;
+        let r = self.options.recover_radius_px;
+        let keep: Vec<bool> = moved
+            .iter()
+            .map(|d| d.is_some_and(|d| (d.0 - mx).hypot(d.1 - my) <= r))
+            .collect();
+        let kept = keep.iter().filter(|k| **k).count();
+        if kept < self.required {
+            return None;
+        }
+        let c = self.centre;
+        let nan = Point2::new(f64::NAN, f64::NAN);
+        let (mut sx, mut sy) = (0.0, 0.0);
+        let mut points = vec![nan; n];
+        for i in 0..n {
+            if keep[i] {
+                let q = tracked[i].0;
+                sx += q.x - slots[i].x;
+                sy += q.y - slots[i].y;
+                points[i] = q;
+                self.valid[i] = true;
+                self.dropped[i] = None;
+            } else {
+                self.valid[i] = false;
+                self.dropped[i] = Some((slots[i].x - c.x, slots[i].y - c.y));
+            }
+        }
+        let centre = if self.options.recover_corners {
+            Point2::new(c.x + sx / kept as f64, c.y + sy / kept as f64)
+        } else {
+            let v: Vec<Point2> = points.iter().copied().filter(|p| p.x.is_finite()).collect();
+            mean(&v)
+        };
+        self.prev = Some(next);
+        self.points = points.clone();
+        self.centre = centre;
+        Some(CheckerboardFrame {
+            frame: self.frame,
+            centre,
+            point_status: tracked.into_iter().map(|(_, st)| Some(st)).collect(),
+            corners: points,
+            status: TrackStatus::Tracked,
+            warning: None,
+        })
     }
 
     /// Article, `recover_corners`: the article's detector (steps 1-4) in a coarse ROI at the
