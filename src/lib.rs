@@ -8,6 +8,7 @@ pub const VERSION: &str = concat!(env!("CARGO_PKG_VERSION"), "+", env!("SHAKETRA
 
 pub mod geometry;
 pub mod imgproc;
+pub mod limits;
 pub mod motion;
 pub mod pipeline;
 pub mod pose;

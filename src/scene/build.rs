@@ -14,6 +14,7 @@ use super::spec::{
 use super::targets::{Mount, Pattern, Preset};
 use super::{Location, SceneError, Sources};
 use crate::geometry::{Camera, Matrix3, PhysicalCamera, Point2, Point3, Pose, Vector3};
+use crate::limits::{ANGLE_DEG, Interval, MAX_FRAMES, MAX_IMAGE_SIDE, WORLD_M, check_count};
 
 /// Standard gravity, m/s² (g in files, m/s² inside).
 pub const STANDARD_GRAVITY: f64 = 9.806_65;
@@ -291,6 +292,175 @@ impl Ctx<'_> {
     }
 }
 
+impl Ctx<'_> {
+    /// The span of `key = ...` inside `span` (a table's span), or `span` itself when the key is
+    /// not written on a line of its own there (an inline table, a default).
+    fn key_span(&self, span: &Range<usize>, key: &str) -> Range<usize> {
+        let leaf = key.rsplit('.').next().unwrap_or(key);
+        for f in &self.sources.files {
+            let (Some(a), Some(b)) = (
+                span.start.checked_sub(f.offset),
+                span.end.checked_sub(f.offset),
+            ) else {
+                continue;
+            };
+            let Some(text) = f.text.get(a..b.min(f.text.len())) else {
+                continue;
+            };
+            let mut pos = 0;
+            for line in text.split_inclusive('\n') {
+                let t = line.trim_start();
+                if let Some(rest) = t.strip_prefix(leaf)
+                    && rest.trim_start().starts_with('=')
+                {
+                    let start = span.start + pos + (line.len() - t.len());
+                    return start..start + leaf.len();
+                }
+                pos += line.len();
+            }
+        }
+        span.clone()
+    }
+
+    /// `v` if it lies in `range`, else an error naming `key` (at its own line when it has one
+    /// inside `span`) and the range in words.
+    fn check(
+        &self,
+        span: &Range<usize>,
+        key: &str,
+        v: f64,
+        range: Interval,
+    ) -> Result<f64, SceneError> {
+        range
+            .check(v)
+            .map_err(|e| self.err(&self.key_span(span, key), key, e.to_string()))
+    }
+
+    /// Every value of `vs` in `range` (an array key).
+    fn check_all(
+        &self,
+        span: &Range<usize>,
+        key: &str,
+        vs: &[f64],
+        range: Interval,
+    ) -> Result<(), SceneError> {
+        vs.iter()
+            .try_for_each(|&v| self.check(span, key, v, range).map(|_| ()))
+    }
+
+    /// An integer count in `[min, max]`.
+    fn count(
+        &self,
+        span: &Range<usize>,
+        key: &str,
+        v: u64,
+        min: u64,
+        max: u64,
+    ) -> Result<(), SceneError> {
+        check_count(v, min, max)
+            .map(|_| ())
+            .map_err(|m| self.err(&self.key_span(span, key), key, m))
+    }
+}
+
+/// The ranges of the scene file's numbers (`scenes/README.md` and the spec's doc comments state
+/// them too). Wide: they refuse what cannot be a UAV survey of a shake-table test, not the
+/// unusual.
+pub mod ranges {
+    use crate::limits::Interval;
+
+    /// `duration_s`: up to an hour.
+    pub const DURATION_S: Interval = Interval::above(0.0, 3600.0, "s");
+    /// `camera.frame_rate_hz`.
+    pub const FRAME_RATE_HZ: Interval = Interval::above(0.0, 1000.0, "Hz");
+    /// Any time offset (`camera.start_time_s`).
+    pub const TIME_S: Interval = Interval::closed(-1.0e6, 1.0e6, "s");
+    /// Focal lengths in pixels.
+    pub const FOCAL_PX: Interval = Interval::above(0.0, 1.0e6, "px");
+    /// Principal point and skew, pixels.
+    pub const PIXEL: Interval = Interval::closed(-1.0e6, 1.0e6, "px");
+    /// A lens distortion coefficient.
+    pub const DISTORTION: Interval = Interval::closed(-1.0e3, 1.0e3, "");
+    /// `camera.physical.focal_length_mm`.
+    pub const FOCAL_MM: Interval = Interval::above(0.0, 5000.0, "mm");
+    /// `camera.physical.sensor_width_mm`.
+    pub const SENSOR_MM: Interval = Interval::above(0.0, 1000.0, "mm");
+    /// Gimbal pitch and roll.
+    pub const TILT_DEG: Interval = Interval::closed(-90.0, 90.0, "degrees");
+    /// A height or size of the building, a tower or a region, metres.
+    pub const SIZE_M: Interval = Interval::above(0.0, 1000.0, "m");
+    /// A drift RMS, metres.
+    pub const DRIFT_M: Interval = Interval::closed(0.0, 10.0, "m");
+    /// A frequency band edge, Hz.
+    pub const BAND_HZ: Interval = Interval::closed(0.0, 1000.0, "Hz");
+    /// Attitude jitter RMS, degrees.
+    pub const JITTER_DEG: Interval = Interval::closed(0.0, 10.0, "degrees");
+    /// A spectral exponent.
+    pub const EXPONENT: Interval = Interval::closed(-10.0, 10.0, "");
+    /// A fundamental period, s.
+    pub const PERIOD_S: Interval = Interval::above(0.0, 100.0, "s");
+    /// A floor mass, kg.
+    pub const MASS_KG: Interval = Interval::above(0.0, 1.0e9, "kg");
+    /// A fraction in `[0, 1]`.
+    pub const FRACTION: Interval = Interval::closed(0.0, 1.0, "");
+    /// The rocking uplift lever, metres.
+    pub const LEVER_M: Interval = Interval::closed(0.0, 100.0, "m");
+    /// Accelerometer noise density, µg/√Hz.
+    pub const NOISE_UG: Interval = Interval::closed(0.0, 1.0e6, "µg/√Hz");
+    /// Accelerometer bias, g.
+    pub const BIAS_G: Interval = Interval::closed(-10.0, 10.0, "g");
+    /// Accelerometer relative gain error.
+    pub const GAIN_ERROR: Interval = Interval::closed(-0.5, 0.5, "");
+    /// Accelerometer clip level, g.
+    pub const CLIP_G: Interval = Interval::above(0.0, 100.0, "g");
+    /// Accelerometer sampling rate, Hz.
+    pub const SAMPLE_RATE_HZ: Interval = Interval::above(0.0, 5000.0, "Hz");
+    /// A target peak input acceleration, g.
+    pub const PIA_G: Interval = Interval::above(0.0, 10.0, "g");
+    /// A table stroke limit, m.
+    pub const STROKE_M: Interval = Interval::above(0.0, 100.0, "m");
+    /// Synthetic motion: moment magnitude (the largest recorded event was M 9.5).
+    pub const MAGNITUDE: Interval = Interval::closed(3.0, 9.5, "");
+    /// Synthetic motion: hypocentral distance.
+    pub const DISTANCE_KM: Interval = Interval::closed(1.0, 1000.0, "km");
+    /// Synthetic motion: Brune stress drop.
+    pub const STRESS_DROP_BAR: Interval = Interval::closed(1.0, 1000.0, "bar");
+    /// Synthetic motion: κ0.
+    pub const KAPPA_S: Interval = Interval::closed(0.0, 0.2, "s");
+    /// A survey perturbation's standard deviation in pixels.
+    pub const SIGMA_PX: Interval = Interval::closed(0.0, 1000.0, "px");
+    /// A relative standard deviation.
+    pub const SIGMA_REL: Interval = Interval::closed(0.0, 0.5, "");
+    /// The standard deviation of a surveyed coordinate, metres.
+    pub const SIGMA_M: Interval = Interval::closed(0.0, 10.0, "m");
+    /// A pixel step or blur, pixels.
+    pub const STEP_PX: Interval = Interval::above(0.0, 100.0, "px");
+    /// A blur σ, pixels (zero allowed).
+    pub const BLUR_PX: Interval = Interval::closed(0.0, 100.0, "px");
+    /// Vignetting coefficients.
+    pub const VIGNETTING: Interval = Interval::closed(-10.0, 10.0, "");
+    /// Aperture f-number.
+    pub const F_NUMBER: Interval = Interval::closed(0.5, 128.0, "");
+    /// Wavelength of the diffraction term.
+    pub const WAVELENGTH_M: Interval = Interval::closed(1.0e-7, 1.0e-5, "m");
+    /// Pixel pitch.
+    pub const PITCH_M: Interval = Interval::above(0.0, 1.0e-3, "m");
+    /// Electrons (full well).
+    pub const FULL_WELL_E: Interval = Interval::above(0.0, 1.0e7, "electrons");
+    /// Electrons (noise levels; zero allowed).
+    pub const ELECTRONS: Interval = Interval::closed(0.0, 1.0e7, "electrons");
+    /// A positive scale factor (exposure scale, digital gain).
+    pub const SCALE: Interval = Interval::above(0.0, 1000.0, "");
+    /// Sun azimuth.
+    pub const AZIMUTH_DEG: Interval = Interval::closed(-360.0, 720.0, "degrees");
+    /// Sky irradiance gradient.
+    pub const GRADIENT_PER_M: Interval = Interval::closed(-1.0, 1.0, "per m");
+    /// Cloud velocity.
+    pub const VELOCITY_M_S: Interval = Interval::closed(-1000.0, 1000.0, "m/s");
+    /// Cloud radius and softness.
+    pub const CLOUD_M: Interval = Interval::above(0.0, 1.0e4, "m");
+}
+
 fn finite_positive(x: f64) -> bool {
     x.is_finite() && x > 0.0
 }
@@ -313,14 +483,12 @@ impl Scene {
             }
         };
 
-        let duration_s = *spec.duration_s.get_ref();
-        if !finite_positive(duration_s) {
-            return Err(cx.err(
-                &main_span(&spec.duration_s.span()),
-                "duration_s",
-                "must be positive",
-            ));
-        }
+        let duration_s = cx.check(
+            &main_span(&spec.duration_s.span()),
+            "duration_s",
+            *spec.duration_s.get_ref(),
+            ranges::DURATION_S,
+        )?;
         let pre_event_s = *spec.pre_event_s.get_ref();
         if !(pre_event_s >= 0.0 && pre_event_s < duration_s) {
             return Err(cx.err(
@@ -331,6 +499,18 @@ impl Scene {
         }
 
         let camera = build_camera(&cx, spec.camera)?;
+        let frames = duration_s * camera.frame_rate_hz;
+        if frames > MAX_FRAMES as f64 {
+            return Err(cx.err(
+                &main_span(&spec.duration_s.span()),
+                "duration_s",
+                format!(
+                    "{duration_s} s at camera.frame_rate_hz = {} Hz is {frames:.0} frames; at most \
+                     {MAX_FRAMES} frames can be simulated",
+                    camera.frame_rate_hz
+                ),
+            ));
+        }
         let building = match spec.building {
             Some(b) => {
                 let span = b.span();
@@ -345,6 +525,7 @@ impl Scene {
         let hover = match &spec.uav.hover_point_m {
             Some(h) => {
                 let p = *h.get_ref();
+                cx.check_all(&h.span(), "uav.hover_point_m", &p, WORLD_M)?;
                 if p[2].is_nan() || p[2] <= roof_z {
                     return Err(cx.err(
                         &h.span(),
@@ -356,6 +537,7 @@ impl Scene {
             }
             None => Point3::new(building.centre_m[0], building.centre_m[1], 55.0),
         };
+        check_uav(&cx, &sources.main_start(), &spec.uav)?;
         let uav = Uav {
             hover_point: hover,
             yaw_rad: spec.uav.yaw_deg.to_radians(),
@@ -375,8 +557,16 @@ impl Scene {
             Some(s) => {
                 let span = s.span();
                 let s = s.into_inner();
-                if s.roi_size_px < 5 {
-                    return Err(cx.err(&span, "survey.roi_size_px", "must be at least 5 px"));
+                cx.count(&span, "survey.roi_size_px", s.roi_size_px.into(), 5, 4096)?;
+                for (key, v, range) in [
+                    ("survey.fx_rel_sigma", s.fx_rel_sigma, ranges::SIGMA_REL),
+                    ("survey.cx_sigma_px", s.cx_sigma_px, ranges::SIGMA_PX),
+                    ("survey.cy_sigma_px", s.cy_sigma_px, ranges::SIGMA_PX),
+                    ("survey.k1_sigma", s.k1_sigma, ranges::FRACTION),
+                    ("survey.target_sigma_m", s.target_sigma_m, ranges::SIGMA_M),
+                    ("survey.roi_sigma_px", s.roi_sigma_px, ranges::SIGMA_PX),
+                ] {
+                    cx.check(&span, key, v, range)?;
                 }
                 s
             }
@@ -395,9 +585,13 @@ impl Scene {
             Some(o) => {
                 let span = o.span();
                 let o = o.into_inner();
-                if o.frame_stride == 0 {
-                    return Err(cx.err(&span, "output.frame_stride", "must be at least 1"));
-                }
+                cx.count(
+                    &span,
+                    "output.frame_stride",
+                    o.frame_stride.into(),
+                    1,
+                    MAX_FRAMES as u64,
+                )?;
                 o
             }
             None => OutputParams::default(),
@@ -493,10 +687,25 @@ fn build_camera(
                 "give either camera.physical or camera.intrinsics, not both",
             ));
         }
-        (Some(p), None) => Camera::from_physical(p.get_ref())
-            .map_err(|e| cx.err(&p.span(), "camera.physical", e.to_string()))?,
+        (Some(p), None) => {
+            let ph = p.get_ref();
+            let sp = p.span();
+            cx.check(&sp, "camera.physical.focal_length_mm", ph.focal_length_mm, ranges::FOCAL_MM)?;
+            cx.check(&sp, "camera.physical.sensor_width_mm", ph.sensor_width_mm, ranges::SENSOR_MM)?;
+            cx.count(&sp, "camera.physical.width", ph.width.into(), 1, MAX_IMAGE_SIDE.into())?;
+            cx.count(&sp, "camera.physical.height", ph.height.into(), 1, MAX_IMAGE_SIDE.into())?;
+            Camera::from_physical(ph).map_err(|e| cx.err(&sp, "camera.physical", e.to_string()))?
+        }
         (None, Some(i)) => {
             let k = i.get_ref();
+            let sp = i.span();
+            cx.check(&sp, "camera.intrinsics.fx", k.fx, ranges::FOCAL_PX)?;
+            cx.check(&sp, "camera.intrinsics.fy", k.fy, ranges::FOCAL_PX)?;
+            cx.check(&sp, "camera.intrinsics.cx", k.cx, ranges::PIXEL)?;
+            cx.check(&sp, "camera.intrinsics.cy", k.cy, ranges::PIXEL)?;
+            cx.check(&sp, "camera.intrinsics.skew", k.skew, ranges::PIXEL)?;
+            cx.count(&sp, "camera.intrinsics.width", k.width.into(), 1, MAX_IMAGE_SIDE.into())?;
+            cx.count(&sp, "camera.intrinsics.height", k.height.into(), 1, MAX_IMAGE_SIDE.into())?;
             if !(finite_positive(k.fx) && finite_positive(k.fy)) || k.width == 0 || k.height == 0 {
                 return Err(cx.err(
                     &i.span(),
@@ -513,9 +722,15 @@ fn build_camera(
             .expect("the P1 is a valid camera"),
     }
     .with_distortion(c.distortion);
-    if !finite_positive(c.frame_rate_hz) {
-        return Err(cx.err(&span, "camera.frame_rate_hz", "must be positive"));
-    }
+    let d = c.distortion;
+    cx.check_all(
+        &span,
+        "camera.distortion",
+        &[d.k1, d.k2, d.p1, d.p2, d.k3, d.k4, d.k5, d.k6],
+        ranges::DISTORTION,
+    )?;
+    cx.check(&span, "camera.frame_rate_hz", c.frame_rate_hz, ranges::FRAME_RATE_HZ)?;
+    cx.check(&span, "camera.start_time_s", c.start_time_s, ranges::TIME_S)?;
     let period = 1.0 / c.frame_rate_hz;
     if !(c.exposure_s > 0.0 && c.exposure_s <= period) {
         return Err(cx.err(
@@ -540,8 +755,51 @@ fn build_camera(
     })
 }
 
+fn check_uav(
+    cx: &Ctx,
+    span: &Range<usize>,
+    u: &super::spec::UavSpec,
+) -> Result<(), SceneError> {
+    cx.check(span, "uav.yaw_deg", u.yaw_deg, ANGLE_DEG)?;
+    cx.check(span, "uav.pitch_deg", u.pitch_deg, ranges::TILT_DEG)?;
+    cx.check(span, "uav.roll_deg", u.roll_deg, ranges::TILT_DEG)?;
+    let d = &u.drift;
+    for (key, v, range) in [
+        ("uav.drift.horizontal_rms_m", d.horizontal_rms_m, ranges::DRIFT_M),
+        ("uav.drift.vertical_rms_m", d.vertical_rms_m, ranges::DRIFT_M),
+        ("uav.drift.band_hz", d.band_hz[0], ranges::BAND_HZ),
+        ("uav.drift.band_hz", d.band_hz[1], ranges::BAND_HZ),
+        ("uav.drift.attitude_rms_deg", d.attitude_rms_deg, ranges::JITTER_DEG),
+        ("uav.drift.attitude_band_hz", d.attitude_band_hz[0], ranges::BAND_HZ),
+        ("uav.drift.attitude_band_hz", d.attitude_band_hz[1], ranges::BAND_HZ),
+        ("uav.drift.spectral_exponent", d.spectral_exponent, ranges::EXPONENT),
+    ] {
+        cx.check(span, key, v, range)?;
+    }
+    cx.count(span, "uav.drift.components", d.components as u64, 0, 10_000)
+}
+
 fn check_building(cx: &Ctx, span: &Range<usize>, b: &BuildingParams) -> Result<(), SceneError> {
     let bad = |key: &str, msg: &str| Err(cx.err(span, format!("building.{key}"), msg.to_owned()));
+    for (key, v, range) in [
+        ("building.height_m", b.height_m, ranges::SIZE_M),
+        ("building.plan_m", b.plan_m[0], ranges::SIZE_M),
+        ("building.plan_m", b.plan_m[1], ranges::SIZE_M),
+        ("building.centre_m", b.centre_m[0], WORLD_M),
+        ("building.centre_m", b.centre_m[1], WORLD_M),
+        ("building.roof_z_m", b.roof_z(), ranges::SIZE_M),
+        ("building.periods_s", b.periods_s.x, ranges::PERIOD_S),
+        ("building.periods_s", b.periods_s.y, ranges::PERIOD_S),
+        ("building.periods_s", b.periods_s.torsion, ranges::PERIOD_S),
+        ("building.floor_mass_kg", b.floor_mass_kg, ranges::MASS_KG),
+        ("building.eccentricity_m", b.eccentricity_m[0], WORLD_M),
+        ("building.eccentricity_m", b.eccentricity_m[1], WORLD_M),
+        ("building.rocking_fraction", b.rocking_fraction, ranges::FRACTION),
+        ("building.uplift_lever_m", b.uplift_lever_m, ranges::LEVER_M),
+    ] {
+        cx.check(span, key, v, range)?;
+    }
+    cx.count(span, "building.storeys", b.storeys.into(), 1, 200)?;
     if !(finite_positive(b.height_m)) {
         return bad("height_m", "must be positive");
     }
@@ -575,6 +833,40 @@ fn check_building(cx: &Ctx, span: &Range<usize>, b: &BuildingParams) -> Result<(
 
 fn check_render(cx: &Ctx, span: &Range<usize>, r: &RenderParams) -> Result<(), SceneError> {
     let bad = |key: &str, msg: &str| Err(cx.err(span, format!("render.{key}"), msg.to_owned()));
+    let mut numbers = vec![
+        ("render.time_sample_step_px", r.time_sample_step_px, ranges::STEP_PX),
+        ("render.vignetting_a1", r.vignetting_a1, ranges::VIGNETTING),
+        ("render.vignetting_a2", r.vignetting_a2, ranges::VIGNETTING),
+        ("render.f_number", r.f_number, ranges::F_NUMBER),
+        ("render.wavelength_m", r.wavelength_m, ranges::WAVELENGTH_M),
+        ("render.pixel_pitch_m", r.pixel_pitch_m, ranges::PITCH_M),
+        ("render.defocus_sigma_px", r.defocus_sigma_px, ranges::BLUR_PX),
+        ("render.full_well_e", r.full_well_e, ranges::FULL_WELL_E),
+        ("render.exposure_scale", r.exposure_scale, ranges::SCALE),
+        ("render.poisson_below_e", r.poisson_below_e, ranges::ELECTRONS),
+        ("render.read_noise_e", r.read_noise_e, ranges::ELECTRONS),
+        ("render.gain", r.gain, ranges::SCALE),
+        ("render.sun_azimuth_deg", r.sun_azimuth_deg, ranges::AZIMUTH_DEG),
+        ("render.sky_fraction", r.sky_fraction, ranges::FRACTION),
+        ("render.cloud_radius_m", r.cloud_radius_m, ranges::CLOUD_M),
+        ("render.cloud_softness_m", r.cloud_softness_m, ranges::CLOUD_M),
+        ("render.cloud_depth", r.cloud_depth, ranges::FRACTION),
+    ];
+    for v in r.sky_gradient_per_m {
+        numbers.push(("render.sky_gradient_per_m", v, ranges::GRADIENT_PER_M));
+    }
+    for v in r.cloud_centre_m {
+        numbers.push(("render.cloud_centre_m", v, WORLD_M));
+    }
+    for v in r.cloud_velocity_m_s {
+        numbers.push(("render.cloud_velocity_m_s", v, ranges::VELOCITY_M_S));
+    }
+    for (key, v, range) in numbers {
+        cx.check(span, key, v, range)?;
+    }
+    cx.count(span, "render.tile_size_px", r.tile_size_px.into(), 16, 1024)?;
+    cx.count(span, "render.temporal_samples", r.temporal_samples.into(), 1, 64)?;
+    cx.count(span, "render.silhouette_subsamples", r.silhouette_subsamples.into(), 1, 16)?;
     if r.tile_size_px == 0 || r.tile_size_px % 16 != 0 {
         return bad("tile_size_px", "must be a positive multiple of 16");
     }
@@ -685,6 +977,11 @@ fn build_towers(
         if !seen.insert(id.clone()) {
             return Err(cx.err(&t.id.span(), format!("tower {id}"), "duplicate tower id"));
         }
+        let key = format!("tower {id}");
+        cx.check_all(&span, &format!("{key}: position_m"), &t.position_m, WORLD_M)?;
+        cx.check(&span, &format!("{key}: height_m"), t.height_m, ranges::SIZE_M)?;
+        cx.check_all(&span, &format!("{key}: top_size_m"), &t.top_size_m, ranges::SIZE_M)?;
+        cx.check(&span, &format!("{key}: yaw_deg"), t.yaw_deg, ANGLE_DEG)?;
         if !(finite_positive(t.height_m)) {
             return Err(cx.err(&span, format!("tower {id}"), "height_m must be positive"));
         }
@@ -717,6 +1014,8 @@ fn build_regions(
         if !seen.insert(id) {
             return Err(cx.err(&r.id.span(), format!("region {id}"), "duplicate region id"));
         }
+        cx.check_all(&span, &format!("region {id}: x_m"), &r.x_m, WORLD_M)?;
+        cx.check_all(&span, &format!("region {id}: y_m"), &r.y_m, WORLD_M)?;
         if !(r.x_m[0] < r.x_m[1] && r.y_m[0] < r.y_m[1]) {
             return Err(cx.err(
                 &span,
@@ -842,6 +1141,16 @@ fn build_targets(
         };
         let mount = *t.mount.get_ref();
         let [px, py] = *t.position_m.get_ref();
+        cx.check_all(
+            &t.position_m.span(),
+            &format!("{subject}: position_m"),
+            &[px, py],
+            WORLD_M,
+        )?;
+        if let Some(z) = &t.ground_z_m {
+            cx.check(&z.span(), &format!("{subject}: ground_z_m"), *z.get_ref(), WORLD_M)?;
+        }
+        cx.check(&span, &format!("{subject}: yaw_deg"), t.yaw_deg, ANGLE_DEG)?;
         let position = Point2::new(px, py);
         let yaw_rad = t.yaw_deg.to_radians();
         // Plan corners, to check that the whole target sits on its mount.
@@ -964,6 +1273,21 @@ fn build_accelerometers(
             return Err(cx.err(&a.channel.span(), subject, "duplicate channel"));
         }
         let [x, y] = *a.position_m.get_ref();
+        cx.check_all(
+            &a.position_m.span(),
+            &format!("{subject}: position_m"),
+            &[x, y],
+            WORLD_M,
+        )?;
+        for (key, v, range) in [
+            ("noise_density_ug_per_rthz", a.noise_density_ug_per_rthz, ranges::NOISE_UG),
+            ("bias_g", a.bias_g, ranges::BIAS_G),
+            ("gain_error", a.gain_error, ranges::GAIN_ERROR),
+            ("clip_g", a.clip_g, ranges::CLIP_G),
+            ("sample_rate_hz", a.sample_rate_hz, ranges::SAMPLE_RATE_HZ),
+        ] {
+            cx.check(&span, &format!("{subject}: {key}"), v, range)?;
+        }
         let p = Point2::new(x, y);
         if !in_plan(building, p) {
             return Err(cx.err(&a.position_m.span(), subject, "is not on the roof plan"));
@@ -1033,6 +1357,16 @@ fn build_component(
             }
         }
         (None, Some(s)) => {
+            let k = format!("{key}.synthetic");
+            cx.check(&span, &format!("{k}.magnitude"), s.magnitude, ranges::MAGNITUDE)?;
+            cx.check(&span, &format!("{k}.distance_km"), s.distance_km, ranges::DISTANCE_KM)?;
+            cx.check(
+                &span,
+                &format!("{k}.stress_drop_bar"),
+                s.stress_drop_bar,
+                ranges::STRESS_DROP_BAR,
+            )?;
+            cx.check(&span, &format!("{k}.kappa_s"), s.kappa_s, ranges::KAPPA_S)?;
             if !(finite_positive(s.magnitude)
                 && finite_positive(s.distance_km)
                 && finite_positive(s.stress_drop_bar)
@@ -1075,14 +1409,13 @@ fn build_ground_motion(
         (Axis::Y, &g.y, pia.y),
         (Axis::Z, &g.z, pia.z),
     ] {
-        if let Some(t) = target
-            && !(t > 0.0 && t.is_finite())
-        {
-            return Err(cx.err(
+        if let Some(t) = target {
+            cx.check(
                 &pia_span,
-                format!("ground_motion.pia_g.{}", axis.name()),
-                "must be positive",
-            ));
+                &format!("ground_motion.pia_g.{}", axis.name()),
+                t,
+                ranges::PIA_G,
+            )?;
         }
         match comp {
             Some(c) => components[axis.index()] = Some(build_component(cx, axis, c, target)?),
@@ -1103,14 +1436,13 @@ fn build_ground_motion(
     if let Some(limit) = &g.stroke_limit_m {
         let l = limit.get_ref();
         for (axis, v) in [(Axis::X, l.x), (Axis::Y, l.y), (Axis::Z, l.z)] {
-            if let Some(v) = v
-                && !(v > 0.0 && v.is_finite())
-            {
-                return Err(cx.err(
+            if let Some(v) = v {
+                cx.check(
                     &limit.span(),
-                    format!("ground_motion.stroke_limit_m.{}", axis.name()),
-                    "must be positive",
-                ));
+                    &format!("ground_motion.stroke_limit_m.{}", axis.name()),
+                    v,
+                    ranges::STROKE_M,
+                )?;
             }
             stroke_limit_m[axis.index()] = v;
         }

@@ -151,6 +151,14 @@ pub enum PatternError {
         /// Columns given.
         cols: u32,
     },
+    /// A size or count beyond what a printed target can be.
+    #[error("{what} {message}")]
+    OutOfRange {
+        /// Which quantity.
+        what: &'static str,
+        /// What is wrong, with the allowed range in words.
+        message: String,
+    },
     /// Ring edges not strictly decreasing, or not inside the square.
     #[error("ring edges must have strictly decreasing radii inside the square: {reason}")]
     BadRings {
@@ -167,12 +175,29 @@ pub enum PatternError {
     },
 }
 
+/// Most rows, columns or ring edges of a target (a printed board of 64 x 64 tiles).
+pub const MAX_TILES_PER_SIDE: u32 = 64;
+
+/// Largest tile, margin, square or radius of a target, metres.
+pub const MAX_TARGET_SIZE_M: f64 = 20.0;
+
 fn positive(what: &'static str, value: f64) -> Result<(), PatternError> {
-    if value > 0.0 && value.is_finite() {
-        Ok(())
-    } else {
-        Err(PatternError::NotPositive { what, value })
+    if !(value > 0.0 && value.is_finite()) {
+        return Err(PatternError::NotPositive { what, value });
     }
+    crate::limits::Interval::above(0.0, MAX_TARGET_SIZE_M, "m")
+        .check(value)
+        .map(|_| ())
+        .map_err(|e| PatternError::OutOfRange {
+            what,
+            message: e.to_string(),
+        })
+}
+
+fn count(what: &'static str, value: u64) -> Result<(), PatternError> {
+    crate::limits::check_count(value, 1, u64::from(MAX_TILES_PER_SIDE))
+        .map(|_| ())
+        .map_err(|message| PatternError::OutOfRange { what, message })
 }
 
 fn physical(what: &'static str, r: Reflectance) -> Result<(), PatternError> {
@@ -270,13 +295,15 @@ impl Checkerboard {
                 cols: self.cols,
             });
         }
+        count("rows", self.rows.into())?;
+        count("cols", self.cols.into())?;
         positive("tile_m", self.tile_m)?;
-        if !(self.margin_m >= 0.0 && self.margin_m.is_finite()) {
-            return Err(PatternError::NotPositive {
-                what: "margin_m (zero allowed)",
-                value: self.margin_m,
-            });
-        }
+        crate::limits::Interval::closed(0.0, MAX_TARGET_SIZE_M, "m")
+            .check(self.margin_m)
+            .map_err(|e| PatternError::OutOfRange {
+                what: "margin_m",
+                message: e.to_string(),
+            })?;
         physical("dark", self.dark)?;
         physical("light", self.light)?;
         physical("margin", self.margin)
@@ -316,6 +343,7 @@ impl Rings {
                 reason: "no edges".into(),
             });
         }
+        count("the number of ring edges", self.edges.len() as u64)?;
         let mut previous = 0.5 * self.square_m;
         for (k, e) in self.edges.iter().enumerate() {
             positive("radius_m", e.radius_m)?;
