@@ -37,6 +37,18 @@ pub const WORLD_M: Interval = Interval::closed(-1.0e4, 1.0e4, "m");
 /// An angle in a file, degrees.
 pub const ANGLE_DEG: Interval = Interval::closed(-360.0, 360.0, "degrees");
 
+/// A camera's focal length in pixels (scene intrinsics, survey, Metashape).
+pub const FOCAL_PX: Interval = Interval::above(0.0, 1.0e6, "px");
+
+/// A principal point coordinate or a skew, pixels.
+pub const PIXEL_PX: Interval = Interval::closed(-1.0e6, 1.0e6, "px");
+
+/// A lens distortion coefficient (OpenCV's or Metashape's).
+pub const DISTORTION: Interval = Interval::closed(-1.0e3, 1.0e3, "");
+
+/// A video frame rate.
+pub const FRAME_RATE_HZ: Interval = Interval::above(0.0, 1000.0, "Hz");
+
 /// An allowed interval of a real number; the ends may be open or closed.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Interval {

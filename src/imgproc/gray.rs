@@ -91,10 +91,20 @@ pub enum ImageLoadError {
 /// (8-bit by 1/255, 16-bit by 1/65535); colour files are converted with `conversion`, 16-bit
 /// colour at full precision.
 pub fn load_gray(path: &Path, conversion: GrayConversion) -> Result<ImageF32, ImageLoadError> {
-    let img = image::open(path).map_err(|source| ImageLoadError::Decode {
+    let decode_error = |source| ImageLoadError::Decode {
         path: path.to_path_buf(),
         error: source,
-    })?;
+    };
+    // The decoder refuses sizes beyond the tool's bounds before allocating (a PNG header may
+    // announce 4 billion x 4 billion pixels).
+    let mut limits = image::Limits::default();
+    limits.max_image_width = Some(crate::limits::MAX_IMAGE_SIDE);
+    limits.max_image_height = Some(crate::limits::MAX_IMAGE_SIDE);
+    limits.max_alloc = Some(crate::limits::MAX_DECODE_BYTES);
+    let mut reader = image::ImageReader::open(path)
+        .map_err(|e| decode_error(image::ImageError::IoError(e)))?;
+    reader.limits(limits);
+    let img = reader.decode().map_err(decode_error)?;
     let (w, h) = (img.width() as usize, img.height() as usize);
     let data: Vec<f32> = match img {
         image::DynamicImage::ImageLuma8(g) => g

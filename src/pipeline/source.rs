@@ -39,6 +39,20 @@ pub enum SourceError {
         /// The decoder's message.
         message: String,
     },
+    /// A frame range (`--range`, or the survey's reference frame) that starts past the last
+    /// frame.
+    #[error(
+        "{path}: the frame range starts at frame {start} but the folder holds {frames} frames (0 to {last})",
+        last = frames - 1
+    )]
+    RangeBeyondEnd {
+        /// The folder.
+        path: String,
+        /// First frame asked for.
+        start: usize,
+        /// Frames in the folder.
+        frames: usize,
+    },
     /// A frame whose size differs from the first frame's.
     #[error(
         "frame {frame} ({path}): size {width}x{height} differs from the first frame's {expected_width}x{expected_height}"
@@ -154,6 +168,13 @@ impl ImageFolder {
             });
         }
         let range = range.unwrap_or(0..files.len());
+        if range.start >= files.len() {
+            return Err(SourceError::RangeBeyondEnd {
+                path: dir.display().to_string(),
+                start: range.start,
+                frames: files.len(),
+            });
+        }
         let end = range.end.min(files.len());
         let start = range.start.min(end);
         let (w, h) = image::image_dimensions(&files[start]).map_err(|e| SourceError::Corrupt {

@@ -372,15 +372,15 @@ pub mod ranges {
     /// `duration_s`: up to an hour.
     pub const DURATION_S: Interval = Interval::above(0.0, 3600.0, "s");
     /// `camera.frame_rate_hz`.
-    pub const FRAME_RATE_HZ: Interval = Interval::above(0.0, 1000.0, "Hz");
+    pub const FRAME_RATE_HZ: Interval = crate::limits::FRAME_RATE_HZ;
     /// Any time offset (`camera.start_time_s`).
     pub const TIME_S: Interval = Interval::closed(-1.0e6, 1.0e6, "s");
     /// Focal lengths in pixels.
-    pub const FOCAL_PX: Interval = Interval::above(0.0, 1.0e6, "px");
+    pub const FOCAL_PX: Interval = crate::limits::FOCAL_PX;
     /// Principal point and skew, pixels.
-    pub const PIXEL: Interval = Interval::closed(-1.0e6, 1.0e6, "px");
+    pub const PIXEL: Interval = crate::limits::PIXEL_PX;
     /// A lens distortion coefficient.
-    pub const DISTORTION: Interval = Interval::closed(-1.0e3, 1.0e3, "");
+    pub const DISTORTION: Interval = crate::limits::DISTORTION;
     /// `camera.physical.focal_length_mm`.
     pub const FOCAL_MM: Interval = Interval::above(0.0, 5000.0, "mm");
     /// `camera.physical.sensor_width_mm`.
@@ -1343,11 +1343,20 @@ fn build_component(
             let base = cx.sources.file_of(&span);
             let dir = base.parent().map(Path::to_path_buf).unwrap_or_default();
             let path = dir.join(&r.path);
-            if !path.is_file() {
+            let problem = match std::fs::metadata(&path) {
+                Ok(m) if m.is_file() => None,
+                Ok(m) if m.is_dir() => Some("is a folder, not a record file".to_string()),
+                Ok(_) => Some("is not a regular file".to_string()),
+                Err(e) if e.kind() == std::io::ErrorKind::NotFound => {
+                    Some("no such record file".to_string())
+                }
+                Err(e) => Some(format!("cannot be read: {e}")),
+            };
+            if let Some(problem) = problem {
                 return Err(cx.err(
                     &span,
                     format!("{key}.record.path"),
-                    format!("no such record file: {}", path.display()),
+                    format!("{}: {problem}", path.display()),
                 ));
             }
             MotionSource::Record {

@@ -47,6 +47,10 @@ use serde::{Deserialize, Serialize};
 use toml::Spanned;
 
 use crate::geometry::{Camera, Distortion, Point2, Point3};
+use crate::limits::{
+    DISTORTION, FOCAL_PX, FRAME_RATE_HZ, Interval, MAX_FRAMES, MAX_IMAGE_SIDE, PIXEL_PX, WORLD_M,
+    check_count,
+};
 use crate::scene::{Pattern, Preset};
 use crate::track::Method;
 
@@ -136,12 +140,19 @@ struct TargetSpec {
 struct SurveySpec {
     format: Spanned<String>,
     camera: Spanned<CameraSpec>,
-    video: VideoSpec,
+    video: Spanned<VideoSpec>,
     #[serde(default)]
     stationary: Vec<TargetSpec>,
     #[serde(default)]
     moving: Vec<TargetSpec>,
 }
+
+/// `[video] start_time_s`: within about 30 years of zero (a time of day or an epoch offset, in
+/// seconds).
+pub const START_TIME_S: Interval = Interval::closed(-1.0e9, 1.0e9, "s");
+
+/// The fewest corners the article's detector may keep (a homography needs four).
+pub const MIN_CORNERS: usize = 4;
 
 /// One surveyed target.
 #[derive(Debug, Clone, PartialEq)]
@@ -267,22 +278,40 @@ impl Survey {
                 ));
             }
         };
-        if !(crate::geometry::positive(camera.fx) && crate::geometry::positive(camera.fy))
-            || camera.width == 0
-            || camera.height == 0
-        {
-            return Err(invalid(
-                &cam_span,
-                "[camera] focal lengths and size must be positive".into(),
-            ));
+        let d = camera.distortion;
+        for (key, v, range) in [
+            ("fx", camera.fx, FOCAL_PX),
+            ("fy", camera.fy, FOCAL_PX),
+            ("cx", camera.cx, PIXEL_PX),
+            ("cy", camera.cy, PIXEL_PX),
+            ("skew", camera.skew, PIXEL_PX),
+            ("distortion.k1", d.k1, DISTORTION),
+            ("distortion.k2", d.k2, DISTORTION),
+            ("distortion.p1", d.p1, DISTORTION),
+            ("distortion.p2", d.p2, DISTORTION),
+            ("distortion.k3", d.k3, DISTORTION),
+            ("distortion.k4", d.k4, DISTORTION),
+            ("distortion.k5", d.k5, DISTORTION),
+            ("distortion.k6", d.k6, DISTORTION),
+        ] {
+            range
+                .check(v)
+                .map_err(|e| invalid(&cam_span, format!("[camera] {key}: {e}")))?;
         }
-        if !crate::geometry::positive(spec.video.frame_rate_hz) {
-            return Err(SurveyError::Invalid {
-                path: name.clone(),
-                line: 1,
-                message: "[video] frame_rate_hz must be positive".into(),
-            });
+        for (key, v) in [("width", camera.width), ("height", camera.height)] {
+            check_count(v.into(), 1, MAX_IMAGE_SIDE.into())
+                .map_err(|e| invalid(&cam_span, format!("[camera] {key}: {e}")))?;
         }
+        let video_span = spec.video.span();
+        let video = spec.video.into_inner();
+        FRAME_RATE_HZ
+            .check(video.frame_rate_hz)
+            .map_err(|e| invalid(&video_span, format!("[video] frame_rate_hz: {e}")))?;
+        START_TIME_S
+            .check(video.start_time_s)
+            .map_err(|e| invalid(&video_span, format!("[video] start_time_s: {e}")))?;
+        check_count(video.reference_frame as u64, 0, MAX_FRAMES as u64 - 1)
+            .map_err(|e| invalid(&video_span, format!("[video] reference_frame: {e}")))?;
         let mut ids = std::collections::BTreeSet::new();
         let mut convert = |t: TargetSpec, stationary: bool| -> Result<SurveyTarget, SurveyError> {
             let id_span = t.id.span();
@@ -314,13 +343,48 @@ impl Survey {
                     ));
                 }
             };
+            let kind = if stationary { "stationary" } else { "moving" };
+            let range = |key: &str, v: f64, range: Interval| {
+                range
+                    .check(v)
+                    .map(|_| ())
+                    .map_err(|e| invalid(&id_span, format!("{kind} target {id:?}: {key}: {e}")))
+            };
+            for v in t.roi_px {
+                range("roi_px", v, PIXEL_PX)?;
+            }
+            for v in t.world_m.iter().flatten() {
+                range("world_m", *v, WORLD_M)?;
+            }
+            if let Some(z) = t.z0_m {
+                range("z0_m", z, WORLD_M)?;
+            }
+            if let Some(n) = t.corners {
+                let Pattern::Checkerboard(b) = &pattern else {
+                    return Err(invalid(
+                        &id_span,
+                        format!("{kind} target {id:?}: corners is for checkerboards only"),
+                    ));
+                };
+                let lattice = (b.rows as u64 + 1) * (b.cols as u64 + 1);
+                check_count(n as u64, MIN_CORNERS as u64, lattice).map_err(|e| {
+                    invalid(
+                        &id_span,
+                        format!(
+                            "{kind} target {id:?}: corners {e} (at least {MIN_CORNERS}, at most \
+                             the {lattice} corners of its {} x {} tile lattice)",
+                            b.rows, b.cols
+                        ),
+                    )
+                })?;
+            }
             let roi = Point2::new(t.roi_px[0], t.roi_px[1]);
             if !camera.contains(roi) {
                 return Err(invalid(
                     &id_span,
                     format!(
-                        "target {id:?}: roi_px {:?} is outside the {}x{} frame",
-                        t.roi_px, camera.width, camera.height
+                        "target {id:?}: roi_px [{}, {}] is outside the {}x{} frame",
+                        t.roi_px[0], t.roi_px[1], camera.width, camera.height
                     ),
                 ));
             }
@@ -378,9 +442,9 @@ impl Survey {
             .collect::<Result<Vec<_>, _>>()?;
         Ok(Survey {
             camera,
-            frame_rate_hz: spec.video.frame_rate_hz,
-            start_time_s: spec.video.start_time_s,
-            reference_frame: spec.video.reference_frame,
+            frame_rate_hz: video.frame_rate_hz,
+            start_time_s: video.start_time_s,
+            reference_frame: video.reference_frame,
             stationary,
             moving,
         })

@@ -69,6 +69,18 @@ pub enum MetashapeError {
         /// Its text.
         text: String,
     },
+    /// A number outside its physical range.
+    #[error("{path}:{line}: <{element}> {message}")]
+    OutOfRange {
+        /// The file.
+        path: String,
+        /// Line of the element.
+        line: u32,
+        /// The element.
+        element: String,
+        /// The value and the allowed range, in words.
+        message: String,
+    },
     /// A camera type other than a frame (pinhole) camera.
     #[error("{path}: calibration type {kind:?} is not supported (only \"frame\")")]
     UnsupportedType {
@@ -168,10 +180,13 @@ impl MetashapeCalibration {
                 b[i] =
                     w * (r2 * (self.k[0] + r2 * (self.k[1] + r2 * (self.k[2] + r2 * self.k[3]))));
             }
-            let sol = a
-                .svd(true, true)
-                .solve(&b, 1e-15)
-                .expect("the radial refit matrix has full rank");
+            let Ok(sol) = a.svd(true, true).solve(&b, 1e-15) else {
+                return Err(MetashapeError::NotRepresentable {
+                    path: path.to_string(),
+                    k4: self.k[3],
+                    error_px: f64::INFINITY,
+                });
+            };
             d.k1 = sol[0];
             d.k2 = sol[1];
             d.k3 = sol[2];
@@ -250,6 +265,11 @@ pub fn parse_metashape_calibration(
         });
     }
     let number = |tag: &'static str, required: bool| -> Result<f64, MetashapeError> {
+        let range = match tag {
+            "f" => crate::limits::FOCAL_PX,
+            "cx" | "cy" | "b1" | "b2" => crate::limits::PIXEL_PX,
+            _ => crate::limits::DISTORTION,
+        };
         match calib.children().find(|n| n.has_tag_name(tag)) {
             None if required => Err(MetashapeError::Missing {
                 path: path.to_string(),
@@ -258,15 +278,22 @@ pub fn parse_metashape_calibration(
             None => Ok(0.0),
             Some(node) => {
                 let t = node.text().unwrap_or("").trim();
-                t.parse::<f64>()
+                let line = doc.text_pos_at(node.range().start).row;
+                let v = t
+                    .parse::<f64>()
                     .ok()
-                    .filter(|v| v.is_finite())
                     .ok_or_else(|| MetashapeError::NotANumber {
                         path: path.to_string(),
-                        line: doc.text_pos_at(node.range().start).row,
+                        line,
                         element: tag.to_string(),
                         text: t.to_string(),
-                    })
+                    })?;
+                range.check(v).map_err(|e| MetashapeError::OutOfRange {
+                    path: path.to_string(),
+                    line,
+                    element: tag.to_string(),
+                    message: e.to_string(),
+                })
             }
         }
     };
@@ -279,14 +306,23 @@ pub fn parse_metashape_calibration(
         })?;
     let dim = |attr: &'static str| -> Result<u32, MetashapeError> {
         let t = res.attribute(attr).unwrap_or("");
-        t.parse::<u32>()
+        let line = doc.text_pos_at(res.range().start).row;
+        let v = t
+            .parse::<u64>()
             .ok()
-            .filter(|v| *v > 0)
             .ok_or_else(|| MetashapeError::NotANumber {
                 path: path.to_string(),
-                line: doc.text_pos_at(res.range().start).row,
+                line,
                 element: format!("resolution {attr}"),
                 text: t.to_string(),
+            })?;
+        crate::limits::check_count(v, 1, crate::limits::MAX_IMAGE_SIDE.into())
+            .map(|v| v as u32)
+            .map_err(|message| MetashapeError::OutOfRange {
+                path: path.to_string(),
+                line,
+                element: format!("resolution {attr}"),
+                message,
             })
     };
     Ok(MetashapeCalibration {
