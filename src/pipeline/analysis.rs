@@ -77,6 +77,10 @@ impl AnalysisOptions {
     }
 }
 
+/// How far below the camera centre a moving target's plane must lie, metres (a UAV survey's
+/// camera is metres to hundreds of metres above the roof).
+pub const MIN_PLANE_DEPTH_M: f64 = 0.5;
+
 /// Why an analysis cannot start.
 #[derive(Debug, thiserror::Error)]
 pub enum AnalysisError {
@@ -119,6 +123,22 @@ pub enum AnalysisError {
         y: f64,
         /// What the detector said.
         reason: String,
+    },
+    /// A moving target's plane `Z = z0_m` is not below the camera of the reference frame.
+    #[error(
+        "target {id}: its plane z0_m = {z0_m} m is not at least {MIN_PLANE_DEPTH_M} m below the \
+         camera, which the reference frame {frame} puts at Z = {camera_z_m:.3} m: every \
+         displacement on it would be zero or meaningless (z0_m is the roof height above the datum)"
+    )]
+    PlaneNotBelowCamera {
+        /// Target id.
+        id: String,
+        /// Its plane height.
+        z0_m: f64,
+        /// The reference frame camera centre's height.
+        camera_z_m: f64,
+        /// Reference frame.
+        frame: usize,
     },
     /// The reference frame has no camera pose.
     #[error("reference frame {frame}: no camera pose from the stationary targets: {reason}")]
@@ -468,7 +488,7 @@ impl Analysis {
             return Err(AnalysisError::NoReferencePose {
                 frame,
                 reason: format!(
-                    "{:?}{}",
+                    "{}{}",
                     first.status,
                     missing_ids(&mut stationary.iter().flatten())
                 ),
@@ -536,7 +556,7 @@ impl Analysis {
             .ok_or_else(|| AnalysisError::NoReferencePose {
                 frame,
                 reason: format!(
-                    "{:?}{}",
+                    "{}{}",
                     pose.status,
                     missing_ids(&mut analysis.stationary.iter())
                 ),
@@ -546,9 +566,25 @@ impl Analysis {
             .iter()
             .map(|t| t.z0_m.expect("moving targets have a plane"))
             .collect();
+        // A plane through (or above) the camera centre meets every ray at the camera itself:
+        // every displacement on it would be zero.
+        let camera_z = pose_ref.inverse().translation.z;
+        for (t, &z) in survey.moving.iter().zip(&z0) {
+            if !(camera_z - z >= MIN_PLANE_DEPTH_M) {
+                return Err(AnalysisError::PlaneNotBelowCamera {
+                    id: t.id.clone(),
+                    z0_m: z,
+                    camera_z_m: camera_z,
+                    frame,
+                });
+            }
+        }
         let moving_px: Vec<Point2> = moving_obs.iter().map(|o| o.pixel).collect();
-        analysis.roof =
-            RoofReference::from_frame(&camera, &pose_ref, &moving_px, &z0).expect("lengths match");
+        analysis.roof = RoofReference::from_frame(&camera, &pose_ref, &moving_px, &z0)
+            .map_err(|e| AnalysisError::NoReferencePose {
+                frame,
+                reason: e.to_string(),
+            })?;
         let warnings: Vec<String> = analysis
             .stationary
             .iter()

@@ -119,6 +119,35 @@ pub enum PoseStatus {
     },
 }
 
+impl std::fmt::Display for PoseStatus {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            PoseStatus::Ok => write!(f, "a pose fits every inlier"),
+            PoseStatus::NoPose {
+                reason,
+                usable,
+                required,
+            } => match reason {
+                NoPoseReason::TooFewUsable => write!(
+                    f,
+                    "only {usable} stationary targets have a finite pixel and world point; a \
+                     pose needs {required}"
+                ),
+                NoPoseReason::NoConsensus => write!(
+                    f,
+                    "only {usable} stationary targets agree on one pose after outlier \
+                     rejection; a pose needs {required}"
+                ),
+                NoPoseReason::Degenerate => write!(
+                    f,
+                    "the {usable} stationary targets determine no pose: their world points are \
+                     collinear (or nearly so), or every solution puts them behind the camera"
+                ),
+            },
+        }
+    }
+}
+
 /// Where the accepted pose started from.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
 pub enum PoseSource {
