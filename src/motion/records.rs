@@ -135,6 +135,17 @@ pub enum RecordError {
         /// The text found.
         value: String,
     },
+    /// A number outside its physical range (a sample beyond ±100 g, a point count beyond
+    /// [`crate::limits::MAX_SAMPLES`], a value beyond ±1e15).
+    #[error("{path}:{line}: {message}")]
+    OutOfRange {
+        /// The file.
+        path: PathBuf,
+        /// The line.
+        line: usize,
+        /// The value and the allowed range, in words.
+        message: String,
+    },
     /// The data end before the announced number of points.
     #[error("{path}:{line}: data end after {found} of {expected} points")]
     Truncated {
@@ -158,6 +169,17 @@ pub enum RecordError {
         expected: usize,
     },
 }
+
+/// The largest acceleration a record may hold, m/s² (100 g; the largest ever recorded is under
+/// 5 g).
+pub const MAX_ACCELERATION_M_S2: f64 = 100.0 * G;
+
+/// The largest magnitude of any number in a record file (times, counts, accelerations) before
+/// units are applied.
+pub const MAX_RAW_VALUE: f64 = 1.0e15;
+
+/// A record's sampling interval, s.
+pub const DT_S: crate::limits::Interval = crate::limits::Interval::closed(1.0e-5, 1.0, "s");
 
 /// Reads a record, detecting its format from the header.
 pub fn read_record(path: impl AsRef<Path>) -> Result<Record, RecordError> {
@@ -271,6 +293,46 @@ pub fn parse_record(
         Format::RenadicV1 => p.renadic()?,
         Format::Csv => p.csv()?,
     };
+    let accel = crate::limits::Interval::closed(
+        -MAX_ACCELERATION_M_S2,
+        MAX_ACCELERATION_M_S2,
+        "m/s² (±100 g)",
+    );
+    for c in &components {
+        if c.acc_m_s2.len() > crate::limits::MAX_SAMPLES {
+            return Err(RecordError::OutOfRange {
+                path: source.to_path_buf(),
+                line: c.data_line,
+                message: format!(
+                    "channel {:?} has {} samples; at most {} are read",
+                    c.name,
+                    c.acc_m_s2.len(),
+                    crate::limits::MAX_SAMPLES
+                ),
+            });
+        }
+        DT_S.check(c.dt_s).map_err(|e| RecordError::OutOfRange {
+            path: source.to_path_buf(),
+            line: c.data_line,
+            message: format!("channel {:?}: the sample interval {e}", c.name),
+        })?;
+        if let Some((i, e)) = c
+            .acc_m_s2
+            .iter()
+            .enumerate()
+            .find_map(|(i, &a)| accel.check(a).err().map(|e| (i, e)))
+        {
+            return Err(RecordError::OutOfRange {
+                path: source.to_path_buf(),
+                line: c.data_line,
+                message: format!(
+                    "channel {:?}, sample {} (the data start at this line): the acceleration {e}",
+                    c.name,
+                    i + 1
+                ),
+            });
+        }
+    }
     Ok(Record {
         source: source.to_path_buf(),
         format,
@@ -409,6 +471,13 @@ impl Parser<'_> {
 
     fn value(&self, line0: usize, tok: &str) -> Result<f64, RecordError> {
         match fortran_f64(tok) {
+            Some(v) if v.is_finite() && v.abs() > MAX_RAW_VALUE => Err(RecordError::OutOfRange {
+                path: self.path.to_path_buf(),
+                line: line0 + 1,
+                message: format!(
+                    "value {tok:?} is beyond ±{MAX_RAW_VALUE:e}, which no record holds"
+                ),
+            }),
             Some(v) if v.is_finite() => Ok(v),
             _ => Err(RecordError::BadValue {
                 path: self.path.to_path_buf(),
@@ -441,7 +510,18 @@ impl Parser<'_> {
     where
         F: for<'x> Fn(&'x str) -> Vec<&'x str>,
     {
-        let mut v = Vec::with_capacity(n);
+        if n > crate::limits::MAX_SAMPLES {
+            return Err(RecordError::OutOfRange {
+                path: self.path.to_path_buf(),
+                line: start.max(1),
+                message: format!(
+                    "the header announces {n} points; at most {} are read",
+                    crate::limits::MAX_SAMPLES
+                ),
+            });
+        }
+        // Grown as values are read: the header's count is not trusted for the allocation.
+        let mut v = Vec::with_capacity(n.min(1 << 16));
         let mut i = start;
         while v.len() < n {
             let Some(&l) = self.lines.get(i) else { break };
@@ -807,6 +887,7 @@ impl Parser<'_> {
             .iter()
             .map(|c| (c - mean) * gal_per_count * 0.01)
             .collect();
+        check_dt(self, 10, 1.0 / fs)?;
         let start = shift_time(rec_time, -15)
             .ok_or_else(|| self.malformed(9, format!("unreadable Record Time {rec_time:?}")))?;
         Ok((
@@ -846,6 +927,16 @@ impl Parser<'_> {
                 .ok_or_else(|| self.malformed(block, "no `NO. OF POINTS` line"))?;
             let (n, _) = number_after(self.lines[kn], "NO. OF POINTS")
                 .ok_or_else(|| self.malformed(kn, "unreadable point count"))?;
+            if !(0.0..=crate::limits::MAX_SAMPLES as f64).contains(&n) {
+                return Err(RecordError::OutOfRange {
+                    path: self.path.to_path_buf(),
+                    line: kn + 1,
+                    message: format!(
+                        "the point count {n} is not in [0, {}]",
+                        crate::limits::MAX_SAMPLES
+                    ),
+                });
+            }
             let n = n as usize;
             let ku =
                 hdr("G/10").ok_or_else(|| self.malformed(block, "no `UNITS ... G/10` line"))?;
@@ -885,8 +976,8 @@ impl Parser<'_> {
                 });
             }
             let toks = &toks[toks.len() - 2 * n..];
-            let mut t = Vec::with_capacity(n);
-            let mut acc = Vec::with_capacity(n);
+            let mut t = Vec::with_capacity(toks.len() / 2);
+            let mut acc = Vec::with_capacity(toks.len() / 2);
             for p in toks.chunks(2) {
                 t.push(self.value(p[0].0, p[0].1)?);
                 acc.push(self.value(p[1].0, p[1].1)? * 0.1 * G);
@@ -1015,11 +1106,9 @@ fn uniform_step(t: &[f64]) -> Result<f64, usize> {
 }
 
 fn check_dt(p: &Parser<'_>, line0: usize, dt: f64) -> Result<(), RecordError> {
-    if dt.is_finite() && dt > 0.0 && dt < 10.0 {
-        Ok(())
-    } else {
-        Err(p.malformed(line0, format!("sample interval {dt} s is not positive")))
-    }
+    DT_S.check(dt)
+        .map(|_| ())
+        .map_err(|e| p.malformed(line0, format!("the sample interval {e}")))
 }
 
 /// The field width of a Fortran format like `(8f10.5)`, `(10I8)`, `(5F15.6)`, `(1E15.6)`.

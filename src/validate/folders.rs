@@ -110,7 +110,7 @@ fn read_camera(path: &Path, pose_columns: bool) -> Result<CameraTrack, ValidateE
     let pose_cols = t.columns(["rx", "ry", "rz", "tx_m", "ty_m", "tz_m"])?;
     let mut cam = CameraTrack::default();
     while let Some(row) = t.next_row()? {
-        cam.frame.push(row.index(cf)?);
+        cam.frame.push(row.frame(cf)?);
         cam.time_s.push(row.number(ct)?);
         let c = match centre_cols {
             Some(cc) => [row.number(cc[0])?, row.number(cc[1])?, row.number(cc[2])?],
@@ -151,7 +151,7 @@ impl TrackOutput {
         // Each frame's time (that of its last row).
         let mut times: BTreeMap<usize, f64> = BTreeMap::new();
         while let Some(row) = t.next_row()? {
-            let frame = row.index(cf)?;
+            let frame = row.frame(cf)?;
             let time = row.number(ct)?;
             let status =
                 SampleStatus::parse(row.text(cs)).ok_or_else(|| ValidateError::BadValue {
@@ -442,7 +442,7 @@ impl TruthFolder {
             if !keep {
                 continue;
             }
-            let frame = row.index(cf)?;
+            let frame = row.frame(cf)?;
             let e = match targets.get_mut(id) {
                 Some(e) => e,
                 None => targets.entry(id.to_string()).or_insert(TruthTarget {
@@ -494,6 +494,15 @@ impl TruthFolder {
             .map(|(_, name)| name)
             .zip(columns)
             .collect();
+        if !(info.accelerometer_rate_hz > 0.0 && info.accelerometer_rate_hz <= 1.0e5) {
+            return Err(ValidateError::Invalid {
+                path: dir.join("truth.json").display().to_string(),
+                message: format!(
+                    "accelerometer_rate_hz {} is not a finite number in (0, 100000] Hz",
+                    info.accelerometer_rate_hz
+                ),
+            });
+        }
         let acc_dt_s = 1.0 / info.accelerometer_rate_hz;
         Ok(TruthFolder {
             dir,

@@ -187,6 +187,23 @@ impl<'a> Row<'a> {
         self.text(col).parse::<usize>().map_err(|_| self.bad(col))
     }
 
+    /// Field `col` as a frame number, at most [`crate::limits::MAX_FRAMES`] − 1 (a larger one
+    /// would size the series read from it without bound).
+    pub fn frame(&self, col: usize) -> Result<usize, ValidateError> {
+        let k = self.index(col)?;
+        if k >= crate::limits::MAX_FRAMES {
+            return Err(ValidateError::Invalid {
+                path: format!("{}:{}", self.path.display(), self.line_no),
+                message: format!(
+                    "column {}: frame {k} is beyond the largest frame number the tool reads, {}",
+                    self.header[col],
+                    crate::limits::MAX_FRAMES - 1
+                ),
+            });
+        }
+        Ok(k)
+    }
+
     /// The row's 1-based line number.
     pub fn line(&self) -> usize {
         self.line_no
