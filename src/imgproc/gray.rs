@@ -101,8 +101,8 @@ pub fn load_gray(path: &Path, conversion: GrayConversion) -> Result<ImageF32, Im
     limits.max_image_width = Some(crate::limits::MAX_IMAGE_SIDE);
     limits.max_image_height = Some(crate::limits::MAX_IMAGE_SIDE);
     limits.max_alloc = Some(crate::limits::MAX_DECODE_BYTES);
-    let mut reader = image::ImageReader::open(path)
-        .map_err(|e| decode_error(image::ImageError::IoError(e)))?;
+    let mut reader =
+        image::ImageReader::open(path).map_err(|e| decode_error(image::ImageError::IoError(e)))?;
     reader.limits(limits);
     let img = reader.decode().map_err(decode_error)?;
     let (w, h) = (img.width() as usize, img.height() as usize);

@@ -580,10 +580,12 @@ impl Analysis {
             }
         }
         let moving_px: Vec<Point2> = moving_obs.iter().map(|o| o.pixel).collect();
-        analysis.roof = RoofReference::from_frame(&camera, &pose_ref, &moving_px, &z0)
-            .map_err(|e| AnalysisError::NoReferencePose {
-                frame,
-                reason: e.to_string(),
+        analysis.roof =
+            RoofReference::from_frame(&camera, &pose_ref, &moving_px, &z0).map_err(|e| {
+                AnalysisError::NoReferencePose {
+                    frame,
+                    reason: e.to_string(),
+                }
             })?;
         let warnings: Vec<String> = analysis
             .stationary

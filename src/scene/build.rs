@@ -690,10 +690,32 @@ fn build_camera(
         (Some(p), None) => {
             let ph = p.get_ref();
             let sp = p.span();
-            cx.check(&sp, "camera.physical.focal_length_mm", ph.focal_length_mm, ranges::FOCAL_MM)?;
-            cx.check(&sp, "camera.physical.sensor_width_mm", ph.sensor_width_mm, ranges::SENSOR_MM)?;
-            cx.count(&sp, "camera.physical.width", ph.width.into(), 1, MAX_IMAGE_SIDE.into())?;
-            cx.count(&sp, "camera.physical.height", ph.height.into(), 1, MAX_IMAGE_SIDE.into())?;
+            cx.check(
+                &sp,
+                "camera.physical.focal_length_mm",
+                ph.focal_length_mm,
+                ranges::FOCAL_MM,
+            )?;
+            cx.check(
+                &sp,
+                "camera.physical.sensor_width_mm",
+                ph.sensor_width_mm,
+                ranges::SENSOR_MM,
+            )?;
+            cx.count(
+                &sp,
+                "camera.physical.width",
+                ph.width.into(),
+                1,
+                MAX_IMAGE_SIDE.into(),
+            )?;
+            cx.count(
+                &sp,
+                "camera.physical.height",
+                ph.height.into(),
+                1,
+                MAX_IMAGE_SIDE.into(),
+            )?;
             Camera::from_physical(ph).map_err(|e| cx.err(&sp, "camera.physical", e.to_string()))?
         }
         (None, Some(i)) => {
@@ -704,8 +726,20 @@ fn build_camera(
             cx.check(&sp, "camera.intrinsics.cx", k.cx, ranges::PIXEL)?;
             cx.check(&sp, "camera.intrinsics.cy", k.cy, ranges::PIXEL)?;
             cx.check(&sp, "camera.intrinsics.skew", k.skew, ranges::PIXEL)?;
-            cx.count(&sp, "camera.intrinsics.width", k.width.into(), 1, MAX_IMAGE_SIDE.into())?;
-            cx.count(&sp, "camera.intrinsics.height", k.height.into(), 1, MAX_IMAGE_SIDE.into())?;
+            cx.count(
+                &sp,
+                "camera.intrinsics.width",
+                k.width.into(),
+                1,
+                MAX_IMAGE_SIDE.into(),
+            )?;
+            cx.count(
+                &sp,
+                "camera.intrinsics.height",
+                k.height.into(),
+                1,
+                MAX_IMAGE_SIDE.into(),
+            )?;
             if !(finite_positive(k.fx) && finite_positive(k.fy)) || k.width == 0 || k.height == 0 {
                 return Err(cx.err(
                     &i.span(),
@@ -729,7 +763,12 @@ fn build_camera(
         &[d.k1, d.k2, d.p1, d.p2, d.k3, d.k4, d.k5, d.k6],
         ranges::DISTORTION,
     )?;
-    cx.check(&span, "camera.frame_rate_hz", c.frame_rate_hz, ranges::FRAME_RATE_HZ)?;
+    cx.check(
+        &span,
+        "camera.frame_rate_hz",
+        c.frame_rate_hz,
+        ranges::FRAME_RATE_HZ,
+    )?;
     cx.check(&span, "camera.start_time_s", c.start_time_s, ranges::TIME_S)?;
     let period = 1.0 / c.frame_rate_hz;
     if !(c.exposure_s > 0.0 && c.exposure_s <= period) {
@@ -755,24 +794,44 @@ fn build_camera(
     })
 }
 
-fn check_uav(
-    cx: &Ctx,
-    span: &Range<usize>,
-    u: &super::spec::UavSpec,
-) -> Result<(), SceneError> {
+fn check_uav(cx: &Ctx, span: &Range<usize>, u: &super::spec::UavSpec) -> Result<(), SceneError> {
     cx.check(span, "uav.yaw_deg", u.yaw_deg, ANGLE_DEG)?;
     cx.check(span, "uav.pitch_deg", u.pitch_deg, ranges::TILT_DEG)?;
     cx.check(span, "uav.roll_deg", u.roll_deg, ranges::TILT_DEG)?;
     let d = &u.drift;
     for (key, v, range) in [
-        ("uav.drift.horizontal_rms_m", d.horizontal_rms_m, ranges::DRIFT_M),
-        ("uav.drift.vertical_rms_m", d.vertical_rms_m, ranges::DRIFT_M),
+        (
+            "uav.drift.horizontal_rms_m",
+            d.horizontal_rms_m,
+            ranges::DRIFT_M,
+        ),
+        (
+            "uav.drift.vertical_rms_m",
+            d.vertical_rms_m,
+            ranges::DRIFT_M,
+        ),
         ("uav.drift.band_hz", d.band_hz[0], ranges::BAND_HZ),
         ("uav.drift.band_hz", d.band_hz[1], ranges::BAND_HZ),
-        ("uav.drift.attitude_rms_deg", d.attitude_rms_deg, ranges::JITTER_DEG),
-        ("uav.drift.attitude_band_hz", d.attitude_band_hz[0], ranges::BAND_HZ),
-        ("uav.drift.attitude_band_hz", d.attitude_band_hz[1], ranges::BAND_HZ),
-        ("uav.drift.spectral_exponent", d.spectral_exponent, ranges::EXPONENT),
+        (
+            "uav.drift.attitude_rms_deg",
+            d.attitude_rms_deg,
+            ranges::JITTER_DEG,
+        ),
+        (
+            "uav.drift.attitude_band_hz",
+            d.attitude_band_hz[0],
+            ranges::BAND_HZ,
+        ),
+        (
+            "uav.drift.attitude_band_hz",
+            d.attitude_band_hz[1],
+            ranges::BAND_HZ,
+        ),
+        (
+            "uav.drift.spectral_exponent",
+            d.spectral_exponent,
+            ranges::EXPONENT,
+        ),
     ] {
         cx.check(span, key, v, range)?;
     }
@@ -794,7 +853,11 @@ fn check_building(cx: &Ctx, span: &Range<usize>, b: &BuildingParams) -> Result<(
         ("building.floor_mass_kg", b.floor_mass_kg, ranges::MASS_KG),
         ("building.eccentricity_m", b.eccentricity_m[0], WORLD_M),
         ("building.eccentricity_m", b.eccentricity_m[1], WORLD_M),
-        ("building.rocking_fraction", b.rocking_fraction, ranges::FRACTION),
+        (
+            "building.rocking_fraction",
+            b.rocking_fraction,
+            ranges::FRACTION,
+        ),
         ("building.uplift_lever_m", b.uplift_lever_m, ranges::LEVER_M),
     ] {
         cx.check(span, key, v, range)?;
@@ -834,22 +897,42 @@ fn check_building(cx: &Ctx, span: &Range<usize>, b: &BuildingParams) -> Result<(
 fn check_render(cx: &Ctx, span: &Range<usize>, r: &RenderParams) -> Result<(), SceneError> {
     let bad = |key: &str, msg: &str| Err(cx.err(span, format!("render.{key}"), msg.to_owned()));
     let mut numbers = vec![
-        ("render.time_sample_step_px", r.time_sample_step_px, ranges::STEP_PX),
+        (
+            "render.time_sample_step_px",
+            r.time_sample_step_px,
+            ranges::STEP_PX,
+        ),
         ("render.vignetting_a1", r.vignetting_a1, ranges::VIGNETTING),
         ("render.vignetting_a2", r.vignetting_a2, ranges::VIGNETTING),
         ("render.f_number", r.f_number, ranges::F_NUMBER),
         ("render.wavelength_m", r.wavelength_m, ranges::WAVELENGTH_M),
         ("render.pixel_pitch_m", r.pixel_pitch_m, ranges::PITCH_M),
-        ("render.defocus_sigma_px", r.defocus_sigma_px, ranges::BLUR_PX),
+        (
+            "render.defocus_sigma_px",
+            r.defocus_sigma_px,
+            ranges::BLUR_PX,
+        ),
         ("render.full_well_e", r.full_well_e, ranges::FULL_WELL_E),
         ("render.exposure_scale", r.exposure_scale, ranges::SCALE),
-        ("render.poisson_below_e", r.poisson_below_e, ranges::ELECTRONS),
+        (
+            "render.poisson_below_e",
+            r.poisson_below_e,
+            ranges::ELECTRONS,
+        ),
         ("render.read_noise_e", r.read_noise_e, ranges::ELECTRONS),
         ("render.gain", r.gain, ranges::SCALE),
-        ("render.sun_azimuth_deg", r.sun_azimuth_deg, ranges::AZIMUTH_DEG),
+        (
+            "render.sun_azimuth_deg",
+            r.sun_azimuth_deg,
+            ranges::AZIMUTH_DEG,
+        ),
         ("render.sky_fraction", r.sky_fraction, ranges::FRACTION),
         ("render.cloud_radius_m", r.cloud_radius_m, ranges::CLOUD_M),
-        ("render.cloud_softness_m", r.cloud_softness_m, ranges::CLOUD_M),
+        (
+            "render.cloud_softness_m",
+            r.cloud_softness_m,
+            ranges::CLOUD_M,
+        ),
         ("render.cloud_depth", r.cloud_depth, ranges::FRACTION),
     ];
     for v in r.sky_gradient_per_m {
@@ -865,8 +948,20 @@ fn check_render(cx: &Ctx, span: &Range<usize>, r: &RenderParams) -> Result<(), S
         cx.check(span, key, v, range)?;
     }
     cx.count(span, "render.tile_size_px", r.tile_size_px.into(), 16, 1024)?;
-    cx.count(span, "render.temporal_samples", r.temporal_samples.into(), 1, 64)?;
-    cx.count(span, "render.silhouette_subsamples", r.silhouette_subsamples.into(), 1, 16)?;
+    cx.count(
+        span,
+        "render.temporal_samples",
+        r.temporal_samples.into(),
+        1,
+        64,
+    )?;
+    cx.count(
+        span,
+        "render.silhouette_subsamples",
+        r.silhouette_subsamples.into(),
+        1,
+        16,
+    )?;
     if r.tile_size_px == 0 || r.tile_size_px % 16 != 0 {
         return bad("tile_size_px", "must be a positive multiple of 16");
     }
@@ -979,8 +1074,18 @@ fn build_towers(
         }
         let key = format!("tower {id}");
         cx.check_all(&span, &format!("{key}: position_m"), &t.position_m, WORLD_M)?;
-        cx.check(&span, &format!("{key}: height_m"), t.height_m, ranges::SIZE_M)?;
-        cx.check_all(&span, &format!("{key}: top_size_m"), &t.top_size_m, ranges::SIZE_M)?;
+        cx.check(
+            &span,
+            &format!("{key}: height_m"),
+            t.height_m,
+            ranges::SIZE_M,
+        )?;
+        cx.check_all(
+            &span,
+            &format!("{key}: top_size_m"),
+            &t.top_size_m,
+            ranges::SIZE_M,
+        )?;
         cx.check(&span, &format!("{key}: yaw_deg"), t.yaw_deg, ANGLE_DEG)?;
         if !(finite_positive(t.height_m)) {
             return Err(cx.err(&span, format!("tower {id}"), "height_m must be positive"));
@@ -1148,7 +1253,12 @@ fn build_targets(
             WORLD_M,
         )?;
         if let Some(z) = &t.ground_z_m {
-            cx.check(&z.span(), &format!("{subject}: ground_z_m"), *z.get_ref(), WORLD_M)?;
+            cx.check(
+                &z.span(),
+                &format!("{subject}: ground_z_m"),
+                *z.get_ref(),
+                WORLD_M,
+            )?;
         }
         cx.check(&span, &format!("{subject}: yaw_deg"), t.yaw_deg, ANGLE_DEG)?;
         let position = Point2::new(px, py);
@@ -1280,7 +1390,11 @@ fn build_accelerometers(
             WORLD_M,
         )?;
         for (key, v, range) in [
-            ("noise_density_ug_per_rthz", a.noise_density_ug_per_rthz, ranges::NOISE_UG),
+            (
+                "noise_density_ug_per_rthz",
+                a.noise_density_ug_per_rthz,
+                ranges::NOISE_UG,
+            ),
             ("bias_g", a.bias_g, ranges::BIAS_G),
             ("gain_error", a.gain_error, ranges::GAIN_ERROR),
             ("clip_g", a.clip_g, ranges::CLIP_G),
@@ -1367,8 +1481,18 @@ fn build_component(
         }
         (None, Some(s)) => {
             let k = format!("{key}.synthetic");
-            cx.check(&span, &format!("{k}.magnitude"), s.magnitude, ranges::MAGNITUDE)?;
-            cx.check(&span, &format!("{k}.distance_km"), s.distance_km, ranges::DISTANCE_KM)?;
+            cx.check(
+                &span,
+                &format!("{k}.magnitude"),
+                s.magnitude,
+                ranges::MAGNITUDE,
+            )?;
+            cx.check(
+                &span,
+                &format!("{k}.distance_km"),
+                s.distance_km,
+                ranges::DISTANCE_KM,
+            )?;
             cx.check(
                 &span,
                 &format!("{k}.stress_drop_bar"),
