@@ -5,7 +5,7 @@
 //! reads back, command-line options) is checked where it is parsed against an [`Interval`]: finite,
 //! and within a range that is physical for what it measures. The ranges are wide (they refuse what
 //! cannot be right, not what is unusual) and stated in words in the error, e.g.
-//! `render.gain: is NaN; must be a finite number in (0, 1000]`.
+//! `render.gain: is NaN (not a number); must be positive, finite and at most 1000`.
 //!
 //! Sizes derived from input (frame counts, record lengths, image sizes, frame numbers in CSVs) are
 //! bounded by the constants below, so no input file can make the tool allocate without bound.
@@ -38,7 +38,7 @@ pub const WORLD_M: Interval = Interval::closed(-1.0e4, 1.0e4, "m");
 pub const ANGLE_DEG: Interval = Interval::closed(-360.0, 360.0, "degrees");
 
 /// A camera's focal length in pixels (scene intrinsics, survey, Metashape).
-pub const FOCAL_PX: Interval = Interval::above(0.0, 1.0e6, "px");
+pub const FOCAL_PX: Interval = Interval::closed(1.0, 1.0e6, "px");
 
 /// A principal point coordinate or a skew, pixels.
 pub const PIXEL_PX: Interval = Interval::closed(-1.0e6, 1.0e6, "px");
@@ -162,6 +162,28 @@ impl fmt::Display for Interval {
     }
 }
 
+impl Interval {
+    /// The interval in words: `positive, finite and at most 3600 s`, `finite, at least 3 and at
+    /// most 9.5`.
+    pub fn describe(&self) -> String {
+        let unit = if self.unit.is_empty() {
+            String::new()
+        } else {
+            format!(" {}", self.unit)
+        };
+        let upper = if self.max_closed {
+            format!("at most {}{unit}", self.max)
+        } else {
+            format!("below {}{unit}", self.max)
+        };
+        match (self.min_closed, self.min == 0.0) {
+            (false, true) => format!("positive, finite and {upper}"),
+            (false, false) => format!("finite, above {} and {upper}", self.min),
+            (true, _) => format!("finite, at least {} and {upper}", self.min),
+        }
+    }
+}
+
 impl fmt::Display for OutOfRange {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         let v = self.value;
@@ -172,18 +194,21 @@ impl fmt::Display for OutOfRange {
         } else {
             write!(f, "is {v}")?;
         }
-        write!(f, "; must be a finite number in {}", self.interval)
+        write!(f, "; must be {}", self.interval.describe())
     }
 }
 
 impl std::error::Error for OutOfRange {}
 
-/// An integer count outside `[min, max]`, in words: `"is 0; must be an integer in [4, 16]"`.
+/// An integer count outside `[min, max]`, in words: `"is 0; must be an integer of at least 4
+/// and at most 16"`.
 pub fn check_count(value: u64, min: u64, max: u64) -> Result<u64, String> {
     if (min..=max).contains(&value) {
         Ok(value)
     } else {
-        Err(format!("is {value}; must be an integer in [{min}, {max}]"))
+        Err(format!(
+            "is {value}; must be an integer of at least {min} and at most {max}"
+        ))
     }
 }
 
@@ -200,19 +225,19 @@ mod tests {
         assert!(b.contains(0.0) && !b.contains(1.0));
         assert_eq!(
             i.check(f64::NAN).unwrap_err().to_string(),
-            "is NaN (not a number); must be a finite number in (0, 10] s"
+            "is NaN (not a number); must be positive, finite and at most 10 s"
         );
         assert_eq!(
             b.check(-1.0).unwrap_err().to_string(),
-            "is -1; must be a finite number in [0, 1)"
+            "is -1; must be finite, at least 0 and below 1"
         );
         assert_eq!(
             WORLD_M.check(f64::NEG_INFINITY).unwrap_err().to_string(),
-            "is infinite; must be a finite number in [-10000, 10000] m"
+            "is infinite; must be finite, at least -10000 and at most 10000 m"
         );
         assert_eq!(
             check_count(0, 4, 16).unwrap_err(),
-            "is 0; must be an integer in [4, 16]"
+            "is 0; must be an integer of at least 4 and at most 16"
         );
     }
 }

@@ -23,7 +23,7 @@ fn corpus() -> PathBuf {
 
 /// Each case and the texts its message must contain besides the file's name.
 const CASES: &[(&str, &[&str])] = &[
-    ("scene-duration-1e9.toml", &["duration_s", "(0, 3600] s"]),
+    ("scene-duration-1e9.toml", &["duration_s", "at most 3600 s"]),
     ("scene-duration-nan.toml", &["duration_s", "NaN"]),
     ("scene-frames-too-many.toml", &["duration_s", "frames"]),
     ("scene-frame-rate-zero.toml", &["camera.frame_rate_hz"]),
@@ -46,7 +46,7 @@ const CASES: &[(&str, &[&str])] = &[
     ),
     (
         "scene-synthetic-magnitude-12.toml",
-        &["magnitude", "[3, 9.5]"],
+        &["magnitude", "at least 3 and at most 9.5"],
     ),
     ("scene-synthetic-distance-zero.toml", &["distance_km"]),
     ("scene-pia-nan.toml", &["pia_g.x"]),
@@ -65,8 +65,14 @@ const CASES: &[(&str, &[&str])] = &[
     ),
     ("scene-target-yaw-inf.toml", &["target G1", "yaw_deg"]),
     ("scene-checkerboard-rows-huge.toml", &["target G1", "rows"]),
-    ("survey-corners-0.toml", &["corners", "[4, 16]"]),
-    ("survey-corners-99.toml", &["corners", "[4, 16]"]),
+    (
+        "survey-corners-0.toml",
+        &["corners", "at least 4 and at most 16"],
+    ),
+    (
+        "survey-corners-99.toml",
+        &["corners", "at least 4 and at most 16"],
+    ),
     (
         "survey-reference-frame-beyond-frames.toml",
         &["frame 7", "2 frames"],

@@ -351,7 +351,7 @@ fn render_and_output_values_are_checked() {
     let msg = expect_invalid(
         "extends = \"layout.toml\"\n[output]\nframe_stride = 0\n",
         "bad.toml",
-        2,
+        3,
         "output.frame_stride",
     );
     assert!(msg.contains("at least 1"), "{msg}");

@@ -293,23 +293,32 @@ impl Ctx<'_> {
 }
 
 impl Ctx<'_> {
-    /// The span of `key = ...` inside `span` (a table's span), or `span` itself when the key is
-    /// not written on a line of its own there (an inline table, a default).
+    /// The span of `key = ...` in the table whose header starts `span` (or, for an empty span,
+    /// among the top-level keys that follow it), or `span` itself when the key is not written on
+    /// a line of its own there (an inline table, a default).
     fn key_span(&self, span: &Range<usize>, key: &str) -> Range<usize> {
         let leaf = key.rsplit('.').next().unwrap_or(key);
-        for f in &self.sources.files {
-            let (Some(a), Some(b)) = (
-                span.start.checked_sub(f.offset),
-                span.end.checked_sub(f.offset),
-            ) else {
-                continue;
+        // The file holding the span: the last one starting at or before it.
+        if let Some(f) = self
+            .sources
+            .files
+            .iter()
+            .rev()
+            .find(|f| span.start >= f.offset)
+        {
+            let Some(text) = f.text.get(span.start - f.offset..) else {
+                return span.clone();
             };
-            let Some(text) = f.text.get(a..b.min(f.text.len())) else {
-                continue;
-            };
+            let header = text.starts_with('[');
+            if !(header || span.is_empty()) {
+                return span.clone();
+            }
             let mut pos = 0;
-            for line in text.split_inclusive('\n') {
+            for (i, line) in text.split_inclusive('\n').enumerate() {
                 let t = line.trim_start();
+                if t.starts_with('[') && !(header && i == 0) {
+                    break;
+                }
                 if let Some(rest) = t.strip_prefix(leaf)
                     && rest.trim_start().starts_with('=')
                 {

@@ -371,8 +371,8 @@ impl Survey {
                     invalid(
                         &id_span,
                         format!(
-                            "{kind} target {id:?}: corners {e} (at least {MIN_CORNERS}, at most \
-                             the {lattice} corners of its {} x {} tile lattice)",
+                            "{kind} target {id:?}: corners {e} (the {lattice} corners of its \
+                             {} x {} tile lattice; a homography needs {MIN_CORNERS})",
                             b.rows, b.cols
                         ),
                     )

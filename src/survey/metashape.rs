@@ -180,7 +180,15 @@ impl MetashapeCalibration {
                 b[i] =
                     w * (r2 * (self.k[0] + r2 * (self.k[1] + r2 * (self.k[2] + r2 * self.k[3]))));
             }
-            let Ok(sol) = a.svd(true, true).solve(&b, 1e-15) else {
+            // A non-finite entry (an extreme focal length or coefficient) would keep the SVD
+            // iterating for ever.
+            let finite = a.iter().chain(b.iter()).all(|v| v.is_finite());
+            let solved = if finite {
+                a.svd(true, true).solve(&b, 1e-15).ok()
+            } else {
+                None
+            };
+            let Some(sol) = solved else {
                 return Err(MetashapeError::NotRepresentable {
                     path: path.to_string(),
                     k4: self.k[3],
