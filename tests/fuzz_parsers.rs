@@ -220,7 +220,7 @@ fn scene_files() {
     let n_scenes = seeds.len();
     seeds.push(layout.clone());
     let main = d.join("scene.toml");
-    fuzz("scene TOML", 600, &seeds, |s, bytes| {
+    fuzz("scene TOML", 3000, &seeds, |s, bytes| {
         // The last seed is the layout: mutate it under the unchanged default scene.
         if s == n_scenes {
             std::fs::write(d.join("cd-phase2/layout.toml"), bytes).unwrap();
@@ -258,7 +258,7 @@ fn survey_files() {
         read("tests/hostile/survey-range-beyond-frames.toml"),
     ];
     let path = Path::new("fuzz/survey.toml");
-    fuzz("survey TOML", 3000, &seeds, |_, bytes| {
+    fuzz("survey TOML", 10000, &seeds, |_, bytes| {
         let _ = shaketrack::survey::Survey::parse(&text(bytes), path);
     });
 }
@@ -286,7 +286,7 @@ const METASHAPE: &str = r#"<?xml version="1.0" encoding="UTF-8"?>
 #[test]
 fn metashape_xml() {
     let seeds = vec![METASHAPE.as_bytes().to_vec()];
-    fuzz("Metashape XML", 2000, &seeds, |_, bytes| {
+    fuzz("Metashape XML", 10000, &seeds, |_, bytes| {
         if let Ok(c) = shaketrack::survey::metashape::parse_metashape_calibration(&text(bytes), "f")
         {
             let _ = c.to_camera("f");
@@ -323,7 +323,7 @@ fn record_files() {
     ];
     let k = std::cell::Cell::new(0);
     let path = PathBuf::from("fuzz/record");
-    fuzz("records (every format)", 3500, &seeds, |_, bytes| {
+    fuzz("records (every format)", 10000, &seeds, |_, bytes| {
         k.set(k.get() + 1);
         let _ = parse_record(&text(bytes), &path, formats[k.get() % formats.len()]);
     });
@@ -361,7 +361,7 @@ fn track_output_csvs() {
     read_back(
         "track",
         &["displacements.csv", "camera.csv", "summary.json"],
-        1500,
+        3000,
     );
 }
 
@@ -375,7 +375,7 @@ fn truth_csvs() {
             "accelerometers.csv",
             "truth.json",
         ],
-        800,
+        2000,
     );
 }
 
@@ -395,7 +395,7 @@ fn png_and_jpeg_frames() {
     .unwrap();
     let dir = tempfile::tempdir().unwrap();
     let seeds = vec![png, jpeg];
-    fuzz("PNG and JPEG frames", 3000, &seeds, |s, bytes| {
+    fuzz("PNG and JPEG frames", 5000, &seeds, |s, bytes| {
         let p = dir
             .path()
             .join(if s == 1 { "frame.jpg" } else { "frame.png" });
