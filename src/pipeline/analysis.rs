@@ -570,7 +570,7 @@ impl Analysis {
         // every displacement on it would be zero.
         let camera_z = pose_ref.inverse().translation.z;
         for (t, &z) in survey.moving.iter().zip(&z0) {
-            if !(camera_z - z >= MIN_PLANE_DEPTH_M) {
+            if !camera_z.is_finite() || camera_z - z < MIN_PLANE_DEPTH_M {
                 return Err(AnalysisError::PlaneNotBelowCamera {
                     id: t.id.clone(),
                     z0_m: z,
