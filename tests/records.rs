@@ -147,7 +147,8 @@ fn line_of(e: &RecordError) -> usize {
         | RecordError::Malformed { line, .. }
         | RecordError::BadValue { line, .. }
         | RecordError::Truncated { line, .. }
-        | RecordError::ExtraData { line, .. } => *line,
+        | RecordError::ExtraData { line, .. }
+        | RecordError::OutOfRange { line, .. } => *line,
         RecordError::Io { .. } => 0,
     }
 }
