@@ -120,7 +120,9 @@ pub enum SourceError {
     },
     /// A frame range that selects no file of a folder.
     #[error(
-        "{path}: no frame in the range {start}..{end} (the folder has frames {first}..={last})"
+        "{path}: the frames asked for start at frame {start}{} but the folder has frames \
+         {first}..={last}",
+        if *end == usize::MAX { String::new() } else { format!(" and end before frame {end}") }
     )]
     NoneInRange {
         /// The folder.
