@@ -411,10 +411,12 @@ fn ids_that_would_break_a_csv_are_refused_where_they_are_parsed() {
     let line = bad.lines().position(|l| l.contains("r1,t1")).unwrap() + 1;
     let p = dir.join("survey.toml");
     std::fs::write(&p, bad).unwrap();
+    let frames = dir.join("frames");
+    std::fs::create_dir_all(&frames).unwrap();
     let o = shaketrack(&[
         "track",
         "--frames",
-        s(&dir),
+        s(&frames),
         "--survey",
         s(&p),
         "--out",

@@ -77,7 +77,10 @@ const CASES: &[(&str, &[&str])] = &[
         "survey-reference-frame-beyond-frames.toml",
         &["frame 7", "frames 0..=1"],
     ),
-    ("survey-range-beyond-frames.toml", &["frame 5", "frames 0..=1"]),
+    (
+        "survey-range-beyond-frames.toml",
+        &["frame 5", "frames 0..=1"],
+    ),
     ("survey-reference-frame-huge.toml", &["reference_frame"]),
     ("survey-z0-nan.toml", &["z0_m", "NaN"]),
     ("survey-z0-1e308.toml", &["z0_m"]),

@@ -763,7 +763,7 @@ mod tests {
             .unwrap()
             .to_string();
         assert!(
-            e.contains("no frame in the range 50..60") && e.contains("0..=10"),
+            e.contains("start at frame 50 and end before frame 60") && e.contains("0..=10"),
             "{e}"
         );
     }
