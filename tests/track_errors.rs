@@ -522,3 +522,107 @@ fn a_video_tracks_like_its_frames() {
     assert_eq!(a.lines().count(), 1 + 4 * 4);
     assert_eq!(a, b, "the lossless video and the frames differ");
 }
+
+/// `(frame, target) -> (x, y, status)` of a `displacements.csv`, and `(frame, target) -> status`
+/// of a `pixels.csv`.
+type Rows = std::collections::BTreeMap<(usize, String), (f64, f64, String)>;
+
+fn displacement_rows(dir: &Path) -> Rows {
+    let text = std::fs::read_to_string(dir.join("displacements.csv")).unwrap();
+    text.lines()
+        .skip(1)
+        .map(|l| {
+            let c: Vec<&str> = l.split(',').collect();
+            (
+                (c[0].parse().unwrap(), c[2].to_string()),
+                (
+                    c[3].parse().unwrap(),
+                    c[4].parse().unwrap(),
+                    c[5].to_string(),
+                ),
+            )
+        })
+        .collect()
+}
+
+fn pixel_statuses(dir: &Path) -> std::collections::BTreeMap<(usize, String), String> {
+    let text = std::fs::read_to_string(dir.join("pixels.csv")).unwrap();
+    text.lines()
+        .skip(1)
+        .map(|l| {
+            let c: Vec<&str> = l.split(',').collect();
+            ((c[0].parse().unwrap(), c[1].to_string()), c[5].to_string())
+        })
+        .collect()
+}
+
+/// A black frame in the middle of the sequence: every target is lost in it, found again in the
+/// next frame at the ROI its group's motion predicts (status `reacquired`), and measured from then
+/// on as in the sequence without the black frame.
+#[test]
+fn after_a_black_frame_every_target_is_reacquired_and_measured_as_without_it() {
+    let fx = fixture();
+    let dir = tempfile::tempdir().unwrap();
+    let sp = dir.path().join("survey.toml");
+    std::fs::write(&sp, survey(&fx, 8, &[])).unwrap();
+    let s = Survey::read(&sp).unwrap();
+    let clean = dir.path().join("clean");
+    let black = dir.path().join("black");
+    copy_frames(&clean, |_, _| {});
+    copy_frames(&black, |k, img| {
+        if k == 3 {
+            img.pixels_mut().for_each(|p| *p = image::Rgb([0, 0, 0]));
+        }
+    });
+    for method in [Method::Article, Method::Refined] {
+        let opts = TrackOptions {
+            analysis: AnalysisOptions::new(method, PlaneMode::Fixed),
+            ..options(&sp)
+        };
+        let run = |frames: &Path, name: &str| {
+            let (written, _) = track(
+                ImageFolder::open(frames, None).unwrap(),
+                &s,
+                &opts,
+                &dir.path().join(format!("{name}-{method:?}")),
+                |_, _| {},
+            )
+            .unwrap();
+            written
+        };
+        let (a, b) = (run(&clean, "clean"), run(&black, "black"));
+        let (ra, rb) = (displacement_rows(&a), displacement_rows(&b));
+        let pixels = pixel_statuses(&b);
+        assert_eq!(ra.len(), rb.len());
+        let ids: Vec<String> = pixels
+            .keys()
+            .filter(|(k, _)| *k == 0)
+            .map(|(_, id)| id.clone())
+            .collect();
+        assert_eq!(ids.len(), 12, "{method:?}: 8 ground and 4 roof targets");
+        for id in &ids {
+            let at = |k: usize| pixels[&(k, id.clone())].as_str();
+            assert!(
+                at(3).starts_with("lost:"),
+                "{method:?} {id} frame 3: {}",
+                at(3)
+            );
+            assert_eq!(at(4), "reacquired", "{method:?} {id} frame 4");
+            assert_eq!((at(5), at(6)), ("tracked", "tracked"), "{method:?} {id}");
+        }
+        for ((k, id), (x, y, status)) in &rb {
+            let (x0, y0, _) = &ra[&(*k, id.clone())];
+            if *k == 3 {
+                assert!(x.is_nan() && y.is_nan(), "{method:?} {id} frame 3: {x} {y}");
+                continue;
+            }
+            assert_eq!(status, "tracked", "{method:?} {id} frame {k}");
+            // The same pixels but for the KLT's start from the predicted position.
+            let d = (x - x0).hypot(y - y0);
+            assert!(
+                d < 2e-4,
+                "{method:?} {id} frame {k}: {d} m from the run without it"
+            );
+        }
+    }
+}
