@@ -378,3 +378,81 @@ fn every_hostile_input_is_refused_with_exit_code_1_a_message_naming_it_and_no_ou
         failures.join("\n")
     );
 }
+
+/// Numbers on the command line are checked where they are parsed, like those of files: each bad
+/// value is a usage error (exit code 2) naming the option and the allowed range, and nothing is
+/// written.
+#[test]
+fn command_line_numbers_out_of_range_are_refused_naming_the_option() {
+    let dir = tempfile::tempdir().unwrap();
+    let work = dir.path();
+    let scene = Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes/default.toml");
+    let scene = scene.to_str().unwrap();
+    let study = Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes/studies/target-size.toml");
+    let study = study.to_str().unwrap();
+    let validate = ["validate", "--track", "t", "--truth", "t", "--out", "v"];
+    let cases: Vec<(Vec<&str>, &str, &str)> = vec![
+        (
+            [&validate[..], &["--time-offset-s", "nan"]].concat(),
+            "--time-offset-s",
+            "NaN",
+        ),
+        (
+            [&validate[..], &["--time-offset-s", "1e300"]].concat(),
+            "--time-offset-s",
+            "3600",
+        ),
+        (
+            [&validate[..], &["--mce-r-percent", "inf"]].concat(),
+            "--mce-r-percent",
+            "infinite",
+        ),
+        (
+            [&validate[..], &["--mce-r-percent=-5"]].concat(),
+            "--mce-r-percent",
+            "1000",
+        ),
+        (
+            [&validate[..], &["--vision-passes", "0"]].concat(),
+            "--vision-passes",
+            "at most 3",
+        ),
+        (
+            [&validate[..], &["--vision-passes", "99999999999"]].concat(),
+            "--vision-passes",
+            "at most 3",
+        ),
+        (
+            [&validate[..], &["--reference-frame", "99999999999"]].concat(),
+            "--reference-frame",
+            "at most",
+        ),
+        (
+            vec!["run", scene, "--max-frames", "0", "--out", "r"],
+            "--max-frames",
+            "at least 1",
+        ),
+        (
+            vec!["simulate", scene, "--max-frames", "1e9", "--out", "s"],
+            "--max-frames",
+            "whole number",
+        ),
+        (
+            vec!["study", study, "--jobs", "0", "--list"],
+            "--jobs",
+            "at least 1",
+        ),
+    ];
+    for (args, option, words) in &cases {
+        let args: Vec<&std::ffi::OsStr> = args.iter().map(|a| a.as_ref()).collect();
+        let o = run(&args, work);
+        assert_eq!(o.code, Some(2), "{args:?}: {}", o.text);
+        assert!(
+            o.text.contains(option) && o.text.contains(words),
+            "{args:?}: no {option:?} and {words:?} in: {}",
+            o.text
+        );
+        assert!(!o.text.contains("panicked"), "{args:?}: {}", o.text);
+    }
+    assert_eq!(names(work), Vec::<String>::new(), "nothing written");
+}

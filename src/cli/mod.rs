@@ -7,6 +7,7 @@ use std::process::ExitCode;
 
 use anyhow::Context;
 use clap::{Parser, Subcommand};
+use shaketrack::limits::{Interval, MAX_FRAMES, check_count};
 
 mod report;
 mod run;
@@ -51,7 +52,7 @@ pub enum Command {
         #[arg(long)]
         truth_only: bool,
         /// Simulate only the first N frames (truth and frames).
-        #[arg(long)]
+        #[arg(long, value_parser = parse_frame_count)]
         max_frames: Option<usize>,
         /// Override the scene's seed.
         #[arg(long)]
@@ -78,7 +79,7 @@ pub enum Command {
         #[arg(long, value_enum, default_value_t = PlaneArg::Fixed)]
         plane: PlaneArg,
         /// Only the first N frames.
-        #[arg(long)]
+        #[arg(long, value_parser = parse_frame_count)]
         max_frames: Option<usize>,
         /// Override the scene's seed.
         #[arg(long)]
@@ -152,17 +153,18 @@ pub enum Command {
         #[arg(long)]
         causal: bool,
         /// The reference frame of the displacements (default: summary.json's, else the first).
-        #[arg(long)]
+        #[arg(long, value_parser = parse_frame_number)]
         reference_frame: Option<usize>,
         /// Seconds added to the vision time stamps before the accelerometer truth is sampled.
-        #[arg(long, default_value_t = 0.0, allow_negative_numbers = true)]
+        #[arg(long, default_value_t = 0.0, allow_negative_numbers = true,
+              value_parser = parse_time_offset_s)]
         time_offset_s: f64,
         /// Band-passes given to the vision series: 3 matches the truth's three (acceleration,
         /// velocity, displacement), 1 is the literal reading of §5.2.
-        #[arg(long, default_value_t = 3)]
+        #[arg(long, default_value_t = 3, value_parser = parse_vision_passes)]
         vision_passes: usize,
         /// The test's intensity in % of MCE_R (default: from the truth's description).
-        #[arg(long)]
+        #[arg(long, value_parser = parse_mce_r_percent)]
         mce_r_percent: Option<f64>,
         /// The earthquake event, for Eq. (11)-(12) (default: from the truth's description).
         #[arg(long)]
@@ -193,10 +195,10 @@ pub enum Command {
         #[arg(long)]
         shard: Option<String>,
         /// Runs at a time (1: one after the other, each using every core).
-        #[arg(long, default_value_t = 1)]
+        #[arg(long, default_value_t = 1, value_parser = parse_jobs)]
         jobs: usize,
         /// Only the first N frames of each run (overrides the study file).
-        #[arg(long)]
+        #[arg(long, value_parser = parse_frame_count)]
         max_frames: Option<usize>,
         /// Run nothing; only aggregate the finished runs.
         #[arg(long, conflicts_with_all = ["shard", "jobs"])]
@@ -262,6 +264,59 @@ pub enum PlaneArg {
     Fixed,
     /// The roof moves as a rigid body in 6 DoF, solved from all its targets.
     Rigid,
+}
+
+/// `--time-offset-s`: finite, within an hour either way.
+const TIME_OFFSET_S: Interval = Interval::closed(-3600.0, 3600.0, "s");
+
+/// `--mce-r-percent`: a test's intensity in % of MCE_R (the article's tests span 10-100 %).
+const MCE_R_PERCENT: Interval = Interval::above(0.0, 1000.0, "%");
+
+/// A real number of the command line, checked finite and inside `interval`.
+fn number_in(s: &str, interval: Interval) -> Result<f64, String> {
+    let v: f64 = s
+        .trim()
+        .parse()
+        .map_err(|_| format!("{s:?} is not a number"))?;
+    interval.check(v).map_err(|e| e.to_string())
+}
+
+/// An integer of the command line in `[min, max]`.
+fn count_in(s: &str, min: u64, max: u64) -> Result<usize, String> {
+    let v: u64 = s
+        .trim()
+        .parse()
+        .map_err(|_| format!("{s:?} is not a whole number"))?;
+    let v = check_count(v, min, max)?;
+    usize::try_from(v).map_err(|_| format!("{v} does not fit this machine's integers"))
+}
+
+fn parse_time_offset_s(s: &str) -> Result<f64, String> {
+    number_in(s, TIME_OFFSET_S)
+}
+
+fn parse_mce_r_percent(s: &str) -> Result<f64, String> {
+    number_in(s, MCE_R_PERCENT)
+}
+
+/// `--max-frames`: at least one frame, at most [`MAX_FRAMES`].
+fn parse_frame_count(s: &str) -> Result<usize, String> {
+    count_in(s, 1, MAX_FRAMES as u64)
+}
+
+/// A frame number: below [`MAX_FRAMES`].
+fn parse_frame_number(s: &str) -> Result<usize, String> {
+    count_in(s, 0, MAX_FRAMES as u64 - 1)
+}
+
+/// `--vision-passes`: the truth's pipeline has three band-passes; one is §5.2's literal reading.
+fn parse_vision_passes(s: &str) -> Result<usize, String> {
+    count_in(s, 1, 3)
+}
+
+/// `--jobs`: runs at a time.
+fn parse_jobs(s: &str) -> Result<usize, String> {
+    count_in(s, 1, 1024)
 }
 
 /// Parses `A:B` (frames A to B-1), `A:` or `:B`.
