@@ -28,8 +28,13 @@ pub struct MeasuredTarget {
 pub enum SampleStatus {
     /// `tracked`: a measurement.
     Tracked,
+    /// `inferred`: the rigid roof's motion placed the target, its own track lost or an outlier
+    /// (a measurement, scored as one).
+    Inferred,
     /// `nopose`: the frame had no camera pose.
     NoPose,
+    /// `no_intersection`: the target's ray missed its roof plane.
+    NoIntersection,
     /// `lost:<reason>`: the tracker lost the target.
     Lost,
     /// The file has no row for this target and frame.
@@ -37,10 +42,17 @@ pub enum SampleStatus {
 }
 
 impl SampleStatus {
+    /// Whether the sample is a measurement (`tracked` or `inferred`): its x and y are scored.
+    pub fn is_measurement(self) -> bool {
+        matches!(self, SampleStatus::Tracked | SampleStatus::Inferred)
+    }
+
     fn parse(s: &str) -> Option<SampleStatus> {
         match s {
             "tracked" => Some(SampleStatus::Tracked),
+            "inferred" => Some(SampleStatus::Inferred),
             "nopose" => Some(SampleStatus::NoPose),
+            "no_intersection" => Some(SampleStatus::NoIntersection),
             _ if s.starts_with("lost") => Some(SampleStatus::Lost),
             _ => None,
         }
@@ -167,7 +179,8 @@ impl TrackOutput {
                     value: row.text(cs).to_string(),
                 })?;
             let (mut x, mut y) = (row.number(cx)?, row.number(cy)?);
-            if status == SampleStatus::Tracked && !(x.is_finite() && y.is_finite()) {
+            let measured = status.is_measurement();
+            if measured && !(x.is_finite() && y.is_finite()) {
                 let (name, col) = if x.is_finite() {
                     ("y_m", cy)
                 } else {
@@ -176,15 +189,16 @@ impl TrackOutput {
                 return Err(ValidateError::Invalid {
                     path: format!("{}:{}", path.display(), row.line()),
                     message: format!(
-                        "target {}, frame {frame}: a `tracked` row with {} = {}: a measurement \
+                        "target {}, frame {frame}: a `{}` row with {} = {}: a measurement \
                          must be finite (a sample not measured has another status)",
                         row.text(cid),
+                        row.text(cs),
                         name,
                         row.text(col)
                     ),
                 });
             }
-            if status != SampleStatus::Tracked {
+            if !measured {
                 x = f64::NAN;
                 y = f64::NAN;
             }
@@ -578,5 +592,66 @@ impl TruthFolder {
                 .map(|c| c.channel.clone())
         };
         Some((pick("x")?, pick("y")?))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A track folder with one row per status `track` writes (`pipeline::track`'s table).
+    fn folder(rows: &[&str]) -> tempfile::TempDir {
+        let dir = tempfile::tempdir().unwrap();
+        let mut text = String::from("frame,time_s,target,x_m,y_m,status\n");
+        for r in rows {
+            text.push_str(r);
+            text.push('\n');
+        }
+        std::fs::write(dir.path().join("displacements.csv"), text).unwrap();
+        std::fs::write(
+            dir.path().join("camera.csv"),
+            "frame,time_s,rx,ry,rz,tx_m,ty_m,tz_m\n0,0.0,0,0,0,0,0,1\n",
+        )
+        .unwrap();
+        std::fs::write(dir.path().join("summary.json"), r#"{"reference_frame":0}"#).unwrap();
+        dir
+    }
+
+    #[test]
+    fn every_status_track_writes_is_read() {
+        let d = folder(&[
+            "0,0.0,r1,0.0,0.0,tracked",
+            "1,0.1,r1,0.001,0.002,inferred",
+            "2,0.2,r1,NaN,NaN,no_intersection",
+            "3,0.3,r1,NaN,NaN,nopose",
+            "4,0.4,r1,NaN,NaN,lost:occluded",
+        ]);
+        let t = TrackOutput::read(d.path()).unwrap();
+        let m = &t.targets[0];
+        use SampleStatus::*;
+        assert_eq!(m.status, [Tracked, Inferred, NoIntersection, NoPose, Lost]);
+        // An inferred sample is a measurement; the others are not.
+        assert_eq!((m.x[1], m.y[1]), (0.001, 0.002));
+        assert!(m.x[2..].iter().all(|v| v.is_nan()));
+    }
+
+    #[test]
+    fn an_inferred_row_must_be_finite() {
+        let d = folder(&["0,0.0,r1,0.0,0.0,tracked", "1,0.1,r1,NaN,0.0,inferred"]);
+        let e = TrackOutput::read(d.path()).unwrap_err().to_string();
+        assert!(
+            e.contains("displacements.csv:3") && e.contains("`inferred` row"),
+            "{e}"
+        );
+    }
+
+    #[test]
+    fn an_unknown_status_names_file_line_and_value() {
+        let d = folder(&["0,0.0,r1,0.0,0.0,tracked", "1,0.1,r1,0.0,0.0,guessed"]);
+        let e = TrackOutput::read(d.path()).unwrap_err().to_string();
+        assert!(
+            e.contains("displacements.csv:3") && e.contains("guessed"),
+            "{e}"
+        );
     }
 }
