@@ -904,7 +904,7 @@ fn validated_method(t: &ScoredTrack) -> String {
 /// aggregates the finished runs, as `shaketrack study`. Returns the summary as a JSON string and
 /// the failed runs' messages.
 #[pyfunction]
-#[pyo3(signature = (file, out, shard="1/1", jobs=1, max_frames=None, rerun=false))]
+#[pyo3(signature = (file, out, shard="0/1", jobs=1, max_frames=None, rerun=false))]
 fn run_study(
     py: Python<'_>,
     file: PathBuf,

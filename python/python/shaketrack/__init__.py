@@ -422,10 +422,10 @@ def _last_frame(track_dir: pathlib.Path) -> int:
 
 
 def run_study(
-    file: PathLike, out: PathLike, shard: str = "1/1", jobs: int = 1,
+    file: PathLike, out: PathLike, shard: str = "0/1", jobs: int = 1,
     max_frames: Optional[int] = None, rerun: bool = False,
 ) -> dict:
-    """Runs shard ``I/N`` of a study file into ``out`` and aggregates, as ``shaketrack study``;
+    """Runs shard ``I/N`` (``I`` from 0, a Slurm array task id) of a study file into ``out`` and aggregates, as ``shaketrack study``;
     returns the summary with ``failed`` (the failed runs' messages)."""
     text, failed = _native.run_study(
         os.fspath(file), os.fspath(out), shard, jobs, max_frames, rerun

@@ -1,0 +1,28 @@
+"""The page a new user copies first runs, and scores below its stated bound."""
+
+import importlib.util
+
+from conftest import REPO, SCENE
+
+#: The example's bound on its mean RMSE against the exact truth over the CI scene's first
+#: frames, mm (it measured well under half of this).
+BOUND_MM = 2.0
+FRAMES = 120
+
+
+def load_example():
+    path = REPO / "examples" / "python" / "opencv_tracker.py"
+    spec = importlib.util.spec_from_file_location("opencv_tracker", path)
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod
+
+
+def test_the_opencv_example_scores_below_its_bound(tmp_path, capsys):
+    ex = load_example()
+    metrics = ex.main([str(SCENE), "--frames", str(FRAMES), "--out", str(tmp_path / "v")])
+    x, y = metrics["summary"]["avg_rmse_exact_m"]
+    assert max(x, y) * 1e3 < BOUND_MM, (x, y)
+    assert len(metrics["targets"]) >= 2 * 20
+    assert "mean RMSE against the exact truth" in capsys.readouterr().out
+    assert (tmp_path / "v" / "report.html").exists()
