@@ -320,8 +320,8 @@ fn check_window(sim: &Simulation, w: usize, h: usize) -> PyResult<()> {
 }
 
 fn rgb_array(py: Python<'_>, w: usize, h: usize, px: Vec<[u8; 3]>) -> Bound<'_, PyArray3<u8>> {
-    let flat: Vec<u8> = px.into_iter().flatten().collect();
-    Array3::from_shape_vec((h, w, 3), flat)
+    // The renderer's buffer becomes the array's, without a copy.
+    Array3::from_shape_vec((h, w, 3), px.into_flattened())
         .expect("h x w x 3 bytes")
         .into_pyarray(py)
 }
