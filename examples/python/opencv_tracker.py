@@ -13,8 +13,6 @@ Copy it, replace `track_targets` with your tracker, keep the scoring.
 
 import argparse
 import sys
-import tempfile
-import tomllib
 
 import cv2
 import numpy as np
@@ -100,8 +98,7 @@ def main(argv=None):
     ap.add_argument("--out", default=None, help="write the validation folder (report.html) here")
     a = ap.parse_args(argv)
     sim = st.Scene(a.scene).simulate()
-    with tempfile.TemporaryDirectory() as tmp:
-        survey = tomllib.load(open(sim.write_survey(f"{tmp}/survey.toml"), "rb"))
+    survey = sim.survey()  # what a user surveys: camera, stationary targets, ROIs
     rows = displacements(survey, track_targets(sim, survey, a.frames))
     metrics = st.score(rows, sim, out=a.out, fail_above_mm=a.fail_above_mm)
     s = metrics["summary"]["avg_rmse_exact_m"]

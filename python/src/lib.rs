@@ -204,15 +204,36 @@ impl Scene_ {
     }
 
     /// What `run` and `scene check` check before simulating (enough stationary targets, the
-    /// table's strokes); raises `SceneError` with the same message.
-    fn check(&self, py: Python<'_>) -> PyResult<()> {
+    /// table's strokes); raises `SceneError` with the same message. Returns what `scene check`
+    /// reports of the table input as played (peak acceleration in g and stroke in m per axis,
+    /// the high-pass corners in Hz) and of the roof's response (peak displacement in m and
+    /// acceleration in g, X and Y).
+    fn check<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
         let scene = self.scene.clone();
-        py.detach(move || -> Result<(), String> {
-            check_analysable(&scene).map_err(|e| chain(&e))?;
-            Truth::from_scene(&scene).map_err(|e| chain(&e))?;
-            Ok(())
-        })
-        .map_err(SceneError::new_err)
+        let truth = py
+            .detach(move || -> Result<Truth, String> {
+                check_analysable(&scene).map_err(|e| chain(&e))?;
+                Truth::from_scene(&scene).map_err(|e| chain(&e))
+            })
+            .map_err(SceneError::new_err)?;
+        let t = &truth.table;
+        let g = shaketrack::motion::building::STANDARD_GRAVITY;
+        let d = PyDict::new(py);
+        d.set_item(
+            "table_peak_acceleration_g",
+            t.peak_acc_m_s2.map(|a| a / g).to_vec(),
+        )?;
+        d.set_item("table_peak_stroke_m", t.peak_stroke_m.to_vec())?;
+        d.set_item("table_highpass_hz", t.highpass_hz.to_vec())?;
+        d.set_item(
+            "roof_peak_displacement_m",
+            truth.peak_roof_displacement().to_vec(),
+        )?;
+        d.set_item(
+            "roof_peak_acceleration_g",
+            truth.peak_roof_acceleration_g().to_vec(),
+        )?;
+        Ok(d)
     }
 
     /// Simulates the scene: the exact truth of every frame and the accelerometers, and a lazy
@@ -558,6 +579,20 @@ impl Simulation {
                 .map_err(|e| format!("writing the truth into {}: {e}", out.display()))?;
             let dest = staged.commit().map_err(|e| chain(&e))?;
             Ok(dest.join(TRUTH_DIR))
+        })
+        .map_err(ShaketrackError::new_err)
+    }
+
+    /// The survey a user would have made of the scene, as the TOML text of `survey.toml`.
+    fn survey_toml(&self, py: Python<'_>) -> PyResult<String> {
+        let (scene, truth) = (self.scene.clone(), self.truth.clone());
+        py.detach(move || -> Result<String, String> {
+            let dir = tempfile::tempdir().map_err(|e| e.to_string())?;
+            let path = dir.path().join("survey.toml");
+            survey_from_scene(&scene, &truth)
+                .write(&path)
+                .map_err(|e| chain(&e))?;
+            std::fs::read_to_string(&path).map_err(|e| e.to_string())
         })
         .map_err(ShaketrackError::new_err)
     }

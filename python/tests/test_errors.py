@@ -51,3 +51,22 @@ def test_a_survey_is_never_written_over_a_file(sim, tmp_path):
     with pytest.raises(st.ShaketrackError, match="exists"):
         sim.write_survey(p)
     assert p.read_text() == "mine"
+
+
+def test_check_reports_the_table_input(scene, cli):
+    from conftest import SCENE
+
+    c = scene.check()
+    printed = cli("scene", "check", SCENE).stdout
+    line = next(l for l in printed.splitlines() if l.startswith("table input"))
+    for a, v in zip("XYZ", c["table_peak_stroke_m"]):
+        assert f"{a} {v:.3f}" in line.split("stroke")[1], (line, c)
+    assert len(c["roof_peak_displacement_m"]) == 2
+
+
+def test_the_survey_is_the_written_file(sim, tmp_path):
+    import tomllib
+
+    p = sim.write_survey(tmp_path / "survey.toml")
+    assert sim.survey() == tomllib.loads(p.read_text())
+    assert {t["id"] for t in sim.survey()["moving"]} <= set(sim.target_ids)

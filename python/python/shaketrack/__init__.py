@@ -84,9 +84,10 @@ class Scene:
         doc="The targets: dicts with id, mount, type, region and centre_m.",
     )
 
-    def check(self) -> None:
-        """What ``scene check`` and ``run`` check before simulating; raises :class:`SceneError`."""
-        self._scene.check()
+    def check(self) -> dict:
+        """What ``scene check`` and ``run`` check before simulating; raises :class:`SceneError`.
+        Returns the table input's peaks and strokes and the roof's peak response."""
+        return self._scene.check()
 
     def simulate(self) -> "Simulation":
         """The exact truth of every frame, and the frames rendered lazily as they are asked for."""
@@ -167,6 +168,15 @@ class Simulation:
     ) -> pathlib.Path:
         """Writes ``out/truth/`` as ``simulate --truth-only`` does; returns the truth folder."""
         return pathlib.Path(self._sim.write_truth(os.fspath(out), start, stop, force))
+
+    def survey(self) -> dict:
+        """The survey a user would have made of the scene (``survey.toml``), parsed: camera,
+        video, stationary and moving targets (needs Python 3.11's ``tomllib``, or ``tomli``)."""
+        try:
+            import tomllib
+        except ImportError:  # Python < 3.11
+            import tomli as tomllib
+        return tomllib.loads(self._sim.survey_toml())
 
     def write_survey(self, path: PathLike) -> pathlib.Path:
         """Writes the survey a user would have made of the scene (``survey.toml``)."""
