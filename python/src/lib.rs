@@ -956,12 +956,7 @@ fn run_study(
         if max_frames.is_some() {
             plan.spec.max_frames = max_frames;
         }
-        let scenes: Vec<PathBuf> = plan
-            .spec
-            .scenes
-            .iter()
-            .map(|s| plan.base_dir.join(s))
-            .collect();
+        let scenes = plan.scene_files();
         let mut inputs: Vec<&Path> = vec![file.as_path()];
         inputs.extend(scenes.iter().map(PathBuf::as_path));
         prepare_root(&out, &["study"], &inputs).map_err(|e| chain(&e))?;

@@ -100,12 +100,7 @@ pub fn study(a: &StudyArgs) -> anyhow::Result<()> {
         );
         return Ok(());
     }
-    let scenes: Vec<PathBuf> = plan
-        .spec
-        .scenes
-        .iter()
-        .map(|s| plan.base_dir.join(s))
-        .collect();
+    let scenes = plan.scene_files();
     let mut inputs: Vec<&Path> = vec![a.file];
     inputs.extend(scenes.iter().map(PathBuf::as_path));
     let kinds: &[&str] = if a.aggregate_only {

@@ -222,6 +222,16 @@ fn value_label(v: &toml::Value) -> String {
 }
 
 impl Plan {
+    /// The scene files the study reads, resolved against its folder (the inputs an output
+    /// folder must not be, with the study file itself).
+    pub fn scene_files(&self) -> Vec<PathBuf> {
+        self.spec
+            .scenes
+            .iter()
+            .map(|s| self.base_dir.join(s))
+            .collect()
+    }
+
     /// Reads and expands a study file.
     pub fn read(path: &Path) -> Result<Plan, StudyError> {
         let name = path.display().to_string();
