@@ -172,3 +172,27 @@ fn the_accelerometer_truth_is_off_by_the_roofs_torsion() {
     assert!(twisting > 0.006 && twisting < 0.02, "{twisting}");
     assert!(straight < 0.002, "{straight}");
 }
+
+/// A clip that starts late in the test (`camera.start_time_s`) still has the whole test's
+/// accelerometer record up to its last frame: the channels equal, sample for sample, those of the
+/// same test recorded from its start to the clip's end (what the §5.1.1 truth integrates).
+#[test]
+fn a_late_clip_keeps_the_whole_tests_accelerometers() {
+    let mut late = scene("scenes/default.toml");
+    late.camera.start_time_s = 20.0;
+    late.duration_s = 2.0;
+    let mut whole = scene("scenes/default.toml");
+    whole.duration_s = 22.0;
+    let (a, b) = (
+        Truth::from_scene(&late).unwrap(),
+        Truth::from_scene(&whole).unwrap(),
+    );
+    let (ra, rb) = (&a.accelerometers, &b.accelerometers);
+    let last = ra.time(ra.channels[0].samples.len() - 1);
+    assert!(last >= a.frame_start(late.frame_count() - 1), "{last}");
+    assert_eq!(ra.channels.len(), rb.channels.len());
+    for (ca, cb) in ra.channels.iter().zip(&rb.channels) {
+        assert_eq!(ca.samples, cb.samples, "{}", ca.channel);
+    }
+    assert_eq!(a.peak_roof_displacement(), b.peak_roof_displacement());
+}

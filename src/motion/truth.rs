@@ -199,7 +199,8 @@ pub struct Truth {
     pub response: BuildingResponse,
     /// The UAV camera's trajectory (scene time base).
     pub drift: HoverDrift,
-    /// The roof accelerometers' readings (scene time base, from t = 0).
+    /// The roof accelerometers' readings (scene time base, from t = 0 to the end of the
+    /// recording, [`record_span_s`]).
     pub accelerometers: AccelerometerRecord,
     /// Motion time minus scene time, s.
     pub time_offset_s: f64,
@@ -322,7 +323,7 @@ impl Truth {
             start_time: 0.0,
             channels: Vec::new(),
         };
-        let samples = (scene.duration_s * rate).floor() as usize + 1;
+        let samples = (record_span_s(scene) * rate).floor() as usize + 1;
         let source = SceneTimeRoof {
             response: &response,
             offset: time_offset_s,
@@ -443,7 +444,7 @@ impl Truth {
     /// columns.
     pub fn peak_roof_acceleration_g(&self) -> [f64; 2] {
         let c = self.roof_centre();
-        let n = (self.scene.duration_s * 256.0) as usize;
+        let n = (record_span_s(&self.scene) * 256.0) as usize;
         let mut peak = [0.0f64; 2];
         for i in 0..=n {
             let a = self
@@ -467,7 +468,7 @@ impl Truth {
     /// Peak absolute roof displacement (world X, Y) at the plan centre over the test, m.
     pub fn peak_roof_displacement(&self) -> [f64; 2] {
         let c = self.roof_centre();
-        let n = (self.scene.duration_s * 256.0) as usize;
+        let n = (record_span_s(&self.scene) * 256.0) as usize;
         let mut peak = [0.0f64; 2];
         for i in 0..=n {
             let t = i as f64 / 256.0;
@@ -477,6 +478,14 @@ impl Truth {
         }
         peak
     }
+}
+
+/// The span of the test the accelerometers record, s of scene time from 0: up to the end of the
+/// recording, `camera.start_time_s + duration_s`. A clip that starts late in the test
+/// (`camera.start_time_s > 0`) is recorded from the test's start, as the instrumentation records
+/// the whole test, so that the §5.1.1 integration has the run-up it needs and covers every frame.
+pub fn record_span_s(scene: &Scene) -> f64 {
+    scene.camera.start_time_s.max(0.0) + scene.duration_s
 }
 
 /// Where `simulate --truth-only` writes, inside the output folder.
