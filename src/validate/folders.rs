@@ -23,15 +23,24 @@ pub struct MeasuredTarget {
     pub status: Vec<SampleStatus>,
 }
 
-/// A measured sample's `status` in `displacements.csv`.
+/// A measured sample's `status` in `displacements.csv` (every status `track` writes, see
+/// [`crate::pipeline::track`]).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum SampleStatus {
     /// `tracked`: a measurement.
     Tracked,
+    /// `inferred`: a measurement of the rigid roof model (`--plane rigid`) at a target whose own
+    /// track was lost or rejected as an outlier; scored like `tracked` (it is the displacement
+    /// the analysis reports).
+    Inferred,
     /// `nopose`: the frame had no camera pose.
     NoPose,
+    /// `no_intersection`: the target's ray missed the roof plane.
+    NoIntersection,
     /// `lost:<reason>`: the tracker lost the target.
     Lost,
+    /// `missing`: the target was tracked but has no displacement in this frame.
+    NotMeasured,
     /// The file has no row for this target and frame.
     Missing,
 }
@@ -40,10 +49,18 @@ impl SampleStatus {
     fn parse(s: &str) -> Option<SampleStatus> {
         match s {
             "tracked" => Some(SampleStatus::Tracked),
+            "inferred" => Some(SampleStatus::Inferred),
             "nopose" => Some(SampleStatus::NoPose),
+            "no_intersection" => Some(SampleStatus::NoIntersection),
+            "missing" => Some(SampleStatus::NotMeasured),
             _ if s.starts_with("lost") => Some(SampleStatus::Lost),
             _ => None,
         }
+    }
+
+    /// True for a sample that carries a measurement (`tracked`, `inferred`).
+    pub fn is_measurement(self) -> bool {
+        matches!(self, SampleStatus::Tracked | SampleStatus::Inferred)
     }
 }
 
@@ -167,7 +184,7 @@ impl TrackOutput {
                     value: row.text(cs).to_string(),
                 })?;
             let (mut x, mut y) = (row.number(cx)?, row.number(cy)?);
-            if status == SampleStatus::Tracked && !(x.is_finite() && y.is_finite()) {
+            if status.is_measurement() && !(x.is_finite() && y.is_finite()) {
                 let (name, col) = if x.is_finite() {
                     ("y_m", cy)
                 } else {
@@ -176,15 +193,16 @@ impl TrackOutput {
                 return Err(ValidateError::Invalid {
                     path: format!("{}:{}", path.display(), row.line()),
                     message: format!(
-                        "target {}, frame {frame}: a `tracked` row with {} = {}: a measurement \
+                        "target {}, frame {frame}: a `{}` row with {} = {}: a measurement \
                          must be finite (a sample not measured has another status)",
                         row.text(cid),
+                        row.text(cs),
                         name,
                         row.text(col)
                     ),
                 });
             }
-            if status != SampleStatus::Tracked {
+            if !status.is_measurement() {
                 x = f64::NAN;
                 y = f64::NAN;
             }
