@@ -6,9 +6,12 @@
 //! - [`provenance`]: what a truth and a track belong to, and the check before scoring;
 //! - [`truths`]: the accelerometer-derived truth and the band-pass given to the vision series;
 //! - [`metrics`]: RMSE, Eq. (10)-(12), Figure 16's bins, box statistics;
-//! - [`validation`]: [`validate`], which scores one test, and the cross-test normalisation.
+//! - [`validation`]: [`validate`], which scores one test, and the cross-test normalisation;
+//! - [`gate`]: the CI gate on a scored test (a threshold on the RMSE against the exact truth)
+//!   and its JUnit XML.
 
 pub mod folders;
+pub mod gate;
 pub mod metrics;
 pub mod provenance;
 pub mod table;
@@ -16,6 +19,10 @@ pub mod truths;
 pub mod validation;
 
 pub use folders::{TrackOutput, TruthFolder};
+pub use gate::{
+    CaseOutcome, GATE_FAILED_EXIT_CODE, Gate, GateCase, GateError, GateReport, JUNIT_FILE,
+    ThresholdSpec, Thresholds, junit_xml, report_only, write_junit,
+};
 pub use metrics::{
     BoxStats, PeakError, Rmse, bin_index, box_stats, normalised, peak_abs, peak_error, rmse,
 };
@@ -23,8 +30,9 @@ pub use provenance::{PROVENANCE_FILE, Provenance, ProvenanceCheck};
 pub use table::{CsvReader, CsvWriter};
 pub use validation::{
     METRICS_FILE, MceNormalised, PatternScore, RegionCheck, TargetScore, TargetSeries, TestSummary,
-    TileBin, TilePoint, ValidateOptions, Validation, ValidationSeries, normalise_by_mce,
-    normalise_by_mce_per_seed, parse_event, parse_mce_percent, tile_bins, validate,
+    TileBin, TilePoint, UnscoredTarget, ValidateOptions, Validation, ValidationSeries,
+    normalise_by_mce, normalise_by_mce_per_seed, parse_event, parse_mce_percent, tile_bins,
+    validate,
 };
 
 /// Why a measurement could not be scored. Input errors name the file and, where there is one,

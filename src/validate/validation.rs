@@ -435,6 +435,22 @@ pub struct Validation {
     /// existed).
     #[serde(default)]
     pub provenance: ProvenanceCheck,
+    /// The truth's moving targets that the track has no row for, in the truth's order: not in
+    /// [`Validation::targets`], so not in any mean; the CI gate ([`super::gate`]) fails on them.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub unscored: Vec<UnscoredTarget>,
+}
+
+/// A moving target of the truth that a track does not measure at all (no row in
+/// `displacements.csv`).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct UnscoredTarget {
+    /// Target id.
+    pub target: String,
+    /// Pattern group (`Type 3_R`, ...).
+    pub pattern: String,
+    /// Roof region (`None` where the truth gives none).
+    pub region: Option<u32>,
 }
 
 /// The series behind the figures, all on the vision frames.
@@ -835,6 +851,17 @@ pub fn validate<'a>(
         })
         .collect();
     let tile_bins = tile_bins(&tile_points, options.bin_width);
+    let unscored: Vec<UnscoredTarget> = truth
+        .info
+        .targets
+        .iter()
+        .filter(|t| t.mount == "roof" && !track.targets.iter().any(|m| m.id == t.id))
+        .map(|t| UnscoredTarget {
+            target: t.id.clone(),
+            pattern: t.group(),
+            region: t.region,
+        })
+        .collect();
 
     // Camera: estimated centre against the truth's, per frame.
     let mut cam: [Vec<f64>; 6] = std::array::from_fn(|_| vec![f64::NAN; n]);
@@ -903,6 +930,7 @@ pub fn validate<'a>(
         regions: checks,
         camera,
         provenance,
+        unscored,
     };
     Ok((validation, out))
 }
