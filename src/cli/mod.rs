@@ -8,6 +8,7 @@ use std::process::ExitCode;
 use anyhow::Context;
 use clap::{Parser, Subcommand};
 use shaketrack::limits::{Interval, MAX_FRAMES, check_count};
+use shaketrack::validate::{GATE_FAILED_EXIT_CODE, GateReport, ThresholdSpec};
 
 mod report;
 mod run;
@@ -20,12 +21,26 @@ mod validate;
 /// UAV vision-based earthquake displacement monitoring of buildings from reference targets,
 /// with a simulator that knows the exact answer.
 #[derive(Debug, Parser)]
-#[command(name = "shaketrack", version = shaketrack::VERSION, about)]
+#[command(name = "shaketrack", version = shaketrack::VERSION, about, after_help = EXIT_CODES)]
 pub struct Cli {
     /// What to do.
     #[command(subcommand)]
     pub command: Command,
 }
+
+/// The exit codes, in the help of the commands that can give them all.
+const EXIT_CODES: &str = "Exit codes: 0 success; 1 error (the message names the file, line, key, \
+frame or target; no output is left); 2 bad usage; 3 a --fail-above-mm gate failed (validate, \
+run: the outputs are written in full first, junit.xml included); 130/143 interrupted by \
+SIGINT/SIGTERM.";
+
+/// The help of `--fail-above-mm`.
+const FAIL_ABOVE_HELP: &str = "Fail (exit code 3, after writing every output) when a moving \
+target's RMSE against the exact truth, in X or Y, or the mean over the pattern groups is above \
+MM millimetres, or a target is lost in every frame or not in the track. MM applies to every \
+method; METHOD=MM (article, refined) to one, over MM. Repeatable. With or without it, each \
+validation folder gets junit.xml (JUnit XML: one test case per target and direction, with its \
+RMSE); without it nothing fails.";
 
 /// The subcommands.
 #[derive(Debug, Subcommand)]
@@ -60,6 +75,7 @@ pub enum Command {
     },
     /// The closed loop: simulate the scene, render its frames lazily, analyse them exactly as real
     /// footage, and draw up the error budget against the exact truth.
+    #[command(after_help = EXIT_CODES)]
     Run {
         /// The scene file (TOML).
         scene: PathBuf,
@@ -88,6 +104,9 @@ pub enum Command {
         /// (NaN, status `lost:not_detected`, a warning) instead of ending the analysis.
         #[arg(long)]
         allow_missing: bool,
+        #[arg(long, value_name = "[METHOD=]MM", help = FAIL_ABOVE_HELP,
+              value_parser = parse_threshold, allow_negative_numbers = true)]
+        fail_above_mm: Vec<ThresholdSpec>,
     },
     /// Measure displacements from footage: track the targets, estimate each frame's camera pose
     /// from the stationary ones and reconstruct the moving ones on the roof.
@@ -132,7 +151,8 @@ pub enum Command {
         allow_gaps: bool,
     },
     /// Score a `track` output against a truth folder (exact and accelerometer-derived as §5.1.1
-    /// of the article) and write metrics (CSV, JSON), series and an HTML report.
+    /// of the article) and write metrics (CSV, JSON), series, an HTML report and junit.xml.
+    #[command(after_help = EXIT_CODES)]
     Validate {
         /// The `track` output folder (displacements.csv, camera.csv, summary.json).
         #[arg(long)]
@@ -175,6 +195,9 @@ pub enum Command {
         /// an error even so.
         #[arg(long)]
         allow_mismatch: bool,
+        #[arg(long, value_name = "[METHOD=]MM", help = FAIL_ABOVE_HELP,
+              value_parser = parse_threshold, allow_negative_numbers = true)]
+        fail_above_mm: Vec<ThresholdSpec>,
     },
     /// Run a study: a sweep of scenes, parameters and seeds (see scenes/studies/README.md), each
     /// run through the closed loop and scored; finished runs are skipped (resumable); then every
@@ -319,6 +342,43 @@ fn parse_jobs(s: &str) -> Result<usize, String> {
     count_in(s, 1, 1024)
 }
 
+/// `--fail-above-mm`: `MM` or `METHOD=MM`, MM finite and above 0.
+fn parse_threshold(s: &str) -> Result<ThresholdSpec, String> {
+    s.parse()
+        .map_err(|e: shaketrack::validate::GateError| e.to_string())
+}
+
+/// The gate failed: the outputs are written; [`run`] prints the summary and exits with
+/// [`GATE_FAILED_EXIT_CODE`].
+#[derive(Debug)]
+pub struct GateFailed {
+    /// The reports with a failure.
+    pub reports: Vec<GateReport>,
+}
+
+impl std::fmt::Display for GateFailed {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        let cases: usize = self.reports.iter().map(|r| r.failures).sum();
+        write!(f, "the gate failed: {cases} cases")?;
+        for r in &self.reports {
+            write!(f, "\n{}", r.summary())?;
+        }
+        Ok(())
+    }
+}
+
+impl std::error::Error for GateFailed {}
+
+/// `Err(GateFailed)` when any of `reports` failed.
+pub(crate) fn gate_result(reports: &[GateReport]) -> anyhow::Result<()> {
+    let failed: Vec<GateReport> = reports.iter().filter(|r| !r.passed()).cloned().collect();
+    if failed.is_empty() {
+        Ok(())
+    } else {
+        Err(GateFailed { reports: failed }.into())
+    }
+}
+
 /// Parses `A:B` (frames A to B-1), `A:` or `:B`.
 fn parse_range(s: &str) -> Result<std::ops::Range<usize>, String> {
     let (a, b) = s
@@ -384,7 +444,8 @@ pub fn parse() -> Cli {
     Cli::parse()
 }
 
-/// Runs a parsed command; errors go to stderr with their causes, and the exit code is 1.
+/// Runs a parsed command; errors go to stderr with their causes, and the exit code is 1; a
+/// failed gate prints its summary on stderr and exits with [`GATE_FAILED_EXIT_CODE`].
 pub fn run(cli: Cli) -> ExitCode {
     if let Err(e) = shaketrack::pipeline::output::install_signal_cleanup() {
         eprintln!(
@@ -420,6 +481,7 @@ pub fn run(cli: Cli) -> ExitCode {
             seed,
             allow_missing,
             force,
+            fail_above_mm,
         } => run::run(&run::RunArgs {
             scene: &scene,
             out: out.as_deref(),
@@ -436,6 +498,7 @@ pub fn run(cli: Cli) -> ExitCode {
             max_frames,
             seed,
             allow_missing,
+            fail_above_mm: &fail_above_mm,
         })
         .with_context(|| format!("run {}", scene.display())),
         Command::Track {
@@ -477,6 +540,7 @@ pub fn run(cli: Cli) -> ExitCode {
             event,
             force,
             allow_mismatch,
+            fail_above_mm,
         } => validate::validate(&validate::ValidateArgs {
             force,
             track: &track,
@@ -489,6 +553,7 @@ pub fn run(cli: Cli) -> ExitCode {
             mce_r_percent,
             event,
             allow_mismatch,
+            fail_above_mm: &fail_above_mm,
         })
         .with_context(|| format!("validate {}", track.display())),
         Command::Study {
@@ -521,6 +586,11 @@ pub fn run(cli: Cli) -> ExitCode {
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,
+        Err(e) if e.downcast_ref::<GateFailed>().is_some() => {
+            let g = e.downcast_ref::<GateFailed>().expect("checked");
+            eprintln!("{g}");
+            ExitCode::from(GATE_FAILED_EXIT_CODE)
+        }
         Err(e) => {
             // A staging folder named in a message is gone: name the path the user gave.
             let message = shaketrack::pipeline::output::user_facing(&format!("{e:#}"));

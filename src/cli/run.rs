@@ -1,4 +1,4 @@
-//! `shaketrack run SCENE`: simulate, render lazily, track, reconstruct, score.
+//! `shaketrack run SCENE`: simulate, render lazily, track, reconstruct, score, gate.
 
 use std::path::{Path, PathBuf};
 use std::time::Instant;
@@ -9,6 +9,7 @@ use shaketrack::pipeline::{RunOptions, run_scene};
 use shaketrack::reconstruct::PlaneMode;
 use shaketrack::scene::Scene;
 use shaketrack::track::Method;
+use shaketrack::validate::{JUNIT_FILE, ThresholdSpec, Thresholds};
 
 use super::progress_bar;
 
@@ -30,10 +31,17 @@ pub struct RunArgs<'a> {
     pub allow_missing: bool,
     /// Replace an earlier shaketrack output at the output folder.
     pub force: bool,
+    /// `--fail-above-mm`: the gate's thresholds.
+    pub fail_above_mm: &'a [ThresholdSpec],
 }
 
 /// Runs `run`.
 pub fn run(a: &RunArgs) -> anyhow::Result<()> {
+    let gates = Thresholds::from_specs(a.fail_above_mm)?;
+    let methods: Vec<&str> = a.methods.iter().map(|&m| method_name(m)).collect();
+    gates
+        .check_methods(&methods)
+        .map_err(|e| anyhow::anyhow!("--fail-above-mm: {e}"))?;
     let mut scene = Scene::load(a.scene)?;
     if let Some(seed) = a.seed {
         scene.seed = seed;
@@ -49,6 +57,7 @@ pub fn run(a: &RunArgs) -> anyhow::Result<()> {
         plane: a.plane,
         max_frames: a.max_frames,
         allow_missing: a.allow_missing,
+        gates,
     };
     let pb = progress_bar(frames, "run");
     let start = Instant::now();
@@ -79,11 +88,12 @@ pub fn run(a: &RunArgs) -> anyhow::Result<()> {
         r.mean_pixels_read_per_frame,
         r.read_share_of_tiles * 100.0
     );
-    for ((t, (m, budget)), v) in result
+    for (((t, (m, budget)), v), gate) in result
         .tracks
         .iter()
         .zip(&result.budgets)
         .zip(&result.validations)
+        .zip(&result.gates)
     {
         println!(
             "{}: {} frames without pose, {} targets lost, median pose reprojection RMS {:.3} px",
@@ -102,10 +112,15 @@ pub fn run(a: &RunArgs) -> anyhow::Result<()> {
                 r.rmse_y_m * 1e3
             );
         }
+        let junit = result
+            .dir
+            .join(shaketrack::pipeline::closed_loop::validation_dir_name(*m))
+            .join(JUNIT_FILE);
+        super::validate::print_gate(gate, &junit, "  ");
     }
     println!(
         "written to {} (reports: validation-<method>/report.html)",
         result.dir.display()
     );
-    Ok(())
+    super::gate_result(&result.gates)
 }

@@ -1,4 +1,4 @@
-//! `shaketrack validate --track DIR --truth DIR --out DIR`.
+//! `shaketrack validate --track DIR --truth DIR --out DIR [--fail-above-mm [METHOD=]MM]`.
 
 use std::path::Path;
 
@@ -7,7 +7,10 @@ use shaketrack::pipeline::StagedDir;
 use shaketrack::pipeline::output::check_out;
 use shaketrack::report::render_validation;
 use shaketrack::signal::{FilterPhase, GroundTruthOptions};
-use shaketrack::validate::{TrackOutput, TruthFolder, ValidateOptions, validate as score};
+use shaketrack::validate::{
+    JUNIT_FILE, ThresholdSpec, Thresholds, TrackOutput, TruthFolder, ValidateOptions,
+    gate::METHOD_NAMES, validate as score, write_junit,
+};
 
 /// Options of `validate`.
 pub struct ValidateArgs<'a> {
@@ -33,13 +36,40 @@ pub struct ValidateArgs<'a> {
     pub force: bool,
     /// Score despite a provenance mismatch.
     pub allow_mismatch: bool,
+    /// `--fail-above-mm`: the gate's thresholds.
+    pub fail_above_mm: &'a [ThresholdSpec],
+}
+
+/// The method a track folder's scores are gated as: `summary.json`'s `method`, else `track`.
+fn track_method(track: &TrackOutput) -> String {
+    track
+        .summary
+        .get("method")
+        .and_then(|m| m.as_str())
+        .unwrap_or("track")
+        .to_string()
 }
 
 /// Runs `validate`.
 pub fn validate(a: &ValidateArgs) -> anyhow::Result<()> {
+    let thresholds = Thresholds::from_specs(a.fail_above_mm)?;
     check_out(a.out, &[a.track, a.truth], a.force)?;
     let spinner = super::progress_bar(2, "reading");
     let track = TrackOutput::read(a.track)?;
+    // A threshold for a method this track is not of would gate nothing: refused before anything
+    // is scored or written.
+    let method = track_method(&track);
+    let scored: Vec<&str> = METHOD_NAMES
+        .iter()
+        .copied()
+        .filter(|m| *m == method)
+        .collect();
+    thresholds.check_methods(&scored).with_context(|| {
+        format!(
+            "--fail-above-mm: the track's method is {method:?} ({})",
+            a.track.join("summary.json").display()
+        )
+    })?;
     spinner.inc(1);
     let truth = TruthFolder::read(a.truth)?;
     spinner.finish_and_clear();
@@ -77,6 +107,8 @@ pub fn validate(a: &ValidateArgs) -> anyhow::Result<()> {
     let staged = StagedDir::new_kind(a.out, "validate")
         .with_context(|| format!("cannot create the output folder {}", a.out.display()))?;
     v.write(&series, staged.path())?;
+    let gate = thresholds.check(&method, &v);
+    write_junit(&staged.path().join(JUNIT_FILE), std::slice::from_ref(&gate))?;
     // The report reads the series back from the files: what scoring held is not needed.
     drop(series);
     drop(truth);
@@ -118,7 +150,25 @@ pub fn validate(a: &ValidateArgs) -> anyhow::Result<()> {
         lags.join(", ")
     );
     println!("report: {}", out.join("report.html").display());
-    Ok(())
+    print_gate(&gate, &out.join(JUNIT_FILE), "");
+    super::gate_result(std::slice::from_ref(&gate))
+}
+
+/// Prints the gate's verdict of one method (the failures go to stderr at exit).
+pub(crate) fn print_gate(
+    gate: &shaketrack::validate::GateReport,
+    junit: &std::path::Path,
+    indent: &str,
+) {
+    match gate.threshold_mm {
+        Some(t) => println!(
+            "{indent}gate at {t} mm against the exact truth: {} of {} cases passed ({})",
+            gate.cases.len() - gate.failures,
+            gate.cases.len(),
+            junit.display()
+        ),
+        None => println!("{indent}JUnit XML: {}", junit.display()),
+    }
 }
 
 /// Prints a scored test's mean RMSE, overall and per pattern group, each line after `indent`.

@@ -10,8 +10,9 @@
 //! analysis was given), one `track-<method>/` folder per method (as `track`), and
 //! `budget-<method>.csv` / `budget.json` (the error budget, [`super::budget`]) and one
 //! `validation-<method>/` folder per method (as `validate`: metrics against the exact and the
-//! accelerometer-derived truth, series, figures, `report.html`), and `render.json` (what the lazy
-//! renderer rendered, [`RenderSummary`]). Everything is written atomically and is a pure function
+//! accelerometer-derived truth, series, figures, `report.html`, and `junit.xml`, the verdict of
+//! [`RunOptions::gates`] as JUnit XML, [`crate::validate::gate`]), and `render.json` (what the
+//! lazy renderer rendered, [`RenderSummary`]). Everything is written atomically and is a pure function
 //! of the scene and its seed.
 
 use std::path::{Path, PathBuf};
@@ -32,7 +33,8 @@ use crate::scene::Scene;
 use crate::survey::survey_from_scene;
 use crate::track::Method;
 use crate::validate::{
-    TrackOutput as ValidatedTrack, TruthFolder, ValidateOptions, Validation, validate,
+    GateError, GateReport, JUNIT_FILE, Thresholds, TrackOutput as ValidatedTrack, TruthFolder,
+    ValidateOptions, Validation, validate, write_junit,
 };
 
 /// Options of [`run_scene`].
@@ -47,6 +49,10 @@ pub struct RunOptions {
     /// A target not found in the reference frame is lost from it on instead of failing the run
     /// ([`AnalysisOptions::allow_missing`]).
     pub allow_missing: bool,
+    /// The CI gate of each method's scores, written as `validation-<method>/junit.xml` (none:
+    /// every case passes and reports its value). A per-method threshold must name a method
+    /// that is run.
+    pub gates: Thresholds,
 }
 
 impl Default for RunOptions {
@@ -56,6 +62,7 @@ impl Default for RunOptions {
             plane: PlaneMode::Fixed,
             max_frames: None,
             allow_missing: false,
+            gates: Thresholds::default(),
         }
     }
 }
@@ -86,6 +93,9 @@ pub enum RunError {
     /// Scoring failed.
     #[error(transparent)]
     Validate(#[from] crate::validate::ValidateError),
+    /// A gate names a method that is not run, or its report could not be written.
+    #[error(transparent)]
+    Gate(#[from] GateError),
     /// The report could not be drawn.
     #[error(transparent)]
     Report(#[from] crate::report::ReportError),
@@ -119,6 +129,8 @@ pub struct RunOutput {
     pub budgets: Vec<(Method, Vec<BudgetRow>)>,
     /// Per method, the scores against both truths (`validation-<method>/`).
     pub validations: Vec<Validation>,
+    /// Per method, the verdict of [`RunOptions::gates`] (`validation-<method>/junit.xml`).
+    pub gates: Vec<GateReport>,
     /// Frames analysed.
     pub frames: usize,
     /// What the lazy renderer rendered for the analysis (`render.json`).
@@ -241,6 +253,8 @@ pub fn run_scene(
     progress: impl FnMut(usize, &[String]),
 ) -> Result<RunOutput, RunError> {
     check_analysable(scene)?;
+    let methods: Vec<&str> = options.methods.iter().map(|&m| method_name(m)).collect();
+    options.gates.check_methods(&methods)?;
     let staged = StagedDir::new_kind(out, "run").map_err(io(out))?;
     let truth = Arc::new(Truth::from_scene(scene)?);
     let frames = scene
@@ -362,6 +376,7 @@ pub fn run_scene(
     // Scores against both truths and the report, per method.
     let truth_folder = TruthFolder::read(&truth_dir)?;
     let mut validations = Vec::new();
+    let mut gates = Vec::new();
     for t in &tracks {
         let track = ValidatedTrack::read(&t.dir)?;
         let (mut v, series) = validate(
@@ -381,6 +396,9 @@ pub fn run_scene(
         drop(series);
         drop(track);
         render_validation(&dir)?;
+        let gate = options.gates.check(method_name(t.summary.method), &v);
+        write_junit(&dir.join(JUNIT_FILE), std::slice::from_ref(&gate))?;
+        gates.push(gate);
         validations.push(v);
     }
     write_run_report(staged.path(), scene, frames, &budgets, &validations)?;
@@ -397,6 +415,7 @@ pub fn run_scene(
         tracks,
         budgets,
         validations,
+        gates,
         frames,
         render,
     })

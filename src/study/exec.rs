@@ -285,6 +285,7 @@ pub fn execute_run(
         plane: PlaneMode::Fixed,
         max_frames,
         allow_missing: plan.spec.allow_missing,
+        gates: Default::default(),
     };
     let output =
         run_scene(&scene, staged.path(), &options, |_, _| {}).map_err(|e| fail(e.to_string()))?;
