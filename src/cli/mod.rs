@@ -38,8 +38,8 @@ SIGINT/SIGTERM.";
 const FAIL_ABOVE_HELP: &str = "Fail (exit code 3, after writing every output) when a moving \
 target's RMSE against the exact truth, in X or Y, or the mean over the pattern groups is above \
 MM millimetres, or a target is lost in every frame or not in the track. MM applies to every \
-method; METHOD=MM (article, refined) to one, over MM. Repeatable. With or without it, each \
-validation folder gets junit.xml (JUnit XML: one test case per target and direction, with its \
+method; METHOD=MM (article, refined) to one, over MM; validate's method is the track's \
+(summary.json). Repeatable. With or without it, each validation folder gets junit.xml (JUnit XML: one test case per target and direction, with its \
 RMSE); without it nothing fails.";
 
 /// The subcommands.
@@ -344,8 +344,11 @@ fn parse_jobs(s: &str) -> Result<usize, String> {
 
 /// `--fail-above-mm`: `MM` or `METHOD=MM`, MM finite and above 0.
 fn parse_threshold(s: &str) -> Result<ThresholdSpec, String> {
-    s.parse()
-        .map_err(|e: shaketrack::validate::GateError| e.to_string())
+    s.parse().map_err(|e| match e {
+        // clap names the value already.
+        shaketrack::validate::GateError::Spec { message, .. } => message,
+        e => e.to_string(),
+    })
 }
 
 /// The gate failed: the outputs are written; [`run`] prints the summary and exits with
