@@ -144,8 +144,11 @@ fn validate(fx: &Fixture, track: &Path, out: &str, gate: &[&str]) -> (Output, Pa
     (shaketrack(&args), out)
 }
 
-/// The `<testcase>`s of a junit.xml: (name, classname, RMSE property, failure message).
-fn junit(path: &Path) -> (usize, Vec<(String, String, f64, Option<String>)>) {
+/// A `<testcase>` of a junit.xml: name, classname, RMSE property, failure message.
+type Case = (String, String, f64, Option<String>);
+
+/// The failures and the `<testcase>`s of a junit.xml.
+fn junit(path: &Path) -> (usize, Vec<Case>) {
     let text = std::fs::read_to_string(path).unwrap();
     let doc = roxmltree::Document::parse(&text).unwrap();
     let root = doc.root_element();

@@ -24,6 +24,7 @@
 //!
 //! The command line maps a failed gate to exit code [`GATE_FAILED_EXIT_CODE`].
 
+use std::cmp::Ordering;
 use std::collections::BTreeMap;
 use std::fmt::Write as _;
 use std::io::Write as _;
@@ -213,11 +214,18 @@ fn judge(rmse_mm: f64, threshold: Option<f64>, why_none: impl FnOnce() -> String
         };
     }
     match threshold {
-        // `!(a <= b)`: a threshold that is not a number fails the case too.
-        Some(t) if !(rmse_mm <= t) => CaseOutcome::Failed(format!(
-            "RMSE {} mm against the exact truth exceeds {t} mm",
-            mm(rmse_mm)
-        )),
+        // Within only when at most the threshold: a threshold that is not a number fails too.
+        Some(t)
+            if !matches!(
+                rmse_mm.partial_cmp(&t),
+                Some(Ordering::Less | Ordering::Equal)
+            ) =>
+        {
+            CaseOutcome::Failed(format!(
+                "RMSE {} mm against the exact truth exceeds {t} mm",
+                mm(rmse_mm)
+            ))
+        }
         _ => CaseOutcome::Passed,
     }
 }
