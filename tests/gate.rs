@@ -231,14 +231,26 @@ fn validate_gate_exit_codes_and_junit() {
     assert!(failed.iter().all(|n| n.ends_with(" X")), "{failed:?}");
     assert!(failed.contains(&"mean of the pattern groups X"));
 
-    // Per method over the value for all: refined=0.75 wins over 2.
+    // Per method over the value for all: refined=0.75 wins over 2; article's is not used.
     let (o, _) = validate(
         &fx,
         &t,
         "per-method",
-        &["--fail-above-mm", "2", "--fail-above-mm", "refined=0.75"],
+        &[
+            "--fail-above-mm",
+            "2",
+            "--fail-above-mm",
+            "refined=0.75",
+            "--fail-above-mm",
+            "article=0.1",
+        ],
     );
     assert_eq!(o.status.code(), Some(3), "{}", stderr(&o));
+    assert!(
+        stderr(&o).contains("warning: --fail-above-mm article=...: not used"),
+        "{}",
+        stderr(&o)
+    );
 
     // Without a threshold: junit.xml all the same, nothing fails.
     let (o, out) = validate(&fx, &t, "none", &[]);
@@ -276,7 +288,7 @@ fn bad_thresholds_are_refused_before_any_output() {
         ),
         (
             &["--fail-above-mm", "article=1"][..],
-            "method article is not scored here",
+            "no threshold applies to the track's method \"refined\"",
         ),
     ] {
         let (o, out) = validate(&fx, &t, "bad", args);

@@ -38,8 +38,8 @@ SIGINT/SIGTERM.";
 const FAIL_ABOVE_HELP: &str = "Fail (exit code 3, after writing every output) when a moving \
 target's RMSE against the exact truth, in X or Y, or the mean over the pattern groups is above \
 MM millimetres, or a target is lost in every frame or not in the track. MM applies to every \
-method; METHOD=MM (article, refined) to one, over MM; validate's method is the track's \
-(summary.json). Repeatable. With or without it, each validation folder gets junit.xml (JUnit XML: one test case per target and direction, with its \
+method; METHOD=MM (article, refined) to one, over MM (validate: the track's method, from its \
+summary.json, must get one; run: METHOD must be run). Repeatable. With or without it, each validation folder gets junit.xml (JUnit XML: one test case per target and direction, with its \
 RMSE); without it nothing fails.";
 
 /// The subcommands.

@@ -56,20 +56,25 @@ pub fn validate(a: &ValidateArgs) -> anyhow::Result<()> {
     check_out(a.out, &[a.track, a.truth], a.force)?;
     let spinner = super::progress_bar(2, "reading");
     let track = TrackOutput::read(a.track)?;
-    // A threshold for a method this track is not of would gate nothing: refused before anything
-    // is scored or written.
+    // Thresholds that leave this track's method without one would gate nothing: refused before
+    // anything is scored or written. A threshold for another method is not used (the same
+    // flags may serve the folders of several methods).
     let method = track_method(&track);
-    let scored: Vec<&str> = METHOD_NAMES
-        .iter()
-        .copied()
-        .filter(|m| *m == method)
-        .collect();
-    thresholds.check_methods(&scored).with_context(|| {
-        format!(
-            "--fail-above-mm: the track's method is {method:?} ({})",
-            a.track.join("summary.json").display()
-        )
-    })?;
+    if !thresholds.is_empty() && thresholds.for_method(&method).is_none() {
+        anyhow::bail!(
+            "--fail-above-mm: no threshold applies to the track's method {method:?} ({}): give \
+             MM for every method{}",
+            a.track.join("summary.json").display(),
+            if METHOD_NAMES.contains(&method.as_str()) {
+                format!(", or {method}=MM")
+            } else {
+                String::new()
+            }
+        );
+    }
+    for m in thresholds.per_method.keys().filter(|m| **m != method) {
+        eprintln!("warning: --fail-above-mm {m}=...: not used, the track's method is {method:?}");
+    }
     spinner.inc(1);
     let truth = TruthFolder::read(a.truth)?;
     spinner.finish_and_clear();

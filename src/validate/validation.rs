@@ -5,7 +5,8 @@
 //!
 //! [`validate`] computes a [`Validation`] (written as `metrics.json`, read back by the report)
 //! and the [`ValidationSeries`] behind the figures (written as `series.csv`, `regions.csv` and
-//! `camera.csv`).
+//! `camera.csv`). `validate` and `run` add `junit.xml` beside them: the CI gate's verdict on the
+//! scores ([`super::gate`]).
 
 use std::collections::BTreeMap;
 use std::io::Write as _;
