@@ -66,7 +66,8 @@ fn fixture() -> Fixture {
 
 /// A track folder `name` from the written truth (as a user's tracker would write one): X off by
 /// [`BIAS_M`], Y exact; `edit(target)` loses or drops a target; the rows of `r1-t2` after the
-/// first 10 frames say `inferred` (the rigid roof's status).
+/// first 10 frames say `inferred` (the rigid roof's status), `r1-t3` has no value in frames
+/// 0-4 (`no_intersection`) and `r1-t4` none in frame 3 (`missing`), as `track` writes them.
 fn track(fx: &Fixture, name: &str, edit: impl Fn(&str) -> Edit) -> PathBuf {
     let tdir = fx.truth.join("truth");
     let track = fx.root.join(name);
@@ -88,11 +89,17 @@ fn track(fx: &Fixture, name: &str, edit: impl Fn(&str) -> Edit) -> PathBuf {
             Edit::Drop => {}
             Edit::Lost => writeln!(out, "{k},{t:.6},{id},NaN,NaN,lost:occluded").unwrap(),
             Edit::Keep => {
-                let status = if id == "r1-t2" && k >= 10 {
-                    "inferred"
-                } else {
-                    "tracked"
+                let status = match (id, k) {
+                    ("r1-t2", 10..) => "inferred",
+                    // Not measured: skipped and counted.
+                    ("r1-t3", 0..5) => "no_intersection",
+                    ("r1-t4", 3) => "missing",
+                    _ => "tracked",
                 };
+                if status == "no_intersection" || status == "missing" {
+                    writeln!(out, "{k},{t:.6},{id},NaN,NaN,{status}").unwrap();
+                    continue;
+                }
                 writeln!(
                     out,
                     "{k},{t:.6},{id},{:.12},{:.12},{status}",
@@ -200,10 +207,15 @@ fn validate_gate_exit_codes_and_junit() {
     let y = cases.iter().find(|c| c.0 == "r3-t4 Y").unwrap();
     assert_eq!(y.1, "shaketrack.refined.Type 4");
     assert!(y.2 < 1e-5, "{}", y.2);
-    // The inferred rows are scored: r1-t2 has every frame.
+    // The inferred rows are scored: r1-t2 has every frame; the rows without a value are not.
     let v = shaketrack::validate::Validation::read(&out).unwrap();
-    let r12 = v.targets.iter().find(|s| s.target == "r1-t2").unwrap();
-    assert_eq!((r12.exact.valid, r12.exact.missing), (119, 0));
+    let counts = |id: &str| {
+        let t = v.targets.iter().find(|s| s.target == id).unwrap();
+        (t.exact.valid, t.exact.missing)
+    };
+    assert_eq!(counts("r1-t2"), (119, 0));
+    assert_eq!(counts("r1-t3"), (114, 5));
+    assert_eq!(counts("r1-t4"), (118, 1));
 
     // Just below: every X case and the mean of X fail (3); the outputs are complete.
     let (o, out) = validate(&fx, &t, "fail", &["--fail-above-mm", "0.75"]);
