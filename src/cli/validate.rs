@@ -72,12 +72,12 @@ pub fn validate(a: &ValidateArgs) -> anyhow::Result<()> {
             }
         );
     }
-    for m in thresholds.per_method.keys().filter(|m| **m != method) {
-        eprintln!("warning: --fail-above-mm {m}=...: not used, the track's method is {method:?}");
-    }
     spinner.inc(1);
     let truth = TruthFolder::read(a.truth)?;
     spinner.finish_and_clear();
+    for m in thresholds.per_method.keys().filter(|m| **m != method) {
+        eprintln!("warning: --fail-above-mm {m}=...: not used, the track's method is {method:?}");
+    }
     let options = ValidateOptions {
         ground_truth: GroundTruthOptions {
             phase: if a.causal {
