@@ -1,7 +1,7 @@
 //! The CI gate on a scored test: a regression check a tracker team runs in its own CI against a
 //! committed scene, whose exact truth is deterministic (same scene, same seed, same numbers on
-//! every machine), so a threshold on the error is a test that can only fail when the tracker got
-//! worse.
+//! every machine), so a threshold on the error fails only when the measurement changed (the
+//! tracker got worse, or the simulator changed).
 //!
 //! [`Gate::check`] turns a [`Validation`] into a [`GateReport`]: one [`GateCase`] per scored
 //! moving target and direction (its RMSE against the **exact** truth, [`TargetScore::exact`]),
