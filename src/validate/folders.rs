@@ -23,39 +23,44 @@ pub struct MeasuredTarget {
     pub status: Vec<SampleStatus>,
 }
 
-/// A measured sample's `status` in `displacements.csv`.
+/// A measured sample's `status` in `displacements.csv` (every status `track` writes, see
+/// [`crate::pipeline::track`]).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum SampleStatus {
     /// `tracked`: a measurement.
     Tracked,
-    /// `inferred`: the rigid roof's motion placed the target, its own track lost or an outlier
-    /// (a measurement, scored as one).
+    /// `inferred`: a measurement of the rigid roof model (`--plane rigid`) at a target whose own
+    /// track was lost or rejected as an outlier; scored like `tracked` (it is the displacement
+    /// the analysis reports).
     Inferred,
     /// `nopose`: the frame had no camera pose.
     NoPose,
-    /// `no_intersection`: the target's ray missed its roof plane.
+    /// `no_intersection`: the target's ray missed the roof plane.
     NoIntersection,
     /// `lost:<reason>`: the tracker lost the target.
     Lost,
+    /// `missing`: the target was tracked but has no displacement in this frame.
+    NotMeasured,
     /// The file has no row for this target and frame.
     Missing,
 }
 
 impl SampleStatus {
-    /// Whether the sample is a measurement (`tracked` or `inferred`): its x and y are scored.
-    pub fn is_measurement(self) -> bool {
-        matches!(self, SampleStatus::Tracked | SampleStatus::Inferred)
-    }
-
     fn parse(s: &str) -> Option<SampleStatus> {
         match s {
             "tracked" => Some(SampleStatus::Tracked),
             "inferred" => Some(SampleStatus::Inferred),
             "nopose" => Some(SampleStatus::NoPose),
             "no_intersection" => Some(SampleStatus::NoIntersection),
+            "missing" => Some(SampleStatus::NotMeasured),
             _ if s.starts_with("lost") => Some(SampleStatus::Lost),
             _ => None,
         }
+    }
+
+    /// True for a sample that carries a measurement (`tracked`, `inferred`).
+    pub fn is_measurement(self) -> bool {
+        matches!(self, SampleStatus::Tracked | SampleStatus::Inferred)
     }
 }
 
@@ -179,8 +184,7 @@ impl TrackOutput {
                     value: row.text(cs).to_string(),
                 })?;
             let (mut x, mut y) = (row.number(cx)?, row.number(cy)?);
-            let measured = status.is_measurement();
-            if measured && !(x.is_finite() && y.is_finite()) {
+            if status.is_measurement() && !(x.is_finite() && y.is_finite()) {
                 let (name, col) = if x.is_finite() {
                     ("y_m", cy)
                 } else {
@@ -198,7 +202,7 @@ impl TrackOutput {
                     ),
                 });
             }
-            if !measured {
+            if !status.is_measurement() {
                 x = f64::NAN;
                 y = f64::NAN;
             }
@@ -594,7 +598,6 @@ impl TruthFolder {
         Some((pick("x")?, pick("y")?))
     }
 }
-
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -625,11 +628,15 @@ mod tests {
             "2,0.2,r1,NaN,NaN,no_intersection",
             "3,0.3,r1,NaN,NaN,nopose",
             "4,0.4,r1,NaN,NaN,lost:occluded",
+            "5,0.5,r1,NaN,NaN,missing",
         ]);
         let t = TrackOutput::read(d.path()).unwrap();
         let m = &t.targets[0];
         use SampleStatus::*;
-        assert_eq!(m.status, [Tracked, Inferred, NoIntersection, NoPose, Lost]);
+        assert_eq!(
+            m.status,
+            [Tracked, Inferred, NoIntersection, NoPose, Lost, NotMeasured]
+        );
         // An inferred sample is a measurement; the others are not.
         assert_eq!((m.x[1], m.y[1]), (0.001, 0.002));
         assert!(m.x[2..].iter().all(|v| v.is_nan()));
