@@ -399,6 +399,19 @@ fn the_ci_scene_checks_and_run_gates_a_few_frames() {
     }
     let (failures, cases) = junit(&out.join("validation-refined/junit.xml"));
     assert!(failures > 0 && cases.len() == 2 * ROOF_TARGETS + 2);
+    // The clip starts in the strongest shaking: the accelerometer comparison is flagged.
+    let metrics = std::fs::read_to_string(out.join("validation-refined/metrics.json")).unwrap();
+    let v: shaketrack::validate::Validation = serde_json::from_str(&metrics).unwrap();
+    assert!(
+        v.warnings.len() == 1 && v.warnings[0].contains("assumes the clip begins at rest"),
+        "{:?}",
+        v.warnings
+    );
+    assert!(
+        String::from_utf8_lossy(&o.stdout).contains("from rest"),
+        "{}",
+        String::from_utf8_lossy(&o.stdout)
+    );
 }
 
 /// The whole CI scene with the refined trackers (about 20 CPU-s) passes a 1 mm gate: every

@@ -147,6 +147,8 @@ fn known_errors_give_the_predicted_rmse() {
     let track = TrackOutput::read(&fx.track).unwrap();
     let truth = TruthFolder::read(&fx.truth).unwrap();
     let (v, series) = validate(&track, &truth, &ValidateOptions::default(), |_, _| {}).unwrap();
+    // The test starts at rest: the accelerometer comparison is not flagged.
+    assert!(v.warnings.is_empty(), "{:?}", v.warnings);
     assert_eq!(v.targets.len(), 2 * 28);
     assert_eq!(v.patterns.len(), 7);
     for s in &v.targets {

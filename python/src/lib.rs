@@ -614,7 +614,7 @@ impl Simulation {
     /// The closed loop, as `shaketrack run`: renders lazily, tracks with each method, scores,
     /// and writes the folder `out`. Returns each method's `metrics.json` as a JSON string, by
     /// method name.
-    #[pyo3(signature = (out, methods=vec!["refined".to_string()], plane="rigid", max_frames=None, allow_missing=false, force=false))]
+    #[pyo3(signature = (out, methods=vec!["refined".to_string()], plane="fixed", max_frames=None, allow_missing=false, force=false))]
     #[allow(clippy::too_many_arguments)]
     fn run(
         &self,
@@ -761,7 +761,7 @@ impl FrameSource for PyFrames {
 /// a video (`video`), and a survey file. Writes the track folder `out` (a temporary folder when
 /// `None`) and returns its path.
 #[pyfunction]
-#[pyo3(signature = (survey, out, frames=None, folder=None, video=None, method="refined", plane="rigid", first_frame=None, frame_count=None, allow_missing=false, force=false))]
+#[pyo3(signature = (survey, out, frames=None, folder=None, video=None, method="refined", plane="fixed", first_frame=None, frame_count=None, allow_missing=false, force=false))]
 #[allow(clippy::too_many_arguments)]
 fn track_frames(
     py: Python<'_>,

@@ -7,7 +7,7 @@ from conftest import REPO, SCENE
 #: The example's bound on its mean RMSE against the exact truth over the CI scene's first
 #: frames, mm (it measured well under half of this).
 BOUND_MM = 2.0
-FRAMES = 120
+FRAMES = 119  # the whole CI clip
 
 
 def load_example():

@@ -11,7 +11,7 @@ FRAMES = 4
 
 def test_run_scores_as_the_cli(sim, cli, tmp_path):
     got = sim.run(tmp_path / "py", methods=["refined"], max_frames=FRAMES)
-    cli("run", SCENE, "--out", tmp_path / "cli", "--method", "refined", "--plane", "rigid",
+    cli("run", SCENE, "--out", tmp_path / "cli", "--method", "refined", "--plane", "fixed",
         "--max-frames", FRAMES)
     want = json.loads((tmp_path / "cli" / "validation-refined" / "metrics.json").read_text())
     assert set(got) == {"refined"}

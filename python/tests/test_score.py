@@ -7,7 +7,14 @@ import pytest
 
 import shaketrack as st
 
-FRAMES = 240
+FRAMES = 0  # set from the scene: the frames scored (the whole CI clip)
+
+
+@pytest.fixture(scope="module", autouse=True)
+def frames(sim):
+    global FRAMES
+    FRAMES = min(240, sim.frame_count)
+    assert FRAMES >= 100
 
 
 def perturbed(sim, ex_m, ey_m):

@@ -22,7 +22,7 @@ def simulated(cli, tmp_path_factory):
 def cli_track(cli, simulated, tmp_path_factory):
     out = tmp_path_factory.mktemp("cli-track") / "track"
     cli("track", "--frames", simulated / "frames", "--survey", simulated / "survey.toml",
-        "--out", out, "--method", "refined", "--plane", "rigid")
+        "--out", out, "--method", "refined", "--plane", "fixed")
     return out
 
 

@@ -103,6 +103,9 @@ pub fn run(a: &RunArgs) -> anyhow::Result<()> {
             t.summary.median_reprojection_rms_px
         );
         super::validate::print_scores(v, "  ");
+        for w in &v.warnings {
+            println!("  warning: {w}");
+        }
         println!("  error budget (RMS displacement error over all roof targets and frames, mm):");
         for r in budget {
             println!(

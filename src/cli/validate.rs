@@ -100,7 +100,7 @@ pub fn validate(a: &ValidateArgs) -> anyhow::Result<()> {
         pb.set_position(done as u64)
     })?;
     pb.finish_and_clear();
-    for w in &v.provenance.warnings {
+    for w in v.provenance.warnings.iter().chain(&v.warnings) {
         eprintln!("warning: {w}");
     }
     if !v.provenance.mismatches.is_empty() {

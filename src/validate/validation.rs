@@ -440,6 +440,9 @@ pub struct Validation {
     /// [`Validation::targets`], so not in any mean; the CI gate ([`super::gate`]) fails on them.
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub unscored: Vec<UnscoredTarget>,
+    /// What makes a comparison less meaningful than it looks (printed by `validate` and `run`).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub warnings: Vec<String>,
 }
 
 /// A moving target of the truth that a track does not measure at all (no row in
@@ -560,6 +563,8 @@ pub fn validate<'a>(
         delay_s: f64,
     }
     let mut scored = Vec::new();
+    // The largest horizontal displacement from rest of a scored target at the reference frame.
+    let mut moving_at_reference_m = 0.0f64;
     for m in &track.targets {
         let listed = truth.target_info(&m.id);
         if let Some(info) = listed
@@ -596,6 +601,7 @@ pub fn validate<'a>(
             })
         };
         let d_ref = tt.displacement[at(reference)?];
+        moving_at_reference_m = moving_at_reference_m.max(d_ref[0].hypot(d_ref[1]));
         let mut ex = vec![0.0; n];
         let mut ey = vec![0.0; n];
         let mut delay = 0.0;
@@ -932,8 +938,29 @@ pub fn validate<'a>(
         camera,
         provenance,
         unscored,
+        warnings: at_rest_warning(moving_at_reference_m, reference),
     };
     Ok((validation, out))
+}
+
+/// The largest displacement from rest at the reference frame that the accelerometer-derived
+/// comparison tolerates, m: §5.1.1 compares displacements from the reference frame, band-passed
+/// over the clip, with the accelerometers' displacement from rest, which agree only when the
+/// clip begins with the structure at rest (the article's videos start before the shaking).
+pub const AT_REST_TOLERANCE_M: f64 = 1e-3;
+
+/// The warning for a reference frame `reference` at which a target is `moving_m` from rest.
+fn at_rest_warning(moving_m: f64, reference: usize) -> Vec<String> {
+    if moving_m > AT_REST_TOLERANCE_M {
+        vec![format!(
+            "at the reference frame {reference} the roof is {:.1} mm from rest: the \
+             accelerometer-derived truth (§5.1.1) assumes the clip begins at rest, so its \
+             comparison is not meaningful here; use the exact truth",
+            moving_m * 1e3
+        )]
+    } else {
+        Vec::new()
+    }
 }
 
 fn track_rate(times: &[f64]) -> f64 {

@@ -183,10 +183,13 @@ class Simulation:
         return pathlib.Path(self._sim.write_survey(os.fspath(path)))
 
     def run(
-        self, out: PathLike, methods: Sequence[str] = ("refined",), plane: str = "rigid",
+        self, out: PathLike, methods: Sequence[str] = ("refined",), plane: str = "fixed",
         max_frames: Optional[int] = None, allow_missing: bool = False, force: bool = False,
     ) -> dict:
-        """The closed loop as ``shaketrack run``: returns each method's metrics by name."""
+        """The closed loop as ``shaketrack run``: returns each method's metrics by name. The roof
+        model is the CLI's default, each target in its plane (``plane="fixed"``, the article's
+        Eq. 8-9, exact for a roof that stays level); ``plane="rigid"`` fits the roof's 6-DoF
+        motion (a rocking roof)."""
         got = self._sim.run(
             os.fspath(out), list(methods), plane, max_frames, allow_missing, force
         )
@@ -265,7 +268,7 @@ def track(
     video: Optional[PathLike] = None,
     out: Optional[PathLike] = None,
     method: str = "refined",
-    plane: str = "rigid",
+    plane: str = "fixed",
     first_frame: Optional[int] = None,
     frame_count: Optional[int] = None,
     allow_missing: bool = False,
@@ -274,7 +277,9 @@ def track(
     """The built-in analysis, as ``shaketrack track``, on ``frames`` (an (n, h, w[, 3]) ``uint8``
     array or an iterable of frames, numbered from ``first_frame``, by default the survey's
     reference frame), or on an image ``folder`` or a ``video``, with a survey file. The track
-    folder is written to ``out`` (kept) or to a temporary folder (removed after reading)."""
+    folder is written to ``out`` (kept) or to a temporary folder (removed after reading). The
+    method defaults to the refined trackers (the CLI's ``--method`` defaults to the article's),
+    the roof model to the CLI's (``plane="fixed"``; ``"rigid"`` for a rocking roof)."""
     keep = out is not None
     tmp = None if keep else tempfile.mkdtemp(prefix="shaketrack-track-")
     dest = pathlib.Path(out) if keep else pathlib.Path(tmp) / "track"

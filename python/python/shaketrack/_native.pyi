@@ -58,14 +58,14 @@ class Simulation:
     def survey_toml(self) -> str: ...
     def write_survey(self, path: str) -> str: ...
     def run(
-        self, out: str, methods: Sequence[str] = ..., plane: str = "rigid",
+        self, out: str, methods: Sequence[str] = ..., plane: str = "fixed",
         max_frames: Optional[int] = None, allow_missing: bool = False, force: bool = False,
     ) -> list[Tuple[str, str]]: ...
 
 def track_frames(
     survey: str, out: str, frames: Optional[Iterable[npt.NDArray[np.uint8]]] = None,
     folder: Optional[str] = None, video: Optional[str] = None, method: str = "refined",
-    plane: str = "rigid", first_frame: Optional[int] = None, frame_count: Optional[int] = None,
+    plane: str = "fixed", first_frame: Optional[int] = None, frame_count: Optional[int] = None,
     allow_missing: bool = False, force: bool = False,
 ) -> str: ...
 def score(
