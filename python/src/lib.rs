@@ -33,7 +33,10 @@ use shaketrack::render::{Frame, Renderer, scene_renderer, written_frame_options}
 use shaketrack::scene::Scene;
 use shaketrack::survey::{Survey, survey_from_scene};
 use shaketrack::track::Method;
-use shaketrack::validate::{self, TrackOutput as ScoredTrack, TruthFolder, ValidateOptions};
+use shaketrack::validate::{
+    self, Gate, JUNIT_FILE, Thresholds, TrackOutput as ScoredTrack, TruthFolder, ValidateOptions,
+    report_only, write_junit,
+};
 
 create_exception!(
     _native,
@@ -613,8 +616,8 @@ impl Simulation {
 
     /// The closed loop, as `shaketrack run`: renders lazily, tracks with each method, scores,
     /// and writes the folder `out`. Returns each method's `metrics.json` as a JSON string, by
-    /// method name.
-    #[pyo3(signature = (out, methods=vec!["refined".to_string()], plane="fixed", max_frames=None, allow_missing=false, force=false))]
+    /// method name, with the gate's verdict (`gate`) when `fail_above_mm` is given.
+    #[pyo3(signature = (out, methods=vec!["refined".to_string()], plane="fixed", max_frames=None, allow_missing=false, force=false, fail_above_mm=None))]
     #[allow(clippy::too_many_arguments)]
     fn run(
         &self,
@@ -625,8 +628,18 @@ impl Simulation {
         max_frames: Option<usize>,
         allow_missing: bool,
         force: bool,
+        fail_above_mm: Option<f64>,
     ) -> PyResult<Vec<(String, String)>> {
+        let gated = fail_above_mm.is_some();
+        let all = fail_above_mm
+            .map(Gate::new)
+            .transpose()
+            .map_err(|e| PyValueError::new_err(chain(&e)))?;
         let options = RunOptions {
+            gates: Thresholds {
+                all,
+                ..Thresholds::default()
+            },
             methods: methods
                 .iter()
                 .map(|m| parse_method(m))
@@ -642,9 +655,16 @@ impl Simulation {
             r.budgets
                 .iter()
                 .zip(&r.validations)
-                .map(|((m, _), v)| {
-                    let json = serde_json::to_string(v).map_err(|e| e.to_string())?;
-                    Ok((method_name(*m).to_string(), json))
+                .zip(&r.gates)
+                .map(|(((m, _), v), g)| {
+                    let mut json = serde_json::to_value(v).map_err(|e| e.to_string())?;
+                    if let (true, Some(obj)) = (gated, json.as_object_mut()) {
+                        obj.insert(
+                            "gate".into(),
+                            serde_json::to_value(g).map_err(|e| e.to_string())?,
+                        );
+                    }
+                    Ok((method_name(*m).to_string(), json.to_string()))
                 })
                 .collect()
         })
@@ -898,7 +918,10 @@ fn score(
     fail_above_mm: Option<f64>,
     force: bool,
 ) -> PyResult<String> {
-    let _ = fail_above_mm;
+    let gate = fail_above_mm
+        .map(Gate::new)
+        .transpose()
+        .map_err(|e| PyValueError::new_err(chain(&e)))?;
     py.detach(move || -> Result<String, String> {
         if let Some(o) = &out {
             check_out(o, &[track.as_path(), truth.as_path()], force).map_err(|e| chain(&e))?;
@@ -912,27 +935,41 @@ fn score(
             ..ValidateOptions::default()
         };
         let (v, series) = validate::validate(&t, &g, &options, |_, _| {}).map_err(|e| chain(&e))?;
-        let _method = validated_method(&t);
+        let method = validated_method(&t);
+        let report = match &gate {
+            Some(g) => g.check(&method, &v),
+            None => report_only(&method, &v),
+        };
         if let Some(o) = &out {
             let staged = StagedDir::new_kind(o, "validate").map_err(|e| chain(&e))?;
             v.write(&series, staged.path()).map_err(|e| chain(&e))?;
+            write_junit(
+                &staged.path().join(JUNIT_FILE),
+                std::slice::from_ref(&report),
+            )
+            .map_err(|e| chain(&e))?;
             drop(series);
             shaketrack::report::render_validation(staged.path()).map_err(|e| chain(&e))?;
             staged.commit().map_err(|e| chain(&e))?;
         }
-        let json = serde_json::to_value(&v).map_err(|e| e.to_string())?;
+        let mut json = serde_json::to_value(&v).map_err(|e| e.to_string())?;
+        if let (true, Some(obj)) = (gate.is_some(), json.as_object_mut()) {
+            let r = serde_json::to_value(&report).map_err(|e| e.to_string())?;
+            obj.insert("gate".into(), r);
+        }
         Ok(json.to_string())
     })
     .map_err(ScoreError::new_err)
 }
 
-/// The method a track folder's summary names (`user` for a folder without one).
+/// The method a track folder's scores are gated as: `summary.json`'s `method`, else `track` (as
+/// `validate` names it).
 fn validated_method(t: &ScoredTrack) -> String {
     t.summary
         .get("method")
         .and_then(|m| m.as_str())
-        .map(|m| m.to_ascii_lowercase())
-        .unwrap_or_else(|| "user".into())
+        .unwrap_or("track")
+        .to_string()
 }
 
 /// Runs a study file's runs of shard `shard` (`I/N`, as `study --shard`) into `out`, then

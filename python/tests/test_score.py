@@ -99,3 +99,44 @@ def test_bad_columns_are_refused(sim):
     with pytest.raises(st.ScoreError, match="no-such-target"):
         st.score({"frame": [0, 1], "target": ["no-such-target"] * 2, "x_m": [0.0, 0.0],
                   "y_m": [0.0, 0.0]}, sim)
+
+
+def test_the_gate_passes_above_and_fails_below_the_injected_error(sim, tmp_path):
+    m = sum(d["mount"] == "roof" for d in sim.scene.targets)
+    ex, ey = injected(m)
+    _, cols = perturbed(sim, ex, ey)
+    worst_mm = 1e3 * max(np.sqrt(np.mean(e ** 2, axis=0)).max() for e in (ex, ey))
+    ok = st.score(cols, sim, fail_above_mm=worst_mm * 1.001)
+    assert ok["gate"]["failures"] == 0
+    st.testing.assert_gate(ok)
+    bad = st.score(cols, sim, out=tmp_path / "v", fail_above_mm=0.5)
+    failed = st.testing.gate_failures(bad)
+    # Exactly the target cases whose injected RMS is above the bound fail.
+    rms = {d: np.sqrt(np.mean(e ** 2, axis=0)) for d, e in (("X", ex), ("Y", ey))}
+    want = {f"{t} {d}" for d in "XY" for j, t in enumerate(cols["target"][:m])
+            if rms[d][j] > 0.5e-3}
+    assert {c["name"] for c in failed if c["target"] is not None} == want
+    with pytest.raises(AssertionError, match="exceeds 0.5 mm"):
+        st.testing.assert_gate(bad)
+    junit = (tmp_path / "v" / "junit.xml").read_text()
+    assert f'failures="{bad["gate"]["failures"]}"' in junit
+
+
+def test_the_gate_and_its_junit_are_the_clis(sim, cli, tmp_path):
+    m = sum(d["mount"] == "roof" for d in sim.scene.targets)
+    ex, ey = injected(m)
+    _, cols = perturbed(sim, ex, ey)
+    track = st.write_track_folder(cols, tmp_path / "track", sim.scene.frame_rate_hz,
+                                  sim.scene.start_time_s)
+    truth = sim.write_truth(tmp_path / "sim", 0, FRAMES)
+    r = cli("validate", "--track", track, "--truth", truth, "--out", tmp_path / "cli",
+            "--fail-above-mm", "0.5", check=False)
+    assert r.returncode == 3, r.stderr
+    got = st.score(track, truth, out=tmp_path / "py", fail_above_mm=0.5)
+    def junit(d):  # the build's version aside (the binary may be another build than the module)
+        return [l for l in (d / "junit.xml").read_text().splitlines() if '"version"' not in l]
+
+    assert junit(tmp_path / "py") == junit(tmp_path / "cli")
+    assert got["gate"]["failures"] > 0
+    with pytest.raises(ValueError, match="threshold"):
+        st.score(track, truth, fail_above_mm=-1.0)

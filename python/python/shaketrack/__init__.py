@@ -185,13 +185,15 @@ class Simulation:
     def run(
         self, out: PathLike, methods: Sequence[str] = ("refined",), plane: str = "fixed",
         max_frames: Optional[int] = None, allow_missing: bool = False, force: bool = False,
+        fail_above_mm: Optional[float] = None,
     ) -> dict:
         """The closed loop as ``shaketrack run``: returns each method's metrics by name. The roof
         model is the CLI's default, each target in its plane (``plane="fixed"``, the article's
         Eq. 8-9, exact for a roof that stays level); ``plane="rigid"`` fits the roof's 6-DoF
-        motion (a rocking roof)."""
+        motion (a rocking roof). ``fail_above_mm`` adds each method's gate verdict (``gate``; see
+        :func:`testing.assert_gate`); every validation folder holds ``junit.xml``."""
         got = self._sim.run(
-            os.fspath(out), list(methods), plane, max_frames, allow_missing, force
+            os.fspath(out), list(methods), plane, max_frames, allow_missing, force, fail_above_mm
         )
         return {m: json.loads(j) for m, j in got}
 

@@ -60,6 +60,7 @@ class Simulation:
     def run(
         self, out: str, methods: Sequence[str] = ..., plane: str = "fixed",
         max_frames: Optional[int] = None, allow_missing: bool = False, force: bool = False,
+        fail_above_mm: Optional[float] = None,
     ) -> list[Tuple[str, str]]: ...
 
 def track_frames(

@@ -15,7 +15,7 @@ def gate_failures(metrics: dict) -> list:
     gate = metrics.get("gate")
     if gate is None:
         raise ValueError("metrics has no gate: score with fail_above_mm=... to gate it")
-    return [c for c in gate["cases"] if not c.get("passed", False)]
+    return [c for c in gate["cases"] if c["outcome"]["status"] == "failed"]
 
 
 def assert_gate(metrics: dict) -> None:
@@ -23,7 +23,7 @@ def assert_gate(metrics: dict) -> None:
     the same cases, verdicts and messages as ``validate --fail-above-mm`` and its ``junit.xml``."""
     failed = gate_failures(metrics)
     if failed:
-        lines = [f"  {c['name']}: {c.get('message', '')}" for c in failed]
+        lines = [f"  {c['name']}: {c['outcome']['message']}" for c in failed]
         raise AssertionError(
             f"{len(failed)} of {len(metrics['gate']['cases'])} gate cases failed "
             f"(threshold {metrics['gate']['threshold_mm']} mm against the exact truth):\n"
