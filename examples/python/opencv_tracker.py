@@ -2,7 +2,8 @@
 
 A practitioner's pipeline in a few dozen lines: corners of each checkerboard target found in the
 reference frame (goodFeaturesToTrack + cornerSubPix), followed frame to frame with pyramidal
-Lucas-Kanade and refined with cornerSubPix, the camera's pose per frame from the stationary
+Lucas-Kanade and refined with cornerSubPix, ring targets found by HoughCircles in every frame,
+the camera's pose per frame from the stationary
 targets (solvePnP), each roof target's centre intersected with its roof plane. shaketrack renders
 only the crops the tracker asks for and scores the result against the exact truth.
 
@@ -29,9 +30,28 @@ def gray(crop):
     return cv2.cvtColor(crop, cv2.COLOR_RGB2GRAY)
 
 
+def ring_centre(g):
+    """The centre of the ring target in a crop: its outer circle by HoughCircles, then (twice)
+    the centroid of the pixels darker than mid-contrast in a disc around it (the rings are
+    symmetric about their centre), or None."""
+    c = cv2.HoughCircles(cv2.GaussianBlur(g, (5, 5), 1.0), cv2.HOUGH_GRADIENT, dp=1,
+                         minDist=2, param1=100, param2=15, minRadius=4, maxRadius=WIN // 2)
+    if c is None:
+        return None
+    (x, y), r = c[0, :, :2].mean(axis=0), 1.5 * c[0, :, 2].max()
+    yy, xx = np.mgrid[: g.shape[0], : g.shape[1]].astype(float)
+    for _ in range(2):
+        disc = (xx - x) ** 2 + (yy - y) ** 2 <= r * r
+        lo, hi = np.percentile(g[disc], [5, 95])
+        w = np.clip((lo + hi) / 2 - g, 0, None) * disc
+        x, y = (w * xx).sum() / w.sum(), (w * yy).sum() / w.sum()
+    return np.array([x, y])
+
+
 def track_targets(sim, survey, frames):
-    """Pixel centre of every checkerboard target in each frame: {id: (frames, 2) array}."""
-    targets = [t for t in survey["stationary"] + survey["moving"] if t["type"] != "4"]
+    """Pixel centre of every target in each frame: {id: (frames, 2) array}."""
+    targets = survey["stationary"] + survey["moving"]
+    rings = {t["id"] for t in targets if t["type"] == "4"}  # Table 4's Type 4
     centre = {t["id"]: np.array(t["roi_px"], float) for t in targets}
     k0 = survey["video"]["reference_frame"]
     origin, points, prev = {}, {}, {}
@@ -41,6 +61,13 @@ def track_targets(sim, survey, frames):
         crops = sim.crops(k, [(x, y, WIN, WIN) for x, y in wins.values()])
         for (i, (x, y)), crop in zip(wins.items(), crops):
             g = gray(crop)
+            if i in rings:
+                c = ring_centre(g)
+                if c is None:
+                    raise RuntimeError(f"ring target {i} not found in frame {k}")
+                centre[i] = c + [x, y]
+                out[i].append(centre[i].copy())
+                continue
             if k == k0:
                 p = cv2.goodFeaturesToTrack(g, 16, 0.05, 4)
             else:

@@ -1,7 +1,7 @@
 """A tracker's regression gate in your own CI, as a pytest test: the tracker runs on the
 committed CI scene and the job fails when its error against the exact truth grows.
 
-    pytest examples/python/test_my_tracker.py        # GATE_MM=1.0 FRAMES=300 by default
+    pytest examples/python/test_my_tracker.py        # GATE_MM=12 FRAMES=119 (the whole clip)
 
 Replace `my_tracker` with yours: it gets the simulation and its survey and returns the columns of
 displacements.csv (frame, target, x_m, y_m). The JUnit XML for the CI system is written by
@@ -17,8 +17,12 @@ import shaketrack as st
 
 HERE = pathlib.Path(__file__).resolve().parent
 SCENE = os.environ.get("SCENE", str(HERE.parents[1] / "scenes" / "ci.toml"))
-GATE_MM = float(os.environ.get("GATE_MM", "1.0"))
-FRAMES = int(os.environ.get("FRAMES", "300"))
+# The bound on every roof target's RMSE against the exact truth, mm: set it just above what your
+# tracker measures. The OpenCV example's worst target on the CI clip is 9.6 mm (a Type 3_S board,
+# 5.5 px tiles; the mean over the pattern groups is 1.4 mm), shaketrack's refined trackers'
+# 0.44 mm.
+GATE_MM = float(os.environ.get("GATE_MM", "12"))
+FRAMES = int(os.environ.get("FRAMES", "119"))
 
 
 def my_tracker(sim, survey, frames):

@@ -26,3 +26,23 @@ def test_the_opencv_example_scores_below_its_bound(tmp_path, capsys):
     assert len(metrics["targets"]) >= 2 * 20
     assert "mean RMSE against the exact truth" in capsys.readouterr().out
     assert (tmp_path / "v" / "report.html").exists()
+
+
+def test_the_pytest_gate_example_passes_and_fails_as_its_bound_says(tmp_path):
+    import os
+    import subprocess
+    import sys
+
+    test = REPO / "examples" / "python" / "test_my_tracker.py"
+
+    def gate(mm):
+        env = dict(os.environ, GATE_MM=str(mm), FRAMES="60", SCENE=str(SCENE))
+        return subprocess.run([sys.executable, "-m", "pytest", "-q", "-p", "no:cacheprovider",
+                               str(test), f"--junitxml={tmp_path / f'{mm}.xml'}"],
+                              capture_output=True, text=True, env=env, cwd=tmp_path)
+
+    ok = gate(12)
+    assert ok.returncode == 0, ok.stdout + ok.stderr
+    bad = gate(0.1)
+    assert bad.returncode == 1 and "gate cases failed" in bad.stdout, bad.stdout
+    assert 'failures="1"' in (tmp_path / "0.1.xml").read_text()
