@@ -113,25 +113,24 @@ fn parse_plane(name: &str) -> PyResult<PlaneMode> {
 
 /// A scene file, loaded and checked as `shaketrack scene check` loads it.
 #[pyclass(name = "Scene", module = "shaketrack._native", frozen)]
-struct Scene_ {
+struct PyScene {
     scene: Arc<Scene>,
 }
 
 #[pymethods]
-impl Scene_ {
+impl PyScene {
     /// Loads `path` (TOML); `seed` overrides the scene's seed. Raises `SceneError` with the
     /// file, line and key of what is wrong.
     #[new]
     #[pyo3(signature = (path, seed=None))]
     fn new(py: Python<'_>, path: PathBuf, seed: Option<u64>) -> PyResult<Self> {
-        let scene = py
+        let mut scene = py
             .detach(|| Scene::load(&path))
             .map_err(err::<SceneError>)?;
-        let mut scene = scene;
         if let Some(s) = seed {
             scene.seed = s;
         }
-        Ok(Scene_ {
+        Ok(PyScene {
             scene: Arc::new(scene),
         })
     }
@@ -379,9 +378,9 @@ impl Simulation {
         let range = self.frames(start, stop)?;
         let (n, m) = (range.len(), self.scene.targets.len());
         let truth = self.truth.clone();
+        let frames: Vec<i64> = range.clone().map(|k| k as i64).collect();
         let rows = py.detach(move || {
             range
-                .clone()
                 .into_par_iter()
                 .map(|k| {
                     (0..m)
@@ -390,7 +389,6 @@ impl Simulation {
                 })
                 .collect::<Vec<_>>()
         });
-        let frames: Vec<i64> = self.frames(start, stop)?.map(|k| k as i64).collect();
         let mut time = Array2::<f64>::zeros((n, m));
         let mut centre = Array3::<f64>::zeros((n, m, 3));
         let mut disp = Array3::<f64>::zeros((n, m, 3));
@@ -1030,7 +1028,7 @@ fn run_study(
 fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
     let py = m.py();
     m.add("__version__", shaketrack::VERSION)?;
-    m.add_class::<Scene_>()?;
+    m.add_class::<PyScene>()?;
     m.add_class::<Simulation>()?;
     m.add_function(wrap_pyfunction!(track_frames, m)?)?;
     m.add_function(wrap_pyfunction!(score, m)?)?;
