@@ -44,6 +44,8 @@ __all__ = [
     "TrackResult",
     "track",
     "score",
+    "write_track_folder",
+    "DISPLACEMENT_COLUMNS",
     "run_study",
     "testing",
     "ShaketrackError",
@@ -231,12 +233,10 @@ class TrackResult:
     def read(folder: PathLike) -> "TrackResult":
         """Reads a track folder (``displacements.csv``, ``summary.json``)."""
         folder = pathlib.Path(folder)
-        rows = list(csv.DictReader(open(folder / "displacements.csv", newline="")))
+        with open(folder / "displacements.csv", newline="") as f:
+            rows = list(csv.DictReader(f))
         frames = sorted({int(r["frame"]) for r in rows})
-        ids: list = []
-        for r in rows:
-            if r["target"] not in ids:
-                ids.append(r["target"])
+        ids = list(dict.fromkeys(r["target"] for r in rows))  # in order of first appearance
         fi = {f: i for i, f in enumerate(frames)}
         ti = {t: j for j, t in enumerate(ids)}
         x = np.full((len(frames), len(ids)), np.nan)
