@@ -21,6 +21,9 @@
 //! `<testsuite>` per report (method), a `<testcase name="r1-t4 X"
 //! classname="shaketrack.<method>.<pattern group>">` per case with its RMSE in `<properties>`
 //! and `<system-out>`, and a `<failure message>` or `<skipped message>` where it did not pass.
+//! The writer is a few lines of this module rather than an XML crate: four element types and
+//! attribute escaping (`& < > " '`, control characters as references or U+FFFD) are all it needs,
+//! and the tests read its output back with the XML reader the crate already has (`roxmltree`).
 //!
 //! The command line maps a failed gate to exit code [`GATE_FAILED_EXIT_CODE`].
 
