@@ -111,6 +111,41 @@ fn parse_plane(name: &str) -> PyResult<PlaneMode> {
     }
 }
 
+/// A Python callable told `(done, total)` after each frame of long work (`total` 0 when the
+/// number of frames is not known in advance), as the CLI's progress bar is. An exception it
+/// raises is kept and raised when the work has finished (what was written stays).
+struct Progress {
+    callback: Option<Py<PyAny>>,
+    total: usize,
+    done: usize,
+    error: Option<PyErr>,
+}
+
+impl Progress {
+    fn new(callback: Option<Py<PyAny>>, total: usize) -> Progress {
+        Progress {
+            callback,
+            total,
+            done: 0,
+            error: None,
+        }
+    }
+
+    fn tick(&mut self) {
+        self.done += 1;
+        if let (Some(cb), None) = (&self.callback, &self.error) {
+            let (done, total) = (self.done, self.total);
+            if let Err(e) = Python::attach(|py| cb.call1(py, (done, total)).map(drop)) {
+                self.error = Some(e);
+            }
+        }
+    }
+
+    fn finish(self) -> PyResult<()> {
+        self.error.map_or(Ok(()), Err)
+    }
+}
+
 /// A scene file, loaded and checked as `shaketrack scene check` loads it.
 #[pyclass(name = "Scene", module = "shaketrack._native", frozen)]
 struct PyScene {
@@ -615,7 +650,7 @@ impl Simulation {
     /// The closed loop, as `shaketrack run`: renders lazily, tracks with each method, scores,
     /// and writes the folder `out`. Returns each method's `metrics.json` as a JSON string, by
     /// method name, with the gate's verdict (`gate`) when `fail_above_mm` is given.
-    #[pyo3(signature = (out, methods=vec!["refined".to_string()], plane="fixed", max_frames=None, allow_missing=false, force=false, fail_above_mm=None))]
+    #[pyo3(signature = (out, methods=vec!["refined".to_string()], plane="fixed", max_frames=None, allow_missing=false, force=false, fail_above_mm=None, progress=None))]
     #[allow(clippy::too_many_arguments)]
     fn run(
         &self,
@@ -627,8 +662,14 @@ impl Simulation {
         allow_missing: bool,
         force: bool,
         fail_above_mm: Option<f64>,
+        progress: Option<Py<PyAny>>,
     ) -> PyResult<Vec<(String, String)>> {
         let gated = fail_above_mm.is_some();
+        let total = self
+            .scene
+            .frame_count()
+            .min(max_frames.unwrap_or(usize::MAX));
+        let mut progress = Progress::new(progress, total);
         let all = fail_above_mm
             .map(Gate::new)
             .transpose()
@@ -647,26 +688,31 @@ impl Simulation {
             allow_missing,
         };
         let scene = self.scene.clone();
-        py.detach(move || -> Result<Vec<(String, String)>, String> {
-            check_out(&out, &[scene.file.as_path()], force).map_err(|e| chain(&e))?;
-            let r = run_scene(&scene, &out, &options, |_, _| {}).map_err(|e| chain(&e))?;
-            r.budgets
-                .iter()
-                .zip(&r.validations)
-                .zip(&r.gates)
-                .map(|(((m, _), v), g)| {
-                    let mut json = serde_json::to_value(v).map_err(|e| e.to_string())?;
-                    if let (true, Some(obj)) = (gated, json.as_object_mut()) {
-                        obj.insert(
-                            "gate".into(),
-                            serde_json::to_value(g).map_err(|e| e.to_string())?,
-                        );
-                    }
-                    Ok((method_name(*m).to_string(), json.to_string()))
-                })
-                .collect()
-        })
-        .map_err(ShaketrackError::new_err)
+        let p = &mut progress;
+        let got = py
+            .detach(move || -> Result<Vec<(String, String)>, String> {
+                check_out(&out, &[scene.file.as_path()], force).map_err(|e| chain(&e))?;
+                let r =
+                    run_scene(&scene, &out, &options, |_, _| p.tick()).map_err(|e| chain(&e))?;
+                r.budgets
+                    .iter()
+                    .zip(&r.validations)
+                    .zip(&r.gates)
+                    .map(|(((m, _), v), g)| {
+                        let mut json = serde_json::to_value(v).map_err(|e| e.to_string())?;
+                        if let (true, Some(obj)) = (gated, json.as_object_mut()) {
+                            obj.insert(
+                                "gate".into(),
+                                serde_json::to_value(g).map_err(|e| e.to_string())?,
+                            );
+                        }
+                        Ok((method_name(*m).to_string(), json.to_string()))
+                    })
+                    .collect()
+            })
+            .map_err(ShaketrackError::new_err)?;
+        progress.finish()?;
+        Ok(got)
     }
 
     fn __repr__(&self) -> String {
@@ -779,7 +825,7 @@ impl FrameSource for PyFrames {
 /// a video (`video`), and a survey file. Writes the track folder `out` (a temporary folder when
 /// `None`) and returns its path.
 #[pyfunction]
-#[pyo3(signature = (survey, out, frames=None, folder=None, video=None, method="refined", plane="fixed", first_frame=None, frame_count=None, allow_missing=false, force=false))]
+#[pyo3(signature = (survey, out, frames=None, folder=None, video=None, method="refined", plane="fixed", first_frame=None, frame_count=None, allow_missing=false, force=false, progress=None))]
 #[allow(clippy::too_many_arguments)]
 fn track_frames(
     py: Python<'_>,
@@ -794,6 +840,7 @@ fn track_frames(
     frame_count: Option<usize>,
     allow_missing: bool,
     force: bool,
+    progress: Option<Py<PyAny>>,
 ) -> PyResult<PathBuf> {
     let method = parse_method(method)?;
     let plane = parse_plane(plane)?;
@@ -846,29 +893,49 @@ fn track_frames(
                 inner: src,
                 left: frame_count.unwrap_or(usize::MAX),
             };
-            py.detach(move || track(limited, &s, &options, &out, |_, _| {}))
+            let mut p = Progress::new(progress, limited.len_hint().unwrap_or(0));
+            let pr = &mut p;
+            let dir = py
+                .detach(move || track(limited, &s, &options, &out, |_, _| pr.tick()))
                 .map(|(dir, _)| dir)
-                .map_err(to_err)
+                .map_err(to_err)?;
+            p.finish()?;
+            Ok(dir)
         }
-        (None, Some(dir), None) => py
-            .detach(move || {
-                let src = ImageFolder::open(&dir, Some(range)).map_err(|e| {
-                    format!("opening the frames in {}: {}", dir.display(), chain(&e))
-                })?;
-                track(src, &s, &options, &out, |_, _| {})
-                    .map(|(d, _)| d)
-                    .map_err(|e| chain(&e))
-            })
-            .map_err(TrackError::new_err),
-        (None, None, Some(file)) => py
-            .detach(move || {
-                let src = Video::open(&file, Some(range))
-                    .map_err(|e| format!("opening the video {}: {}", file.display(), chain(&e)))?;
-                track(src, &s, &options, &out, |_, _| {})
-                    .map(|(d, _)| d)
-                    .map_err(|e| chain(&e))
-            })
-            .map_err(TrackError::new_err),
+        (None, Some(dir), None) => {
+            let mut p = Progress::new(progress, 0);
+            let pr = &mut p;
+            let got = py
+                .detach(move || {
+                    let src = ImageFolder::open(&dir, Some(range)).map_err(|e| {
+                        format!("opening the frames in {}: {}", dir.display(), chain(&e))
+                    })?;
+                    pr.total = src.len_hint().unwrap_or(0);
+                    track(src, &s, &options, &out, |_, _| pr.tick())
+                        .map(|(d, _)| d)
+                        .map_err(|e| chain(&e))
+                })
+                .map_err(TrackError::new_err)?;
+            p.finish()?;
+            Ok(got)
+        }
+        (None, None, Some(file)) => {
+            let mut p = Progress::new(progress, 0);
+            let pr = &mut p;
+            let got = py
+                .detach(move || {
+                    let src = Video::open(&file, Some(range)).map_err(|e| {
+                        format!("opening the video {}: {}", file.display(), chain(&e))
+                    })?;
+                    pr.total = src.len_hint().unwrap_or(0);
+                    track(src, &s, &options, &out, |_, _| pr.tick())
+                        .map(|(d, _)| d)
+                        .map_err(|e| chain(&e))
+                })
+                .map_err(TrackError::new_err)?;
+            p.finish()?;
+            Ok(got)
+        }
         _ => Err(PyValueError::new_err(
             "give exactly one of frames, folder and video",
         )),

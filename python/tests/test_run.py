@@ -30,3 +30,15 @@ def test_run_never_replaces_a_users_folder(sim, tmp_path):
     with pytest.raises(Exception, match="mine"):
         sim.run(mine, max_frames=2)
     assert (mine / "data.csv").read_text() == "1,2,3"
+
+
+def test_progress_is_told_every_frame_and_its_exception_is_raised(sim, tmp_path):
+    seen = []
+    sim.run(tmp_path / "p", max_frames=FRAMES, progress=lambda d, n: seen.append((d, n)))
+    assert seen == [(k, FRAMES) for k in range(1, FRAMES + 1)]
+
+    def boom(done, total):
+        raise RuntimeError(f"stop at {done}")
+
+    with pytest.raises(RuntimeError, match="stop at 1"):
+        sim.run(tmp_path / "q", max_frames=FRAMES, progress=boom)

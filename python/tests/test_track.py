@@ -78,3 +78,14 @@ def test_an_existing_folder_is_never_overwritten(simulated, tmp_path):
     with pytest.raises(st.TrackError):
         st.track(simulated / "survey.toml", folder=simulated / "frames", out=mine)
     assert (mine / "notes.txt").read_text() == "my data"
+
+
+def test_progress_counts_the_frames_tracked(sim, simulated, tmp_path):
+    seen = []
+    frames = np.stack([f for _, f in sim.frames(0, 3)])
+    st.track(simulated / "survey.toml", frames, progress=lambda d, n: seen.append((d, n)))
+    assert seen == [(1, 3), (2, 3), (3, 3)]
+    seen.clear()
+    st.track(simulated / "survey.toml", folder=simulated / "frames", frame_count=2,
+             progress=lambda d, n: seen.append((d, n)))
+    assert [d for d, _ in seen] == [1, 2] and seen[0][1] > 0

@@ -22,7 +22,7 @@ import pathlib
 import shutil
 import tempfile
 from dataclasses import dataclass, field
-from typing import Any, Iterable, Iterator, Mapping, Optional, Sequence, Tuple, Union
+from typing import Any, Callable, Iterable, Iterator, Mapping, Optional, Sequence, Tuple, Union
 
 import numpy as np
 
@@ -187,15 +187,18 @@ class Simulation:
     def run(
         self, out: PathLike, methods: Sequence[str] = ("refined",), plane: str = "fixed",
         max_frames: Optional[int] = None, allow_missing: bool = False, force: bool = False,
-        fail_above_mm: Optional[float] = None,
+        fail_above_mm: Optional[float] = None, progress: Optional[Callable] = None,
     ) -> dict:
         """The closed loop as ``shaketrack run``: returns each method's metrics by name. The roof
         model is the CLI's default, each target in its plane (``plane="fixed"``, the article's
         Eq. 8-9, exact for a roof that stays level); ``plane="rigid"`` fits the roof's 6-DoF
         motion (a rocking roof). ``fail_above_mm`` adds each method's gate verdict (``gate``; see
-        :func:`testing.assert_gate`); every validation folder holds ``junit.xml``."""
+        :func:`testing.assert_gate`); every validation folder holds ``junit.xml``. ``progress``
+        is called with ``(frames done, frames in all)`` after each frame (a tqdm bar's
+        ``update``, a print)."""
         got = self._sim.run(
-            os.fspath(out), list(methods), plane, max_frames, allow_missing, force, fail_above_mm
+            os.fspath(out), list(methods), plane, max_frames, allow_missing, force, fail_above_mm,
+            progress,
         )
         return {m: json.loads(j) for m, j in got}
 
@@ -275,13 +278,15 @@ def track(
     frame_count: Optional[int] = None,
     allow_missing: bool = False,
     force: bool = False,
+    progress: Optional[Callable] = None,
 ) -> TrackResult:
     """The built-in analysis, as ``shaketrack track``, on ``frames`` (an (n, h, w[, 3]) ``uint8``
     array or an iterable of frames, numbered from ``first_frame``, by default the survey's
     reference frame), or on an image ``folder`` or a ``video``, with a survey file. The track
     folder is written to ``out`` (kept) or to a temporary folder (removed after reading). The
     method defaults to the refined trackers (the CLI's ``--method`` defaults to the article's),
-    the roof model to the CLI's (``plane="fixed"``; ``"rigid"`` for a rocking roof)."""
+    the roof model to the CLI's (``plane="fixed"``; ``"rigid"`` for a rocking roof).
+    ``progress(done, total)`` is called after each frame (``total`` 0 when not known)."""
     keep = out is not None
     tmp = None if keep else tempfile.mkdtemp(prefix="shaketrack-track-")
     dest = pathlib.Path(out) if keep else pathlib.Path(tmp) / "track"
@@ -291,7 +296,7 @@ def track(
             _frame_iter(frames) if frames is not None else None,
             None if folder is None else os.fspath(folder),
             None if video is None else os.fspath(video),
-            method, plane, first_frame, frame_count, allow_missing, force,
+            method, plane, first_frame, frame_count, allow_missing, force, progress,
         )
         result = TrackResult.read(d)
         result.dir = pathlib.Path(d) if keep else None

@@ -1,7 +1,7 @@
 """Type stubs of the extension module `shaketrack._native` (the Rust side of the package; use
 the `shaketrack` package's wrappers, which carry the full documentation)."""
 
-from typing import Any, Iterable, Optional, Sequence, Tuple
+from typing import Any, Callable, Iterable, Optional, Sequence, Tuple
 
 import numpy as np
 import numpy.typing as npt
@@ -61,6 +61,7 @@ class Simulation:
         self, out: str, methods: Sequence[str] = ..., plane: str = "fixed",
         max_frames: Optional[int] = None, allow_missing: bool = False, force: bool = False,
         fail_above_mm: Optional[float] = None,
+        progress: Optional[Callable[[int, int], Any]] = None,
     ) -> list[Tuple[str, str]]: ...
 
 def track_frames(
@@ -68,6 +69,7 @@ def track_frames(
     folder: Optional[str] = None, video: Optional[str] = None, method: str = "refined",
     plane: str = "fixed", first_frame: Optional[int] = None, frame_count: Optional[int] = None,
     allow_missing: bool = False, force: bool = False,
+    progress: Optional[Callable[[int, int], Any]] = None,
 ) -> str: ...
 def score(
     track: str, truth: str, out: Optional[str] = None, reference_frame: Optional[int] = None,
