@@ -46,3 +46,20 @@ def test_the_pytest_gate_example_passes_and_fails_as_its_bound_says(tmp_path):
     bad = gate(0.1)
     assert bad.returncode == 1 and "gate cases failed" in bad.stdout, bad.stdout
     assert 'failures="1"' in (tmp_path / "0.1.xml").read_text()
+
+
+def test_the_readme_snippet_runs(tmp_path, monkeypatch):
+    """The README's "From Python" code, with the example as `my_tracker`, runs as written."""
+    text = (REPO / "README.md").read_text()
+    part = text[text.index("## From Python"):]
+    code = part[part.index("```python\n") + 10:]
+    code = code[: code.index("```")]
+    ex = load_example()
+    monkeypatch.chdir(tmp_path)
+    scope = {"my_tracker": lambda sim, survey: ex.displacements(
+        survey, ex.track_targets(sim, survey, sim.frame_count))}
+    exec(compile(code.replace('"scenes/ci.toml"', repr(str(SCENE))), "README.md", "exec"), scope)
+    assert scope["metrics"]["gate"]["failures"] == 0
+    assert set(scope["builtin"]) == {"refined"}
+    assert (tmp_path / "validation" / "junit.xml").exists()
+    assert (tmp_path / "ci-run" / "validation-refined" / "metrics.json").exists()
