@@ -862,7 +862,6 @@ fn track_frames(
     check_out(&out, &input_refs, force).map_err(|e| TrackError::new_err(chain(&e)))?;
     let start = first_frame.unwrap_or(s.reference_frame);
     let range = start..frame_count.map_or(usize::MAX, |n| start.saturating_add(n));
-    let to_err = |e: shaketrack::pipeline::TrackError| TrackError::new_err(chain(&e));
     match (frames, folder, video) {
         (Some(frames), None, None) => {
             let iter = frames.try_iter().map_err(|_| {
@@ -893,53 +892,51 @@ fn track_frames(
                 inner: src,
                 left: frame_count.unwrap_or(usize::MAX),
             };
-            let mut p = Progress::new(progress, limited.len_hint().unwrap_or(0));
-            let pr = &mut p;
-            let dir = py
-                .detach(move || track(limited, &s, &options, &out, |_, _| pr.tick()))
-                .map(|(dir, _)| dir)
-                .map_err(to_err)?;
-            p.finish()?;
-            Ok(dir)
+            track_source(py, move || Ok(limited), &s, &options, &out, progress)
         }
         (None, Some(dir), None) => {
-            let mut p = Progress::new(progress, 0);
-            let pr = &mut p;
-            let got = py
-                .detach(move || {
-                    let src = ImageFolder::open(&dir, Some(range)).map_err(|e| {
-                        format!("opening the frames in {}: {}", dir.display(), chain(&e))
-                    })?;
-                    pr.total = src.len_hint().unwrap_or(0);
-                    track(src, &s, &options, &out, |_, _| pr.tick())
-                        .map(|(d, _)| d)
-                        .map_err(|e| chain(&e))
-                })
-                .map_err(TrackError::new_err)?;
-            p.finish()?;
-            Ok(got)
+            let open = move || {
+                ImageFolder::open(&dir, Some(range))
+                    .map_err(|e| format!("opening the frames in {}: {}", dir.display(), chain(&e)))
+            };
+            track_source(py, open, &s, &options, &out, progress)
         }
         (None, None, Some(file)) => {
-            let mut p = Progress::new(progress, 0);
-            let pr = &mut p;
-            let got = py
-                .detach(move || {
-                    let src = Video::open(&file, Some(range)).map_err(|e| {
-                        format!("opening the video {}: {}", file.display(), chain(&e))
-                    })?;
-                    pr.total = src.len_hint().unwrap_or(0);
-                    track(src, &s, &options, &out, |_, _| pr.tick())
-                        .map(|(d, _)| d)
-                        .map_err(|e| chain(&e))
-                })
-                .map_err(TrackError::new_err)?;
-            p.finish()?;
-            Ok(got)
+            let open = move || {
+                Video::open(&file, Some(range))
+                    .map_err(|e| format!("opening the video {}: {}", file.display(), chain(&e)))
+            };
+            track_source(py, open, &s, &options, &out, progress)
         }
         _ => Err(PyValueError::new_err(
             "give exactly one of frames, folder and video",
         )),
     }
+}
+
+/// `track` on the source `open` makes, with the interpreter detached, telling `progress` each
+/// frame; the track folder's path.
+fn track_source<S: FrameSource + Send>(
+    py: Python<'_>,
+    open: impl FnOnce() -> Result<S, String> + Send,
+    survey: &Survey,
+    options: &TrackOptions,
+    out: &Path,
+    progress: Option<Py<PyAny>>,
+) -> PyResult<PathBuf> {
+    let mut p = Progress::new(progress, 0);
+    let pr = &mut p;
+    let dir = py
+        .detach(move || {
+            let src = open()?;
+            pr.total = src.len_hint().unwrap_or(0);
+            track(src, survey, options, out, |_, _| pr.tick())
+                .map(|(d, _)| d)
+                .map_err(|e| chain(&e))
+        })
+        .map_err(TrackError::new_err)?;
+    p.finish()?;
+    Ok(dir)
 }
 
 /// A frame source cut after `left` frames.
